@@ -1,0 +1,1 @@
+"""URDF models (robot, payloads, obstacles), installed as the package data ``testbed.urdf``."""
