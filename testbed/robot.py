@@ -1,0 +1,246 @@
+"""The differential-drive robot: geometry read from its URDF; a fleet's sensing and actuation.
+
+Geometry is read by link and joint name (never by position in the XML), so the URDF can be
+reordered or extended without changing what the controller is told about the robot.
+
+Actuation maps a unicycle command (v, ω) to wheel angular velocities,
+
+    ω_left = (v − ω b / 2) / r,    ω_right = (v + ω b / 2) / r,
+
+with r the wheel radius and b the track width, and saturates them by scaling both wheels by
+the same factor, which keeps the curvature ω / v of the commanded arc.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from testbed.worlds import RobotStates
+
+BASE_LINK = "base_link"
+LEFT_WHEEL_LINK = "left_wheel"
+RIGHT_WHEEL_LINK = "right_wheel"
+DECK_LINK = "deck"
+LEFT_WHEEL_JOINT = "left_wheel_joint"
+RIGHT_WHEEL_JOINT = "right_wheel_joint"
+DECK_JOINT = "deck_joint"
+
+
+def robot_urdf_path() -> Path:
+    """Path of the shipped robot model (works installed editable or from a wheel)."""
+    return Path(str(importlib.resources.files("testbed.urdf").joinpath("diff_drive.urdf")))
+
+
+@dataclass(frozen=True)
+class RobotGeometry:
+    """What the testbed needs to know about the robot's shape, in metres.
+
+    wheel_radius_m: driven wheel radius.
+    track_width_m: distance between the two driven wheels' contact points.
+    body_radius_m: radius of the robot's footprint about its base origin (clearance, separation).
+    base_height_m: height of the base link origin above flat ground when standing.
+    deck_height_m: height of the deck's top surface above flat ground.
+    deck_radius_m: radius of the (disc) deck.
+    mass_kg: total mass of all links.
+    """
+
+    wheel_radius_m: float
+    track_width_m: float
+    body_radius_m: float
+    base_height_m: float
+    deck_height_m: float
+    deck_radius_m: float
+    mass_kg: float
+
+
+def _vector(text: str | None) -> np.ndarray:
+    return np.zeros(3) if text is None else np.array([float(x) for x in text.split()])
+
+
+def _named(root: ET.Element, tag: str, name: str) -> ET.Element:
+    found = [e for e in root.findall(tag) if e.get("name") == name]
+    if len(found) != 1:
+        raise ValueError(f"URDF must have exactly one <{tag} name={name!r}>, found {len(found)}")
+    return found[0]
+
+
+def _joint_origin(root: ET.Element, name: str, parent: str) -> np.ndarray:
+    joint = _named(root, "joint", name)
+    if joint.find("parent").get("link") != parent:
+        raise ValueError(f"joint {name!r} must have parent link {parent!r}")
+    origin = joint.find("origin")
+    return _vector(None if origin is None else origin.get("xyz"))
+
+
+def _collision(link: ET.Element) -> tuple[ET.Element, np.ndarray]:
+    """The link's one collision primitive, and that collision's origin."""
+    collisions = link.findall("collision")
+    if len(collisions) != 1:
+        name = link.get("name")
+        raise ValueError(f"link {name!r} must have one <collision>, has {len(collisions)}")
+    shape = collisions[0].find("geometry")[0]
+    origin = collisions[0].find("origin")
+    return shape, _vector(None if origin is None else origin.get("xyz"))
+
+
+def _radius(shape: ET.Element, link_name: str) -> float:
+    if shape.tag not in ("sphere", "cylinder"):
+        raise ValueError(f"link {link_name!r} collision must be a sphere or cylinder: {shape.tag}")
+    return float(shape.get("radius"))
+
+
+def read_geometry(urdf_path: str | Path) -> RobotGeometry:
+    """Read the robot's geometry from its URDF, by link and joint name.
+
+    The wheel radius is the radius of the wheel link's collision (a sphere, or a cylinder).
+    The ground is where the wheels touch it: one wheel radius below the axle; the base origin
+    and the deck are placed relative to that. The footprint radius is the farthest reach, in
+    the plane, of the chassis and wheel collisions from the base origin.
+    """
+    root = ET.parse(urdf_path).getroot()
+    wheel_radius = {}
+    for link_name in (LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK):
+        shape, _ = _collision(_named(root, "link", link_name))
+        wheel_radius[link_name] = _radius(shape, link_name)
+    if not np.isclose(wheel_radius[LEFT_WHEEL_LINK], wheel_radius[RIGHT_WHEEL_LINK]):
+        raise ValueError(f"left and right wheel radii differ: {wheel_radius}")
+    radius = wheel_radius[LEFT_WHEEL_LINK]
+
+    left_axle = _joint_origin(root, LEFT_WHEEL_JOINT, BASE_LINK)
+    right_axle = _joint_origin(root, RIGHT_WHEEL_JOINT, BASE_LINK)
+    if not np.isclose(left_axle[2], right_axle[2]):
+        raise ValueError("left and right wheel axles are at different heights")
+    base_height = radius - left_axle[2]
+
+    deck_mount = _joint_origin(root, DECK_JOINT, BASE_LINK)
+    deck_disc, deck_offset = _collision(_named(root, "link", DECK_LINK))
+    if deck_disc.tag != "cylinder":
+        raise ValueError(f"link {DECK_LINK!r} collision must be a cylinder, is {deck_disc.tag}")
+    deck_top = deck_mount[2] + deck_offset[2] + 0.5 * float(deck_disc.get("length"))
+
+    chassis, chassis_offset = _collision(_named(root, "link", BASE_LINK))
+    reach = [_radius(chassis, BASE_LINK) + float(np.hypot(*chassis_offset[:2]))]
+    reach += [radius + float(np.hypot(*axle[:2])) for axle in (left_axle, right_axle)]
+
+    mass = sum(float(m.get("value")) for m in root.findall("link/inertial/mass"))
+    return RobotGeometry(
+        wheel_radius_m=radius,
+        track_width_m=float(np.linalg.norm(left_axle - right_axle)),
+        body_radius_m=max(reach),
+        base_height_m=float(base_height),
+        deck_height_m=float(base_height + deck_top),
+        deck_radius_m=float(deck_disc.get("radius")),
+        mass_kg=mass,
+    )
+
+
+def wheel_speeds(
+    v: np.ndarray, omega: np.ndarray, geometry: RobotGeometry, max_wheel_speed_rad_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right wheel angular velocities (rad/s) for unicycle commands v (m/s), ω (rad/s).
+
+    When either wheel would exceed ``max_wheel_speed_rad_s`` both are divided by the same
+    factor, so the robot drives the commanded arc more slowly instead of a different arc.
+    """
+    v = np.asarray(v, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    half_track = 0.5 * geometry.track_width_m
+    left = (v - omega * half_track) / geometry.wheel_radius_m
+    right = (v + omega * half_track) / geometry.wheel_radius_m
+    scale = np.maximum(1.0, np.maximum(np.abs(left), np.abs(right)) / max_wheel_speed_rad_s)
+    return left / scale, right / scale
+
+
+def yaw_from_quaternion(quaternion_xyzw: np.ndarray) -> np.ndarray:
+    """Heading (rad) of rows of quaternions (x, y, z, w): rotation of the body x axis about z."""
+    x, y, z, w = np.moveaxis(np.asarray(quaternion_xyzw, dtype=float), -1, 0)
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class Fleet:
+    """Sensing and actuation of a set of robots loaded from the same URDF into one client.
+
+    ``client`` is a ``pybullet_utils.bullet_client.BulletClient``; joint indices are looked up
+    by name once, here.
+    """
+
+    def __init__(
+        self,
+        client,
+        body_ids: list[int],
+        geometry: RobotGeometry,
+        *,
+        max_wheel_speed_rad_s: float,
+        motor_torque_n_m: float,
+        deck_friction_torque_n_m: float,
+    ):
+        self._client = client
+        self.body_ids = list(body_ids)
+        self.geometry = geometry
+        self.max_wheel_speed_rad_s = float(max_wheel_speed_rad_s)
+        self.motor_torque_n_m = float(motor_torque_n_m)
+        joints = self._joint_indices(self.body_ids[0])
+        self._wheel_joints = [joints[LEFT_WHEEL_JOINT], joints[RIGHT_WHEEL_JOINT]]
+        self._deck_joint = joints[DECK_JOINT]
+        self._wheel_forces = [self.motor_torque_n_m] * 2
+        for body in self.body_ids:
+            # The turntable is passive: a velocity motor towards zero with a small torque
+            # limit stands in for its bearing friction.
+            client.setJointMotorControl2(
+                body,
+                self._deck_joint,
+                client.VELOCITY_CONTROL,
+                targetVelocity=0.0,
+                force=deck_friction_torque_n_m,
+            )
+        self.actuate(np.zeros(len(self.body_ids)), np.zeros(len(self.body_ids)))
+
+    def _joint_indices(self, body: int) -> dict[str, int]:
+        client = self._client
+        return {
+            client.getJointInfo(body, j)[1].decode(): j for j in range(client.getNumJoints(body))
+        }
+
+    def sense(self) -> RobotStates:
+        """Pose and planar velocity of every robot's base, read in one pass."""
+        client = self._client
+        m = len(self.body_ids)
+        position = np.empty((m, 3))
+        quaternion = np.empty((m, 4))
+        linear = np.empty((m, 3))
+        angular = np.empty((m, 3))
+        for i, body in enumerate(self.body_ids):
+            position[i], quaternion[i] = client.getBasePositionAndOrientation(body)
+            linear[i], angular[i] = client.getBaseVelocity(body)
+        pose = np.column_stack([position[:, :2], yaw_from_quaternion(quaternion)])
+        return RobotStates(pose=pose, velocity=linear[:, :2], omega=angular[:, 2])
+
+    def actuate(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Command wheel velocities for (v, ω); returns the (left, right) wheel speeds sent."""
+        m = len(self.body_ids)
+        v = np.asarray(v, dtype=float)
+        omega = np.asarray(omega, dtype=float)
+        if v.shape != (m,) or omega.shape != (m,):
+            raise ValueError(f"v and omega must have shape ({m},), got {v.shape} and {omega.shape}")
+        if not (np.isfinite(v).all() and np.isfinite(omega).all()):
+            raise ValueError("v and omega must be finite")
+        left, right = wheel_speeds(v, omega, self.geometry, self.max_wheel_speed_rad_s)
+        self.set_wheel_speeds(left, right)
+        return left, right
+
+    def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
+        """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
+        client = self._client
+        for body, wl, wr in zip(self.body_ids, left_rad_s.tolist(), right_rad_s.tolist()):
+            client.setJointMotorControlArray(
+                body,
+                self._wheel_joints,
+                client.VELOCITY_CONTROL,
+                targetVelocities=[wl, wr],
+                forces=self._wheel_forces,
+            )
