@@ -1,0 +1,301 @@
+"""The PyBullet world: URDF differential-drive robots on a plane, a shared payload, obstacles.
+
+It implements ``testbed.worlds.World``. Each world owns one ``BulletClient`` (its own physics
+server), so several worlds can live in one process, or one per worker.
+
+Engine settings are fixed and set in one place, ``ENGINE``, so every run of every scenario
+integrates the same way:
+
+- fixed time step 1 / physics_hz, no sub-stepping: the control period is an exact integer
+  number of physics steps;
+- ``deterministicOverlappingPairs=1``: the broadphase pair order does not depend on memory
+  layout, so the same construction and commands give bitwise-identical trajectories;
+- sleeping disabled on every body: a robot at rest must still answer a command at once;
+- no linear or angular velocity damping (PyBullet's default 0.04 on each body is not a
+  property of the robot);
+- friction: PyBullet multiplies the two bodies' coefficients; the ground is 1.0, so each
+  link's URDF ``<contact>`` coefficient is the one that acts on the ground.
+
+A carried payload is *dropped* when it is no longer resting level on the decks:
+``payload_dropped()`` is True once its centre is more than ``drop_height_tolerance_m`` below
+deck height plus half its thickness, or it is tilted more than ``drop_tilt_rad``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from testbed.robot import Fleet, RobotGeometry, read_geometry, robot_urdf_path
+from testbed.worlds import RobotStates
+
+GRAVITY_M_S2 = 9.81
+GROUND_FRICTION = 1.0
+OBSTACLE_HEIGHT_M = 0.5
+
+# One place for the engine; see the module docstring for why each is set.
+ENGINE = dict(
+    numSolverIterations=50,
+    numSubSteps=0,
+    deterministicOverlappingPairs=1,
+    enableConeFriction=1,
+)
+
+
+class DisplayUnavailableError(RuntimeError):
+    """A GUI world was asked for on a machine without a display."""
+
+
+@dataclass(frozen=True)
+class PayloadSpec:
+    """The shared box.
+
+    mode: 'carry' (resting on the robots' decks) or 'push' (on the ground, pushed).
+    size_m: (3,) full extents along the box's x, y, z.
+    mass_kg, friction: its mass and its lateral friction coefficient (with the ground, the
+        decks: PyBullet multiplies the two coefficients in a contact).
+    x_m, y_m, yaw_rad: where its centre starts, in the plane.
+    """
+
+    mode: str
+    size_m: tuple[float, float, float]
+    mass_kg: float
+    friction: float
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+    def __post_init__(self):
+        if self.mode not in ("carry", "push"):
+            raise ValueError(f"payload mode must be 'carry' or 'push', got {self.mode!r}")
+        if len(self.size_m) != 3 or min(self.size_m) <= 0:
+            raise ValueError(f"payload size_m must be three positive extents, got {self.size_m}")
+        if self.mass_kg <= 0:
+            raise ValueError(f"payload mass_kg must be positive, got {self.mass_kg}")
+
+
+def _yaw_quaternion(yaw_rad: np.ndarray) -> np.ndarray:
+    half = 0.5 * np.asarray(yaw_rad, dtype=float)
+    zeros = np.zeros_like(half)
+    return np.stack([zeros, zeros, np.sin(half), np.cos(half)], axis=-1)
+
+
+class BulletWorld:
+    """Robots, payload and obstacles in their own PyBullet physics server."""
+
+    def __init__(
+        self,
+        *,
+        start_pose: np.ndarray,
+        physics_hz: int = 240,
+        control_hz: int = 48,
+        payload: PayloadSpec | None = None,
+        obstacles: list[tuple[float, float, float]] = (),
+        gui: bool = False,
+        max_wheel_speed_rad_s: float = 20.0,
+        motor_torque_n_m: float = 1.0,
+        deck_friction_torque_n_m: float = 0.005,
+        settle_s: float = 0.5,
+        drop_height_tolerance_m: float = 0.02,
+        drop_tilt_rad: float = 0.2,
+    ):
+        start_pose = np.array(start_pose, dtype=float).reshape(-1, 3)
+        if physics_hz <= 0 or control_hz <= 0 or physics_hz % control_hz != 0:
+            raise ValueError(
+                f"control_hz ({control_hz}) must be a positive divisor of physics_hz ({physics_hz})"
+            )
+        self.num_robots = start_pose.shape[0]
+        self.physics_hz = int(physics_hz)
+        self.control_hz = int(control_hz)
+        self.control_dt = 1.0 / control_hz
+        self.steps_per_control = physics_hz // control_hz
+        self.drop_height_tolerance_m = float(drop_height_tolerance_m)
+        self.drop_tilt_rad = float(drop_tilt_rad)
+        self.payload_spec = payload
+
+        if gui and not os.environ.get("DISPLAY"):
+            raise DisplayUnavailableError("gui=True needs a display, and DISPLAY is not set")
+        self.client = BulletClient(pybullet.GUI if gui else pybullet.DIRECT)
+        client = self.client
+        client.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, **ENGINE)
+        client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
+
+        urdf = robot_urdf_path()
+        self.geometry: RobotGeometry = read_geometry(urdf)
+        geometry = self.geometry
+
+        plane_shape = client.createCollisionShape(client.GEOM_PLANE)
+        self.plane_id = client.createMultiBody(0.0, plane_shape)
+        client.changeDynamics(self.plane_id, -1, lateralFriction=GROUND_FRICTION)
+
+        self.robot_ids = []
+        for x, y, yaw in start_pose:
+            body = client.loadURDF(
+                str(urdf),
+                basePosition=[x, y, geometry.base_height_m],
+                baseOrientation=_yaw_quaternion(yaw).tolist(),
+                flags=client.URDF_USE_INERTIA_FROM_FILE | client.URDF_USE_IMPLICIT_CYLINDER,
+            )
+            self.robot_ids.append(body)
+        # Base COM height at rest: resetBasePositionAndOrientation places the COM, not the
+        # URDF link frame.
+        self._robot_com_z = client.getBasePositionAndOrientation(self.robot_ids[0])[0][2]
+        self.fleet = Fleet(
+            client,
+            self.robot_ids,
+            geometry,
+            max_wheel_speed_rad_s=max_wheel_speed_rad_s,
+            motor_torque_n_m=motor_torque_n_m,
+            deck_friction_torque_n_m=deck_friction_torque_n_m,
+        )
+
+        self.payload_id = None if payload is None else self._add_payload(payload)
+        self.obstacle_ids = [self._add_obstacle(*o) for o in obstacles]
+
+        for body in self._dynamic_bodies():
+            client.changeDynamics(
+                body,
+                -1,
+                linearDamping=0.0,
+                angularDamping=0.0,
+                activationState=client.ACTIVATION_STATE_DISABLE_SLEEPING,
+            )
+        self._settle(settle_s)
+        self.step_count = 0
+
+    # -- construction -------------------------------------------------------------------
+
+    def _payload_rest_z(self, spec: PayloadSpec) -> float:
+        half = 0.5 * spec.size_m[2]
+        return (self.geometry.deck_height_m if spec.mode == "carry" else 0.0) + half
+
+    def _add_payload(self, spec: PayloadSpec) -> int:
+        client = self.client
+        half = [0.5 * s for s in spec.size_m]
+        shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
+        visual = client.createVisualShape(
+            client.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.65, 0.35, 1.0]
+        )
+        body = client.createMultiBody(
+            spec.mass_kg,
+            shape,
+            visual,
+            basePosition=[spec.x_m, spec.y_m, self._payload_rest_z(spec)],
+            baseOrientation=_yaw_quaternion(spec.yaw_rad).tolist(),
+        )
+        client.changeDynamics(
+            body, -1, lateralFriction=spec.friction, spinningFriction=0.0, rollingFriction=0.0
+        )
+        return body
+
+    def _add_obstacle(self, x_m: float, y_m: float, radius_m: float) -> int:
+        client = self.client
+        shape = client.createCollisionShape(
+            client.GEOM_CYLINDER, radius=radius_m, height=OBSTACLE_HEIGHT_M
+        )
+        visual = client.createVisualShape(
+            client.GEOM_CYLINDER,
+            radius=radius_m,
+            length=OBSTACLE_HEIGHT_M,
+            rgbaColor=[0.6, 0.2, 0.2, 1.0],
+        )
+        return client.createMultiBody(
+            0.0, shape, visual, basePosition=[x_m, y_m, 0.5 * OBSTACLE_HEIGHT_M]
+        )
+
+    def _dynamic_bodies(self) -> list[int]:
+        return self.robot_ids + ([] if self.payload_id is None else [self.payload_id])
+
+    def _settle(self, settle_s: float) -> None:
+        """Let the payload come to rest on the decks (or ground) with the motors holding still."""
+        for _ in range(int(round(settle_s * self.physics_hz))):
+            self.client.stepSimulation()
+
+    # -- World interface ----------------------------------------------------------------
+
+    def sense(self) -> RobotStates:
+        return self.fleet.sense()
+
+    def actuate(self, v: np.ndarray, omega: np.ndarray, target: np.ndarray | None = None) -> None:
+        self.fleet.actuate(v, omega)
+
+    def advance(self) -> None:
+        step = self.client.stepSimulation
+        for _ in range(self.steps_per_control):
+            step()
+        self.step_count += self.steps_per_control
+
+    def payload_pose(self) -> np.ndarray | None:
+        if self.payload_id is None:
+            return None
+        position, quaternion = self.client.getBasePositionAndOrientation(self.payload_id)
+        return np.array(position + quaternion)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.disconnect()
+            self.client = None
+
+    # -- beyond the interface -----------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since construction finished (settling excluded)."""
+        return self.step_count / self.physics_hz
+
+    def set_state(self, robot_pose: np.ndarray, payload_pose: np.ndarray | None = None) -> None:
+        """Teleport robots to (m, 3) planar poses and the payload to a (7,) pose; zero velocities.
+
+        For replay: the bodies are placed, not simulated there.
+        """
+        client = self.client
+        robot_pose = np.asarray(robot_pose, dtype=float).reshape(self.num_robots, 3)
+        quaternions = _yaw_quaternion(robot_pose[:, 2])
+        for body, (x, y, _), q in zip(self.robot_ids, robot_pose, quaternions):
+            client.resetBasePositionAndOrientation(body, [x, y, self._robot_com_z], q.tolist())
+            client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        if payload_pose is not None:
+            if self.payload_id is None:
+                raise ValueError("this world has no payload to place")
+            payload_pose = np.asarray(payload_pose, dtype=float)
+            client.resetBasePositionAndOrientation(
+                self.payload_id, payload_pose[:3].tolist(), payload_pose[3:].tolist()
+            )
+            client.resetBaseVelocity(self.payload_id, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+    def payload_contacts(self) -> np.ndarray:
+        """(m,) bool: robot i touched the payload (any link) in the last physics step.
+
+        Contact is the deck when carrying and the bumper when pushing. The contacts are those
+        of the last ``stepSimulation``; a ``set_state`` teleport does not update them.
+        """
+        touching = np.zeros(self.num_robots, dtype=bool)
+        if self.payload_id is None:
+            return touching
+        index = {body: i for i, body in enumerate(self.robot_ids)}
+        for contact in self.client.getContactPoints(bodyA=self.payload_id):
+            i = index.get(contact[2])
+            if i is not None:
+                touching[i] = True
+        return touching
+
+    def payload_tilt_rad(self) -> float:
+        """Angle between the payload's z axis and the world z axis."""
+        pose = self.payload_pose()
+        if pose is None:
+            raise ValueError("this world has no payload")
+        x, y, _, _ = pose[3:]
+        # z component of the body z axis, R[2, 2] = 1 - 2 (x² + y²)
+        return float(np.arccos(np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0)))
+
+    def payload_dropped(self) -> bool:
+        """A carried payload has fallen off or is sliding off the decks (see module docstring)."""
+        spec = self.payload_spec
+        if spec is None or spec.mode != "carry":
+            return False
+        low = self.payload_pose()[2] < self._payload_rest_z(spec) - self.drop_height_tolerance_m
+        return bool(low or self.payload_tilt_rad() > self.drop_tilt_rad)

@@ -1,0 +1,229 @@
+"""The robot model: geometry read by name, physically consistent URDF, clean load, wheel mapping."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pybullet
+import pytest
+from pybullet_utils.bullet_client import BulletClient
+
+from testbed.bullet_world import BulletWorld
+from testbed.robot import (
+    LEFT_WHEEL_JOINT,
+    RIGHT_WHEEL_JOINT,
+    read_geometry,
+    robot_urdf_path,
+    wheel_speeds,
+    yaw_from_quaternion,
+)
+
+GEOMETRY = read_geometry(robot_urdf_path())
+
+
+# -- geometry -------------------------------------------------------------------------------
+
+
+def test_geometry_is_the_documented_robot():
+    g = GEOMETRY
+    assert (g.wheel_radius_m, g.track_width_m, g.body_radius_m) == pytest.approx((0.05, 0.20, 0.15))
+    assert (g.base_height_m, g.deck_height_m, g.deck_radius_m) == pytest.approx((0.05, 0.12, 0.12))
+    assert g.mass_kg == pytest.approx(2.8)
+    # A plate on the decks must clear the wheel tops.
+    assert g.deck_height_m > g.base_height_m + g.wheel_radius_m
+
+
+def test_geometry_is_read_by_name_not_by_xml_order(tmp_path):
+    tree = ET.parse(robot_urdf_path())
+    root = tree.getroot()
+    children = list(root)
+    for child in children:
+        root.remove(child)
+    for child in reversed(children):  # every joint before every link, wheels swapped
+        root.append(child)
+    # An extra, unrelated joint with a wheel-like origin must not be mistaken for a wheel.
+    ET.SubElement(root, "link", name="antenna")
+    decoy = ET.SubElement(root, "joint", name="antenna_joint", type="fixed")
+    ET.SubElement(decoy, "parent", link="base_link")
+    ET.SubElement(decoy, "child", link="antenna")
+    ET.SubElement(decoy, "origin", xyz="0 0.5 0")
+    path = tmp_path / "reordered.urdf"
+    tree.write(path)
+    assert read_geometry(path) == GEOMETRY
+
+
+def test_missing_wheel_joint_is_named(tmp_path):
+    text = robot_urdf_path().read_text().replace(LEFT_WHEEL_JOINT, "port_wheel_joint")
+    path = tmp_path / "renamed.urdf"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=LEFT_WHEEL_JOINT):
+        read_geometry(path)
+
+
+def test_geometry_agrees_with_what_pybullet_loads():
+    client = BulletClient(pybullet.DIRECT)
+    body = client.loadURDF(str(robot_urdf_path()), flags=client.URDF_USE_INERTIA_FROM_FILE)
+    joints = {
+        client.getJointInfo(body, j)[1].decode(): j for j in range(client.getNumJoints(body))
+    }
+    axles = [
+        np.array(client.getJointInfo(body, joints[name])[14])  # parent frame position
+        for name in (LEFT_WHEEL_JOINT, RIGHT_WHEEL_JOINT)
+    ]
+    assert np.linalg.norm(axles[0] - axles[1]) == pytest.approx(GEOMETRY.track_width_m)
+    wheel_shape = client.getCollisionShapeData(body, joints[LEFT_WHEEL_JOINT])[0]
+    assert wheel_shape[3][0] == pytest.approx(GEOMETRY.wheel_radius_m)  # sphere radius
+    links = [-1] + list(joints.values())
+    total_mass = sum(client.getDynamicsInfo(body, link)[0] for link in links)
+    assert total_mass == pytest.approx(GEOMETRY.mass_kg)
+    client.disconnect()
+
+
+def _rotation_rpy(rpy):
+    r, p, y = rpy
+    rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _primitive_inertia(shape, mass):
+    if shape.tag == "sphere":
+        return np.eye(3) * 0.4 * mass * float(shape.get("radius")) ** 2
+    if shape.tag == "cylinder":
+        r, h = float(shape.get("radius")), float(shape.get("length"))
+        across = mass * (3 * r * r + h * h) / 12
+        return np.diag([across, across, 0.5 * mass * r * r])
+    x, y, z = (float(s) for s in shape.get("size").split())
+    return mass / 12 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])
+
+
+def test_every_inertia_is_the_closed_form_of_the_links_body():
+    root = ET.parse(robot_urdf_path()).getroot()
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        mass = float(inertial.find("mass").get("value"))
+        body = link.find("visual")  # the first visual is the link's body
+        rotation = _rotation_rpy([float(a) for a in body.find("origin").get("rpy").split()])
+        expected = rotation @ _primitive_inertia(body.find("geometry")[0], mass) @ rotation.T
+        given = inertial.find("inertia").attrib
+        tensor = np.array(
+            [[float(given.get(f"i{a}{b}", given.get(f"i{b}{a}"))) for b in "xyz"] for a in "xyz"]
+        )
+        np.testing.assert_allclose(tensor, expected, rtol=1e-4, atol=1e-9, err_msg=link.get("name"))
+        centre = inertial.find("origin").get("xyz")
+        assert centre == body.find("origin").get("xyz"), link.get("name")
+
+
+_CAPTURE_LOAD = textwrap.dedent(
+    """
+    import os, sys
+    with open(sys.argv[2], "wb") as capture:
+        os.dup2(capture.fileno(), 1)  # the C library writes to the descriptors, not sys.stdout
+        os.dup2(capture.fileno(), 2)
+    if sys.argv[1] == "world":
+        from testbed.bullet_world import BulletWorld, PayloadSpec
+        plate = PayloadSpec("carry", (1.4, 1.4, 0.05), 2.0, 1.0, 0.5, 0.3)
+        BulletWorld(start_pose=[[0, 0, 0], [1, 0, 0], [0.5, 0.87, 0]], payload=plate,
+                    obstacles=[(3.0, 3.0, 0.2)], settle_s=0.1).close()
+    else:
+        import pybullet
+        pybullet.connect(pybullet.DIRECT)
+        pybullet.loadURDF(sys.argv[1])
+    """
+)
+
+
+def test_loading_prints_no_inertia_warning(tmp_path):
+    """Capture the C-level output of a fresh process while it builds a world with every body.
+
+    The same capture of a URDF without <inertial> must show the warning, or the check proves
+    nothing.
+    """
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(
+        '<robot name="bare"><link name="a"><collision><geometry>'
+        '<box size="0.1 0.1 0.1"/></geometry></collision></link></robot>'
+    )
+
+    def captured(what: str, name: str) -> str:
+        out = tmp_path / f"{name}.txt"
+        subprocess.run([sys.executable, "-c", _CAPTURE_LOAD, what, str(out)], check=True)
+        return out.read_text(errors="replace").lower()
+
+    assert "inertia" in captured(str(bare), "bare")
+    text = captured("world", "world")
+    assert "inertia" not in text
+    assert "warning" not in text
+
+
+# -- actuation ------------------------------------------------------------------------------
+
+
+def test_wheel_speed_saturation_keeps_the_curvature():
+    v = np.array([0.2, 3.0, 0.0, -2.0])
+    omega = np.array([0.5, 1.0, 40.0, 0.3])
+    limit = 20.0
+    left, right = wheel_speeds(v, omega, GEOMETRY, limit)
+    assert np.max(np.abs([left, right])) <= limit + 1e-12
+    r, b = GEOMETRY.wheel_radius_m, GEOMETRY.track_width_m
+    v_out = 0.5 * r * (left + right)
+    omega_out = r * (right - left) / b
+    # Same arc: (v, ω) scaled by one positive factor per robot, ≤ 1.
+    scale = np.hypot(v_out, omega_out) / np.hypot(v, omega)
+    np.testing.assert_allclose(v_out, scale * v, atol=1e-12)
+    np.testing.assert_allclose(omega_out, scale * omega, atol=1e-12)
+    assert scale[0] == pytest.approx(1.0)  # within the limit: untouched
+    assert np.all(scale[1:] < 1.0)
+
+
+@pytest.mark.parametrize("v, omega", [(0.3, 0.0), (0.2, 0.5), (0.0, 1.0), (0.5, -1.0), (0.1, 2.0)])
+def test_commanded_unicycle_speeds_are_driven(v, omega):
+    world = BulletWorld(start_pose=[[0.0, 0.0, 0.3]])
+    for _ in range(world.control_hz):  # 1 s
+        world.actuate(np.array([v]), np.array([omega]), None)
+        world.advance()
+    state = world.sense()
+    heading = state.pose[0, 2]
+    forward = state.velocity[0] @ [np.cos(heading), np.sin(heading)]
+    sideways = state.velocity[0] @ [-np.sin(heading), np.cos(heading)]
+    world.close()
+    assert forward == pytest.approx(v, rel=0.05, abs=0.005)
+    assert state.omega[0] == pytest.approx(omega, rel=0.05, abs=0.005)
+    assert abs(sideways) < 0.005  # no skidding
+
+
+def test_wheel_speed_limit_slows_the_arc_without_bending_it():
+    world = BulletWorld(start_pose=[[0.0, 0.0, 0.0]], max_wheel_speed_rad_s=10.0)
+    v, omega = 1.0, 2.0  # needs (1 + 0.2) / 0.05 = 24 rad/s on the right wheel
+    for _ in range(world.control_hz):
+        world.actuate(np.array([v]), np.array([omega]), None)
+        world.advance()
+    state = world.sense()
+    world.close()
+    heading = state.pose[0, 2]
+    forward = state.velocity[0] @ [np.cos(heading), np.sin(heading)]
+    half_track, radius = 0.5 * GEOMETRY.track_width_m, GEOMETRY.wheel_radius_m
+    right_wheel = (forward + half_track * state.omega[0]) / radius
+    assert right_wheel == pytest.approx(10.0, rel=0.02)
+    assert state.omega[0] / forward == pytest.approx(omega / v, rel=0.02)
+
+
+def test_bad_commands_are_refused():
+    world = BulletWorld(start_pose=[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], settle_s=0.0)
+    with pytest.raises(ValueError, match="shape"):
+        world.actuate(np.zeros(3), np.zeros(3), None)
+    with pytest.raises(ValueError, match="finite"):
+        world.actuate(np.array([0.1, np.nan]), np.zeros(2), None)
+    world.close()
+
+
+def test_yaw_from_quaternion_inverts_a_yaw_rotation():
+    yaw = np.linspace(-3.1, 3.1, 13)
+    zero = np.zeros_like(yaw)
+    quaternion = np.column_stack([zero, zero, np.sin(yaw / 2), np.cos(yaw / 2)])
+    np.testing.assert_allclose(yaw_from_quaternion(quaternion), yaw, atol=1e-12)
