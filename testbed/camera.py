@@ -18,8 +18,9 @@ Renderers: ``tiny`` is PyBullet's CPU TinyRenderer; ``egl`` is the EGL plugin
 
 - it must be loaded before any body is created: bodies that exist when it loads are not
   converted to its renderer and never appear in its images;
-- a URDF or ``createVisualShape`` *plane* visual crashes the process (segfault) once the plugin
-  is loaded: give the ground a thin box visual instead;
+- a plane crashes the process (segfault, at body creation) once the plugin is loaded, both as a
+  URDF or ``createVisualShape`` plane visual and as a ``GEOM_PLANE`` collision shape without a
+  visual (the plugin then draws the collision shape): give the ground a thin box visual;
 - once loaded it renders every ``getCameraImage`` of that client, whatever ``renderer=`` says;
 - render from the thread that loaded it (bullet3 issue #4477: other threads segfault);
 - light direction and the ``shadow`` argument are ignored, so shading differs from tiny; the

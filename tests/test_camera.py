@@ -9,6 +9,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from testbed import camera as camera_module
+from testbed import overlay
 from testbed.camera import Camera, FollowSmoother, Renderer
 
 SPHERES = {  # world centre (m) → BGR colour of a small sphere
@@ -193,3 +194,54 @@ def test_follow_smoother_lags_a_moving_target_by_its_time_constant(dt_s):
     for t in times:
         value = smoother.update(velocity * t, dt_s=dt_s)
     np.testing.assert_allclose(value, velocity * (times[-1] - tau), atol=1e-6)
+
+
+def test_ground_circle_overlay_has_the_projected_world_radius():
+    height_m, radius_m, center = 4.0, 0.8, (0.7, -0.3)
+    camera = Camera.fixed((0.0, 0.0, height_m), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0))
+    image = np.zeros((480, 640, 3), np.uint8)
+    overlay.draw_ground_circles(image, camera, [center], radius_m, (255, 255, 255))
+    rows, cols = np.nonzero(image[..., 0] > 128)
+    centre_px, _ = camera.project([(*center, 0.0)])
+    distance = np.hypot(cols - centre_px[0, 0], rows - centre_px[0, 1])
+    expected_px = camera.focal_px * radius_m / height_m  # 83.1 px
+    assert len(distance) > 400  # the whole circle, not a few samples
+    assert np.median(distance) == pytest.approx(expected_px, abs=0.5)
+    assert np.abs(distance - expected_px).max() < 1.5
+
+
+def test_overlay_items_are_drawn_only_when_given_and_switched_on():
+    camera = Camera.top((-2, -2, 2, 2))
+    data = dict(reference_path=[(-1.5, -1.5), (0, 0), (1.5, 1.0)], virtual_leader=(0.2, 0.1),
+                robot_xy=[(0.5, 0.0), (-0.5, 0.0), (0.0, 0.6)],
+                reference_xy=[(0.6, 0.1), (-0.4, 0.1), (0.1, 0.7)],
+                formation_edges=[(0, 1), (1, 2), (2, 0)], obstacle_xy=[(1.0, -1.0)],
+                obstacle_radius_m=0.4, text="t = 1.00 s")
+    everything = overlay.draw_overlays(np.zeros((480, 640, 3), np.uint8), camera, **data)
+    nothing = overlay.draw_overlays(
+        np.zeros((480, 640, 3), np.uint8), camera, **data,
+        style=overlay.OverlayStyle(reference_path=False, virtual_leader=False, tracking=False,
+                                   formation_edges=False, obstacle_circles=False, text=False))
+    assert everything.any() and not nothing.any()
+    leader_only = overlay.draw_overlays(np.zeros((480, 640, 3), np.uint8), camera,
+                                        virtual_leader=data["virtual_leader"])
+    leader_px, _ = camera.project([(0.2, 0.1, 0.0)])
+    rows, cols = np.nonzero(leader_only.any(axis=2))
+    np.testing.assert_allclose([cols.mean(), rows.mean()], leader_px[0], atol=1.0)
+
+
+def test_polyline_is_cut_where_it_passes_behind_the_camera():
+    camera = Camera.fixed((0.0, 0.0, 0.5), (1.0, 0.0, 0.5))
+    image = np.zeros((480, 640, 3), np.uint8)
+    path = [(3.0, -1.0, 0.0), (3.0, 1.0, 0.0), (-3.0, 1.0, 0.0), (-3.0, -1.0, 0.0)]
+    overlay.draw_polyline(image, camera, path, (255, 255, 255), thickness=1)  # first leg only
+    rows, cols = np.nonzero(image[..., 0])
+    ends, _ = camera.project(path[:2])
+    assert cols.min() >= ends[:, 0].min() - 2 and cols.max() <= ends[:, 0].max() + 2
+    assert np.ptp(rows) <= 4  # one horizontal leg, nothing drawn from the points behind
+
+
+def test_edges_with_bad_indices_are_refused():
+    with pytest.raises(ValueError, match="edge indices"):
+        overlay.draw_edges(np.zeros((10, 10, 3), np.uint8), Camera.top((0, 0, 1, 1)),
+                           [(0, 0), (1, 1)], [(0, 2)], (255, 255, 255))
