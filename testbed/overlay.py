@@ -136,12 +136,16 @@ def draw_ground_circles(image, camera, centers_xy, radii_m, color, thickness=1, 
 
 
 def draw_text(image, text, origin_px=(10, 24), color=(255, 255, 255), scale=0.6, thickness=1):
-    """A line of text at ``origin_px`` (baseline left, pixels), with a dark outline so it reads
-    on any background."""
-    origin = tuple(int(v) for v in origin_px)
-    cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), thickness + 2,
-                cv2.LINE_AA)
-    cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, color, thickness,
+    """A line of text at ``origin_px`` (baseline left, pixels) on a dark box, so it reads on
+    any background. (An outline drawn thicker would not do: OpenCV's glyph advance grows with
+    the stroke thickness, so the outline and the text drift apart.)"""
+    x, y = (int(v) for v in origin_px)
+    (width, height), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
+    pad = 4
+    top, bottom = max(y - height - pad, 0), min(y + baseline + pad, image.shape[0])
+    left, right = max(x - pad, 0), min(x + width + pad, image.shape[1])
+    image[top:bottom, left:right] = image[top:bottom, left:right] // 3
+    cv2.putText(image, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, color, thickness,
                 cv2.LINE_AA)
     return image
 
