@@ -3,28 +3,38 @@
 It implements ``testbed.worlds.World``. Each world owns one ``BulletClient`` (its own physics
 server), so several worlds can live in one process, or one per worker.
 
-Engine settings are fixed and set in one place, ``ENGINE``, so every run of every scenario
-integrates the same way:
+Engine settings are fixed, in one place (``ENGINE``, ``URDF_FLAGS``, ``BODY_DYNAMICS`` below),
+so every run of every scenario integrates the same way:
 
-- fixed time step 1 / physics_hz, no sub-stepping: the control period is an exact integer
+- fixed time step 1 / physics_hz, no sub-stepping: a control period is an exact integer
   number of physics steps;
+- 50 solver iterations (PyBullet's default; the solver stops earlier once its residual is
+  small, about 26 iterations a step here). At 10 the robots creep while standing still;
 - ``deterministicOverlappingPairs=1``: the broadphase pair order does not depend on memory
   layout, so the same construction and commands give bitwise-identical trajectories;
-- sleeping disabled on every body: a robot at rest must still answer a command at once;
-- no linear or angular velocity damping (PyBullet's default 0.04 on each body is not a
-  property of the robot);
+- cone friction (not the pyramid approximation), isotropic: the ball wheels give the
+  unicycle kinematics exactly (see ``urdf/diff_drive.urdf``), so no anisotropic friction is
+  needed to stop sideways skid;
 - friction: PyBullet multiplies the two bodies' coefficients; the ground is 1.0, so each
-  link's URDF ``<contact>`` coefficient is the one that acts on the ground.
+  link's URDF ``<contact>`` coefficient is the one that acts on the ground;
+- inertia from the URDF (PyBullet otherwise recomputes it from the collision shapes) and
+  implicit cylinders (otherwise URDF cylinders become faceted convex hulls);
+- sleeping disabled on every body: a robot at rest must answer a command at once;
+- no velocity damping (PyBullet's default 0.04 per body is not a property of the robot).
+
+After construction the world has settled for ``settle_s`` with the motors holding still, so
+a carried payload has come to rest on the decks; ``time_s`` counts from there.
 
 A carried payload is *dropped* when it is no longer resting level on the decks:
 ``payload_dropped()`` is True once its centre is more than ``drop_height_tolerance_m`` below
-deck height plus half its thickness, or it is tilted more than ``drop_tilt_rad``.
+deck height plus half its thickness, or it is tilted more than ``drop_tilt_rad``. A pushed
+payload is never dropped; ``payload_contacts()`` tells which robots are on it.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet
@@ -37,12 +47,18 @@ GRAVITY_M_S2 = 9.81
 GROUND_FRICTION = 1.0
 OBSTACLE_HEIGHT_M = 0.5
 
-# One place for the engine; see the module docstring for why each is set.
+# The engine, in one place; the module docstring says why each is set.
 ENGINE = dict(
     numSolverIterations=50,
     numSubSteps=0,
     deterministicOverlappingPairs=1,
     enableConeFriction=1,
+)
+URDF_FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE | pybullet.URDF_USE_IMPLICIT_CYLINDER
+BODY_DYNAMICS = dict(
+    linearDamping=0.0,
+    angularDamping=0.0,
+    activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
 )
 
 
@@ -85,7 +101,23 @@ def _yaw_quaternion(yaw_rad: np.ndarray) -> np.ndarray:
 
 
 class BulletWorld:
-    """Robots, payload and obstacles in their own PyBullet physics server."""
+    """Robots, payload and obstacles in their own PyBullet physics server.
+
+    start_pose: (m, 3) x_m, y_m, heading_rad of each robot, standing on the ground.
+    physics_hz, control_hz: physics step rate and control rate; control_hz must divide
+        physics_hz, and ``advance()`` runs physics_hz / control_hz steps.
+    payload: the shared box, or None. When carrying, it starts resting on the decks centred at
+        (x_m, y_m); the robots must be under it.
+    obstacles: static cylinders (x_m, y_m, radius_m), 0.5 m tall.
+    gui: open PyBullet's window (needs DISPLAY; else ``DisplayUnavailableError``).
+    max_wheel_speed_rad_s, motor_torque_n_m: wheel motor limits (speed saturation keeps the
+        commanded curvature; see ``testbed.robot.wheel_speeds``).
+    deck_friction_torque_n_m: bearing friction of the passive turntable under each deck.
+    settle_s: simulated time spent at construction letting everything come to rest.
+    drop_height_tolerance_m, drop_tilt_rad: when a carried payload counts as dropped.
+
+    Body ids: ``plane_id``, ``robot_ids`` (m,), ``payload_id`` (or None), ``obstacle_ids``.
+    """
 
     def __init__(
         self,
@@ -103,7 +135,11 @@ class BulletWorld:
         drop_height_tolerance_m: float = 0.02,
         drop_tilt_rad: float = 0.2,
     ):
-        start_pose = np.array(start_pose, dtype=float).reshape(-1, 3)
+        start_pose = np.array(start_pose, dtype=float)
+        if start_pose.ndim != 2 or start_pose.shape[1] != 3 or len(start_pose) == 0:
+            raise ValueError(f"start_pose must have shape (m, 3), got {start_pose.shape}")
+        if not np.isfinite(start_pose).all():
+            raise ValueError("start_pose must be finite")
         if physics_hz <= 0 or control_hz <= 0 or physics_hz % control_hz != 0:
             raise ValueError(
                 f"control_hz ({control_hz}) must be a positive divisor of physics_hz ({physics_hz})"
@@ -138,9 +174,10 @@ class BulletWorld:
                 str(urdf),
                 basePosition=[x, y, geometry.base_height_m],
                 baseOrientation=_yaw_quaternion(yaw).tolist(),
-                flags=client.URDF_USE_INERTIA_FROM_FILE | client.URDF_USE_IMPLICIT_CYLINDER,
+                flags=URDF_FLAGS,
             )
             self.robot_ids.append(body)
+        self._robot_index = {body: i for i, body in enumerate(self.robot_ids)}
         # Base COM height at rest: resetBasePositionAndOrientation places the COM, not the
         # URDF link frame.
         self._robot_com_z = client.getBasePositionAndOrientation(self.robot_ids[0])[0][2]
@@ -157,13 +194,7 @@ class BulletWorld:
         self.obstacle_ids = [self._add_obstacle(*o) for o in obstacles]
 
         for body in self._dynamic_bodies():
-            client.changeDynamics(
-                body,
-                -1,
-                linearDamping=0.0,
-                angularDamping=0.0,
-                activationState=client.ACTIVATION_STATE_DISABLE_SLEEPING,
-            )
+            client.changeDynamics(body, -1, **BODY_DYNAMICS)
         self._settle(settle_s)
         self.step_count = 0
 
@@ -240,6 +271,12 @@ class BulletWorld:
             self.client.disconnect()
             self.client = None
 
+    def __enter__(self) -> BulletWorld:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
     # -- beyond the interface -----------------------------------------------------------
 
     @property
@@ -276,9 +313,8 @@ class BulletWorld:
         touching = np.zeros(self.num_robots, dtype=bool)
         if self.payload_id is None:
             return touching
-        index = {body: i for i, body in enumerate(self.robot_ids)}
         for contact in self.client.getContactPoints(bodyA=self.payload_id):
-            i = index.get(contact[2])
+            i = self._robot_index.get(contact[2])
             if i is not None:
                 touching[i] = True
         return touching

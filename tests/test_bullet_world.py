@@ -52,6 +52,11 @@ def test_control_rate_must_divide_physics_rate():
         BulletWorld(start_pose=[[0.0, 0.0, 0.0]], physics_hz=240, control_hz=50)
 
 
+def test_start_pose_must_be_m_by_3():
+    with pytest.raises(ValueError, match=r"\(m, 3\)"):
+        BulletWorld(start_pose=[0.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+
+
 def test_gui_without_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(DisplayUnavailableError, match="DISPLAY") as error:
