@@ -166,7 +166,8 @@ class Fleet:
     """Sensing and actuation of a set of robots loaded from the same URDF into one client.
 
     ``client`` is a ``pybullet_utils.bullet_client.BulletClient``; joint indices are looked up
-    by name once, here.
+    by name once, here. ``wheel_speeds_rad_s`` (m, 2) holds the (left, right) wheel speeds last
+    sent, after saturation.
     """
 
     def __init__(
@@ -188,6 +189,7 @@ class Fleet:
         self._wheel_joints = [joints[LEFT_WHEEL_JOINT], joints[RIGHT_WHEEL_JOINT]]
         self._deck_joint = joints[DECK_JOINT]
         self._wheel_forces = [self.motor_torque_n_m] * 2
+        self.wheel_speeds_rad_s = np.zeros((len(self.body_ids), 2))
         for body in self.body_ids:
             # The turntable is passive: a velocity motor towards zero with a small torque
             # limit stands in for its bearing friction.
@@ -236,6 +238,7 @@ class Fleet:
     def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
         """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
         client = self._client
+        self.wheel_speeds_rad_s = np.column_stack([left_rad_s, right_rad_s])
         for body, wl, wr in zip(self.body_ids, left_rad_s.tolist(), right_rad_s.tolist()):
             client.setJointMotorControlArray(
                 body,
