@@ -69,10 +69,12 @@ def _named(root: ET.Element, tag: str, name: str) -> ET.Element:
     return found[0]
 
 
-def _joint_origin(root: ET.Element, name: str, parent: str) -> np.ndarray:
+def _joint_origin(root: ET.Element, name: str, parent: str, child: str) -> np.ndarray:
+    """Origin of the named joint in its parent's frame, checking what it connects."""
     joint = _named(root, "joint", name)
-    if joint.find("parent").get("link") != parent:
-        raise ValueError(f"joint {name!r} must have parent link {parent!r}")
+    connects = (joint.find("parent").get("link"), joint.find("child").get("link"))
+    if connects != (parent, child):
+        raise ValueError(f"joint {name!r} must connect {parent!r} to {child!r}, not {connects}")
     origin = joint.find("origin")
     return _vector(None if origin is None else origin.get("xyz"))
 
@@ -111,13 +113,13 @@ def read_geometry(urdf_path: str | Path) -> RobotGeometry:
         raise ValueError(f"left and right wheel radii differ: {wheel_radius}")
     radius = wheel_radius[LEFT_WHEEL_LINK]
 
-    left_axle = _joint_origin(root, LEFT_WHEEL_JOINT, BASE_LINK)
-    right_axle = _joint_origin(root, RIGHT_WHEEL_JOINT, BASE_LINK)
+    left_axle = _joint_origin(root, LEFT_WHEEL_JOINT, BASE_LINK, LEFT_WHEEL_LINK)
+    right_axle = _joint_origin(root, RIGHT_WHEEL_JOINT, BASE_LINK, RIGHT_WHEEL_LINK)
     if not np.isclose(left_axle[2], right_axle[2]):
         raise ValueError("left and right wheel axles are at different heights")
     base_height = radius - left_axle[2]
 
-    deck_mount = _joint_origin(root, DECK_JOINT, BASE_LINK)
+    deck_mount = _joint_origin(root, DECK_JOINT, BASE_LINK, DECK_LINK)
     deck_disc, deck_offset = _collision(_named(root, "link", DECK_LINK))
     if deck_disc.tag != "cylinder":
         raise ValueError(f"link {DECK_LINK!r} collision must be a cylinder, is {deck_disc.tag}")
