@@ -23,9 +23,15 @@ Renderers: ``tiny`` is PyBullet's CPU TinyRenderer; ``egl`` is the EGL plugin
   visual (the plugin then draws the collision shape): give the ground a thin box visual;
 - once loaded it renders every ``getCameraImage`` of that client, whatever ``renderer=`` says;
 - render from the thread that loaded it (bullet3 issue #4477: other threads segfault);
-- light direction and the ``shadow`` argument are ignored, so shading differs from tiny; the
+- it ignores the ``shadow`` argument (it always draws its shadow map, whose edge can show as
+  a straight shading boundary across a large ground), so shading differs from tiny; the
   geometry agrees (TinyRenderer samples pixel corners, so its images sit about half a pixel
   right of and above EGL's, which follows the pixel-centre rule that ``project`` uses).
+
+Speed on this 2-core CPU-only machine (``benchmarks/bench_render.py``): TinyRenderer's time
+grows with the pixel count and doubles with shadows on, so ``Renderer`` turns them off by
+default; EGL on llvmpipe has a fixed cost of ~25 ms a frame, so tiny is faster at 320×240,
+they are even at 640×480, and EGL is twice as fast at 1280×720.
 """
 
 from __future__ import annotations
