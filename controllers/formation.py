@@ -1,0 +1,492 @@
+"""Formation constraint functions F (Definition II.1) and builders for common shapes.
+
+Every formation here is a sum of three kinds of term over the formation-frame positions
+x̃_i (relative to the virtual leader x0):
+
+* pair terms      w_e (‖x̃_i − x̃_j‖² − δ_e)²   over the edges e = (i, j) of a pair graph,
+* leader terms    τ_i (‖x̃_i‖² − r_i)²          (distance of robot i to the virtual leader),
+* anchor terms    κ_i ‖x̃_i − a_i‖²             (absolute position in the formation frame).
+
+The three forms of the paper are special cases, built by the constructors below:
+
+* ``rigid_body`` — §IV:  F = Σ_i Σ_{j≠i} τ_ij (‖x̃_i − x̃_j‖² − d_ij²)² + Σ_i τ_i (‖x̃_i‖² − d_i²)².
+  The double sum visits each unordered pair twice, so an edge carries w_e = 2 τ_ij. Example IV.1
+  (each pair once, weight 1) is therefore τ_ij = 1/2, τ_i = 1: see ``paper_triangle``.
+* ``polygon_chain`` — §II: F = Σ_{i=2}^m [(‖x_{i−1} − x_i‖² − d_i)² + (‖x_i‖² − r_i)²] + ‖x_1 − a_1‖²
+  (d_i, r_i are squared lengths in the paper; the constructor takes lengths and squares them).
+* ``absolute_position`` — §II: F = Σ_i ‖x̃_i − a_i‖² (fixes the orientation too).
+
+Everything is vectorized over robots and edges: one pass of numpy over arrays of edges, with
+``np.bincount`` scattering the edge contributions back onto robots.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class FormationError(ValueError):
+    """A formation that cannot be built: bad sizes, negative weights, unrealizable distances."""
+
+
+@dataclass(frozen=True)
+class FormationEvaluation:
+    """F, ∇F and a bound on the curvature of F at one configuration.
+
+    value: F(x̃).
+    gradient: (m, 2), row i is ∂F/∂x̃_i.
+    curvature: (m,) Gershgorin bound on the row sums of |Hessian| per robot, i.e. an upper
+        bound on ‖∂²F/∂x̃_i∂x̃‖; max over robots bounds the largest Hessian eigenvalue.
+    """
+
+    value: float
+    gradient: np.ndarray
+    curvature: np.ndarray
+
+
+class FormationConstraint:
+    """F(x̃) = Σ_e w_e (‖x̃_i − x̃_j‖² − δ_e)² + Σ_i τ_i (‖x̃_i‖² − r_i)² + Σ_i κ_i ‖x̃_i − a_i‖².
+
+    Build it with ``rigid_body``, ``absolute_position`` or ``polygon_chain`` (or the shape
+    builders ``regular_polygon``, ``line``, ``grid``, ``from_offsets``), which state the paper's
+    parameters; this class holds the expanded terms.
+
+    Args:
+        num_robots: m.
+        edges: (E, 2) int robot indices, i ≠ j.
+        edge_weight: (E,) w_e ≥ 0.
+        edge_sq_length: (E,) δ_e, squared target distance of each edge, m².
+        leader_weight: (m,) τ_i ≥ 0.
+        leader_sq_distance: (m,) r_i, squared target distance to the virtual leader, m².
+        anchor_weight: (m,) κ_i ≥ 0.
+        anchor: (m, 2) a_i, m.
+        offsets: (m, 2) one configuration with F = 0, if known (used to place robots at the
+            start and to draw the formation); None if the formation was given by distances only.
+    """
+
+    def __init__(
+        self,
+        num_robots: int,
+        *,
+        edges=None,
+        edge_weight=None,
+        edge_sq_length=None,
+        leader_weight=None,
+        leader_sq_distance=None,
+        anchor_weight=None,
+        anchor=None,
+        offsets=None,
+    ):
+        m = int(num_robots)
+        if m < 1:
+            raise FormationError(f"a formation needs at least one robot, got {m}")
+        self.num_robots = m
+        self.edges = np.zeros((0, 2), dtype=np.intp) if edges is None else np.asarray(edges, dtype=np.intp).reshape(-1, 2)
+        num_edges = len(self.edges)
+        self.edge_weight = _vector(edge_weight, num_edges, "edge_weight")
+        self.edge_sq_length = _vector(edge_sq_length, num_edges, "edge_sq_length")
+        self.leader_weight = _vector(leader_weight, m, "leader_weight")
+        self.leader_sq_distance = _vector(leader_sq_distance, m, "leader_sq_distance")
+        self.anchor_weight = _vector(anchor_weight, m, "anchor_weight")
+        self.anchor = np.zeros((m, 2)) if anchor is None else np.asarray(anchor, dtype=float).reshape(m, 2)
+        self.offsets = None if offsets is None else np.asarray(offsets, dtype=float).reshape(m, 2)
+
+        if num_edges and (self.edges.min() < 0 or self.edges.max() >= m):
+            raise FormationError(f"edge index out of range 0..{m - 1}")
+        if np.any(self.edges[:, 0] == self.edges[:, 1]):
+            i = int(self.edges[self.edges[:, 0] == self.edges[:, 1]][0, 0])
+            raise FormationError(f"edge ({i}, {i}) joins a robot to itself")
+        for name in ("edge_weight", "leader_weight", "anchor_weight", "edge_sq_length", "leader_sq_distance"):
+            values = getattr(self, name)
+            if not np.all(np.isfinite(values)):
+                raise FormationError(f"{name} must be finite")
+            if np.any(values < 0):
+                raise FormationError(f"{name} must be ≥ 0")
+        if not np.all(np.isfinite(self.anchor)):
+            raise FormationError("anchor must be finite")
+
+        # Drop zero-weight terms once, so the per-step evaluation only touches live terms.
+        live = self.edge_weight > 0
+        self._edges = self.edges[live]
+        self._w = self.edge_weight[live]
+        self._delta = self.edge_sq_length[live]
+        self._i = self._edges[:, 0]
+        self._j = self._edges[:, 1]
+
+    # -- evaluation -----------------------------------------------------------------------
+
+    def value(self, x: np.ndarray) -> float:
+        """F(x̃) for x̃ of shape (m, 2)."""
+        return self.evaluate(x).value
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """∇F(x̃), shape (m, 2)."""
+        return self.evaluate(x).gradient
+
+    def evaluate(self, x: np.ndarray) -> FormationEvaluation:
+        """F, ∇F and a per-robot curvature bound, sharing the intermediate sums.
+
+        Gradient terms: ∂/∂x̃_i of w (‖r‖² − δ)² with r = x̃_i − x̃_j is 4 w (‖r‖² − δ) r (and the
+        negative for x̃_j); of τ (‖x̃‖² − r)² it is 4 τ (‖x̃‖² − r) x̃; of κ‖x̃ − a‖² it is 2κ(x̃ − a).
+
+        Curvature: the Hessian of w (‖r‖² − δ)² in r is w [4 (‖r‖² − δ) I + 8 r rᵀ], whose norm is at
+        most w (4 |‖r‖² − δ| + 8 ‖r‖²); an edge adds that bound to the diagonal block of each end
+        and to one off-diagonal block, so twice it to each end's Gershgorin row sum.
+        """
+        x = np.asarray(x, dtype=float)
+        m = self.num_robots
+        px, py = x[:, 0], x[:, 1]
+        sq_l = px * px + py * py
+        res_l = sq_l - self.leader_sq_distance
+        dx, dy = px - self.anchor[:, 0], py - self.anchor[:, 1]
+        tau, kappa = self.leader_weight, self.anchor_weight
+        value = float(tau @ (res_l * res_l) + kappa @ (dx * dx + dy * dy))
+        coef = 4.0 * tau * res_l
+        gx = coef * px + 2.0 * kappa * dx
+        gy = coef * py + 2.0 * kappa * dy
+        curvature = tau * (4.0 * np.abs(res_l) + 8.0 * sq_l) + 2.0 * kappa
+        if len(self._i):
+            i, j, w = self._i, self._j, self._w
+            rx = px[i] - px[j]
+            ry = py[i] - py[j]
+            sq = rx * rx + ry * ry
+            res = sq - self._delta
+            value += float(w @ (res * res))
+            coef_e = 4.0 * w * res
+            fx, fy = coef_e * rx, coef_e * ry
+            gx = gx + np.bincount(i, fx, m) - np.bincount(j, fx, m)
+            gy = gy + np.bincount(i, fy, m) - np.bincount(j, fy, m)
+            curv_e = 2.0 * w * (4.0 * np.abs(res) + 8.0 * sq)
+            curvature = curvature + np.bincount(i, curv_e, m) + np.bincount(j, curv_e, m)
+        return FormationEvaluation(value, np.column_stack([gx, gy]), curvature)
+
+    @property
+    def rounding_floor(self) -> float:
+        """Size of F's floating-point rounding at F ≈ 0: values below it are noise."""
+        scale = float(self._w @ (self._delta * self._delta)
+                      + self.leader_weight @ (self.leader_sq_distance ** 2)
+                      + self.anchor_weight @ np.sum(self.anchor * self.anchor, axis=1))
+        return 64.0 * np.finfo(float).eps * max(scale, 1e-300)
+
+    # -- geometry -------------------------------------------------------------------------
+
+    def shape_error(self, positions: np.ndarray) -> float:
+        """max over formation edges of | ‖x_i − x_j‖ − d_ij | for actual positions, m.
+
+        Zero-weight edges are ignored; a formation without edges has shape error 0.
+        """
+        if not len(self._i):
+            return 0.0
+        rel = np.asarray(positions, dtype=float)[self._i] - np.asarray(positions, dtype=float)[self._j]
+        return float(np.max(np.abs(np.hypot(rel[:, 0], rel[:, 1]) - np.sqrt(self._delta))))
+
+    @property
+    def live_edges(self) -> np.ndarray:
+        """(E', 2) the edges with positive weight (what F actually constrains)."""
+        return self._edges
+
+
+def _vector(values, size: int, name: str) -> np.ndarray:
+    if values is None:
+        return np.zeros(size)
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 0:
+        return np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise FormationError(f"{name} must have {size} entries, got shape {arr.shape}")
+    return arr.copy()
+
+
+# -- the paper's three forms ------------------------------------------------------------------
+
+
+def rigid_body(
+    edges,
+    pair_distance,
+    leader_distance,
+    *,
+    pair_weight=1.0,
+    leader_weight=1.0,
+    num_robots: int | None = None,
+    offsets=None,
+    normalize_weights: bool = False,
+) -> FormationConstraint:
+    """The rigid-body formation of §IV over a pair graph.
+
+    F = Σ_i Σ_{j≠i} τ_ij (‖x̃_i − x̃_j‖² − d_ij²)² + Σ_i τ_i (‖x̃_i‖² − d_i²)², where the double
+    sum runs over the given unordered edges in both directions (τ_ij = τ_ji) and τ_ij = 0 for
+    pairs not in the graph.
+
+    Args:
+        edges: (E, 2) unordered robot pairs (i, j).
+        pair_distance: (E,) or scalar d_ij, m.
+        leader_distance: (m,) or scalar d_i, m.
+        pair_weight: (E,) or scalar τ_ij ≥ 0.
+        leader_weight: (m,) or scalar τ_i ≥ 0.
+        num_robots: m (default: 1 + the largest index in ``edges``).
+        offsets: (m, 2) a configuration realizing the distances, if known.
+        normalize_weights: divide τ_ij by 4 d_ij² and τ_i by 4 d_i² (4 ℓ² for a robot at the
+            leader, ℓ the mean pair distance). Near the formation (‖r‖² − d²)² ≈ 4 d² e² for a
+            distance error e, so each term then reads as e² in m² whatever the formation's
+            size — and the flow's stiffness no longer grows with d², which keeps large
+            formations integrable with few substeps.
+    """
+    edges = np.asarray(edges, dtype=np.intp).reshape(-1, 2)
+    m = int(num_robots) if num_robots is not None else (int(edges.max()) + 1 if len(edges) else len(np.atleast_1d(leader_distance)))
+    d = np.broadcast_to(np.asarray(pair_distance, dtype=float), (len(edges),))
+    tau = np.broadcast_to(np.asarray(pair_weight, dtype=float), (len(edges),))
+    d_leader = np.broadcast_to(np.asarray(leader_distance, dtype=float), (m,))
+    if normalize_weights:
+        if np.any(d <= 0):
+            raise FormationError("normalize_weights needs every pair distance > 0")
+        mean_pair = float(np.mean(d)) if len(d) else 1.0
+        tau = tau / (4.0 * d * d)
+        leader_weight = np.broadcast_to(np.asarray(leader_weight, dtype=float), (m,)) / (
+            4.0 * np.maximum(d_leader * d_leader, mean_pair * mean_pair))
+    return FormationConstraint(
+        m,
+        edges=edges,
+        edge_weight=2.0 * tau,
+        edge_sq_length=d * d,
+        leader_weight=leader_weight,
+        leader_sq_distance=d_leader * d_leader,
+        offsets=offsets,
+    )
+
+
+def absolute_position(anchor) -> FormationConstraint:
+    """F = Σ_i ‖x̃_i − a_i‖² (§II): every robot pinned to its offset a_i in the formation frame."""
+    anchor = np.asarray(anchor, dtype=float).reshape(-1, 2)
+    return FormationConstraint(len(anchor), anchor_weight=1.0, anchor=anchor, offsets=anchor)
+
+
+def polygon_chain(link_length, leader_distance, anchor_1) -> FormationConstraint:
+    """F = Σ_{i=2}^m [(‖x̃_{i−1} − x̃_i‖² − d_i)² + (‖x̃_i‖² − r_i)²] + ‖x̃_1 − a_1‖² (§II).
+
+    Args:
+        link_length: (m − 1,) √d_i for i = 2..m, m.
+        leader_distance: (m − 1,) √r_i for i = 2..m, m.
+        anchor_1: (2,) a_1, the fixed formation-frame position of robot 1.
+    """
+    links = np.atleast_1d(np.asarray(link_length, dtype=float))
+    radii = np.atleast_1d(np.asarray(leader_distance, dtype=float))
+    if links.shape != radii.shape:
+        raise FormationError("link_length and leader_distance need one entry per robot 2..m")
+    m = len(links) + 1
+    edges = np.column_stack([np.arange(m - 1), np.arange(1, m)])
+    leader_w = np.ones(m)
+    leader_w[0] = 0.0
+    anchor_w = np.zeros(m)
+    anchor_w[0] = 1.0
+    anchor = np.zeros((m, 2))
+    anchor[0] = np.asarray(anchor_1, dtype=float)
+    return FormationConstraint(
+        m,
+        edges=edges,
+        edge_weight=1.0,
+        edge_sq_length=links * links,
+        leader_weight=leader_w,
+        leader_sq_distance=np.concatenate([[0.0], radii * radii]),
+        anchor_weight=anchor_w,
+        anchor=anchor,
+    )
+
+
+# -- shape builders ---------------------------------------------------------------------------
+
+
+def complete_graph(m: int) -> np.ndarray:
+    """(m(m−1)/2, 2) every unordered pair."""
+    i, j = np.triu_indices(int(m), k=1)
+    return np.column_stack([i, j]).astype(np.intp)
+
+
+def nearest_neighbour_graph(points, k: int = 6) -> np.ndarray:
+    """Unordered edges joining each point to its k nearest neighbours (union, deduplicated).
+
+    Computed in row blocks so memory stays O(block · m) for m in the tens of thousands.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    m = len(pts)
+    k = min(int(k), m - 1)
+    if k <= 0:
+        return np.zeros((0, 2), dtype=np.intp)
+    block = max(1, 4_000_000 // max(m, 1))
+    pairs = []
+    for start in range(0, m, block):
+        chunk = pts[start:start + block]
+        d2 = ((chunk[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
+        d2[np.arange(len(chunk)), np.arange(start, start + len(chunk))] = np.inf
+        nearest = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        rows = np.repeat(np.arange(start, start + len(chunk)), k)
+        pairs.append(np.column_stack([rows, nearest.ravel()]))
+    pairs = np.sort(np.concatenate(pairs), axis=1)
+    return np.unique(pairs, axis=0).astype(np.intp)
+
+
+def from_offsets(
+    offsets,
+    *,
+    edges=None,
+    pair_weight=1.0,
+    leader_weight=1.0,
+    normalize_weights: bool = False,
+) -> FormationConstraint:
+    """Rigid-body formation whose d_ij and d_i are read off explicit offsets a_i.
+
+    The virtual leader sits at the origin of the offsets' frame (put it at the centroid for a
+    formation that is centred on the path). ``edges`` defaults to the complete graph.
+    """
+    a = np.asarray(offsets, dtype=float).reshape(-1, 2)
+    if not np.all(np.isfinite(a)):
+        raise FormationError("offsets must be finite")
+    m = len(a)
+    edges = complete_graph(m) if edges is None else np.asarray(edges, dtype=np.intp).reshape(-1, 2)
+    rel = a[edges[:, 0]] - a[edges[:, 1]]
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    if np.any(d <= 0):
+        i, j = edges[np.argmax(d <= 0)]
+        raise FormationError(f"robots {i} and {j} have the same offset")
+    return rigid_body(
+        edges, d, np.hypot(a[:, 0], a[:, 1]),
+        pair_weight=pair_weight, leader_weight=leader_weight, num_robots=m, offsets=a,
+        normalize_weights=normalize_weights,
+    )
+
+
+def polygon_offsets(m: int, side: float) -> np.ndarray:
+    """Vertices of a regular m-gon of side ``side`` (m), centred on the origin, vertex 0 ahead (+x)."""
+    m = int(m)
+    if m < 2:
+        raise FormationError(f"a polygon needs at least 2 robots, got {m}")
+    if not side > 0:
+        raise FormationError(f"side must be > 0, got {side}")
+    radius = side / (2.0 * np.sin(np.pi / m))
+    angle = 2.0 * np.pi * np.arange(m) / m
+    return radius * np.column_stack([np.cos(angle), np.sin(angle)])
+
+
+def line_offsets(m: int, spacing: float, *, axis: str = "lateral") -> np.ndarray:
+    """m robots on a line through the origin, ``spacing`` m apart, across (lateral) or along the path."""
+    if not spacing > 0:
+        raise FormationError(f"spacing must be > 0, got {spacing}")
+    s = (np.arange(int(m)) - 0.5 * (int(m) - 1)) * spacing
+    zero = np.zeros_like(s)
+    return np.column_stack([zero, s]) if axis == "lateral" else np.column_stack([s, zero])
+
+
+def grid_offsets(rows: int, cols: int, spacing: float) -> np.ndarray:
+    """rows × cols robots on a square grid, ``spacing`` m apart, centred on the origin; row-major."""
+    if not spacing > 0:
+        raise FormationError(f"spacing must be > 0, got {spacing}")
+    r, c = np.meshgrid(np.arange(int(rows)), np.arange(int(cols)), indexing="ij")
+    x = (r.ravel() - 0.5 * (rows - 1)) * spacing
+    y = (c.ravel() - 0.5 * (cols - 1)) * spacing
+    return np.column_stack([-x, y])
+
+
+def grid_edges(rows: int, cols: int) -> np.ndarray:
+    """Triangulated grid: horizontal, vertical and one diagonal per cell (≈ 6 neighbours, rigid)."""
+    idx = np.arange(int(rows) * int(cols)).reshape(int(rows), int(cols))
+    right = np.column_stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()])
+    down = np.column_stack([idx[:-1, :].ravel(), idx[1:, :].ravel()])
+    diag = np.column_stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()])
+    return np.concatenate([right, down, diag]).astype(np.intp)
+
+
+def regular_polygon(m: int, side: float, *, pair_weight=1.0, leader_weight=1.0) -> FormationConstraint:
+    """Regular m-gon of side L on the complete graph, the virtual leader at its centre."""
+    return from_offsets(polygon_offsets(m, side), pair_weight=pair_weight, leader_weight=leader_weight)
+
+
+def line(m: int, spacing: float, *, axis: str = "lateral", pair_weight=1.0, leader_weight=1.0) -> FormationConstraint:
+    """Robots in a line centred on the virtual leader (complete graph: collinear but rigid)."""
+    return from_offsets(line_offsets(m, spacing, axis=axis), pair_weight=pair_weight, leader_weight=leader_weight)
+
+
+def grid(rows: int, cols: int, spacing: float, *, pair_weight=1.0, leader_weight=1.0) -> FormationConstraint:
+    """rows × cols grid on the triangulated neighbour graph (about 6 neighbours per robot)."""
+    return from_offsets(
+        grid_offsets(rows, cols, spacing), edges=grid_edges(rows, cols),
+        pair_weight=pair_weight, leader_weight=leader_weight,
+    )
+
+
+def paper_triangle() -> FormationConstraint:
+    """Example IV.1 exactly: unit equilateral triangle, d_i² = 1/3, every term with weight 1."""
+    return from_offsets(polygon_offsets(3, 1.0), pair_weight=0.5, leader_weight=1.0)
+
+
+# -- realizability ----------------------------------------------------------------------------
+
+
+def check_realizable(num_robots: int, edges, pair_distance, leader_distance=None, *, tol: float = 1e-6) -> np.ndarray:
+    """Check that distances describe a planar configuration, and return one (m, 2) realization.
+
+    The virtual leader is treated as point 0 of an (m + 1)-point set when ``leader_distance``
+    is given. Every triangle of known distances must satisfy the triangle inequality (the
+    offending pair is named); when every pair is known, the classical-MDS Gram matrix must also
+    be positive semidefinite of rank ≤ 2 (distances that are Euclidean but need a third
+    dimension are refused). Missing pairs are not tested beyond their triangles.
+
+    Raises:
+        FormationError naming the offending pair.
+    """
+    m = int(num_robots)
+    edges = np.asarray(edges, dtype=np.intp).reshape(-1, 2)
+    d = np.broadcast_to(np.asarray(pair_distance, dtype=float), (len(edges),))
+    names = [f"robot {i}" for i in range(m)]
+    n = m
+    D = np.full((m + 1, m + 1), np.nan)
+    np.fill_diagonal(D, 0.0)
+    for (i, j), dij in zip(edges, d):
+        if not np.isfinite(dij) or dij <= 0:
+            raise FormationError(f"distance of pair ({i}, {j}) must be a finite number > 0, got {dij}")
+        if np.isfinite(D[i, j]) and abs(D[i, j] - dij) > tol:
+            raise FormationError(f"pair ({i}, {j}) is given two different distances")
+        D[i, j] = D[j, i] = dij
+    if leader_distance is not None:
+        dl = np.broadcast_to(np.asarray(leader_distance, dtype=float), (m,))
+        if np.any(~np.isfinite(dl)) or np.any(dl < 0):
+            raise FormationError("leader distances must be finite and ≥ 0")
+        D[m, :m] = D[:m, m] = dl
+        names.append("the virtual leader")
+        n = m + 1
+    D = D[:n, :n]
+
+    known = np.isfinite(D)
+    for a, b, c in itertools.combinations(range(n), 3):
+        if known[a, b] and known[b, c] and known[a, c]:
+            sides = {(a, b): D[a, b], (b, c): D[b, c], (a, c): D[a, c]}
+            for (p, q), length in sides.items():
+                others = sum(v for k, v in sides.items() if k != (p, q))
+                if length > others + tol * max(1.0, length):
+                    r = ({a, b, c} - {p, q}).pop()
+                    raise FormationError(
+                        f"distance of {names[p]}–{names[q]} ({length:g} m) is longer than the path "
+                        f"through {names[r]} ({others:g} m): triangle inequality fails"
+                    )
+    if not known.all():
+        return None
+    # Classical MDS: B = −½ J D² J must be PSD with rank ≤ 2 for a planar realization.
+    J = np.eye(n) - np.ones((n, n)) / n
+    B = -0.5 * J @ (D * D) @ J
+    eigval, eigvec = np.linalg.eigh(B)
+    scale = max(1.0, float(np.max(D)) ** 2)
+    order = np.argsort(eigval)[::-1]
+    eigval, eigvec = eigval[order], eigvec[:, order]
+    if eigval[-1] < -tol * scale * n or (n > 3 and eigval[2] > tol * scale * n):
+        coords = eigvec[:, :2] * np.sqrt(np.maximum(eigval[:2], 0.0))
+        err = np.abs(np.linalg.norm(coords[:, None] - coords[None], axis=2) - D)
+        p, q = np.unravel_index(np.argmax(err), err.shape)
+        raise FormationError(
+            f"distances are not realizable in the plane: the best planar fit misses "
+            f"{names[p]}–{names[q]} by {err[p, q]:.3g} m"
+        )
+    coords = eigvec[:, :2] * np.sqrt(np.maximum(eigval[:2], 0.0))
+    if leader_distance is not None:
+        coords = coords[:m] - coords[m]
+    return coords
