@@ -1,0 +1,254 @@
+"""The coordination layer of §II: a virtual leader on p0(s0) and m virtual vehicles.
+
+State: the leader's path parameter s0 and the virtual vehicles' formation-frame positions
+x̃_1d … x̃_md. Per control step, given the measured tracking errors ρ_i = ‖x_i − x_id‖:
+
+    ṡ_i  = c · e^(−α_i ρ_i)                               (evolution of the reference points)
+    x̃̇_id = −∂F(x̃_d)/∂x̃_id · ṡ_i                         (steepest descent on F)
+    ṡ0   = c0 / ‖∂p0(s0)/∂s0‖ · e^(−α0 ρ_a),  ρ_a = Σ_i ρ_i (+ any extra error, e.g. a pushed crate's)
+
+and the references handed to the trackers are x_id = p0(s0) + R x̃_id, where R = I in the
+paper's translating frame (``frame="translating"``) and R = R(θ0(s0)) turns with the path
+tangent in ``frame="path"`` (a formation that keeps its orientation relative to the path, as
+pushing needs). The leader stops at the end of the path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.formation import FormationConstraint
+from controllers.paths import ReferencePath
+
+FRAMES = ("translating", "path")
+
+
+@dataclass(frozen=True)
+class _PathFrame:
+    s0: float
+    point: np.ndarray
+    tangent: np.ndarray
+    curvature: float
+    rotation: np.ndarray
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the coordinator hands to the trackers at one instant.
+
+    position: (m, 2) x_id, m.          velocity: (m, 2) ẋ_id, m/s.
+    leader: (2,) x0 = p0(s0), m.       leader_velocity: (2,) ẋ0, m/s.
+    s0: leader path parameter, m.      s0_dot: ṡ0, m/s.
+    s_dot: (m,) ṡ_i.                   formation_value: F(x̃_d).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    leader: np.ndarray
+    leader_velocity: np.ndarray
+    s0: float
+    s0_dot: float
+    s_dot: np.ndarray
+    formation_value: float
+
+
+class Coordinator:
+    """Virtual leader + virtual vehicles (§II), integrated so that F never increases.
+
+    Integration of the gradient flow: explicit Euler substeps whose length is bounded by the
+    local curvature of F, h ≤ 1 / (max_i ṡ_i · max_i L_i) with L_i the Gershgorin bound on
+    the Hessian row of robot i (``FormationConstraint.evaluate``). For such h the descent
+    lemma gives F(x̃⁺) ≤ F(x̃) − (h/2) Σ_i ṡ_i ‖∂F/∂x̃_i‖². Because the bound is taken at the
+    start of a substep, every substep is also checked and halved until F(x̃⁺) ≤ F(x̃) holds in
+    floating point, so F is non-increasing for any control step dt a caller picks; a stiff
+    formation (large c, many robots, long edges) just takes more substeps.
+
+    Args:
+        formation: the formation constraint F.
+        path: the leader's reference path p0 (arc-length parameterized).
+        c: gain of ṡ_i (> 0).
+        alpha: α_i (> 0), scalar or (m,).
+        c0: leader speed gain (> 0), m/s on an arc-length path.
+        alpha0: α0 (> 0).
+        frame: "translating" (the paper) or "path".
+        initial_offsets: (m, 2) x̃_d at t = 0 in the formation frame; default
+            ``formation.offsets``.
+        s0: initial leader parameter, m.
+    """
+
+    def __init__(
+        self,
+        formation: FormationConstraint,
+        path: ReferencePath,
+        *,
+        c: float = 1.0,
+        alpha=1.0,
+        c0: float = 0.2,
+        alpha0: float = 1.0,
+        frame: str = "translating",
+        initial_offsets=None,
+        s0: float = 0.0,
+    ):
+        if frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
+        for name, value in (("c", c), ("c0", c0), ("alpha0", alpha0)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value}")
+        m = formation.num_robots
+        self.alpha = np.broadcast_to(np.asarray(alpha, dtype=float), (m,)).copy()
+        if not np.all(np.isfinite(self.alpha) & (self.alpha > 0)):
+            raise ValueError("alpha must be finite and > 0")
+        offsets = formation.offsets if initial_offsets is None else initial_offsets
+        if offsets is None:
+            raise ValueError("initial_offsets are needed: the formation has no known configuration")
+        self.formation = formation
+        self.path = path
+        self.c = float(c)
+        self.c0 = float(c0)
+        self.alpha0 = float(alpha0)
+        self.frame = frame
+        self.num_robots = m
+        self.s0 = float(np.clip(s0, 0.0, path.length))
+        self.offsets = np.array(offsets, dtype=float).reshape(m, 2)
+        self._eval = formation.evaluate(self.offsets)
+        self._frame_cache = None
+        self.substeps_last = 0
+
+    # -- state ----------------------------------------------------------------------------
+
+    @property
+    def at_end(self) -> bool:
+        """The virtual leader has reached the end of its path."""
+        return self.s0 >= self.path.length
+
+    @property
+    def formation_value(self) -> float:
+        """F(x̃_d) of the current virtual vehicles."""
+        return self._eval.value
+
+    def leader(self) -> np.ndarray:
+        """x0 = p0(s0)."""
+        return self._leader_frame().point
+
+    def _leader_frame(self) -> "_PathFrame":
+        """p0, ∂p0/∂s, κ and the formation rotation R at the current s0, computed once per s0."""
+        if self._frame_cache is None or self._frame_cache.s0 != self.s0:
+            s0 = self.s0
+            theta = float(self.path.heading(s0))
+            if self.frame == "translating":
+                rotation = np.eye(2)
+            else:
+                c, s = np.cos(theta), np.sin(theta)
+                rotation = np.array([[c, -s], [s, c]])
+            self._frame_cache = _PathFrame(
+                s0, self.path.position(s0), self.path.derivative(s0), float(self.path.curvature(s0)), rotation
+            )
+        return self._frame_cache
+
+    def _rotation(self) -> np.ndarray:
+        return self._leader_frame().rotation
+
+    def positions(self) -> np.ndarray:
+        """x_id = p0(s0) + R x̃_id, (m, 2): the reference points, without the rates."""
+        frame = self._leader_frame()
+        if self.frame == "translating":
+            return frame.point + self.offsets
+        return frame.point + self.offsets @ frame.rotation.T
+
+    def to_formation_frame(self, positions) -> np.ndarray:
+        """x̃ = Rᵀ (x − p0(s0)): world positions expressed in the formation frame."""
+        frame = self._leader_frame()
+        return (np.asarray(positions, dtype=float) - frame.point) @ frame.rotation
+
+    # -- the paper's rates ----------------------------------------------------------------
+
+    def rates(self, rho, extra_error: float = 0.0) -> tuple[np.ndarray, float]:
+        """ṡ_i = c e^(−α_i ρ_i) and ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a); ṡ0 = 0 at the path end.
+
+        ``extra_error`` (m, ≥ 0) is added to ρ_a = Σ ρ_i, so anything else the formation must
+        wait for (a pushed crate off its course) slows the leader the same way.
+        """
+        rho = np.broadcast_to(np.asarray(rho, dtype=float), (self.num_robots,))
+        s_dot = self.c * np.exp(-self.alpha * rho)
+        if self.at_end:
+            return s_dot, 0.0
+        rho_a = float(rho.sum()) + float(extra_error)
+        speed = float(np.hypot(*self._leader_frame().tangent))
+        return s_dot, self.c0 / speed * float(np.exp(-self.alpha0 * rho_a))
+
+    def reference(self, rho, extra_error: float = 0.0) -> Reference:
+        """References and their velocities at the current state, for tracking errors ρ.
+
+        ẋ_id = ∂p0/∂s0 ṡ0 + R x̃̇_id + Ṙ x̃_id, with Ṙ = θ̇0 R J (J the 90° rotation) in the path
+        frame, θ̇0 = κ(s0) ṡ0 on an arc-length path, and Ṙ = 0 in the translating frame.
+        """
+        s_dot, s0_dot = self.rates(rho, extra_error)
+        frame = self._leader_frame()
+        offsets_dot = -self._eval.gradient * s_dot[:, None]
+        leader_velocity = frame.tangent * s0_dot
+        position = self.positions()
+        if self.frame == "translating":
+            velocity = leader_velocity + offsets_dot
+        else:
+            theta_dot = frame.curvature * s0_dot
+            turned = position - frame.point
+            velocity = (leader_velocity + offsets_dot @ frame.rotation.T
+                        + theta_dot * np.column_stack([-turned[:, 1], turned[:, 0]]))
+        return Reference(
+            position=position,
+            velocity=velocity,
+            leader=frame.point,
+            leader_velocity=leader_velocity,
+            s0=self.s0,
+            s0_dot=s0_dot,
+            s_dot=s_dot,
+            formation_value=self._eval.value,
+        )
+
+    # -- integration ----------------------------------------------------------------------
+
+    def advance(self, rho, dt: float, extra_error: float = 0.0) -> None:
+        """Advance (s0, x̃_d) by dt with the rates of tracking errors ρ held over the step."""
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        s_dot, s0_dot = self.rates(rho, extra_error)
+        self.s0 = min(self.s0 + s0_dot * dt, self.path.length)
+        self.offsets, self._eval, self.substeps_last = descend(self.formation, self.offsets, s_dot, dt, self._eval)
+
+
+def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluation=None):
+    """Integrate x̃̇ = −∇F(x̃)·ṡ over ``duration`` by curvature-bounded, checked Euler substeps.
+
+    Substep h = min(remaining, 1.5 / max_i(ṡ_i L_i)): the Gershgorin bound L_i bounds the
+    eigenvalues of diag(ṡ) ∇²F, and any h < 2 / λ_max decreases F. A substep whose F does not
+    decrease (the bound was taken at its start) is halved until it does; once F is down to its
+    rounding floor the flow has converged and the remaining time is skipped.
+
+    Returns (x̃, evaluation at x̃, number of substeps).
+    """
+    ev = formation.evaluate(x) if evaluation is None else evaluation
+    remaining = float(duration)
+    floor = formation.rounding_floor
+    substeps = 0
+    scale = None
+    while remaining > 0.0:
+        stiffness = float(np.max(s_dot * ev.curvature))
+        h = remaining if stiffness * remaining <= 1.5 else 1.5 / stiffness
+        if scale is not None:
+            h = min(h, scale)
+        step_dir = ev.gradient * s_dot[:, None]
+        while True:
+            candidate = x - h * step_dir
+            trial = formation.evaluate(candidate)
+            if trial.value <= ev.value:
+                break
+            if ev.value <= floor:  # converged to rounding: nothing left to descend
+                return x, ev, substeps
+            h *= 0.5
+            scale = h  # the bound was optimistic here; keep the smaller step for this call
+        x, ev = candidate, trial
+        remaining -= h
+        substeps += 1
+    return x, ev, substeps

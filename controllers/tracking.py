@@ -1,0 +1,202 @@
+"""The tracking layer of §III and §IV.A: Algorithm III.1 for unicycles, with obstacle avoidance.
+
+For each robot at (x, y, φ) tracking its reference point x_d moving with velocity ẋ_d:
+
+    Δ = x_d − x,  ρ = ‖Δ‖,  φ_d = atan2(Δy, Δx)
+    v = γ ρ cos Δφ,   ω = k Δφ + φ̇_d + Σ_ob w_OA(d) (φ_OA − φ)          (Algorithm III.1, eq. 1)
+
+with Δφ = φ̂_d − φ and the smoothed heading φ̂_d of §III for ρ ≤ ε,
+
+    φ̂_d = [φ_d (−2ρ³ + 3ερ²) + θ_r (−2(ε−ρ)³ + 3ε(ε−ρ)²)] / ε³,
+
+which is the smoothstep blend θ_r + w(ρ) (φ_d − θ_r) with w = 3u² − 2u³, u = ρ/ε (the two
+weights of the paper sum to 1). The difference φ_d − θ_r is wrapped to (−π, π], i.e. the two
+angles are taken on the same branch, so the blend turns the short way. θ_r is the heading of
+the reference velocity (the robot's own heading when the reference stands still).
+
+φ̇_d = (Δx Δẏ − Δy Δẋ) / ρ², from Δ̇ = ẋ_d − ẋ (reference velocity minus the robot's own).
+Inside the ε-ball the feedforward is the derivative of the blend, w φ̇_d + ẇ (φ_d − θ_r),
+written without dividing by ρ so it is finite at ρ = 0; the rate of θ_r itself is not fed
+forward (it needs the reference acceleration) and is left to the k Δφ term.
+
+Obstacle avoidance (eq. 1): w_OA(d) = 1/d² for d < d_OA and 0 otherwise,
+φ_OA = π + atan2(y_ob − y, x_ob − x). Here d is measured from the robot's rim to the surface
+of a round obstacle (both radii 0 give the paper's point robot and point obstacle), and is
+floored at ``min_obstacle_distance`` so the weight stays finite on contact.
+
+One addition to the paper, on by default (``obstacle_brake``): eq. (1) only steers, and
+v = γρ cos Δφ turns negative when the robot faces away from a reference that lies behind an
+obstacle — a robot that has just turned away then backs straight into it. So while the
+robot's motion (the sign of v along its heading) points towards an obstacle closer than
+d_OA, v is scaled by (d − d_min) / (d_OA − d_min), d_min = ``min_obstacle_distance``: approach
+slows to zero before contact and moving away is never slowed. Turn it off to get the paper's behaviour exactly.
+
+Commands are saturated to |v| ≤ v_max, |ω| ≤ ω_max by one common factor per robot, which
+keeps the commanded curvature ω / v.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.angles import wrap_angle
+
+
+@dataclass(frozen=True)
+class TrackingCommand:
+    """(v, ω) per robot and the quantities they came from.
+
+    v: (m,) m/s.  omega: (m,) rad/s.  rho: (m,) ρ, m.  delta_phi: (m,) Δφ, rad.
+    heading_ref: (m,) φ̂_d, rad.  avoidance: (m,) the obstacle term of ω, rad/s.
+    """
+
+    v: np.ndarray
+    omega: np.ndarray
+    rho: np.ndarray
+    delta_phi: np.ndarray
+    heading_ref: np.ndarray
+    avoidance: np.ndarray
+
+
+class Tracker:
+    """Algorithm III.1 with the ε-smoothed heading and reactive obstacle avoidance, vectorized.
+
+    Args:
+        gamma: γ > 0, 1/s.
+        k: k > 0, 1/s.
+        epsilon: ε > 0, radius of the smoothed-heading ball, m.
+        max_speed: v_max > 0, m/s (inf for none).
+        max_turn_rate: ω_max > 0, rad/s (inf for none).
+        obstacle_distance: d_OA ≥ 0, m (0 turns avoidance off).
+        obstacles: (K, 2) obstacle centres, m.
+        obstacle_radius: (K,) or scalar obstacle radii, m.
+        robot_radius: robot rim radius, m.
+        min_obstacle_distance: floor on d in w_OA = 1/d², m.
+        obstacle_brake: slow approach to obstacles closer than d_OA (see the module notes).
+    """
+
+    def __init__(
+        self,
+        *,
+        gamma: float = 2.0,
+        k: float = 3.0,
+        epsilon: float = 0.05,
+        max_speed: float = np.inf,
+        max_turn_rate: float = np.inf,
+        obstacle_distance: float = 0.0,
+        obstacles=None,
+        obstacle_radius=0.0,
+        robot_radius: float = 0.0,
+        min_obstacle_distance: float = 0.02,
+        obstacle_brake: bool = True,
+    ):
+        for name, value in (("gamma", gamma), ("k", k), ("epsilon", epsilon),
+                            ("max_speed", max_speed), ("max_turn_rate", max_turn_rate),
+                            ("min_obstacle_distance", min_obstacle_distance)):
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+        if not obstacle_distance >= 0 or not robot_radius >= 0:
+            raise ValueError("obstacle_distance and robot_radius must be ≥ 0")
+        self.gamma = float(gamma)
+        self.k = float(k)
+        self.epsilon = float(epsilon)
+        self.max_speed = float(max_speed)
+        self.max_turn_rate = float(max_turn_rate)
+        self.obstacle_distance = float(obstacle_distance)
+        self.robot_radius = float(robot_radius)
+        self.min_obstacle_distance = float(min_obstacle_distance)
+        self.obstacle_brake = bool(obstacle_brake)
+        self.obstacles = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float).reshape(-1, 2)
+        self.obstacle_radius = np.broadcast_to(np.asarray(obstacle_radius, dtype=float), (len(self.obstacles),)).copy()
+
+    def command(self, pose, velocity, ref_position, ref_velocity) -> TrackingCommand:
+        """(v, ω) for robots at ``pose`` (m, 3) moving with ``velocity`` (m, 2), tracking
+        reference points ``ref_position`` (m, 2) that move with ``ref_velocity`` (m, 2)."""
+        pose = np.asarray(pose, dtype=float)
+        phi = pose[:, 2]
+        delta = np.asarray(ref_position, dtype=float) - pose[:, :2]
+        ref_velocity = np.asarray(ref_velocity, dtype=float)
+        delta_dot = ref_velocity - np.asarray(velocity, dtype=float)
+        dx, dy = delta[:, 0], delta[:, 1]
+        rho = np.hypot(dx, dy)
+        cross = dx * delta_dot[:, 1] - dy * delta_dot[:, 0]   # ρ² φ̇_d
+        dot = dx * delta_dot[:, 0] + dy * delta_dot[:, 1]     # ρ ρ̇
+        phi_d = np.arctan2(dy, dx)
+
+        eps = self.epsilon
+        near = rho <= eps
+        far = ~near
+        heading_ref = np.empty_like(rho)
+        phi_d_dot = np.empty_like(rho)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            phi_d_dot[far] = cross[far] / (rho[far] * rho[far])
+        heading_ref[far] = phi_d[far]
+        if np.any(near):
+            r = rho[near]
+            u = r / eps
+            weight = u * u * (3.0 - 2.0 * u)
+            speed_ref = np.hypot(ref_velocity[near, 0], ref_velocity[near, 1])
+            theta_r = np.where(
+                speed_ref > 1e-9,
+                np.arctan2(ref_velocity[near, 1], ref_velocity[near, 0]),
+                phi[near],
+            )
+            gap = wrap_angle(phi_d[near] - theta_r)
+            heading_ref[near] = theta_r + weight * gap
+            # w φ̇_d = (3/ε² − 2ρ/ε³) ρ² φ̇_d ; ẇ = 6 (1 − u)/ε² · ρ ρ̇ — no division by ρ.
+            phi_d_dot[near] = (3.0 / eps**2 - 2.0 * r / eps**3) * cross[near] + 6.0 * (1.0 - u) / eps**2 * dot[near] * gap
+
+        delta_phi = wrap_angle(heading_ref - phi)
+        v = self.gamma * rho * np.cos(delta_phi)
+        avoidance, brake = self._obstacles(pose, v)
+        v = v * brake
+        omega = self.k * delta_phi + phi_d_dot + avoidance
+        v, omega = saturate(v, omega, self.max_speed, self.max_turn_rate)
+        return TrackingCommand(v, omega, rho, delta_phi, heading_ref, avoidance)
+
+    def avoidance(self, pose) -> np.ndarray:
+        """Σ_ob w_OA(d) · wrap(φ_OA − φ) per robot (eq. 1), rad/s."""
+        return self._obstacles(np.asarray(pose, dtype=float), np.zeros(len(pose)))[0]
+
+    def _obstacles(self, pose, v):
+        """The eq. (1) steering term and the approach brake factor on v, per robot."""
+        m = len(pose)
+        if not len(self.obstacles) or self.obstacle_distance <= 0:
+            return np.zeros(m), np.ones(m)
+        to_ob = self.obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
+        centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
+        d = centre - self.robot_radius - self.obstacle_radius[None, :]
+        active = d < self.obstacle_distance
+        weight = np.where(active, 1.0 / np.maximum(d, self.min_obstacle_distance) ** 2, 0.0)
+        bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
+        phi_oa = np.pi + bearing
+        steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
+        if not self.obstacle_brake:
+            return steer, np.ones(m)
+        # moving towards obstacle k: the motion direction sign(v)·(cos φ, sin φ) has a positive
+        # component along the bearing to it
+        approach = v[:, None] * np.cos(bearing - pose[:, 2:3]) > 0
+        d_min = min(self.min_obstacle_distance, 0.5 * self.obstacle_distance)
+        room = np.clip((d - d_min) / (self.obstacle_distance - d_min), 0.0, 1.0)
+        factor = np.where(active & approach, room, 1.0)
+        return steer, np.min(factor, axis=1)
+
+    def clearance(self, positions) -> np.ndarray:
+        """(m, K) rim-to-surface distance of each robot to each obstacle, m."""
+        to_ob = self.obstacles[None, :, :] - np.asarray(positions, dtype=float)[:, None, :2]
+        return np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
+
+
+def saturate(v, omega, max_speed: float, max_turn_rate: float):
+    """Scale (v, ω) of each robot by one factor so |v| ≤ v_max and |ω| ≤ ω_max (keeps ω/v)."""
+    v = np.asarray(v, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    with np.errstate(divide="ignore"):
+        scale = np.minimum.reduce([
+            np.ones_like(v),
+            max_speed / np.abs(v),
+            max_turn_rate / np.abs(omega),
+        ])
+    return v * scale, omega * scale

@@ -1,0 +1,193 @@
+"""The control loop: one function reads a control step top to bottom.
+
+    sense (true state; the measurement adds seeded noise) → coordinate (virtual leader and
+    virtual vehicles) → track (v, ω per robot, with obstacle avoidance) → actuate → advance the
+    plant by one control period → observe (logger, recorder, progress, termination).
+
+Observers watch the loop through three hooks called in a fixed order — ``on_start`` once,
+``on_step`` after every control step, ``on_end`` once (also after an interruption) — and never
+change what the loop computes: a run with or without a recorder gives the same log.
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+
+from controllers.coordinator import Coordinator, Reference
+from controllers.tracking import Tracker, TrackingCommand
+from testbed.worlds import RobotStates, World
+
+
+@dataclass(frozen=True)
+class Step:
+    """Everything known about one control step, at its start time ``t``.
+
+    ``truth`` is the plant's state at t, ``measured`` what the controller saw (with noise),
+    ``reference`` the coordinator's output the tracker used, ``command`` the tracker's output
+    held over [t, t + dt), ``payload_pose`` the payload at t (or None), ``extra_error`` what
+    was added to ρ_a besides the robots' errors (a pushed crate's course error).
+    """
+
+    index: int
+    t: float
+    truth: RobotStates
+    measured: RobotStates
+    reference: Reference
+    command: TrackingCommand
+    payload_pose: np.ndarray | None
+    extra_error: float
+
+
+class Observer(Protocol):
+    def on_start(self, sim: "Simulation") -> None: ...
+
+    def on_step(self, step: Step) -> None: ...
+
+    def on_end(self, sim: "Simulation", outcome: "Outcome") -> None: ...
+
+
+@dataclass
+class Outcome:
+    """How a run ended. ``reason``: completed | payload_dropped | duration | interrupted."""
+
+    reason: str
+    sim_time: float
+    steps: int
+    signal_number: int | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.reason == "completed"
+
+    @property
+    def interrupted(self) -> bool:
+        return self.reason == "interrupted"
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """Gaussian measurement noise on position (m) and heading (rad), standard deviations."""
+
+    position_noise: float = 0.0
+    heading_noise: float = 0.0
+
+    def measure(self, truth: RobotStates, rng: np.random.Generator) -> RobotStates:
+        if self.position_noise <= 0 and self.heading_noise <= 0:
+            return truth
+        pose = truth.pose.copy()
+        m = len(pose)
+        if self.position_noise > 0:
+            pose[:, :2] += rng.normal(0.0, self.position_noise, size=(m, 2))
+        if self.heading_noise > 0:
+            pose[:, 2] += rng.normal(0.0, self.heading_noise, size=m)
+        return RobotStates(pose, truth.velocity, truth.omega)
+
+
+class Interrupted(Exception):
+    """Raised inside the loop by SIGINT / SIGTERM so that observers can finish their files."""
+
+    def __init__(self, signal_number: int):
+        super().__init__(signal.Signals(signal_number).name)
+        self.signal_number = signal_number
+
+
+@dataclass
+class Simulation:
+    """A world driven by the paper's coordinator and trackers.
+
+    Args:
+        world: the plant (kinematic, ideal or PyBullet), see ``testbed.worlds.World``.
+        coordinator: virtual leader + virtual vehicles.
+        tracker: Algorithm III.1 (+ obstacle avoidance).
+        rng: the run's one random generator (sensor noise draws from it).
+        sensing: measurement noise.
+        extra_error: called with the payload pose (or None) each step; its value (m) is added
+            to ρ_a so the leader also waits for it (e.g. a pushed crate off its course).
+        is_complete: called after each step; True ends the run as completed.
+        is_failed: called after each step; a non-empty string ends the run with that reason.
+    """
+
+    world: World
+    coordinator: Coordinator
+    tracker: Tracker
+    rng: np.random.Generator
+    sensing: Sensing = field(default_factory=Sensing)
+    extra_error: Callable[[np.ndarray | None], float] | None = None
+    is_complete: Callable[[Step], bool] | None = None
+    is_failed: Callable[[Step], str | None] | None = None
+
+    def __post_init__(self):
+        self.dt = float(self.world.control_dt)
+        self.t = 0.0
+        self.steps = 0
+
+    def step(self) -> Step:
+        """One control step: sense → coordinate → track → actuate → advance."""
+        truth = self.world.sense()
+        measured = self.sensing.measure(truth, self.rng)
+        payload_pose = self.world.payload_pose()
+        extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
+
+        offset = measured.position - self.coordinator.positions()
+        rho = np.hypot(offset[:, 0], offset[:, 1])
+        reference = self.coordinator.reference(rho, extra)
+        command = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
+
+        self.coordinator.advance(rho, self.dt, extra)
+        self.world.actuate(command.v, command.omega, self.coordinator.positions())
+        self.world.advance()
+
+        step = Step(self.steps, self.t, truth, measured, reference, command, payload_pose, extra)
+        self.steps += 1
+        self.t = self.steps * self.dt
+        return step
+
+    def run(self, duration: float, observers: Sequence[Observer] = (), *, handle_signals: bool = True) -> Outcome:
+        """Step until completed, failed, ``duration`` s of simulated time, or a signal.
+
+        SIGINT and SIGTERM are turned into an orderly stop (observers still get ``on_end``,
+        so the video and log are finalized); the caller decides the exit code.
+        """
+        max_steps = int(round(duration / self.dt))
+        previous = {}
+        if handle_signals:
+            def _raise(signum, frame):
+                raise Interrupted(signum)
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    previous[sig] = signal.signal(sig, _raise)
+                except ValueError:  # not the main thread: leave signals alone
+                    break
+        outcome = None
+        try:
+            for obs in observers:
+                obs.on_start(self)
+            while self.steps < max_steps:
+                step = self.step()
+                for obs in observers:
+                    obs.on_step(step)
+                failure = self.is_failed(step) if self.is_failed else None
+                if failure:
+                    outcome = Outcome(failure, self.t, self.steps)
+                    break
+                if self.is_complete is not None and self.is_complete(step):
+                    outcome = Outcome("completed", self.t, self.steps)
+                    break
+            else:
+                outcome = Outcome("duration", self.t, self.steps)
+        except Interrupted as exc:
+            outcome = Outcome("interrupted", self.t, self.steps, exc.signal_number)
+        finally:
+            if outcome is None:  # an exception is on its way out: still close the files
+                outcome = Outcome("error", self.t, self.steps)
+            try:
+                for obs in observers:
+                    obs.on_end(self, outcome)
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+        return outcome

@@ -1,0 +1,164 @@
+"""The coordination layer of §II: Theorem II.1, Corollary II.1, integration, frames."""
+
+import numpy as np
+import pytest
+
+import controllers as C
+from testbed.loop import Simulation
+from testbed.worlds import IdealWorld, KinematicWorld
+
+DT = 1 / 48
+
+
+def run(formation, path, world_cls, *, offsets=None, start_pose=None, seconds, tracker=None, world_wrapper=None,
+        dt=DT, **coordinator):
+    coord = C.Coordinator(formation, path, initial_offsets=offsets, **coordinator)
+    if start_pose is None:
+        refs = coord.positions()
+        start_pose = np.column_stack([refs, np.full(len(refs), float(path.heading(0.0)))])
+    world = world_cls(start_pose, dt)
+    if world_wrapper is not None:
+        world = world_wrapper(world)
+    sim = Simulation(world, coord, tracker or C.Tracker(gamma=2.0, k=3.0, epsilon=0.05), np.random.default_rng(0))
+    steps = [sim.step() for _ in range(int(round(seconds / dt)))]
+    return coord, steps
+
+
+SHAPES = [("paper triangle", C.paper_triangle()), ("square", C.regular_polygon(4, 1.0)),
+          ("pentagon", C.regular_polygon(5, 1.0))]
+
+
+@pytest.mark.parametrize("name,formation", SHAPES, ids=[n for n, _ in SHAPES])
+def test_theorem_ii1_formation_error_decreases_to_zero_under_perfect_tracking(name, formation):
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        start = rng.uniform(-1.0, 1.0, size=(formation.num_robots, 2))
+        coord, steps = run(formation, C.straight([0, 0], [50, 0]), IdealWorld, offsets=start, seconds=20.0)
+        F = np.array([s.reference.formation_value for s in steps] + [coord.formation_value])
+        assert np.all(np.diff(F) <= 1e-12 * F[:-1]), "F increased"
+        assert F[0] > 1e-2 and F[-1] <= 1e-8
+        assert formation.shape_error(coord.offsets) <= 1e-3
+        rho = np.array([s.command.rho for s in steps])
+        assert rho.max() <= 1e-12          # the ideal world really tracks perfectly
+
+
+def test_f_is_non_increasing_for_any_control_step_even_when_stiff():
+    """A 5×5 grid with c = 20 is far too stiff for one Euler step of 0.5 s; the substeps keep F monotone."""
+    formation = C.grid(5, 5, 1.0)
+    rng = np.random.default_rng(3)
+    start = formation.offsets + rng.normal(0, 0.3, size=formation.offsets.shape)
+    coord = C.Coordinator(formation, C.straight([0, 0], [10, 0]), initial_offsets=start, c=20.0)
+    F = [coord.formation_value]
+    for _ in range(40):
+        coord.advance(np.zeros(25), 0.5)
+        F.append(coord.formation_value)
+    F = np.array(F)
+    assert coord.substeps_last > 1 or F[-1] <= formation.rounding_floor
+    assert np.all(np.diff(F) <= 0.0)
+    assert F[-1] <= 1e-8
+
+
+def test_substeps_follow_the_flow_whatever_the_control_step():
+    """One 0.5 s call and 500 calls of 1 ms land on (nearly) the same virtual vehicles."""
+    formation = C.regular_polygon(4, 1.0)
+    start = formation.offsets + np.random.default_rng(4).normal(0, 0.2, size=(4, 2))
+    coarse = C.Coordinator(formation, C.straight([0, 0], [10, 0]), initial_offsets=start)
+    fine = C.Coordinator(formation, C.straight([0, 0], [10, 0]), initial_offsets=start)
+    coarse.advance(np.zeros(4), 0.5)
+    for _ in range(500):
+        fine.advance(np.zeros(4), 0.001)
+    assert np.max(np.abs(coarse.offsets - fine.offsets)) <= 0.02
+
+
+def test_corollary_ii1_kinematic_world_converges_with_bounded_tracking_error():
+    formation = C.paper_triangle()
+    rng = np.random.default_rng(11)
+    start_offsets = formation.offsets + rng.normal(0, 0.3, size=(3, 2))
+    start_pose = np.column_stack([start_offsets + rng.normal(0, 0.2, size=(3, 2)), rng.uniform(-1.0, 1.0, 3)])
+    gamma, k, c, c0 = 2.0, 3.0, 1.0, 0.2
+    coord, steps = run(formation, C.straight([0, 0], [100, 0]), KinematicWorld, offsets=start_offsets,
+                       start_pose=start_pose, seconds=40.0, c=c, c0=c0,
+                       tracker=C.Tracker(gamma=gamma, k=k, epsilon=0.05))
+    F = np.array([s.reference.formation_value for s in steps])
+    rho = np.array([s.command.rho for s in steps])
+    assert F[-1] <= 1e-8 < F[0]
+    # Theorem III.1's bound, from its proof: ρ(t) ≤ e^{γ(Δφ0²/k − t)} ρ(0) + (cK + c0)/γ · e^{γ Δφ0²/k},
+    # K = max ‖∂p̃/∂s‖ = max ‖∇_i F‖ along the run.
+    t = np.array([s.t for s in steps])
+    dphi0 = np.abs(steps[0].command.delta_phi)
+    K = max(np.linalg.norm(C.Coordinator(formation, C.straight([0, 0], [1, 0]), initial_offsets=start_offsets)
+                           .reference(np.zeros(3)).velocity, axis=1).max(), 1e-9)
+    K = max(K, max(np.abs(s.reference.velocity - s.reference.leader_velocity).max() / c for s in steps))
+    bound = np.exp(gamma * (dphi0**2 / k - t[:, None])) * rho[0] + (c * K + c0) / gamma * np.exp(gamma * dphi0**2 / k)
+    assert np.all(rho <= bound)
+    assert rho[-200:].max() <= 0.2      # and in practice the lag settles near c0/γ = 0.1 m
+
+
+class HoldRobot:
+    """Wraps a world and keeps one robot still whatever it is commanded (a stuck robot)."""
+
+    def __init__(self, world, index):
+        self._world, self._index = world, index
+        self.num_robots, self.control_dt = world.num_robots, world.control_dt
+
+    def actuate(self, v, omega, target):
+        v, omega = v.copy(), omega.copy()
+        v[self._index] = omega[self._index] = 0.0
+        self._world.actuate(v, omega, target)
+
+    def __getattr__(self, name):
+        return getattr(self._world, name)
+
+
+def test_corollary_ii1_a_robot_held_still_makes_the_leader_stall():
+    """ṡ0 = c0 e^{−α0 ρa}: with ρa ≈ s0 once a robot stays behind, s0 ≈ ln(1 + α0 c0 t)/α0 only grows
+    logarithmically. With the defaults (c0 = 0.2 m/s, α0 = 1/m) its growth over 10 s drops below 1 % of the
+    free-running growth (≈ 1.6 m: the robots' lag ρ slows even the free leader) once 10/(α0 t) < 1 %,
+    i.e. after ≈ 700 s; we look at the window 890–900 s. (The kinematic world is exact for any dt, so
+    a 10 Hz control step keeps this long run cheap.)"""
+    formation = C.paper_triangle()
+    path = C.straight([0, 0], [1000, 0])
+    dt = 0.1
+    held, held_steps = run(formation, path, KinematicWorld, seconds=900.0, dt=dt, world_wrapper=lambda w: HoldRobot(w, 0))
+    free, free_steps = run(formation, path, KinematicWorld, seconds=900.0, dt=dt)
+    window = int(round(10.0 / dt))
+    held_growth = held.s0 - held_steps[-window].reference.s0
+    free_growth = free.s0 - free_steps[-window].reference.s0
+    assert free_growth >= 0.5 * 10.0 * 0.2     # free running: the leader lags only by the robots' ρ
+    assert held_growth < 0.01 * free_growth
+
+
+def test_leader_stops_at_the_end_of_its_path():
+    coord, steps = run(C.paper_triangle(), C.straight([0, 0], [1, 0]), IdealWorld, seconds=10.0)
+    assert coord.s0 == coord.path.length
+    assert steps[-1].reference.s0_dot == 0.0
+    assert np.allclose(coord.leader(), [1, 0])
+
+
+@pytest.mark.parametrize("frame", ["translating", "path"])
+def test_reference_velocity_is_the_time_derivative_of_the_references(frame):
+    formation = C.regular_polygon(4, 0.8)
+    path = C.polyline([[0, 0], [3, 0], [3, 3]], 1.0)
+    start = formation.offsets + np.random.default_rng(2).normal(0, 0.2, size=(4, 2))
+    coord = C.Coordinator(formation, path, initial_offsets=start, frame=frame, c0=0.3)
+    rho = np.array([0.05, 0.1, 0.0, 0.2])
+    h = 1e-5
+    for _ in range(300):
+        ref = coord.reference(rho)
+        before = coord.positions()
+        probe = C.Coordinator(formation, path, initial_offsets=coord.offsets, s0=coord.s0, frame=frame, c0=0.3)
+        probe.advance(rho, h)
+        assert np.allclose((probe.positions() - before) / h, ref.velocity, atol=1e-3)
+        coord.advance(rho, 0.05)
+
+
+def test_path_frame_turns_the_formation_with_the_path_tangent():
+    formation = C.absolute_position([[0.0, 0.5], [0.0, -0.5], [-0.6, 0.0]])
+    path = C.arc([0, 0], 2.0, -np.pi / 2, np.pi)
+    coord = C.Coordinator(formation, path, frame="path", c0=0.5)
+    for _ in range(100):
+        coord.advance(np.zeros(3), 0.05)
+        theta = float(path.heading(coord.s0))
+        R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+        assert np.allclose(coord.positions(), coord.leader() + formation.anchor @ R.T)
+    assert theta == pytest.approx(0.5 * 0.05 * 100 / 2.0, abs=1e-9)   # s0 / R: the arc starts heading +x

@@ -1,0 +1,179 @@
+"""The tracking layer: Algorithm III.1 (Theorem III.1), the ε-smoothed heading, and §IV.A avoidance."""
+
+import numpy as np
+import pytest
+
+import controllers as C
+from testbed.loop import Simulation
+from testbed.worlds import KinematicWorld, unicycle_step
+
+
+def track_moving_point(tracker, *, speed, seconds, dt, start_pose):
+    """Kinematic unicycle tracking a point moving along +x at constant speed; returns (t, commands)."""
+    pose = np.array([start_pose], dtype=float)
+    velocity = np.zeros((1, 2))
+    t_log, commands = [], []
+    for n in range(int(round(seconds / dt))):
+        t = n * dt
+        ref = np.array([[speed * t, 0.0]])
+        cmd = tracker.command(pose, velocity, ref, np.array([[speed, 0.0]]))
+        t_log.append(t)
+        commands.append(cmd)
+        velocity = cmd.v[:, None] * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
+        pose = unicycle_step(pose, cmd.v, cmd.omega, dt)
+    return np.array(t_log), commands
+
+
+def test_theorem_iii1_steady_state_error_falls_as_gamma_rises():
+    speed = 0.3
+    steady = []
+    for gamma in (1.0, 2.0, 4.0, 8.0):
+        tracker = C.Tracker(gamma=gamma, k=3.0, epsilon=0.05)
+        _, commands = track_moving_point(tracker, speed=speed, seconds=20.0, dt=1 / 240, start_pose=[-1.0, 0.3, 0.5])
+        rho = np.array([c.rho[0] for c in commands])
+        steady.append(rho[-240:].mean())
+        # on a straight line at steady state v = γρ equals the reference speed
+        assert rho[-240:].max() - rho[-240:].min() <= 1e-3 * speed
+        assert steady[-1] == pytest.approx(speed / gamma, rel=0.02)
+    assert all(a > b for a, b in zip(steady, steady[1:]))
+
+
+def test_theorem_iii1_heading_error_decays_like_exp_minus_kt():
+    k = 3.0
+    tracker = C.Tracker(gamma=1.0, k=k, epsilon=0.05)
+    t, commands = track_moving_point(tracker, speed=0.2, seconds=1.5, dt=1 / 1000, start_pose=[-3.0, 0.0, 1.2])
+    dphi = np.abs([c.delta_phi[0] for c in commands])
+    assert dphi[0] == pytest.approx(1.2, abs=0.05)
+    slope = np.polyfit(t, np.log(dphi), 1)[0]
+    assert slope == pytest.approx(-k, rel=0.03)
+    assert np.allclose(dphi, dphi[0] * np.exp(-k * t), rtol=0.05, atol=1e-4)
+
+
+def test_commands_are_finite_with_the_robot_exactly_on_its_reference():
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05)
+    pose = np.array([[1.0, 2.0, 0.3], [1.0, 2.0, -2.0], [0.0, 0.0, np.pi]])
+    for ref_velocity in (np.zeros((3, 2)), np.array([[0.2, 0.1], [-0.3, 0.0], [0.0, 0.4]])):
+        cmd = tracker.command(pose, np.zeros((3, 2)), pose[:, :2], ref_velocity)
+        assert np.all(np.isfinite(cmd.v)) and np.all(np.isfinite(cmd.omega))
+        assert np.all(cmd.v == 0.0) and np.all(cmd.rho == 0.0)
+    # with a still reference the robot keeps its heading: nothing to turn towards
+    cmd = tracker.command(pose, np.zeros((3, 2)), pose[:, :2], np.zeros((3, 2)))
+    assert np.allclose(cmd.omega, 0.0)
+
+
+def test_at_rho_zero_the_smoothed_heading_is_the_reference_heading():
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05)
+    pose = np.array([[0.0, 0.0, 0.0]])
+    cmd = tracker.command(pose, np.zeros((1, 2)), pose[:, :2], np.array([[0.0, 0.3]]))
+    assert cmd.heading_ref[0] == pytest.approx(np.pi / 2)
+    assert cmd.omega[0] == pytest.approx(3.0 * np.pi / 2)
+
+
+def test_commands_are_continuous_across_rho_equal_epsilon():
+    eps = 0.05
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=eps)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        direction = rng.uniform(-np.pi, np.pi)
+        heading = rng.uniform(-np.pi, np.pi)
+        u = np.array([np.cos(direction), np.sin(direction)])
+        pose = np.array([[0.0, 0.0, heading]] * 2)
+        refs = np.array([u * eps * (1 - 1e-9), u * eps * (1 + 1e-9)])
+        ref_vel = np.repeat(rng.normal(0, 0.3, size=(1, 2)), 2, axis=0)
+        robot_vel = np.repeat(rng.normal(0, 0.3, size=(1, 2)), 2, axis=0)
+        cmd = tracker.command(pose, robot_vel, refs, ref_vel)
+        assert abs(cmd.v[0] - cmd.v[1]) <= 1e-6
+        assert abs(cmd.omega[0] - cmd.omega[1]) <= 1e-6
+
+
+def test_smoothed_heading_follows_the_papers_blend_formula():
+    eps = 0.1
+    tracker = C.Tracker(gamma=1.0, k=1.0, epsilon=eps)
+    for rho in (0.0, 0.02, 0.05, 0.08, 0.1):
+        phi_d, theta_r = 0.4, 1.1
+        ref = rho * np.array([[np.cos(phi_d), np.sin(phi_d)]])
+        cmd = tracker.command(np.zeros((1, 3)), np.zeros((1, 2)), ref, 0.3 * np.array([[np.cos(theta_r), np.sin(theta_r)]]))
+        paper = (phi_d * (-2 * rho**3 + 3 * eps * rho**2) + theta_r * (-2 * (eps - rho) ** 3 + 3 * eps * (eps - rho) ** 2)) / eps**3
+        assert cmd.heading_ref[0] == pytest.approx(paper, abs=1e-12)
+
+
+def test_saturation_keeps_the_commanded_curvature():
+    rng = np.random.default_rng(1)
+    v, omega = rng.normal(0, 2, 500), rng.normal(0, 5, 500)
+    vs, ws = C.saturate(v, omega, 0.5, 2.0)
+    assert np.all(np.abs(vs) <= 0.5 + 1e-12) and np.all(np.abs(ws) <= 2.0 + 1e-12)
+    assert np.allclose(vs * omega, ws * v)          # same ω/v
+    inside = (np.abs(v) <= 0.5) & (np.abs(omega) <= 2.0)
+    assert np.all(vs[inside] == v[inside])
+
+
+def test_angles_wrap_to_half_open_interval():
+    a = C.wrap_angle(np.array([-np.pi, np.pi, 3 * np.pi, -3 * np.pi, 0.5, 7.0]))
+    assert np.all(a > -np.pi) and np.all(a <= np.pi)
+    assert a[0] == pytest.approx(np.pi) and a[4] == pytest.approx(0.5)
+
+
+def test_obstacle_term_is_eq1_and_only_inside_d_oa():
+    tracker = C.Tracker(obstacle_distance=0.6, obstacles=[[1.0, 0.0]], obstacle_radius=0.2, robot_radius=0.15)
+    # robot at the origin facing +y; obstacle rim-to-surface distance d = 1 − 0.35 = 0.65 > d_OA: inactive
+    assert tracker.avoidance(np.array([[0.0, 0.0, np.pi / 2]]))[0] == 0.0
+    # 0.1 m closer: d = 0.55, φ_OA = π + atan2(0, 0.9) = π, term = (1/d²)·wrap(π − π/2)
+    got = tracker.avoidance(np.array([[0.1, 0.0, np.pi / 2]]))[0]
+    assert got == pytest.approx(1 / 0.55**2 * (np.pi / 2))
+    # point robot and point obstacle reduce to the paper's d = ‖x − x_ob‖
+    point = C.Tracker(obstacle_distance=0.6, obstacles=[[1.0, 0.0]])
+    assert point.avoidance(np.array([[0.5, 0.0, 0.0]]))[0] == pytest.approx(1 / 0.25 * np.pi)
+    # several obstacles add up
+    two = C.Tracker(obstacle_distance=0.6, obstacles=[[1.0, 0.0], [1.0, 0.0]])
+    assert two.avoidance(np.array([[0.5, 0.0, 0.0]]))[0] == pytest.approx(2 / 0.25 * np.pi)
+
+
+def paper_fig2(**tracker):
+    """Example IV.1's triangle; the leader's path runs straight through a round obstacle (Fig. 2)."""
+    formation = C.paper_triangle()
+    obstacle, radius = np.array([1.5, 0.0]), 0.2
+    coord = C.Coordinator(formation, C.straight([-2.0, 0.0], [6.0, 0.0]), c0=0.2)
+    start = np.column_stack([coord.positions(), np.zeros(3)])
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05, max_speed=0.5, max_turn_rate=2.0, obstacle_distance=0.6,
+                        obstacles=[obstacle], obstacle_radius=radius, robot_radius=0.15, **tracker)
+    sim = Simulation(KinematicWorld(start, 1 / 48), coord, tracker, np.random.default_rng(0))
+    steps = [sim.step() for _ in range(int(60 * 48))]
+    return formation, obstacle, tracker, steps
+
+
+def test_fig2_robots_split_around_the_obstacle_and_the_formation_recovers():
+    formation, obstacle, tracker, steps = paper_fig2()
+    t = np.array([s.t for s in steps])
+    pose = np.array([s.truth.pose for s in steps])
+    leader = np.array([s.reference.leader for s in steps])
+    clearance = np.array([tracker.clearance(p)[:, 0] for p in pose])
+    assert clearance.min() > 0.0
+    # the leader passes through the obstacle while the robots go round it, not all on the same side
+    assert np.min(np.linalg.norm(leader - obstacle, axis=1)) < 1e-2
+    side = [np.sign(pose[np.argmin(np.abs(pose[:, i, 0] - obstacle[0])), i, 1]) for i in range(3)]
+    assert len(set(side)) == 2
+    # F of the actual robots about the leader (F(x̃_d) itself never sees the obstacle): back to its
+    # level before the obstacle (within 5 %) within 20 s of the leader passing the obstacle's centre
+    F = np.array([formation.value(s.truth.position - s.reference.leader) for s in steps])
+    far = clearance.min(axis=1) > tracker.obstacle_distance
+    before = (leader[:, 0] < obstacle[0]) & far & (t > 5.0)
+    pre_level = F[before].max()
+    passed = t[np.argmax(leader[:, 0] >= obstacle[0])]
+    recovered = t[(t > passed) & (F <= 1.05 * pre_level)]
+    assert len(recovered) and recovered[0] - passed <= 20.0
+    assert F[t > recovered[0] + 5].max() <= 1.5 * pre_level      # and it stays recovered
+
+
+def test_without_the_brake_the_paper_tracker_backs_into_a_close_obstacle():
+    """Why the brake exists: with d_OA small, eq. (1) turns the robot away and v = γρ cos Δφ < 0 reverses it in."""
+    formation = C.paper_triangle()
+    coord = C.Coordinator(formation, C.straight([-2.0, 0.0], [6.0, 0.0]), c0=0.2)
+    start = np.column_stack([coord.positions(), np.zeros(3)])
+    results = {}
+    for brake in (False, True):
+        tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05, max_speed=0.5, max_turn_rate=2.0, obstacle_distance=0.3,
+                            obstacles=[[1.5, 0.0]], obstacle_radius=0.2, robot_radius=0.15, obstacle_brake=brake)
+        coord = C.Coordinator(formation, C.straight([-2.0, 0.0], [6.0, 0.0]), c0=0.2)
+        sim = Simulation(KinematicWorld(start, 1 / 48), coord, tracker, np.random.default_rng(0))
+        results[brake] = min(tracker.clearance(sim.step().truth.position).min() for _ in range(30 * 48))
+    assert results[False] < 0.0 < results[True]
