@@ -200,8 +200,8 @@ def main(argv=None) -> None:
 
     print(f"\nframes/s at 640×480 over {args.seconds:g} s (all workers together)")
     runs = [(kind, n, None) for kind in kinds for n in (1, 2)]
-    if "egl" in kinds:
-        runs.append(("egl", 2, {"LP_NUM_THREADS": "1"}))
+    if "egl" in kinds:  # llvmpipe spreads one frame over every core unless told otherwise
+        runs += [("egl", n, {"LP_NUM_THREADS": "1"}) for n in (1, 2)]
     for kind, n, env in runs:
         fps = workers_fps(kind, n, args.seconds, env=env)
         label = f"{kind}, {n} worker{'s' if n > 1 else ''}" + (
