@@ -23,7 +23,11 @@ SPHERE_RADIUS_M = 0.05
 
 def _sphere_scene(choice):
     client = BulletClient(pybullet.DIRECT)
-    renderer = Renderer(client, choice)  # before any body, as the EGL plugin needs
+    try:
+        renderer = Renderer(client, choice)  # before any body, as the EGL plugin needs
+    except RuntimeError as error:  # a machine without libEGL
+        client.disconnect()
+        pytest.skip(str(error))
     ground = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=[3, 3, 0.005],
                                       rgbaColor=[0.5, 0.5, 0.5, 1])
     client.createMultiBody(0, -1, ground, [0, 0, -0.005])
@@ -88,8 +92,6 @@ def test_points_behind_the_camera_are_masked():
 
 @pytest.mark.parametrize("choice", ["tiny", "egl"])
 def test_projected_sphere_centres_lie_on_rendered_blobs(choice):
-    if choice == "egl" and camera_module.egl_plugin_path() is None:
-        pytest.skip("this pybullet has no EGL plugin")
     client, renderer = _sphere_scene(choice)
     try:
         assert renderer.kind == choice
