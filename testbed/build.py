@@ -1,0 +1,353 @@
+"""From a Scenario to the pieces of a run: formation, path, coordinator, tracker, start poses, world.
+
+``prepare`` does everything that needs no simulator (and is what ``validate`` runs, so a bad
+scenario fails before anything is written); ``make_world`` adds the plant for the chosen
+backend; ``make_simulation`` wires them into a ``testbed.loop.Simulation``.
+
+Conventions:
+* Formation offsets are in the formation frame: x ahead along the path, y to the left. In
+  the paper's translating frame the initial virtual vehicles are those offsets turned to the
+  path's start heading (F of a rigid-body formation does not change under rotation); in the
+  path frame they stay as they are and the frame turns with the path.
+* Carry: the plate starts centred over the robots' start centroid, turned to the path's start
+  heading. Push: the virtual leader *is* the crate's centre — the formation is shifted back
+  by half the crate's length, a robot radius and ``payload.gap``, so the robots start just
+  behind the crate and the leader's path is the crate's path.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+import controllers as C
+from controllers.formation import grid_edges, grid_offsets, line_offsets, polygon_offsets
+from testbed.scenario import Scenario, ScenarioError
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """The robot's dimensions the controllers and checks need (read from the URDF by name)."""
+
+    body_radius_m: float
+    deck_radius_m: float
+    deck_height_m: float
+    wheel_radius_m: float
+    track_width_m: float
+
+
+@functools.cache
+def robot_geometry() -> Geometry:
+    from testbed.robot import read_geometry, robot_urdf_path
+
+    g = read_geometry(robot_urdf_path())
+    return Geometry(g.body_radius_m, g.deck_radius_m, g.deck_height_m, g.wheel_radius_m, g.track_width_m)
+
+
+@dataclass
+class Setup:
+    """Everything a run needs except the plant."""
+
+    scenario: Scenario
+    formation: C.FormationConstraint
+    path: C.ReferencePath
+    coordinator: C.Coordinator
+    tracker: C.Tracker
+    start_pose: np.ndarray              # (m, 3) x, y, heading rad
+    payload_start: np.ndarray | None    # (3,) x, y, yaw of the payload's centre
+    goal: np.ndarray | None             # (2,) where the payload centre should end
+    geometry: Geometry
+
+    @property
+    def obstacles(self) -> np.ndarray:
+        """(K, 3) x, y, radius."""
+        return np.array([[*o.at, o.radius] for o in self.scenario.obstacles]).reshape(-1, 3)
+
+
+def build_path(scenario: Scenario) -> C.ReferencePath:
+    p = scenario.path
+    try:
+        if p.type == "polyline":
+            return C.polyline(p.points, p.corner_radius)
+        if p.type == "line":
+            if len(p.points) != 2:
+                raise ScenarioError("path.points", f"a line takes exactly 2 points [start, end], got {len(p.points)}")
+            return C.straight(p.points[0], p.points[1])
+        if p.type == "arc":
+            return C.arc(p.center, p.radius, np.radians(p.start_angle), np.radians(p.sweep))
+        if abs(abs(p.sweep) - 360.0) > 1e-9:
+            raise ScenarioError("path.sweep", f"a circle sweeps ±360°, got {p.sweep:g}")
+        return C.circle(p.center, p.radius, np.radians(p.start_angle), clockwise=p.sweep < 0)
+    except C.PathError as exc:
+        raise ScenarioError(_path_field(p.type, str(exc)), str(exc)) from None
+
+
+def _path_field(kind: str, message: str) -> str:
+    if "corner_radius" in message:
+        return "path.corner_radius"
+    if "radius" in message:
+        return "path.radius"
+    if "sweep" in message:
+        return "path.sweep"
+    return "path.points" if kind in ("polyline", "line") else "path.center"
+
+
+def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None):
+    """(offsets (m, 2) in the formation frame, edges, pair distances or None) for the scenario's shape."""
+    f, m = scenario.formation, scenario.robots.count
+    try:
+        if f.shape == "polygon":
+            if m < 2:
+                raise ScenarioError("robots.count", "a polygon needs at least 2 robots")
+            return polygon_offsets(m, f.side), None, None
+        if f.shape == "line":
+            return line_offsets(m, f.spacing, axis=f.axis), None, None
+        if f.shape == "grid":
+            rows = f.rows or max(r for r in range(1, int(np.sqrt(m)) + 1) if m % r == 0)
+            if m % rows:
+                raise ScenarioError("formation.rows", f"{m} robots do not fill {rows} rows")
+            return grid_offsets(rows, m // rows, f.spacing), grid_edges(rows, m // rows), None
+        if f.shape == "offsets":
+            if f.offsets is None:
+                raise ScenarioError("formation.offsets", "shape: offsets needs the offsets")
+            if len(f.offsets) != m:
+                raise ScenarioError("formation.offsets", f"has {len(f.offsets)} rows for {m} robots")
+            return np.array(f.offsets, dtype=float), None, None
+        return _realize_distances(scenario, rng)
+    except C.FormationError as exc:
+        raise ScenarioError("formation", str(exc)) from None
+
+
+def _distance_graph(scenario: Scenario):
+    f, m = scenario.formation, scenario.robots.count
+    if f.distances is None or not len(f.distances):
+        raise ScenarioError("formation.distances", "shape: distances needs rows [i, j, d_ij]")
+    rows = np.array(f.distances, dtype=float)
+    for k, (i, j, d) in enumerate(rows):
+        for col, idx in ((0, i), (1, j)):
+            if not (idx.is_integer() and 0 <= idx < m):
+                raise ScenarioError(f"formation.distances.{k}.{col}", f"robot index must be 0..{m - 1}, got {idx:g}")
+        if i == j:
+            raise ScenarioError(f"formation.distances.{k}", f"joins robot {int(i)} to itself")
+        if not d > 0:
+            raise ScenarioError(f"formation.distances.{k}.2", f"distance must be > 0, got {d:g}")
+    if f.leader_distances is None or len(f.leader_distances) != m:
+        got = 0 if f.leader_distances is None else len(f.leader_distances)
+        raise ScenarioError("formation.leader_distances", f"shape: distances needs {m} leader distances, got {got}")
+    return rows[:, :2].astype(np.intp), rows[:, 2], np.array(f.leader_distances, dtype=float)
+
+
+def _realize_distances(scenario: Scenario, rng):
+    """A configuration with the given distances: classical MDS when every pair is known, else
+    descent on F from seeded random starts (the check then is that F reaches 0)."""
+    m = scenario.robots.count
+    edges, d, d_leader = _distance_graph(scenario)
+    try:
+        coords = C.check_realizable(m, edges, d, d_leader)
+    except C.FormationError as exc:
+        raise ScenarioError("formation.distances", str(exc)) from None
+    if coords is None:
+        f = C.rigid_body(edges, d, d_leader, num_robots=m, normalize_weights=True)
+        rng = rng or np.random.default_rng(0)
+        scale = float(np.max(d))
+        best = None
+        for _ in range(8):
+            x0 = rng.uniform(-scale, scale, size=(m, 2))
+            x, ev, _ = C.descend(f, x0, np.ones(m), 200.0)
+            if best is None or ev.value < best[1]:
+                best = (x, ev.value)
+        if f.shape_error(best[0]) > 1e-3 * scale:
+            raise ScenarioError("formation.distances", f"no planar configuration found with these distances "
+                                f"(best shape error {f.shape_error(best[0]):.3g} m)")
+        coords = best[0]
+    return coords, edges, d
+
+
+def build_formation(scenario: Scenario, offsets, edges=None, distances=None) -> C.FormationConstraint:
+    """F over the formation's pair graph: from explicit distances when given, else read off the offsets."""
+    f = scenario.formation
+    m = len(offsets)
+    kwargs = dict(pair_weight=f.pair_weight, leader_weight=f.leader_weight, normalize_weights=f.normalize_weights)
+    try:
+        if distances is not None:
+            _, _, d_leader = _distance_graph(scenario)
+            return C.rigid_body(edges, distances, d_leader, num_robots=m, offsets=offsets, **kwargs)
+        if edges is None and f.graph == "neighbours":
+            edges = C.nearest_neighbour_graph(offsets, f.neighbours)
+        return C.from_offsets(offsets, edges=edges, **kwargs)
+    except C.FormationError as exc:
+        raise ScenarioError("formation", str(exc)) from None
+
+
+def _rotation(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def prepare(scenario: Scenario) -> Setup:
+    """Formation, path, coordinator, tracker and start poses; every check that needs no simulator."""
+    geometry = robot_geometry()
+    path = build_path(scenario)
+    rng = np.random.default_rng(scenario.seed)
+    offsets, edges, distances = formation_offsets(scenario, rng)
+    offsets = np.array(offsets, dtype=float)
+    payload = scenario.payload
+    if payload.mode == "push":
+        if scenario.formation.frame != "path":
+            raise ScenarioError("formation.frame", "payload mode push needs frame: path (the formation must turn "
+                                "with the path to stay behind the crate)")
+        # the leader is the crate's centre: the front-most robots start a gap behind its rear face
+        back = 0.5 * payload.size[0] + geometry.body_radius_m + payload.gap
+        offsets[:, 0] -= offsets[:, 0].max() + back
+        distances = None  # leader distances changed with the shift: derive everything from the offsets
+    formation = build_formation(scenario, offsets, edges, distances)
+
+    heading0 = float(path.heading(0.0))
+    frame = scenario.formation.frame
+    initial = offsets @ _rotation(heading0).T if frame == "translating" else offsets
+    g = scenario.coordinator
+    coordinator = C.Coordinator(formation, path, c=g.c, alpha=g.alpha, c0=g.c0, alpha0=g.alpha0, frame=frame,
+                                initial_offsets=initial)
+    if scenario.robots.start is not None:
+        start = np.array(scenario.robots.start, dtype=float)
+        start[:, 2] = np.radians(start[:, 2])
+        start_field = "robots.start"
+    else:
+        refs = coordinator.positions()
+        start = np.column_stack([refs, np.full(len(refs), heading0)])
+        start_field = "formation"
+
+    t = scenario.tracker
+    obstacles = np.array([o.at for o in scenario.obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in scenario.obstacles], dtype=float)
+    tracker = C.Tracker(gamma=t.gamma, k=t.k, epsilon=t.epsilon, max_speed=scenario.robots.max_speed,
+                        max_turn_rate=scenario.robots.max_turn_rate, obstacle_distance=t.obstacle_distance,
+                        obstacles=obstacles, obstacle_radius=radii, robot_radius=geometry.body_radius_m,
+                        obstacle_brake=t.obstacle_brake)
+
+    payload_start = goal = None
+    if payload.mode != "none":
+        centre = start[:, :2].mean(axis=0) if payload.mode == "carry" else coordinator.leader()
+        payload_start = np.array([centre[0], centre[1], heading0])
+        goal = np.array(payload.goal if payload.goal is not None else path.position(path.length), dtype=float)
+    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry)
+    _check_start(setup, start_field)
+    return setup
+
+
+def _check_start(setup: Setup, start_field: str) -> None:
+    scenario, geometry, start = setup.scenario, setup.geometry, setup.start_pose
+    m = len(start)
+    if m > 1:
+        sep, (i, j) = min_separation(start[:, :2])
+        if sep < 2 * geometry.body_radius_m:
+            raise ScenarioError(start_field, f"robots {i} and {j} start {sep:.3g} m apart (centre to centre), closer "
+                                f"than two robot radii ({2 * geometry.body_radius_m:.3g} m)")
+    if len(scenario.obstacles):
+        clearance = setup.tracker.clearance(start[:, :2])
+        i, k = np.unravel_index(np.argmin(clearance), clearance.shape)
+        if clearance[i, k] < 0:
+            raise ScenarioError(f"obstacles.{k}", f"overlaps robot {i} at its start pose "
+                                f"({start[i, 0]:.3g}, {start[i, 1]:.3g})")
+    payload = scenario.payload
+    if payload.mode == "carry":
+        x, y, yaw = setup.payload_start
+        local = (start[:, :2] - [x, y]) @ _rotation(yaw)
+        reach = np.abs(local) + geometry.deck_radius_m
+        need = 2 * reach.max(axis=0)
+        short = np.flatnonzero((reach[:, 0] > 0.5 * payload.size[0] + 1e-9) | (reach[:, 1] > 0.5 * payload.size[1] + 1e-9))
+        if len(short):
+            raise ScenarioError("payload.size", f"a {payload.size[0]:g} × {payload.size[1]:g} m plate does not cover "
+                                f"robot {int(short[0])}'s deck; it needs at least {need[0]:.3g} × {need[1]:.3g} m")
+        if payload.size[2] <= 0:
+            raise ScenarioError("payload.size.2", "thickness must be > 0")
+    if payload.mode != "none" and min(payload.size) <= 0:
+        raise ScenarioError("payload.size", "every extent must be > 0")
+
+
+def min_separation(points: np.ndarray) -> tuple[float, tuple[int, int]]:
+    """Smallest centre-to-centre distance among points (N, 2) and the pair, by a sweep in x.
+
+    Exact: points are sorted by x, and pairs k apart in that order are compared for k = 1, 2, …
+    until no pair k apart is closer in x than the best distance found.
+    """
+    pts = np.asarray(points, dtype=float)
+    n = len(pts)
+    if n < 2:
+        return float("inf"), (0, 0)
+    order = np.argsort(pts[:, 0], kind="stable")
+    p = pts[order]
+    best, pair = float("inf"), (0, 1)
+    for k in range(1, n):
+        gap_x = p[k:, 0] - p[:-k, 0]
+        if gap_x.min() >= best:
+            break
+        d = np.hypot(gap_x, p[k:, 1] - p[:-k, 1])
+        idx = int(np.argmin(d))
+        if d[idx] < best:
+            best, pair = float(d[idx]), (int(order[idx]), int(order[idx + k]))
+    return best, tuple(sorted(pair))
+
+
+def check(scenario: Scenario) -> None:
+    """Every cross-field check that needs no simulator (raises ScenarioError)."""
+    prepare(scenario)
+
+
+# -- the plant and the loop ----------------------------------------------------------------------
+
+
+def make_world(setup: Setup, *, gui: bool = False):
+    """The plant for the scenario's backend."""
+    from testbed.worlds import IdealWorld, KinematicWorld
+
+    scenario = setup.scenario
+    dt = 1.0 / scenario.rates.control_hz
+    if scenario.backend == "kinematic":
+        return KinematicWorld(setup.start_pose, dt)
+    if scenario.backend == "ideal":
+        return IdealWorld(setup.start_pose, dt)
+    from testbed.bullet_world import BulletWorld, PayloadSpec
+
+    payload = None
+    p = scenario.payload
+    if p.mode != "none":
+        x, y, yaw = setup.payload_start
+        payload = PayloadSpec(p.mode, tuple(p.size), p.mass, p.friction, float(x), float(y), float(yaw))
+    geometry = setup.geometry
+    robots = scenario.robots
+    # wheel speed needed for v_max and ω_max at once, with margin: saturation in the tracker decides
+    wheel = (robots.max_speed + 0.5 * geometry.track_width_m * robots.max_turn_rate) / geometry.wheel_radius_m
+    return BulletWorld(
+        start_pose=setup.start_pose,
+        physics_hz=scenario.rates.physics_hz,
+        control_hz=scenario.rates.control_hz,
+        payload=payload,
+        obstacles=[tuple(o) for o in setup.obstacles],
+        gui=gui,
+        max_wheel_speed_rad_s=max(20.0, 1.2 * wheel),
+    )
+
+
+def course_error(setup: Setup):
+    """For pushing: the crate's course error, added to ρ_a so the leader waits for the crate.
+
+    In the path frame at the leader: the crate's lateral offset plus how far it lags behind
+    the leader (a crate ahead of the leader is not an error: the robots catch up with it).
+    """
+    coordinator = setup.coordinator
+    weight = setup.scenario.payload.course_weight
+
+    def error(payload_pose):
+        if payload_pose is None:
+            return 0.0
+        leader = coordinator.leader()
+        theta = float(coordinator.path.heading(coordinator.s0))
+        dx, dy = payload_pose[0] - leader[0], payload_pose[1] - leader[1]
+        along = np.cos(theta) * dx + np.sin(theta) * dy
+        across = -np.sin(theta) * dx + np.cos(theta) * dy
+        return weight * (abs(across) + max(0.0, -along))
+
+    return error

@@ -1,0 +1,528 @@
+"""Scenarios: typed dataclasses loaded from YAML (``yaml.safe_load`` only), checked, overridable.
+
+A scenario file is a partial mapping; every missing field takes its default. Each field
+declares its unit, default and a one-line description in its metadata, which is also where
+the README's field reference comes from (``field_reference()``).
+
+Errors are ``ScenarioError``: one line naming the file, the dotted field path and what is
+wrong, e.g. ``error: bad.yaml: tracker.gamma: must be > 0, got -1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib.resources
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Union
+
+import numpy as np
+import yaml
+
+BACKENDS = ("pybullet", "kinematic", "ideal")
+DEFAULT_SCENARIO = "carry_triangle"
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run. ``str()`` is the one-line message for the user."""
+
+    def __init__(self, field_path: str, message: str, source: str | None = None):
+        super().__init__(message)
+        self.field_path = field_path
+        self.message = message
+        self.source = source
+
+    def with_source(self, source: str) -> "ScenarioError":
+        return ScenarioError(self.field_path, self.message, self.source or source)
+
+    def __str__(self) -> str:
+        where = f"{self.source}: " if self.source else ""
+        return f"{where}{self.field_path}: {self.message}"
+
+
+def spec(default=dataclasses.MISSING, *, doc: str, unit: str = "", check: str = "", choices=(), shape=None,
+         factory=dataclasses.MISSING):
+    """A scenario field: its default, unit, description and the check its value must pass.
+
+    check: "" | "positive" (> 0) | "nonnegative" (≥ 0) | "integer≥1".
+    shape: for lists of numbers, e.g. (2,) or (None, 3) (None: any length ≥ 1).
+    """
+    meta = dict(doc=doc, unit=unit, check=check, choices=tuple(choices), shape=shape)
+    if factory is not dataclasses.MISSING:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# -- the scenario ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Rates:
+    physics_hz: int = spec(240, doc="physics step rate (pybullet backend)", unit="Hz", check="positive")
+    control_hz: int = spec(48, doc="control rate; must divide physics_hz", unit="Hz", check="positive")
+
+
+@dataclass(frozen=True)
+class Robots:
+    count: int = spec(3, doc="number of robots", check="integer≥1")
+    start: Optional[tuple] = spec(None, doc="start pose [x, y, heading] per robot; default: on the formation at "
+                                  "the path start, facing along the path", unit="m, m, deg", shape=(None, 3))
+    max_speed: float = spec(0.5, doc="v_max, saturation of the forward speed", unit="m/s", check="positive")
+    max_turn_rate: float = spec(2.0, doc="ω_max, saturation of the turn rate", unit="rad/s", check="positive")
+
+
+@dataclass(frozen=True)
+class Formation:
+    shape: str = spec("polygon", doc="polygon | line | grid | offsets | distances",
+                      choices=("polygon", "line", "grid", "offsets", "distances"))
+    side: float = spec(1.0, doc="side length of the regular polygon", unit="m", check="positive")
+    spacing: float = spec(0.8, doc="neighbour spacing of line and grid", unit="m", check="positive")
+    axis: str = spec("lateral", doc="line across (lateral) or along the path", choices=("lateral", "along"))
+    rows: Optional[int] = spec(None, doc="grid rows (default: as square as count allows)", check="integer≥1")
+    offsets: Optional[tuple] = spec(None, doc="shape offsets: [x, y] of each robot about the virtual leader "
+                                    "(x ahead along the path)", unit="m", shape=(None, 2))
+    distances: Optional[tuple] = spec(None, doc="shape distances: [i, j, d_ij] rows", unit="-, -, m", shape=(None, 3))
+    leader_distances: Optional[tuple] = spec(None, doc="shape distances: d_i, each robot's distance to the "
+                                             "virtual leader", unit="m", shape=(None,))
+    graph: str = spec("complete", doc="pairs constrained for polygon/line/offsets: complete | neighbours "
+                      "(k nearest); grid always uses its triangulated neighbour graph",
+                      choices=("complete", "neighbours"))
+    neighbours: int = spec(6, doc="k of the k-nearest-neighbour graph", check="integer≥1")
+    pair_weight: float = spec(1.0, doc="τ_ij, weight of the pair terms of F (§IV)", check="nonnegative")
+    leader_weight: float = spec(1.0, doc="τ_i, weight of the leader-distance terms of F (§IV)", check="nonnegative")
+    normalize_weights: bool = spec(False, doc="divide τ_ij by 4 d_ij² and τ_i by 4 d_i², so each term reads as a "
+                                   "squared distance error (large formations)")
+    frame: str = spec("translating", doc="translating (the paper: orientation free) | path (turns with the "
+                      "path tangent)", choices=("translating", "path"))
+
+
+@dataclass(frozen=True)
+class CoordinatorGains:
+    c: float = spec(1.0, doc="ṡ_i = c e^(−α ρ_i): speed of the virtual vehicles' descent on F", unit="1/s",
+                    check="positive")
+    alpha: float = spec(1.0, doc="α_i, how much a robot's tracking error slows its virtual vehicle", unit="1/m",
+                        check="positive")
+    c0: float = spec(0.2, doc="leader speed c0 in ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a)", unit="m/s", check="positive")
+    alpha0: float = spec(1.0, doc="α0, how much the summed error ρ_a slows the leader", unit="1/m",
+                         check="positive")
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    type: str = spec("polyline", doc="line | arc | circle | polyline", choices=("line", "arc", "circle", "polyline"))
+    points: tuple = spec(factory=lambda: ((0.0, 0.0), (4.0, 0.0)), doc="polyline waypoints; line: [start, end]",
+                         unit="m", shape=(None, 2))
+    corner_radius: float = spec(0.8, doc="polyline corner arc radius", unit="m", check="positive")
+    center: tuple = spec((0.0, 0.0), doc="arc/circle centre", unit="m", shape=(2,))
+    radius: float = spec(2.0, doc="arc/circle radius", unit="m", check="positive")
+    start_angle: float = spec(-90.0, doc="arc/circle: angle of the start point about the centre", unit="deg")
+    sweep: float = spec(180.0, doc="arc: swept angle, positive turns left; circle: ±360", unit="deg")
+
+
+@dataclass(frozen=True)
+class TrackerGains:
+    gamma: float = spec(2.0, doc="γ in v = γ ρ cos Δφ", unit="1/s", check="positive")
+    k: float = spec(3.0, doc="k in ω = k Δφ + φ̇_d", unit="1/s", check="positive")
+    epsilon: float = spec(0.05, doc="ε, radius of the smoothed-heading ball", unit="m", check="positive")
+    obstacle_distance: float = spec(0.6, doc="d_OA, distance at which obstacle avoidance turns on", unit="m",
+                                    check="nonnegative")
+    obstacle_brake: bool = spec(True, doc="slow approach to obstacles within d_OA (an addition to eq. 1)")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    at: tuple = spec(doc="centre [x, y]", unit="m", shape=(2,))
+    radius: float = spec(0.25, doc="radius of the round obstacle", unit="m", check="positive")
+
+
+@dataclass(frozen=True)
+class Payload:
+    mode: str = spec("none", doc="carry (on the decks) | push (on the ground) | none", choices=("carry", "push", "none"))
+    size: tuple = spec((1.4, 1.4, 0.05), doc="box extents along the path, across, up", unit="m", shape=(3,))
+    mass: float = spec(2.0, doc="box mass", unit="kg", check="positive")
+    friction: float = spec(0.8, doc="box lateral friction coefficient", check="nonnegative")
+    goal: Optional[tuple] = spec(None, doc="where the box centre should end; default the path end", unit="m",
+                                 shape=(2,))
+    goal_radius: float = spec(0.15, doc="the goal region: box centre within this distance of goal", unit="m",
+                              check="positive")
+    gap: float = spec(0.02, doc="push: start gap between the robots' rims and the crate", unit="m",
+                      check="nonnegative")
+    course_weight: float = spec(1.0, doc="push: weight of the crate's course error added to ρ_a", check="nonnegative")
+
+
+@dataclass(frozen=True)
+class Sensing:
+    position_noise: float = spec(0.0, doc="std of Gaussian position noise", unit="m", check="nonnegative")
+    heading_noise: float = spec(0.0, doc="std of Gaussian heading noise", unit="rad", check="nonnegative")
+
+
+@dataclass(frozen=True)
+class Recorder:
+    video: bool = spec(True, doc="write video.<format> of the run")
+    camera: str = spec("follow", doc="follow (smoothed centroid) | top (whole path) | fixed (eye, target)",
+                       choices=("follow", "top", "fixed"))
+    width: int = spec(640, doc="frame width", unit="px", check="integer≥1")
+    height: int = spec(480, doc="frame height", unit="px", check="integer≥1")
+    fps: float = spec(30.0, doc="video frame rate", unit="1/s", check="positive")
+    format: str = spec("mp4", doc="mp4 (mp4v) | webm (VP9, plays in browsers)", choices=("mp4", "webm"))
+    renderer: str = spec("auto", doc="auto (EGL where it loads, else tiny) | tiny | egl", choices=("auto", "tiny", "egl"))
+    speed: float = spec(1.0, doc="fast-forward factor: video seconds = simulated seconds / speed", check="positive")
+    overlays: bool = spec(True, doc="draw path, leader, references, edges, d_OA circles and a status line")
+    workers: int = spec(2, doc="render worker processes (0: render in the main process)", check="nonnegative")
+    snapshots: tuple = spec((), doc="times of PNG snapshots", unit="s", shape=(None,))
+    eye: Optional[tuple] = spec(None, doc="fixed camera position", unit="m", shape=(3,))
+    target: Optional[tuple] = spec(None, doc="fixed camera target", unit="m", shape=(3,))
+
+
+@dataclass(frozen=True)
+class Completion:
+    tolerance: float = spec(0.05, doc="settled: every ρ_i and the shape error at most this", unit="m",
+                            check="positive")
+    payload_speed: float = spec(0.01, doc="payload at rest: its speed at most this", unit="m/s", check="positive")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = spec("scenario", doc="name, used for the results directory")
+    description: str = spec("", doc="one line shown by `list`")
+    seed: int = spec(0, doc="seed of the run's one random generator")
+    backend: str = spec("pybullet", doc="pybullet | kinematic | ideal", choices=BACKENDS)
+    duration: float = spec(60.0, doc="simulated time at most; the run ends earlier once completed", unit="s",
+                           check="positive")
+    rates: Rates = spec(factory=Rates, doc="physics and control rates")
+    robots: Robots = spec(factory=Robots, doc="the robots")
+    formation: Formation = spec(factory=Formation, doc="the formation constraint F")
+    coordinator: CoordinatorGains = spec(factory=CoordinatorGains, doc="§II gains")
+    path: PathSpec = spec(factory=PathSpec, doc="the virtual leader's path p0(s)")
+    tracker: TrackerGains = spec(factory=TrackerGains, doc="Algorithm III.1 and §IV.A gains")
+    obstacles: tuple = spec((), doc="round obstacles [{at, radius}]")
+    payload: Payload = spec(factory=Payload, doc="the shared box")
+    sensing: Sensing = spec(factory=Sensing, doc="measurement noise")
+    recorder: Recorder = spec(factory=Recorder, doc="video, camera, snapshots")
+    completion: Completion = spec(factory=Completion, doc="when a run counts as completed")
+
+    def to_dict(self) -> dict:
+        """Plain YAML-ready mapping with every field filled in."""
+        return _plain(dataclasses.asdict(self))
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None, width=100)
+
+    def replace(self, **changes) -> "Scenario":
+        return dataclasses.replace(self, **changes)
+
+
+# list-of-dataclass fields: the element type (typing cannot say it of a tuple field simply)
+ELEMENT_TYPES = {(Scenario, "obstacles"): Obstacle}
+
+
+def _plain(value):
+    """Dataclass dict → YAML-ready: tuples become lists."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+# -- loading -------------------------------------------------------------------------------------
+
+
+def scenario_library() -> dict[str, Path]:
+    """The embedded scenarios: name → file (package data ``testbed/scenarios/*.yaml``)."""
+    root = importlib.resources.files("testbed.scenarios")
+    return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml")}
+
+
+def resolve_source(name_or_path: str | Path | None) -> Path:
+    """A scenario name from the library, or a path to a YAML file."""
+    if name_or_path is None:
+        name_or_path = DEFAULT_SCENARIO
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.is_file():
+            raise ScenarioError("(file)", "no such file", str(candidate))
+        return candidate
+    library = scenario_library()
+    if str(name_or_path) in library:
+        return library[str(name_or_path)]
+    hint = difflib.get_close_matches(str(name_or_path), library, n=1)
+    suffix = f" (did you mean {hint[0]!r}?)" if hint else f"; known: {', '.join(sorted(library))}"
+    raise ScenarioError("(scenario)", f"no scenario or file named {str(name_or_path)!r}{suffix}", str(name_or_path))
+
+
+def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list | None = None, **changes) -> Scenario:
+    """Load a scenario by library name or file path, apply overrides, fill defaults, validate.
+
+    overrides: {"tracker.gamma": 4, "obstacles.0.radius": 0.3, ...} (values as Python objects)
+        or a list of "key.path=yaml-value" strings as given to ``--set``.
+    changes: top-level shortcuts, e.g. seed=3, backend="kinematic".
+    """
+    source = resolve_source(name_or_path)
+    label = str(source) if source.parent != Path(str(importlib.resources.files("testbed.scenarios"))) else source.stem
+    try:
+        text = source.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("(file)", f"cannot read: {exc}", label) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ScenarioError("(yaml)", f"{where}{problem}", label) from None
+    if data is None:
+        data = {}
+    try:
+        return scenario_from_dict(data, overrides=overrides, **changes)
+    except ScenarioError as exc:
+        raise exc.with_source(label) from None
+
+
+def scenario_from_dict(data: Any, overrides: dict | list | None = None, **changes) -> Scenario:
+    """Build and validate a scenario from a plain mapping (what YAML gives)."""
+    if not isinstance(data, dict):
+        raise ScenarioError("(top level)", f"must be a mapping of fields, got {type(data).__name__}")
+    data = _deep_copy(data)
+    for key, value in parse_overrides(overrides).items():
+        apply_override(data, key, value)
+    for key, value in changes.items():
+        if value is not None:
+            apply_override(data, key, value)
+    scenario = _build(Scenario, data, "")
+    validate(scenario)
+    return scenario
+
+
+def parse_overrides(overrides) -> dict:
+    """--set strings ("a.b=value", value parsed as YAML) or a mapping → {dotted key: value}."""
+    if overrides is None:
+        return {}
+    if isinstance(overrides, dict):
+        return dict(overrides)
+    parsed = {}
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(f"--set {item}", "expected key.path=value")
+        key, text = item.split("=", 1)
+        try:
+            parsed[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ScenarioError(key.strip(), f"cannot parse value {text!r} (--set takes YAML values)") from None
+    return parsed
+
+
+def apply_override(data: dict, key: str, value) -> None:
+    """Set a dotted path in the raw mapping; list items by index (``obstacles.0.radius``).
+
+    Missing intermediate mappings are created from the defaults, so ``payload.goal=[1, 2]``
+    works on a file that has no ``payload`` section.
+    """
+    parts = key.split(".")
+    node: Any = data
+    cls: Any = Scenario   # the dataclass that ``node`` holds (or a list's element type), None for plain lists
+    for depth, part in enumerate(parts):
+        here = ".".join(parts[: depth + 1])
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            if not part.lstrip("-").isdigit():
+                raise ScenarioError(here, f"is a list item: expected an index, got {part!r}")
+            index = int(part)
+            if not -len(node) <= index < len(node):
+                raise ScenarioError(here, f"index {index} is out of range: the list has {len(node)} items")
+            if last:
+                node[index] = value
+                return
+            if node[index] is None or (cls is not None and not isinstance(node[index], dict)):
+                node[index] = {}
+            node = node[index]
+            continue
+        if not isinstance(node, dict):
+            raise ScenarioError(here, f"{'.'.join(parts[:depth]) or 'the scenario'} has no fields to set")
+        if cls is not None:
+            names = [f.name for f in dataclasses.fields(cls)]
+            if part not in names:
+                raise ScenarioError(here, _unknown(part, names))
+        if last:
+            node[part] = value
+            return
+        child_cls = typing.get_type_hints(cls)[part] if cls is not None else None
+        element = ELEMENT_TYPES.get((cls, part))
+        child = node.get(part)
+        if child is None:
+            default = _default_of(cls, part) if cls is not None else None
+            child = _deep_copy(default) if isinstance(default, (dict, list, tuple)) else {}
+        elif isinstance(child, tuple):
+            child = list(child)
+        node[part] = child
+        node = child
+        cls = child_cls if dataclasses.is_dataclass(child_cls) else element
+
+
+def _default_of(cls, name):
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        value = f.default_factory()
+        return _plain(dataclasses.asdict(value)) if dataclasses.is_dataclass(value) else value
+    return None
+
+
+def _deep_copy(value):
+    if isinstance(value, dict):
+        return {k: _deep_copy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_deep_copy(v) for v in value]
+    return value
+
+
+def _unknown(name, known) -> str:
+    hint = difflib.get_close_matches(str(name), known, n=1)
+    return "unknown field" + (f" (did you mean {hint[0]!r}?)" if hint else f"; fields here: {', '.join(known)}")
+
+
+def _build(cls, data: Any, path: str):
+    """Typed conversion of a raw mapping into dataclass ``cls``, naming the field on error."""
+    where = path or "(top level)"
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(where, f"must be a mapping, got {_kind(data)}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in fields:
+            raise ScenarioError(_join(path, str(key)), _unknown(key, list(fields)))
+    hints = typing.get_type_hints(cls)
+    values = {}
+    for name, f in fields.items():
+        fpath = _join(path, name)
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ScenarioError(fpath, "required field is missing")
+            continue
+        values[name] = _convert(hints[name], data[name], fpath, f.metadata, (cls, name))
+    try:
+        return cls(**values)
+    except TypeError as exc:  # a required field of a nested item
+        raise ScenarioError(where, str(exc)) from None
+
+
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def _kind(value) -> str:
+    if value is None:
+        return "nothing (null)"
+    return {bool: "true/false", int: "an integer", float: "a number", str: "text", list: "a list",
+            dict: "a mapping"}.get(type(value), type(value).__name__)
+
+
+def _convert(hint, value, path: str, meta, owner):
+    origin = typing.get_origin(hint)
+    if origin in (Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(args[0], value, path, meta, owner)
+    if dataclasses.is_dataclass(hint):
+        return _build(hint, value, path)
+    element = ELEMENT_TYPES.get(owner)
+    if element is not None:
+        if not isinstance(value, list):
+            raise ScenarioError(path, f"must be a list, got {_kind(value)}")
+        return tuple(_build(element, item, f"{path}.{i}") for i, item in enumerate(value))
+    if hint is tuple:
+        return _numbers(value, path, meta.get("shape"))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(path, f"must be true or false, got {_kind(value)} {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise ScenarioError(path, f"must be an integer, got {_kind(value)} {value!r}")
+        _check_number(value, path, meta)
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(path, f"must be a number, got {_kind(value)} {value!r}")
+        value = float(value)
+        _check_number(value, path, meta)
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ScenarioError(path, f"must be text, got {_kind(value)} {value!r}")
+        choices = meta.get("choices") or ()
+        if choices and value not in choices:
+            hint_ = difflib.get_close_matches(value, choices, n=1)
+            extra = f" (did you mean {hint_[0]!r}?)" if hint_ else ""
+            raise ScenarioError(path, f"must be one of {' | '.join(choices)}, got {value!r}{extra}")
+        return value
+    raise ScenarioError(path, f"unsupported field type {hint}")  # pragma: no cover - a bug in this module
+
+
+def _check_number(value, path, meta):
+    if not math.isfinite(value):
+        raise ScenarioError(path, f"must be finite, got {value}")
+    check = meta.get("check", "")
+    if check == "positive" and not value > 0:
+        raise ScenarioError(path, f"must be > 0, got {value:g}")
+    if check == "nonnegative" and not value >= 0:
+        raise ScenarioError(path, f"must be ≥ 0, got {value:g}")
+    if check == "integer≥1" and not value >= 1:
+        raise ScenarioError(path, f"must be an integer ≥ 1, got {value:g}")
+
+
+def _numbers(value, path, shape):
+    """A (nested) list of finite numbers of the declared shape, as nested tuples."""
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(path, f"must be a list, got {_kind(value)} {value!r}")
+    shape = shape or (None,)
+    if len(shape) == 2:
+        if not value and shape[0] is None:
+            return ()
+        rows = []
+        for i, row in enumerate(value):
+            rows.append(_numbers(row, f"{path}.{i}", shape[1:]))
+        return tuple(rows)
+    (length,) = shape
+    if length is not None and len(value) != length:
+        raise ScenarioError(path, f"must have {length} numbers, got {len(value)}")
+    out = []
+    for i, item in enumerate(value):
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise ScenarioError(f"{path}.{i}", f"must be a number, got {_kind(item)} {item!r}")
+        if not math.isfinite(item):
+            raise ScenarioError(f"{path}.{i}", f"must be finite, got {item}")
+        out.append(float(item))
+    return tuple(out)
+
+
+# -- validation across fields -------------------------------------------------------------------
+
+
+def validate(scenario: Scenario) -> None:
+    """Checks that need more than one field. Raises ScenarioError naming the field."""
+    from testbed import build  # the builders know the geometry; import here to avoid a cycle
+
+    rates = scenario.rates
+    if rates.physics_hz % rates.control_hz:
+        raise ScenarioError("rates.control_hz", f"must divide physics_hz ({rates.physics_hz}), got {rates.control_hz}")
+    robots = scenario.robots
+    if robots.start is not None and len(robots.start) != robots.count:
+        raise ScenarioError("robots.start", f"has {len(robots.start)} poses for {robots.count} robots")
+    recorder = scenario.recorder
+    if recorder.camera == "fixed" and (recorder.eye is None or recorder.target is None):
+        raise ScenarioError("recorder.eye" if recorder.eye is None else "recorder.target",
+                            "camera: fixed needs both recorder.eye and recorder.target")
+    if any(t < 0 for t in recorder.snapshots):
+        raise ScenarioError("recorder.snapshots", "times must be ≥ 0")
+    build.check(scenario)
