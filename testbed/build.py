@@ -8,7 +8,9 @@ Conventions:
 * Formation offsets are in the formation frame: x ahead along the path, y to the left. In
   the paper's translating frame the initial virtual vehicles are those offsets turned to the
   path's start heading (F of a rigid-body formation does not change under rotation); in the
-  path frame they stay as they are and the frame turns with the path.
+  path frame they stay as they are and the frame turns with the path. With explicit
+  ``robots.start`` poses the virtual vehicles start on the robots instead (ρ_i(0) = 0), and
+  the descent on F forms the formation from there (the paper's Fig. 1).
 * Carry: the plate starts centred over the robots' start centroid, turned to the path's start
   heading. Push: the virtual leader *is* the crate's centre — the formation is shifted back
   by half the crate's length, a robot radius and ``payload.gap``, so the robots start just
@@ -206,18 +208,24 @@ def prepare(scenario: Scenario) -> Setup:
 
     heading0 = float(path.heading(0.0))
     frame = scenario.formation.frame
-    initial = offsets @ _rotation(heading0).T if frame == "translating" else offsets
-    g = scenario.coordinator
-    coordinator = C.Coordinator(formation, path, c=g.c, alpha=g.alpha, c0=g.c0, alpha0=g.alpha0, frame=frame,
-                                initial_offsets=initial)
     if scenario.robots.start is not None:
+        # virtual vehicles start where the robots are (ρ_i(0) = 0); F then descends from there
         start = np.array(scenario.robots.start, dtype=float)
         start[:, 2] = np.radians(start[:, 2])
         start_field = "robots.start"
+        initial = start[:, :2] - path.position(0.0)
+        if frame == "path":
+            initial = initial @ _rotation(heading0)
     else:
+        initial = offsets @ _rotation(heading0).T if frame == "translating" else offsets
+        start = None
+        start_field = "formation"
+    g = scenario.coordinator
+    coordinator = C.Coordinator(formation, path, c=g.c, alpha=g.alpha, c0=g.c0, alpha0=g.alpha0, frame=frame,
+                                initial_offsets=initial)
+    if start is None:
         refs = coordinator.positions()
         start = np.column_stack([refs, np.full(len(refs), heading0)])
-        start_field = "formation"
 
     t = scenario.tracker
     obstacles = np.array([o.at for o in scenario.obstacles], dtype=float).reshape(-1, 2)

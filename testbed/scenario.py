@@ -526,3 +526,33 @@ def validate(scenario: Scenario) -> None:
     if any(t < 0 for t in recorder.snapshots):
         raise ScenarioError("recorder.snapshots", "times must be ≥ 0")
     build.check(scenario)
+
+
+def field_reference() -> str:
+    """The README's field table: every field with its unit, default and description."""
+    rows = ["| field | unit | default | description |", "|---|---|---|---|"]
+
+    def walk(cls, prefix):
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            name = _join(prefix, f.name)
+            if dataclasses.is_dataclass(hints[f.name]):
+                walk(hints[f.name], name)
+                continue
+            element = ELEMENT_TYPES.get((cls, f.name))
+            if element is not None:
+                rows.append(f"| `{name}` | | `[]` | {f.metadata['doc']} |")
+                walk(element, f"{name}.N")
+                continue
+            if f.default is not dataclasses.MISSING:
+                default = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                default = f.default_factory()
+            else:
+                default = "(required)"
+            shown = "(required)" if default == "(required)" else yaml.safe_dump(_plain(default), default_flow_style=True).strip()
+            shown = shown.removesuffix("\n...").removesuffix(" ...")
+            rows.append(f"| `{name}` | {f.metadata.get('unit', '')} | `{shown}` | {f.metadata['doc'].replace('|', '/')} |")
+
+    walk(Scenario, "")
+    return "\n".join(rows)

@@ -1,11 +1,12 @@
 name: carry_triangle
-description: three robots carry a plate along an S-shaped path (the default scenario)
+description: three robots carry a plate on their decks along an S-shaped path (the default)
 backend: pybullet
-duration: 120.0
+duration: 90.0
 robots: {count: 3}
 formation: {shape: polygon, side: 1.0}
 path:
   type: polyline
-  points: [[0, 0], [3, 0], [3, 3], [6, 3], [6, 0], [8, 0]]
-  corner_radius: 1.2
+  points: [[0, 0], [4, 0], [4, 3], [8, 3]]
+  corner_radius: 1.5
 payload: {mode: carry, size: [1.4, 1.4, 0.05], mass: 2.0, friction: 0.8}
+recorder: {camera: follow}

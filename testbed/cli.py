@@ -1,0 +1,156 @@
+"""Command line: ``formation-testbed`` / ``python -m testbed``, a thin layer over ``testbed.runner.run``.
+
+Exit codes: 0 run finished (completed or not — see metrics.json), 2 bad input (one line on
+stderr: ``error: FILE: field.path: what is wrong``), 130 / 143 interrupted by SIGINT / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from testbed.scenario import (
+    DEFAULT_SCENARIO,
+    ScenarioError,
+    load_scenario,
+    scenario_library,
+)
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, like every other input error
+        self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="formation-testbed", description="Formation-constrained multi-robot control "
+                     "(Egerstedt & Hu) on URDF differential-drive robots in PyBullet.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run a scenario and write its results directory")
+    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help=f"library name or YAML file "
+                     f"(default: {DEFAULT_SCENARIO})")
+    run.add_argument("--out", type=Path, help="results directory (default results/<name>-<YYYYmmdd-HHMMSS>)")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                     help="override a field (YAML value), e.g. --set tracker.gamma=4 --set obstacles.0.radius=0.3")
+    run.add_argument("--seed", type=int, help="seed of the run's random generator")
+    run.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
+    run.add_argument("--no-video", action="store_true", help="do not record video")
+    run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+    sub.add_parser("list", help="the embedded scenarios, one line each")
+    show = sub.add_parser("show", help="print a scenario as resolved YAML (every default filled in)")
+    show.add_argument("scenario")
+    show.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE")
+    validate = sub.add_parser("validate", help="check scenario files; one error line per bad file")
+    validate.add_argument("files", nargs="+")
+    return parser
+
+
+def _fail(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _load(source, overrides, **changes):
+    return load_scenario(source, overrides, **changes)
+
+
+def cmd_list(args) -> int:
+    for name, path in sorted(scenario_library().items()):
+        try:
+            description = load_scenario(name).description
+        except ScenarioError as exc:  # a broken embedded scenario is a bug; say so, keep listing
+            description = f"(invalid: {exc})"
+        print(f"{name:24s} {description}")
+    return 0
+
+
+def cmd_show(args) -> int:
+    sys.stdout.write(_load(args.scenario, args.overrides).to_yaml())
+    return 0
+
+
+def cmd_validate(args) -> int:
+    status = 0
+    for source in args.files:
+        try:
+            scenario = load_scenario(source)
+        except ScenarioError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            status = EXIT_BAD_INPUT
+        else:
+            print(f"ok: {source}: {scenario.name}")
+    return status
+
+
+def cmd_run(args) -> int:
+    from testbed.runner import ResultsDirectoryError, default_results_dir, run
+
+    overrides = list(args.overrides)
+    if args.no_video:
+        overrides.append("recorder.video=false")
+    scenario = _load(args.scenario, overrides, seed=args.seed, backend=args.backend)
+    if args.gui and scenario.backend != "pybullet":
+        return _fail(f"--gui: the {scenario.backend} backend has no window; use --backend pybullet")
+    out, unique = (args.out, False) if args.out is not None else (default_results_dir(scenario), True)
+    try:
+        result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
+                     progress=not args.quiet and sys.stdout.isatty())
+    except ResultsDirectoryError as exc:
+        return _fail(f"--out: {exc}")
+    except _display_error() as exc:
+        return _fail(f"--gui: {exc}")
+    m = result.metrics
+    if not args.quiet:
+        payload = m["payload"]
+        lines = [
+            f"{scenario.name}: {m['end_reason']} after {m['sim_time']:.1f} s simulated "
+            f"({m['real_time_factor']:.1f}× real time, {scenario.backend})",
+            f"  leader progress {m['leader_progress']:.0%}, shape error final {_fmt(m['shape_error_final'])} m, "
+            f"max after settling {_fmt(m['shape_error_max_settled'])} m, tracking error max {_fmt(m['tracking_error_max'])} m",
+        ]
+        if m["min_obstacle_clearance"] is not None:
+            lines.append(f"  min obstacle clearance {_fmt(m['min_obstacle_clearance'])} m")
+        if payload["final_position_error"] is not None:
+            lines.append(f"  payload ({payload['mode']}): {'DROPPED, ' if payload['dropped'] else ''}"
+                         f"{_fmt(payload['final_position_error'])} m from goal, max tilt {payload['max_tilt_deg']:.1f}°")
+        lines.append(f"  results: {result.directory}")
+        print("\n".join(lines))
+    if result.outcome.interrupted:
+        return 128 + (result.outcome.signal_number or signal.SIGINT)
+    return 0
+
+
+def _fmt(value) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def _display_error():
+    try:
+        from testbed.bullet_world import DisplayUnavailableError
+    except ImportError:  # pragma: no cover
+        return ()
+    return DisplayUnavailableError
+
+
+COMMANDS = {"run": cmd_run, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ScenarioError as exc:
+        return _fail(str(exc))
+    except KeyboardInterrupt:  # outside the loop (which handles it itself): nothing half-written
+        return 128 + signal.SIGINT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+name: carry_square_obstacles
+description: four robots in a square carry a plate past three obstacles beside the path
+backend: pybullet
+duration: 120.0
+robots: {count: 4}
+formation:
+  shape: offsets
+  offsets: [[0.5, 0.5], [0.5, -0.5], [-0.5, -0.5], [-0.5, 0.5]]
+path:
+  type: polyline
+  points: [[0, 0], [5, 0], [9, 3]]
+  corner_radius: 2.0
+tracker: {obstacle_distance: 0.6}
+# 1.6 m beside the centre line: the plate (half-diagonal 0.99 m) passes them with room, and a robot
+# that strays 0.1 m outwards brings its rim within d_OA of an obstacle
+obstacles:
+  - {at: [2.5, 1.6], radius: 0.25}
+  - {at: [4.0, -1.6], radius: 0.25}
+  - {at: [7.96, 0.22], radius: 0.25}
+payload: {mode: carry, size: [1.4, 1.4, 0.05], mass: 3.0, friction: 0.8}
+recorder: {camera: top}

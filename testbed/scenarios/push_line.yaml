@@ -1,0 +1,10 @@
+name: push_line
+description: two robots side by side push a crate along a straight line into a goal region
+backend: pybullet
+duration: 60.0
+robots: {count: 2}
+formation: {shape: line, spacing: 0.45, axis: lateral, frame: path}
+coordinator: {c0: 0.15}
+path: {type: line, points: [[0, 0], [4, 0]]}
+payload: {mode: push, size: [0.4, 0.8, 0.3], mass: 3.0, friction: 0.5, goal_radius: 0.15}
+recorder: {camera: follow}

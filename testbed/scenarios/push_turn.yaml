@@ -1,0 +1,13 @@
+name: push_turn
+description: three robots push a crate round a 90° bend into a goal region
+backend: pybullet
+duration: 90.0
+robots: {count: 3}
+formation: {shape: line, spacing: 0.4, axis: lateral, frame: path}
+coordinator: {c0: 0.12}
+path:
+  type: polyline
+  points: [[0, 0], [3, 0], [3, 3]]
+  corner_radius: 2.0
+payload: {mode: push, size: [0.4, 1.0, 0.3], mass: 3.0, friction: 0.5, goal_radius: 0.2}
+recorder: {camera: top}

@@ -1,0 +1,2 @@
+# field: backend
+backend: bullet

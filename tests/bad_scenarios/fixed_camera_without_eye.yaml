@@ -1,0 +1,2 @@
+# field: recorder.eye
+recorder: {camera: fixed, target: [0, 0, 0]}

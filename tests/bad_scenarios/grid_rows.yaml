@@ -1,0 +1,3 @@
+# field: formation.rows
+robots: {count: 5}
+formation: {shape: grid, rows: 2}

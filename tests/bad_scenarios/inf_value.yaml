@@ -1,0 +1,2 @@
+# field: duration
+duration: .inf

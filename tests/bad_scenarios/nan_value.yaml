@@ -1,0 +1,2 @@
+# field: coordinator.c0
+coordinator: {c0: .nan}

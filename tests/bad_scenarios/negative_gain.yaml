@@ -1,0 +1,2 @@
+# field: tracker.gamma
+tracker: {gamma: -1.0}

@@ -1,0 +1,2 @@
+# field: sensing.position_noise
+sensing: {position_noise: -0.1}

@@ -1,0 +1,2 @@
+# field: obstacles.0.at
+obstacles: [{radius: 0.3}]

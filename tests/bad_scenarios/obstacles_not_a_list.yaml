@@ -1,0 +1,2 @@
+# field: obstacles
+obstacles: {at: [1, 2]}

@@ -1,0 +1,2 @@
+# field: path.points
+path: {type: polyline, points: [[0, 0]]}

@@ -1,0 +1,2 @@
+# field: formation
+formation: {shape: polygon, side: 0.2}

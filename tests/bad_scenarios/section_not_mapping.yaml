@@ -1,0 +1,2 @@
+# field: tracker
+tracker: 3

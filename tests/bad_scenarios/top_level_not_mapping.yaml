@@ -1,0 +1,2 @@
+# field: (top level)
+- name: a list

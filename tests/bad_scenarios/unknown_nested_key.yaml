@@ -1,0 +1,2 @@
+# field: tracker.gama
+tracker: {gama: 2.0}

@@ -1,0 +1,2 @@
+# field: durration
+durration: 5

@@ -1,0 +1,2 @@
+# field: recorder.video
+recorder: {video: maybe}

@@ -1,0 +1,2 @@
+# field: robots.count
+robots: {count: 2.5}

@@ -1,0 +1,3 @@
+# field: (yaml)
+name: [unclosed
+duration: 3

@@ -1,0 +1,2 @@
+# field: coordinator.c
+coordinator: {c: 0}

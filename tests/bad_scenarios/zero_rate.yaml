@@ -1,0 +1,2 @@
+# field: rates.control_hz
+rates: {control_hz: 0}
