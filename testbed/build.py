@@ -20,13 +20,19 @@ Conventions:
 from __future__ import annotations
 
 import functools
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 import controllers as C
 from controllers.formation import grid_edges, grid_offsets, line_offsets, polygon_offsets
+from testbed.quiet import import_pybullet
 from testbed.scenario import Scenario, ScenarioError
+
+
+class DisplayUnavailableError(RuntimeError):
+    """--gui on a machine without a display."""
 
 
 @dataclass(frozen=True)
@@ -42,6 +48,7 @@ class Geometry:
 
 @functools.cache
 def robot_geometry() -> Geometry:
+    import_pybullet()
     from testbed.robot import read_geometry, robot_urdf_path
 
     g = read_geometry(robot_urdf_path())
@@ -317,6 +324,9 @@ def make_world(setup: Setup, *, gui: bool = False):
         return KinematicWorld(setup.start_pose, dt)
     if scenario.backend == "ideal":
         return IdealWorld(setup.start_pose, dt)
+    if gui and not os.environ.get("DISPLAY"):
+        raise DisplayUnavailableError("the PyBullet window needs a display, and DISPLAY is not set")
+    import_pybullet()
     from testbed.bullet_world import BulletWorld, PayloadSpec
 
     payload = None

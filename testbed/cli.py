@@ -90,6 +90,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from testbed.build import DisplayUnavailableError
     from testbed.runner import ResultsDirectoryError, default_results_dir, run
 
     overrides = list(args.overrides)
@@ -104,7 +105,7 @@ def cmd_run(args) -> int:
                      progress=not args.quiet and sys.stdout.isatty())
     except ResultsDirectoryError as exc:
         return _fail(f"--out: {exc}")
-    except _display_error() as exc:
+    except DisplayUnavailableError as exc:
         return _fail(f"--gui: {exc}")
     m = result.metrics
     if not args.quiet:
@@ -129,14 +130,6 @@ def cmd_run(args) -> int:
 
 def _fmt(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
-
-
-def _display_error():
-    try:
-        from testbed.bullet_world import DisplayUnavailableError
-    except ImportError:  # pragma: no cover
-        return ()
-    return DisplayUnavailableError
 
 
 COMMANDS = {"run": cmd_run, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}

@@ -168,12 +168,11 @@ def run(
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     setup = build.prepare(scenario)
-    directory = claim_directory(Path(out), unique=unique_dir) if out is not None else None
-    if directory is not None:
-        (directory / "scenario.yaml").write_text(scenario.to_yaml())
-
-    world = build.make_world(setup, gui=gui)
+    world = build.make_world(setup, gui=gui)   # before the directory: a world that cannot be made leaves nothing
     try:
+        directory = claim_directory(Path(out), unique=unique_dir) if out is not None else None
+        if directory is not None:
+            (directory / "scenario.yaml").write_text(scenario.to_yaml())
         rng = np.random.default_rng(scenario.seed)
         sim = Simulation(
             world=world,

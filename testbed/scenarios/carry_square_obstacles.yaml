@@ -11,11 +11,11 @@ path:
   points: [[0, 0], [5, 0], [9, 3]]
   corner_radius: 2.0
 tracker: {obstacle_distance: 0.6}
-# 1.6 m beside the centre line: the plate (half-diagonal 0.99 m) passes them with room, and a robot
-# that strays 0.1 m outwards brings its rim within d_OA of an obstacle
+# 1.6–1.66 m beside the centre line: the plate (half-diagonal 0.99 m) passes them with room; on the
+# diagonal leg the square's corner robot comes just within d_OA of the third one, so avoidance acts
 obstacles:
   - {at: [2.5, 1.6], radius: 0.25}
   - {at: [4.0, -1.6], radius: 0.25}
-  - {at: [7.96, 0.22], radius: 0.25}
+  - {at: [8.0, 0.17], radius: 0.25}
 payload: {mode: carry, size: [1.4, 1.4, 0.05], mass: 3.0, friction: 0.8}
 recorder: {camera: top}

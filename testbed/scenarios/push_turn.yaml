@@ -1,9 +1,9 @@
 name: push_turn
-description: three robots push a crate round a 90° bend into a goal region
+description: two robots push a crate round a 90° bend into a goal region
 backend: pybullet
 duration: 90.0
-robots: {count: 3}
-formation: {shape: line, spacing: 0.4, axis: lateral, frame: path}
+robots: {count: 2}
+formation: {shape: line, spacing: 0.6, axis: lateral, frame: path}
 coordinator: {c0: 0.12}
 path:
   type: polyline
