@@ -1,0 +1,30 @@
+"""The example scripts do what they say: they are what researchers copy."""
+
+import importlib.util
+from pathlib import Path
+
+import cv2
+
+EXAMPLES = Path(__file__).parents[1] / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_gain_study_shows_tracking_error_falling_with_gamma(tmp_path):
+    rows = load("gain_study").main(["--gammas", "1", "2", "4", "--duration", "15", "--out", str(tmp_path)])
+    errors = [r["tracking_error_mean"] for r in rows]
+    assert errors[0] > errors[1] > errors[2]
+    assert cv2.imread(str(tmp_path / "gain_study.png")) is not None
+    assert len((tmp_path / "gain_study.csv").read_text().splitlines()) == 4
+
+
+def test_custom_formation_forms_the_v_and_keeps_it(tmp_path):
+    F, shape_error = load("custom_formation").main(["--seconds", "40", "--out", str(tmp_path)])
+    assert F[0] > 1.0 and F[-1] <= 1e-8
+    assert shape_error < 0.02
+    assert cv2.imread(str(tmp_path / "custom_formation.png")) is not None
