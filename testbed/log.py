@@ -1,6 +1,9 @@
 """The run log: one row per control step, in preallocated arrays that grow by doubling.
 
-Memory grows linearly with the run's length and no per-step Python objects are kept. With a
+Memory grows linearly with the run's length and no per-step Python objects are kept. A step
+only copies what the loop computed; the derived columns (shape error, separation, clearance)
+are computed afterwards for all rows at once, in blocks, so logging costs the loop almost
+nothing. With a
 directory, the log is also written to ``log.npz`` every ``checkpoint_s`` of wall time (and at
 the end), atomically (a temporary file renamed over the old one), so an interrupted or killed
 run still leaves the log up to its last checkpoint.
@@ -45,10 +48,8 @@ class Logger:
         has_payload = sim.world.payload_pose() is not None
         spec = {
             "t": (), "s0": (), "leader": (2,), "pose": (m, 3), "reference": (m, 2), "rho": (m,),
-            "v": (m,), "omega": (m,), "formation_value": (), "shape_error": (), "separation": (),
+            "v": (m,), "omega": (m,), "formation_value": (),
         }
-        if len(self.setup.tracker.obstacles):
-            spec["clearance"] = (m,)
         if has_payload:
             spec["payload_pose"] = (7,)
         if has_payload and mode == "push":
@@ -65,7 +66,6 @@ class Logger:
             self._data = {k: np.concatenate([v, np.zeros_like(v)]) for k, v in self._data.items()}
         n = self._rows
         d = self._data
-        position = step.truth.position
         d["t"][n] = step.t
         d["s0"][n] = step.reference.s0
         d["leader"][n] = step.reference.leader
@@ -75,10 +75,6 @@ class Logger:
         d["v"][n] = step.command.v
         d["omega"][n] = step.command.omega
         d["formation_value"][n] = step.reference.formation_value
-        d["shape_error"][n] = self.setup.formation.shape_error(position)
-        d["separation"][n] = min_separation(position)[0]
-        if "clearance" in d:
-            d["clearance"][n] = self.setup.tracker.clearance(position).min(axis=1)
         if "payload_pose" in d:
             d["payload_pose"][n] = step.payload_pose
         if "payload_contact" in d:
@@ -95,17 +91,52 @@ class Logger:
     # -- access -----------------------------------------------------------------------------
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The log so far, trimmed to the rows written (copies)."""
-        return {key: value[: self._rows].copy() for key, value in self._data.items()}
+        """The log so far, trimmed to the rows written (copies), with the derived columns."""
+        log = {key: value[: self._rows].copy() for key, value in self._data.items()}
+        if "pose" in log:
+            log.update(derived_columns(log["pose"][:, :, :2], self.setup))
+        return log
 
     def save(self, path: Path | None = None) -> None:
         """Write log.npz atomically: a reader never sees a half-written file."""
         target = Path(path or self.path)
         tmp = target.with_name(target.name + ".tmp")
         with open(tmp, "wb") as fh:
-            np.savez(fh, **{key: value[: self._rows] for key, value in self._data.items()})
+            np.savez(fh, **self.arrays())
         os.replace(tmp, target)
         self._last_save = time.monotonic()
+
+
+def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int = 4_000_000) -> dict:
+    """shape_error (T,), separation (T,) and, with obstacles, clearance (T, m) for (T, m, 2) positions.
+
+    Computed in blocks of rows so the temporaries stay near ``block_elements`` numbers.
+    """
+    T, m, _ = positions.shape
+    edges = setup.formation.live_edges
+    target = np.sqrt(setup.formation.edge_sq_length[setup.formation.edge_weight > 0])
+    tracker = setup.tracker
+    out = {"shape_error": np.zeros(T), "separation": np.full(T, np.inf)}
+    if len(tracker.obstacles):
+        out["clearance"] = np.zeros((T, m))
+    rows = max(1, block_elements // max(len(edges), m * m if m <= 64 else m, 1))
+    for start in range(0, T, rows):
+        block = positions[start:start + rows]
+        if len(edges):
+            rel = block[:, edges[:, 0]] - block[:, edges[:, 1]]
+            out["shape_error"][start:start + rows] = np.abs(np.hypot(rel[..., 0], rel[..., 1]) - target).max(axis=1)
+        if 1 < m <= 64:   # all pairs at once
+            diff = block[:, :, None, :] - block[:, None, :, :]
+            dist = np.hypot(diff[..., 0], diff[..., 1])
+            dist[:, np.arange(m), np.arange(m)] = np.inf
+            out["separation"][start:start + rows] = dist.reshape(len(block), -1).min(axis=1)
+        elif m > 64:
+            out["separation"][start:start + rows] = [min_separation(p)[0] for p in block]
+        if "clearance" in out:
+            to_ob = block[:, :, None, :] - tracker.obstacles[None, None, :, :]
+            gap = np.hypot(to_ob[..., 0], to_ob[..., 1]) - tracker.robot_radius - tracker.obstacle_radius
+            out["clearance"][start:start + rows] = gap.min(axis=2)
+    return out
 
 
 def load_log(path: str | Path) -> dict[str, np.ndarray]:
