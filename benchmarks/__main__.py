@@ -1,0 +1,66 @@
+"""The benchmark suite: ``python -m benchmarks [--quick]`` prints a table and writes benchmarks/results.json.
+
+Figures are ratios or rates measured side by side in one run, because the machines are shared
+and noisy: loop overhead is the full control loop against bare ``stepSimulation`` of an
+identical world replaying the same wheel speeds, the two interleaved chunk by chunk.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks import sections
+
+HERE = Path(__file__).parent
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (under a minute)")
+    parser.add_argument("--only", nargs="+", choices=list(sections.SECTIONS), help="run only these sections")
+    parser.add_argument("--out", type=Path, default=HERE / "results.json")
+    args = parser.parse_args(argv)
+
+    rows = []
+    started = time.monotonic()
+    for name, section in sections.SECTIONS.items():
+        if args.only and name not in args.only:
+            continue
+        t0 = time.monotonic()
+        for row in section(quick=args.quick):
+            row["section"] = name
+            rows.append(row)
+            print(sections.format_row(row), flush=True)
+        print(f"  ({name}: {time.monotonic() - t0:.1f} s)", flush=True)
+    report = {"machine": machine(), "quick": args.quick, "seconds": time.monotonic() - started, "rows": rows}
+    tmp = args.out.with_name(args.out.name + ".tmp")
+    tmp.write_text(json.dumps(report, indent=2) + "\n")
+    os.replace(tmp, args.out)
+    print(f"\n{len(rows)} figures in {report['seconds']:.0f} s on {report['machine']['cpu']} "
+          f"({report['machine']['cores']} cores); written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,242 @@
+"""The suite's sections; each yields rows {name, value, unit, target, note}."""
+
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+from testbed import build
+from testbed.log import Logger
+from testbed.loop import Sensing, Simulation
+from testbed.runner import run
+from testbed.scenario import load_scenario, scenario_from_dict
+
+
+def row(name, value, unit, target=None, note=""):
+    return {"name": name, "value": float(value), "unit": unit, "target": target, "note": note}
+
+
+def format_row(r) -> str:
+    target = f"  (target {r['target']})" if r["target"] else ""
+    value = f"{r['value']:.3g}" if abs(r["value"]) < 1e4 else f"{r['value']:.0f}"
+    return f"{r['name']:58s} {value:>10s} {r['unit']:10s}{target}  {r['note']}"
+
+
+def simulation(setup, world, *, logger=True):
+    scenario = setup.scenario
+    sim = Simulation(world, setup.coordinator, setup.tracker, np.random.default_rng(scenario.seed),
+                     Sensing(scenario.sensing.position_noise, scenario.sensing.heading_noise),
+                     extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None)
+    observers = [Logger(setup)] if logger else []
+    for obs in observers:
+        obs.on_start(sim)
+    return sim, observers
+
+
+# -- loop overhead -----------------------------------------------------------------------------
+
+
+def _replay(world, wheel_speeds):
+    """Bare PyBullet: the recorded wheel speeds through raw motor calls, then stepSimulation."""
+    client = world.client
+    fleet = world.fleet
+    joints = fleet._wheel_joints
+    forces = [fleet.motor_torque_n_m] * 2
+    for speeds in wheel_speeds:
+        for body, (wl, wr) in zip(world.robot_ids, speeds.tolist()):
+            client.setJointMotorControlArray(body, joints, client.VELOCITY_CONTROL, targetVelocities=[wl, wr],
+                                             forces=forces)
+        for _ in range(world.steps_per_control):
+            client.stepSimulation()
+
+
+def _state(world) -> bytes:
+    c = world.client
+    parts = []
+    for body in world.robot_ids + ([world.payload_id] if world.payload_id is not None else []):
+        parts += c.getBasePositionAndOrientation(body)[0] + c.getBaseVelocity(body)[0]
+    return np.array(parts).tobytes()
+
+
+def loop_overhead(quick: bool):
+    """Full control loop (sense → coordinate → track → actuate → physics → log) against bare
+    stepSimulation of an identical carry_triangle world replaying the same wheel speeds."""
+    scenario = load_scenario("carry_triangle")
+    trials = 5 if quick else 9
+    chunk, chunks = 24, (6 if quick else 20)            # 0.5 s of simulated time per chunk
+    steps = chunk * chunks
+    # the wheel speeds the loop sends, recorded once (the loop is deterministic)
+    setup = build.prepare(scenario)
+    world = build.make_world(setup)
+    sim, _ = simulation(setup, world, logger=False)
+    wheels = []
+    for _ in range(steps):
+        sim.step()
+        wheels.append(world.fleet.wheel_speeds_rad_s.copy())
+    world.close()
+
+    ratios, rtfs = [], []
+    for trial in range(trials):
+        setup = build.prepare(scenario)
+        loop_world = build.make_world(setup)
+        sim, observers = simulation(setup, loop_world)
+        bare_world = build.make_world(build.prepare(scenario))
+        loop_s = bare_s = 0.0
+        for k in range(chunks):
+            def loop_part():
+                for _ in range(chunk):
+                    step = sim.step()
+                    for obs in observers:
+                        obs.on_step(step)
+
+            def bare_part():
+                _replay(bare_world, wheels[k * chunk:(k + 1) * chunk])
+
+            first, second = (loop_part, bare_part) if (k + trial) % 2 == 0 else (bare_part, loop_part)
+            t0 = time.perf_counter()
+            first()
+            t1 = time.perf_counter()
+            second()
+            t2 = time.perf_counter()
+            a, b = (t1 - t0, t2 - t1) if first is loop_part else (t2 - t1, t1 - t0)
+            loop_s += a
+            bare_s += b
+        if _state(loop_world) != _state(bare_world):
+            raise RuntimeError("the bare replay diverged from the loop: they did not do the same work")
+        loop_world.close()
+        bare_world.close()
+        ratios.append(loop_s / bare_s)
+        rtfs.append(steps / scenario.rates.control_hz / loop_s)
+    yield row("loop overhead: full loop / bare stepSimulation (carry_triangle)", np.median(ratios), "ratio", "≤ 1.05",
+              f"median of {trials}, range {min(ratios):.3f}–{max(ratios):.3f}")
+    yield row("  real-time factor of the full loop (same runs)", np.median(rtfs), "× real time")
+
+
+# -- real-time factors -------------------------------------------------------------------------
+
+
+def real_time_factor(quick: bool):
+    for name in ("carry_triangle", "push_line"):
+        overrides = {"recorder.video": False}
+        if quick:
+            overrides["duration"] = 20.0
+        result = run(scenario=load_scenario(name, overrides), plots=False)
+        yield row(f"real-time factor {name} (pybullet, no video)", result.metrics["real_time_factor"], "× real time",
+                  note=f"{result.metrics['sim_time']:.0f} s simulated, {result.metrics['end_reason']}")
+
+
+# -- scaling -----------------------------------------------------------------------------------
+
+
+def _grid_scenario(m: int, backend: str, control_hz: int, extra=None) -> dict:
+    rows = int(np.sqrt(m))
+    while m % rows:
+        rows -= 1
+    data = {
+        "name": f"grid{m}", "backend": backend, "rates": {"physics_hz": 240, "control_hz": control_hz},
+        "robots": {"count": m, "max_speed": 0.8},
+        "formation": {"shape": "grid", "rows": rows, "spacing": 0.8, "normalize_weights": True},
+        "coordinator": {"c0": 0.3},
+        "path": {"type": "polyline", "points": [[0, 0], [200, 0], [300, 100]], "corner_radius": 20.0},
+        "recorder": {"video": False},
+    }
+    data.update(extra or {})
+    return data
+
+
+def _time_loop(setup, world, seconds: float, *, logger: bool):
+    sim, observers = simulation(setup, world, logger=logger)
+    steps = int(round(seconds * setup.scenario.rates.control_hz))
+    advance_s = 0.0
+    advance = world.advance
+
+    def timed_advance():
+        nonlocal advance_s
+        t = time.perf_counter()
+        advance()
+        advance_s += time.perf_counter() - t
+
+    world.advance = timed_advance
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step = sim.step()
+        for obs in observers:
+            obs.on_step(step)
+    total = time.perf_counter() - t0
+    return seconds / total, advance_s / total
+
+
+def pybullet_scaling(quick: bool):
+    seconds = 2.0 if quick else 8.0
+    for m in (3, 10, 30, 100):
+        setup = build.prepare(scenario_from_dict(_grid_scenario(m, "pybullet", 48)))
+        world = build.make_world(setup)
+        rtf, physics_share = _time_loop(setup, world, seconds, logger=True)
+        world.close()
+        yield row(f"pybullet full loop, m = {m:3d} grid robots", rtf, "× real time", "≥ 1 at m = 100",
+                  f"{physics_share:.0%} of the time in Bullet (stepSimulation + motor calls)")
+
+
+def kinematic_scaling(quick: bool):
+    seconds = 3.0 if quick else 10.0
+    for m in (10, 100, 1000, 10000):
+        setup = build.prepare(scenario_from_dict(_grid_scenario(m, "kinematic", 30)))
+        rtf, _ = _time_loop(setup, build.make_world(setup), seconds, logger=False)
+        setup = build.prepare(scenario_from_dict(_grid_scenario(m, "kinematic", 30)))
+        rtf_log, _ = _time_loop(setup, build.make_world(setup), seconds, logger=True)
+        yield row(f"kinematic loop, m = {m:5d}, neighbour graph, 30 Hz", rtf, "× real time",
+                  "≥ 10 at m = 10,000", f"{rtf_log:.1f}× with the logger")
+
+
+# -- memory ------------------------------------------------------------------------------------
+
+_PEAK_RSS = """
+import json, resource, sys
+from testbed.runner import run
+from testbed.scenario import load_scenario
+result = run(scenario=load_scenario("carry_triangle", {"duration": DURATION, "completion.tolerance": 1e-9}), out=sys.argv[1])
+self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+print(json.dumps({"self_mb": self_kb / 1024, "child_mb": child_kb / 1024, "sim_time": result.metrics["sim_time"]}))
+"""
+
+
+def memory(quick: bool):
+    duration = 20.0 if quick else 60.0
+    with tempfile.TemporaryDirectory() as tmp:
+        code = _PEAK_RSS.replace("DURATION", str(duration))
+        out = subprocess.run([sys.executable, "-c", code, str(Path(tmp) / "run")], capture_output=True, text=True,
+                             check=True, timeout=1200)
+        figures = json.loads(out.stdout.strip().splitlines()[-1])
+    yield row(f"peak RSS, {duration:.0f} s carry_triangle with video: main process", figures["self_mb"], "MB",
+              "≤ 500 (all processes)", f"largest render worker {figures['child_mb']:.0f} MB")
+    # log memory per step at three run lengths: linear growth means a constant figure
+    per_step = []
+    for seconds in (10.0, 20.0, 40.0):
+        scenario = load_scenario("carry_triangle", {"duration": seconds, "completion.tolerance": 1e-9},
+                                 backend="kinematic")
+        tracemalloc.start()
+        result = run(scenario=scenario, plots=False)
+        current, _ = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        per_step.append(current / result.metrics["steps"])
+        del result
+    yield row("log memory per control step (10 s, 20 s, 40 s runs)", np.mean(per_step), "bytes/step",
+              "constant", " / ".join(f"{b:.0f}" for b in per_step))
+
+
+SECTIONS = {
+    "loop_overhead": loop_overhead,
+    "real_time_factor": real_time_factor,
+    "pybullet_scaling": pybullet_scaling,
+    "kinematic_scaling": kinematic_scaling,
+    "memory": memory,
+}
