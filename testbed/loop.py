@@ -184,6 +184,9 @@ class Simulation:
         finally:
             if outcome is None:  # an exception is on its way out: still close the files
                 outcome = Outcome("error", self.t, self.steps)
+            # a second Ctrl-C while the observers finish their files must not cut them short
+            for sig in previous:
+                signal.signal(sig, signal.SIG_IGN)
             try:
                 for obs in observers:
                     obs.on_end(self, outcome)
