@@ -15,6 +15,7 @@ pushing needs). The leader stops at the end of the path.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,8 @@ from controllers.formation import FormationConstraint
 from controllers.paths import ReferencePath
 
 FRAMES = ("translating", "path")
+_IDENTITY = np.eye(2)
+_IDENTITY.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -30,6 +33,7 @@ class _PathFrame:
     s0: float
     point: np.ndarray
     tangent: np.ndarray
+    speed: float        # ‖∂p0/∂s0‖
     curvature: float
     rotation: np.ndarray
 
@@ -58,8 +62,8 @@ class Coordinator:
     """Virtual leader + virtual vehicles (§II), integrated so that F never increases.
 
     Integration of the gradient flow: explicit Euler substeps whose length is bounded by the
-    local curvature of F, h ≤ 1 / (max_i ṡ_i · max_i L_i) with L_i the Gershgorin bound on
-    the Hessian row of robot i (``FormationConstraint.evaluate``). For such h the descent
+    local curvature of F, h ≤ 1 / max_i(ṡ_i L_i) with L_i the per-robot curvature bound of
+    ``FormationConstraint.evaluate`` (|vᵀ∇²F v| ≤ Σ_i L_i ‖v_i‖²). For such h the descent
     lemma gives F(x̃⁺) ≤ F(x̃) − (h/2) Σ_i ṡ_i ‖∂F/∂x̃_i‖². Because the bound is taken at the
     start of a substep, every substep is also checked and halved until F(x̃⁺) ≤ F(x̃) holds in
     floating point, so F is non-increasing for any control step dt a caller picks; a stiff
@@ -134,18 +138,21 @@ class Coordinator:
 
     def _leader_frame(self) -> "_PathFrame":
         """p0, ∂p0/∂s, κ and the formation rotation R at the current s0, computed once per s0."""
-        if self._frame_cache is None or self._frame_cache.s0 != self.s0:
+        frame = self._frame_cache
+        if frame is None or frame.s0 != self.s0:
             s0 = self.s0
-            theta = float(self.path.heading(s0))
+            tangent = self.path.derivative(s0)
             if self.frame == "translating":
-                rotation = np.eye(2)
+                rotation = _IDENTITY
             else:
-                c, s = np.cos(theta), np.sin(theta)
+                theta = float(self.path.heading(s0))
+                c, s = math.cos(theta), math.sin(theta)
                 rotation = np.array([[c, -s], [s, c]])
-            self._frame_cache = _PathFrame(
-                s0, self.path.position(s0), self.path.derivative(s0), float(self.path.curvature(s0)), rotation
+            frame = self._frame_cache = _PathFrame(
+                s0, self.path.position(s0), tangent, math.hypot(tangent[0], tangent[1]),
+                float(self.path.curvature(s0)), rotation,
             )
-        return self._frame_cache
+        return frame
 
     def _rotation(self) -> np.ndarray:
         return self._leader_frame().rotation
@@ -170,13 +177,14 @@ class Coordinator:
         ``extra_error`` (m, ≥ 0) is added to ρ_a = Σ ρ_i, so anything else the formation must
         wait for (a pushed crate off its course) slows the leader the same way.
         """
-        rho = np.broadcast_to(np.asarray(rho, dtype=float), (self.num_robots,))
+        rho = np.asarray(rho, dtype=float)
+        if rho.shape != (self.num_robots,):
+            rho = np.broadcast_to(rho, (self.num_robots,))
         s_dot = self.c * np.exp(-self.alpha * rho)
         if self.at_end:
             return s_dot, 0.0
         rho_a = float(rho.sum()) + float(extra_error)
-        speed = float(np.hypot(*self._leader_frame().tangent))
-        return s_dot, self.c0 / speed * float(np.exp(-self.alpha0 * rho_a))
+        return s_dot, self.c0 / self._leader_frame().speed * math.exp(-self.alpha0 * rho_a)
 
     def reference(self, rho, extra_error: float = 0.0) -> Reference:
         """References and their velocities at the current state, for tracking errors ρ.
@@ -186,7 +194,7 @@ class Coordinator:
         """
         s_dot, s0_dot = self.rates(rho, extra_error)
         frame = self._leader_frame()
-        offsets_dot = -self._eval.gradient * s_dot[:, None]
+        offsets_dot = self._eval.gradient * (-s_dot)[:, None]
         leader_velocity = frame.tangent * s0_dot
         position = self.positions()
         if self.frame == "translating":
@@ -221,10 +229,12 @@ class Coordinator:
 def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluation=None):
     """Integrate x̃̇ = −∇F(x̃)·ṡ over ``duration`` by curvature-bounded, checked Euler substeps.
 
-    Substep h = min(remaining, 1.5 / max_i(ṡ_i L_i)): the Gershgorin bound L_i bounds the
-    eigenvalues of diag(ṡ) ∇²F, and any h < 2 / λ_max decreases F. A substep whose F does not
-    decrease (the bound was taken at its start) is halved until it does; once F is down to its
-    rounding floor the flow has converged and the remaining time is skipped.
+    Substep h = min(remaining, 1.5 / max_i(ṡ_i L_i)): with the curvature bound L_i of
+    ``FormationConstraint.evaluate``, max_i ṡ_i L_i bounds the eigenvalues of diag(ṡ) ∇²F
+    (|uᵀ D^½ ∇²F D^½ u| ≤ Σ_i ṡ_i L_i ‖u_i‖², D = diag(ṡ)), and any h < 2 / λ_max decreases F.
+    A substep whose F does not decrease (the bound was taken at its start) is halved until it
+    does; once F is down to its rounding floor the flow has converged and the remaining time
+    is skipped.
 
     Returns (x̃, evaluation at x̃, number of substeps).
     """

@@ -17,7 +17,9 @@ The three forms of the paper are special cases, built by the constructors below:
 * ``absolute_position`` — §II: F = Σ_i ‖x̃_i − a_i‖² (fixes the orientation too).
 
 Everything is vectorized over robots and edges: one pass of numpy over arrays of edges, with
-``np.bincount`` scattering the edge contributions back onto robots.
+``np.bincount`` scattering the edge contributions back onto robots; a graph joining at least a
+quarter of all pairs (the complete graph) is evaluated instead on dense m × m arrays, where a
+matrix product does the gathering and the scattering (see ``FormationConstraint.evaluate``).
 """
 
 from __future__ import annotations
@@ -38,8 +40,9 @@ class FormationEvaluation:
 
     value: F(x̃).
     gradient: (m, 2), row i is ∂F/∂x̃_i.
-    curvature: (m,) Gershgorin bound on the row sums of |Hessian| per robot, i.e. an upper
-        bound on ‖∂²F/∂x̃_i∂x̃‖; max over robots bounds the largest Hessian eigenvalue.
+    curvature: (m,) per-robot curvature bound L_i: |vᵀ ∇²F(x̃) v| ≤ Σ_i L_i ‖v_i‖² for every
+        v ∈ R^(m×2). So max_i L_i bounds every |eigenvalue| of the Hessian, and max_i ṡ_i L_i
+        those of diag(ṡ) ∇²F (what sizes the coordinator's Euler substeps).
     """
 
     value: float
@@ -65,6 +68,9 @@ class FormationConstraint:
         anchor: (m, 2) a_i, m.
         offsets: (m, 2) one configuration with F = 0, if known (used to place robots at the
             start and to draw the formation); None if the formation was given by distances only.
+        laplacian_bound: an upper bound on the largest eigenvalue of the graph Laplacian of
+            ``edges`` (unweighted), if known — e.g. 9 for any piece of the triangulated grid.
+            It only tightens the curvature bound (see ``evaluate``); None works one out.
     """
 
     def __init__(
@@ -79,6 +85,7 @@ class FormationConstraint:
         anchor_weight=None,
         anchor=None,
         offsets=None,
+        laplacian_bound: float | None = None,
     ):
         m = int(num_robots)
         if m < 1:
@@ -108,6 +115,9 @@ class FormationConstraint:
         if not np.all(np.isfinite(self.anchor)):
             raise FormationError("anchor must be finite")
 
+        if laplacian_bound is not None and not laplacian_bound >= 0:
+            raise FormationError(f"laplacian_bound must be ≥ 0, got {laplacian_bound}")
+
         # Drop zero-weight terms once, so the per-step evaluation only touches live terms.
         live = self.edge_weight > 0
         self._edges = self.edges[live]
@@ -115,6 +125,22 @@ class FormationConstraint:
         self._delta = self.edge_sq_length[live]
         self._i = self._edges[:, 0]
         self._j = self._edges[:, 1]
+        self._w4 = 4.0 * self._w
+        self._tau4 = 4.0 * self.leader_weight
+        self._kappa2 = 2.0 * self.anchor_weight
+        self._has_leader = bool(np.any(self.leader_weight > 0))
+        self._has_anchor = bool(np.any(self.anchor_weight > 0))
+        self._dense = _dense_pair_terms(m, self._i, self._j, self._w4, self._delta)
+        self._ones = np.ones(m)
+        # The curvature of F at target lengths, the constant part of every curvature bound.
+        self.curvature_floor = _curvature_floor(
+            m, self._i, self._j, 8.0 * self._w * self._delta,
+            8.0 * self.leader_weight * self.leader_sq_distance + self._kappa2, laplacian_bound,
+        )
+        scale = float(self._w @ (self._delta * self._delta)
+                      + self.leader_weight @ (self.leader_sq_distance ** 2)
+                      + self.anchor_weight @ np.sum(self.anchor * self.anchor, axis=1))
+        self._rounding_floor = 64.0 * np.finfo(float).eps * max(scale, 1e-300)
 
     # -- evaluation -----------------------------------------------------------------------
 
@@ -132,44 +158,97 @@ class FormationConstraint:
         Gradient terms: ∂/∂x̃_i of w (‖r‖² − δ)² with r = x̃_i − x̃_j is 4 w (‖r‖² − δ) r (and the
         negative for x̃_j); of τ (‖x̃‖² − r)² it is 4 τ (‖x̃‖² − r) x̃; of κ‖x̃ − a‖² it is 2κ(x̃ − a).
 
-        Curvature: the Hessian of w (‖r‖² − δ)² in r is w [4 (‖r‖² − δ) I + 8 r rᵀ], whose norm is at
-        most w (4 |‖r‖² − δ| + 8 ‖r‖²); an edge adds that bound to the diagonal block of each end
-        and to one off-diagonal block, so twice it to each end's Gershgorin row sum.
+        Curvature: the Hessian is Σ_e B_eᵀ A_e B_e + blockdiag(B_i), where B_e v = v_i − v_j,
+        A_e = w [4 (‖r‖² − δ) I + 8 r rᵀ] and B_i = τ_i [4 (‖x̃_i‖² − r_i) I + 8 x̃_i x̃_iᵀ] + 2κ_i I.
+        Their norms split into a constant, the value at the target length, and a stretch term:
+        ‖A_e‖ = 8 w δ + 3 (4 w (‖r‖² − δ))⁺ exactly, and ‖B_i‖ ≤ b_i + 3 (4 τ_i (‖x̃_i‖² − r_i))⁺
+        with b_i = 8 τ_i r_i + 2κ_i (the eigenvalues of A_e are 4w(‖r‖² − δ) and 4w(3‖r‖² − δ)).
+        So, using ‖v_i − v_j‖² ≤ 2‖v_i‖² + 2‖v_j‖² on the stretch terms only,
+
+            |vᵀ ∇²F v| ≤ μ ‖v‖² + Σ_i ‖v_i‖² · 3 [2 Σ_{e∋i} (4 w_e (‖r_e‖² − δ_e))⁺ + (4 τ_i (‖x̃_i‖² − r_i))⁺],
+
+        where μ = ``curvature_floor`` bounds the largest eigenvalue of L_c + diag(b), L_c the graph
+        Laplacian with edge weights c_e = 8 w_e δ_e. The bracket is the returned L_i − μ. Only
+        stretched terms add to μ; for a formation near its shape this is about half the
+        Gershgorin row sum (which counts every edge twice, once on and once off the diagonal).
+
+        Args:
+            x: (m, 2) formation-frame positions x̃.
         """
-        x = np.asarray(x, dtype=float)
         m = self.num_robots
-        px, py = x[:, 0], x[:, 1]
-        sq_l = px * px + py * py
-        res_l = sq_l - self.leader_sq_distance
-        dx, dy = px - self.anchor[:, 0], py - self.anchor[:, 1]
-        tau, kappa = self.leader_weight, self.anchor_weight
-        value = float(tau @ (res_l * res_l) + kappa @ (dx * dx + dy * dy))
-        coef = 4.0 * tau * res_l
-        gx = coef * px + 2.0 * kappa * dx
-        gy = coef * py + 2.0 * kappa * dy
-        curvature = tau * (4.0 * np.abs(res_l) + 8.0 * sq_l) + 2.0 * kappa
+        x = np.ascontiguousarray(x, dtype=float)
+        if x.shape != (m, 2):
+            raise ValueError(f"positions must have shape ({m}, 2), got {x.shape}")
+        value = 0.0
+        if self._has_leader:
+            res_l = np.einsum("ij,ij->i", x, x) - self.leader_sq_distance
+            coef_l = self._tau4 * res_l                       # 4 τ_i (‖x̃_i‖² − r_i)
+            value += 0.25 * float(coef_l @ res_l)
+            gradient = x * coef_l[:, None]
+            stretch = np.maximum(coef_l, 0.0)
+        else:
+            gradient = np.zeros((m, 2))
+            stretch = np.zeros(m)
+        if self._has_anchor:
+            d = x - self.anchor
+            value += float(self.anchor_weight @ np.einsum("ij,ij->i", d, d))
+            gradient += self._kappa2[:, None] * d
         if len(self._i):
-            i, j, w = self._i, self._j, self._w
-            rx = px[i] - px[j]
-            ry = py[i] - py[j]
-            sq = rx * rx + ry * ry
-            res = sq - self._delta
-            value += float(w @ (res * res))
-            coef_e = 4.0 * w * res
-            fx, fy = coef_e * rx, coef_e * ry
-            gx = gx + np.bincount(i, fx, m) - np.bincount(j, fx, m)
-            gy = gy + np.bincount(i, fy, m) - np.bincount(j, fy, m)
-            curv_e = 2.0 * w * (4.0 * np.abs(res) + 8.0 * sq)
-            curvature = curvature + np.bincount(i, curv_e, m) + np.bincount(j, curv_e, m)
-        return FormationEvaluation(value, np.column_stack([gx, gy]), curvature)
+            pair = self._dense_pairs if self._dense is not None else self._edge_pairs
+            value += pair(x, gradient, stretch)
+        stretch *= 3.0
+        stretch += self.curvature_floor
+        return FormationEvaluation(value, gradient, stretch)
+
+    def _edge_pairs(self, x, gradient, stretch) -> float:
+        """Pair terms over the edge list; adds ∇F and 2 Σ_{e∋i} (4 w_e res_e)⁺ in place, returns F."""
+        m, i, j = self.num_robots, self._i, self._j
+        px, py = x[:, 0].copy(), x[:, 1].copy()   # contiguous: gathers are several times faster
+        rx = px[i] - px[j]
+        ry = py[i] - py[j]
+        res = rx * rx + ry * ry - self._delta
+        coef = self._w4 * res                             # 4 w_e (‖r_e‖² − δ_e)
+        value = 0.25 * float(coef @ res)
+        fx, fy = coef * rx, coef * ry
+        gradient[:, 0] += np.bincount(i, fx, m) - np.bincount(j, fx, m)
+        gradient[:, 1] += np.bincount(i, fy, m) - np.bincount(j, fy, m)
+        pos = np.maximum(coef, 0.0)
+        stretch += 2.0 * (np.bincount(i, pos, m) + np.bincount(j, pos, m))
+        return value
+
+    def _dense_pairs(self, x, gradient, stretch) -> float:
+        """Pair terms on m × m arrays (each pair twice); same sums as ``_edge_pairs``.
+
+        ‖x̃_i − x̃_j‖² = ‖y_i‖² + ‖y_j‖² − 2 y_i·y_j with y = x̃ − centroid, all pairs in one matrix
+        product, and Σ_j C_ij (x̃_i − x̃_j) = (Σ_j C_ij) y_i − (C y)_i in another: no gathers or
+        scatters. Rounding is then relative to the formation's radius² rather than to each δ_e
+        (about 1e-14 relative for a 10 × 10 grid), still far below the rounding floor of F.
+        """
+        w4, delta = self._dense
+        m = self.num_robots
+        y = x - (self._ones @ x) / m
+        lhs = np.empty((m, 4))                            # rows [y_i, ‖y_i‖², 1]
+        lhs[:, :2] = y
+        lhs[:, 2] = np.einsum("ij,ij->i", y, y)
+        lhs[:, 3] = 1.0
+        rhs = np.empty((4, m))                            # columns [−2 y_j, 1, ‖y_j‖²]
+        rhs[:2] = -2.0 * y.T
+        rhs[2] = 1.0
+        rhs[3] = lhs[:, 2]
+        res = lhs @ rhs
+        res -= delta
+        coef = w4 * res                                   # C_ij = 4 w_ij (‖r_ij‖² − δ_ij)
+        value = 0.125 * float(np.vdot(coef, res))         # each pair appears twice
+        sums = coef @ lhs                                 # [C y, C ‖y‖², Σ_j C_ij]
+        gradient += sums[:, 3:4] * y - sums[:, :2]
+        np.maximum(coef, 0.0, out=res)
+        stretch += 2.0 * (res @ self._ones)
+        return value
 
     @property
     def rounding_floor(self) -> float:
         """Size of F's floating-point rounding at F ≈ 0: values below it are noise."""
-        scale = float(self._w @ (self._delta * self._delta)
-                      + self.leader_weight @ (self.leader_sq_distance ** 2)
-                      + self.anchor_weight @ np.sum(self.anchor * self.anchor, axis=1))
-        return 64.0 * np.finfo(float).eps * max(scale, 1e-300)
+        return self._rounding_floor
 
     # -- geometry -------------------------------------------------------------------------
 
@@ -200,6 +279,58 @@ def _vector(values, size: int, name: str) -> np.ndarray:
     return arr.copy()
 
 
+# Dense pair evaluation pays off once a quarter of all ordered pairs are edges and m is past
+# a couple of dozen (below, its fixed cost dominates); its m × m temporaries cap it at a few
+# thousand robots.
+_DENSE_MIN_FILL = 0.25
+_DENSE_MIN_ROBOTS = 24
+_DENSE_MAX_ROBOTS = 2048
+# Largest m whose curvature floor is computed from the exact spectrum (an O(m³) eigvalsh).
+_EXACT_SPECTRUM_MAX_ROBOTS = 400
+
+
+def _dense_pair_terms(m: int, i, j, w4, delta):
+    """(4w, δ) as symmetric m × m arrays if the pair graph is dense and simple, else None."""
+    if not len(i) or not _DENSE_MIN_ROBOTS <= m <= _DENSE_MAX_ROBOTS or 2 * len(i) < _DENSE_MIN_FILL * m * m:
+        return None
+    key = np.minimum(i, j) * m + np.maximum(i, j)
+    if len(np.unique(key)) != len(key):   # a pair listed twice: two terms, one matrix entry
+        return None
+    w4_dense = np.zeros((m, m))
+    delta_dense = np.zeros((m, m))
+    w4_dense[i, j] = w4_dense[j, i] = w4
+    delta_dense[i, j] = delta_dense[j, i] = delta
+    return w4_dense, delta_dense
+
+
+def _curvature_floor(m: int, i, j, c, b, laplacian_bound) -> float:
+    """An upper bound on the largest eigenvalue of M = L_c + diag(b), L_c = Σ_e c_e (e_i − e_j)(e_i − e_j)ᵀ.
+
+    The smallest of: the Gershgorin bound max_i (2 Σ_{e∋i} c_e + b_i); max c · λ_max(L) + max b
+    for any known bound on the unweighted Laplacian's λ_max (``laplacian_bound``; m for a simple
+    graph, since L ⪯ m I − 11ᵀ); and, for small m, the exact eigenvalue plus a margin far above
+    LAPACK's error (≤ O(m ε ‖M‖)). c, b ≥ 0, so M is positive semidefinite.
+    """
+    if not m:
+        return 0.0
+    row = np.bincount(i, c, m) + np.bincount(j, c, m)
+    gershgorin = float(np.max(2.0 * row + b))
+    bounds = [gershgorin]
+    c_max = float(np.max(c)) if len(c) else 0.0
+    b_max = float(np.max(b))
+    if laplacian_bound is not None:
+        bounds.append(c_max * float(laplacian_bound) + b_max)
+    key = np.minimum(i, j) * m + np.maximum(i, j)
+    if len(np.unique(key)) == len(key):
+        bounds.append(c_max * m + b_max)
+    if m <= _EXACT_SPECTRUM_MAX_ROBOTS:
+        M = np.diag(row + b)
+        np.add.at(M, (i, j), -c)
+        np.add.at(M, (j, i), -c)
+        bounds.append(float(np.linalg.eigvalsh(M)[-1]) + 1e-9 * gershgorin)
+    return min(bounds)
+
+
 # -- the paper's three forms ------------------------------------------------------------------
 
 
@@ -213,6 +344,7 @@ def rigid_body(
     num_robots: int | None = None,
     offsets=None,
     normalize_weights: bool = False,
+    laplacian_bound: float | None = None,
 ) -> FormationConstraint:
     """The rigid-body formation of §IV over a pair graph.
 
@@ -233,6 +365,8 @@ def rigid_body(
             distance error e, so each term then reads as e² in m² whatever the formation's
             size — and the flow's stiffness no longer grows with d², which keeps large
             formations integrable with few substeps.
+        laplacian_bound: a known bound on the pair graph's Laplacian spectrum, see
+            ``FormationConstraint``.
     """
     edges = np.asarray(edges, dtype=np.intp).reshape(-1, 2)
     m = int(num_robots) if num_robots is not None else (int(edges.max()) + 1 if len(edges) else len(np.atleast_1d(leader_distance)))
@@ -254,6 +388,7 @@ def rigid_body(
         leader_weight=leader_weight,
         leader_sq_distance=d_leader * d_leader,
         offsets=offsets,
+        laplacian_bound=laplacian_bound,
     )
 
 
@@ -334,6 +469,7 @@ def from_offsets(
     pair_weight=1.0,
     leader_weight=1.0,
     normalize_weights: bool = False,
+    laplacian_bound: float | None = None,
 ) -> FormationConstraint:
     """Rigid-body formation whose d_ij and d_i are read off explicit offsets a_i.
 
@@ -353,7 +489,7 @@ def from_offsets(
     return rigid_body(
         edges, d, np.hypot(a[:, 0], a[:, 1]),
         pair_weight=pair_weight, leader_weight=leader_weight, num_robots=m, offsets=a,
-        normalize_weights=normalize_weights,
+        normalize_weights=normalize_weights, laplacian_bound=laplacian_bound,
     )
 
 
@@ -407,11 +543,18 @@ def line(m: int, spacing: float, *, axis: str = "lateral", pair_weight=1.0, lead
     return from_offsets(line_offsets(m, spacing, axis=axis), pair_weight=pair_weight, leader_weight=leader_weight)
 
 
-def grid(rows: int, cols: int, spacing: float, *, pair_weight=1.0, leader_weight=1.0) -> FormationConstraint:
-    """rows × cols grid on the triangulated neighbour graph (about 6 neighbours per robot)."""
+def grid(rows: int, cols: int, spacing: float, *, pair_weight=1.0, leader_weight=1.0,
+         normalize_weights: bool = False) -> FormationConstraint:
+    """rows × cols grid on the triangulated neighbour graph (about 6 neighbours per robot).
+
+    The graph is a piece of the triangular lattice, whose Laplacian spectrum is [0, 9]
+    (6 − 2 (cos θ1 + cos θ2 + cos(θ1 + θ2)) ≤ 9), and vᵀ L v of a subgraph never exceeds the
+    lattice's: that bound tightens the curvature bound for grids too large for an exact one.
+    """
     return from_offsets(
         grid_offsets(rows, cols, spacing), edges=grid_edges(rows, cols),
-        pair_weight=pair_weight, leader_weight=leader_weight,
+        pair_weight=pair_weight, leader_weight=leader_weight, normalize_weights=normalize_weights,
+        laplacian_bound=9.0,
     )
 
 

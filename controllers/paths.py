@@ -7,9 +7,15 @@ track well. Polylines are made tangent-continuous by replacing each corner with 
 arc, so the heading is continuous too.
 
 All methods are vectorized: ``s`` may be a scalar or an array; it is clamped to [0, length].
+A Python or numpy float takes a scalar fast path (``bisect`` and ``math`` instead of numpy on
+0-d arrays, which costs microseconds a call): the same formulas, so the same values up to
+the last bit of the sine and cosine.
 """
 
 from __future__ import annotations
+
+import bisect
+import math
 
 import numpy as np
 
@@ -51,6 +57,9 @@ class ReferencePath:
             self._q[k], self._theta[k] = q, theta
             q, theta = self._advance(q, theta, lengths[k], curvature[k])
         self.length = float(self._s[-1])
+        self._s_list = self._s[:-1].tolist()   # segment starts, for the scalar fast path
+        self._segments = list(zip(self._q[:, 0].tolist(), self._q[:, 1].tolist(),
+                                  self._theta.tolist(), self._kappa.tolist()))
 
     @staticmethod
     def _advance(q, theta, s, kappa):
@@ -67,24 +76,44 @@ class ReferencePath:
         k = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._length) - 1)
         return s, k, s - self._s[k]
 
+    def _locate_scalar(self, s: float):
+        """(segment, arc length into it) for one s, as ``_locate`` does for arrays."""
+        s = min(max(float(s), 0.0), self.length)
+        k = max(bisect.bisect_right(self._s_list, s) - 1, 0)
+        return self._segments[k], s - self._s_list[k]
+
     def position(self, s) -> np.ndarray:
         """p0(s), shape s.shape + (2,)."""
+        if isinstance(s, (float, int)):
+            (qx, qy, theta, kappa), local = self._locate_scalar(s)
+            half = 0.5 * kappa * local
+            y = math.pi * (half / math.pi)   # np.sinc's own steps, so the scalar path rounds alike
+            chord = local * (math.sin(y) / y if y else 1.0)
+            mid = theta + half
+            return np.array([qx + chord * math.cos(mid), qy + chord * math.sin(mid)])
         s, k, local = self._locate(s)
         point, _ = self._advance(self._q[k], self._theta[k], local, self._kappa[k])
         return point
 
     def heading(self, s) -> np.ndarray:
         """Tangent direction atan2(∂p0y/∂s, ∂p0x/∂s), rad (continuous, not wrapped)."""
+        if isinstance(s, (float, int)):
+            (_, _, theta, kappa), local = self._locate_scalar(s)
+            return np.float64(theta + kappa * local)
         s, k, local = self._locate(s)
         return self._theta[k] + self._kappa[k] * local
 
     def derivative(self, s) -> np.ndarray:
         """∂p0/∂s, shape s.shape + (2,); unit length by the arc-length parameterization."""
         theta = self.heading(s)
+        if isinstance(s, (float, int)):
+            return np.array([math.cos(theta), math.sin(theta)])
         return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
 
     def curvature(self, s) -> np.ndarray:
         """Signed curvature dθ/ds, 1/m (left turns positive)."""
+        if isinstance(s, (float, int)):
+            return np.float64(self._locate_scalar(s)[0][3])
         _, k, _ = self._locate(s)
         return self._kappa[k]
 

@@ -120,20 +120,19 @@ class Tracker:
         ref_velocity = np.asarray(ref_velocity, dtype=float)
         delta_dot = ref_velocity - np.asarray(velocity, dtype=float)
         dx, dy = delta[:, 0], delta[:, 1]
-        rho = np.hypot(dx, dy)
+        sq = dx * dx + dy * dy
+        rho = np.sqrt(sq)        # not np.hypot: several times slower, and no ρ here under/overflows
         cross = dx * delta_dot[:, 1] - dy * delta_dot[:, 0]   # ρ² φ̇_d
-        dot = dx * delta_dot[:, 0] + dy * delta_dot[:, 1]     # ρ ρ̇
         phi_d = np.arctan2(dy, dx)
 
+        # Outside the ε-ball (every robot, usually) φ̂_d = φ_d; the few inside are overwritten.
         eps = self.epsilon
         near = rho <= eps
-        far = ~near
-        heading_ref = np.empty_like(rho)
-        phi_d_dot = np.empty_like(rho)
+        heading_ref = phi_d
         with np.errstate(divide="ignore", invalid="ignore"):
-            phi_d_dot[far] = cross[far] / (rho[far] * rho[far])
-        heading_ref[far] = phi_d[far]
-        if np.any(near):
+            phi_d_dot = cross / sq
+        if near.any():
+            dot = dx * delta_dot[:, 0] + dy * delta_dot[:, 1]     # ρ ρ̇
             r = rho[near]
             u = r / eps
             weight = u * u * (3.0 - 2.0 * u)
@@ -144,17 +143,27 @@ class Tracker:
                 phi[near],
             )
             gap = wrap_angle(phi_d[near] - theta_r)
+            heading_ref = phi_d.copy()
             heading_ref[near] = theta_r + weight * gap
             # w φ̇_d = (3/ε² − 2ρ/ε³) ρ² φ̇_d ; ẇ = 6 (1 − u)/ε² · ρ ρ̇ — no division by ρ.
             phi_d_dot[near] = (3.0 / eps**2 - 2.0 * r / eps**3) * cross[near] + 6.0 * (1.0 - u) / eps**2 * dot[near] * gap
 
         delta_phi = wrap_angle(heading_ref - phi)
         v = self.gamma * rho * np.cos(delta_phi)
-        avoidance, brake = self._obstacles(pose, v)
-        v = v * brake
-        omega = self.k * delta_phi + phi_d_dot + avoidance
-        v, omega = saturate(v, omega, self.max_speed, self.max_turn_rate)
+        omega = self.k * delta_phi + phi_d_dot
+        if self._avoiding:
+            avoidance, brake = self._obstacles(pose, v)
+            v = v * brake
+            omega = omega + avoidance
+        else:
+            avoidance = np.zeros_like(v)
+        if self.max_speed < np.inf or self.max_turn_rate < np.inf:
+            v, omega = saturate(v, omega, self.max_speed, self.max_turn_rate)
         return TrackingCommand(v, omega, rho, delta_phi, heading_ref, avoidance)
+
+    @property
+    def _avoiding(self) -> bool:
+        return bool(len(self.obstacles)) and self.obstacle_distance > 0
 
     def avoidance(self, pose) -> np.ndarray:
         """Σ_ob w_OA(d) · wrap(φ_OA − φ) per robot (eq. 1), rad/s."""
@@ -163,7 +172,7 @@ class Tracker:
     def _obstacles(self, pose, v):
         """The eq. (1) steering term and the approach brake factor on v, per robot."""
         m = len(pose)
-        if not len(self.obstacles) or self.obstacle_distance <= 0:
+        if not self._avoiding:
             return np.zeros(m), np.ones(m)
         to_ob = self.obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
         centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
@@ -194,9 +203,6 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     with np.errstate(divide="ignore"):
-        scale = np.minimum.reduce([
-            np.ones_like(v),
-            max_speed / np.abs(v),
-            max_turn_rate / np.abs(omega),
-        ])
+        scale = np.minimum(max_speed / np.abs(v), max_turn_rate / np.abs(omega))
+    np.minimum(scale, 1.0, out=scale)
     return v * scale, omega * scale

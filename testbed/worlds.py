@@ -71,10 +71,12 @@ def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float)
     """Exact integral of ẋ = v cos φ, ẏ = v sin φ, φ̇ = ω over dt for constant v, ω.
 
     Uses the chord form Δ = v·dt·sinc(ω dt / 2)·(cos, sin)(φ + ω dt / 2), which is exact for
-    arcs and stays well conditioned as ω → 0 (straight line) without a branch.
+    arcs and stays well conditioned as ω → 0 (straight line); sinc(0) = 1 is the one special
+    case (sin(h)/h directly: np.sinc costs twice as much for the same value).
     """
-    half = 0.5 * omega * dt
-    chord = v * dt * np.sinc(half / np.pi)  # np.sinc(x) = sin(πx) / (πx)
+    half = 0.5 * np.asarray(omega, dtype=float) * dt
+    sinc = np.divide(np.sin(half), half, out=np.ones_like(half), where=half != 0.0)
+    chord = v * dt * sinc
     mid = pose[:, 2] + half
     out = np.empty_like(pose)
     out[:, 0] = pose[:, 0] + chord * np.cos(mid)
@@ -95,7 +97,9 @@ class KinematicWorld:
 
     def sense(self) -> RobotStates:
         heading = self._pose[:, 2]
-        velocity = self._v[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        velocity = np.empty((self.num_robots, 2))
+        np.multiply(self._v, np.cos(heading), out=velocity[:, 0])
+        np.multiply(self._v, np.sin(heading), out=velocity[:, 1])
         return RobotStates(self._pose.copy(), velocity, self._omega.copy())
 
     def actuate(self, v: np.ndarray, omega: np.ndarray, target: np.ndarray) -> None:

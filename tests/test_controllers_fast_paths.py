@@ -1,0 +1,186 @@
+"""Fast paths give the general path's results, and the tighter curvature bound is still a bound."""
+
+import math
+
+import numpy as np
+import pytest
+
+import controllers as C
+from controllers.angles import wrap_angle
+from controllers.formation import grid_edges, grid_offsets, polygon_offsets
+from testbed.worlds import unicycle_step
+
+
+def hessian(formation, x, h=1e-6):
+    """Central-difference Hessian of F at x, symmetrized, (2m, 2m)."""
+    m = formation.num_robots
+    flat = lambda z: formation.gradient(z.reshape(m, 2)).ravel()
+    H = np.zeros((2 * m, 2 * m))
+    for k in range(2 * m):
+        e = np.zeros(2 * m)
+        e[k] = h
+        H[:, k] = (flat(x.ravel() + e) - flat(x.ravel() - e)) / (2 * h)
+    return 0.5 * (H + H.T)
+
+
+def bound_formations():
+    rng = np.random.default_rng(3)
+    yield "complete 30, dense path", C.from_offsets(rng.uniform(-2, 2, (30, 2)))
+    yield "complete 30 normalized", C.from_offsets(polygon_offsets(30, 0.5), normalize_weights=True)
+    yield "grid 6x7 normalized", C.grid(6, 7, 1.0, normalize_weights=True)
+    pts = rng.uniform(0, 4, (40, 2))
+    yield "nearest neighbours 40", C.from_offsets(pts, edges=C.nearest_neighbour_graph(pts, 4))
+    yield "polygon chain", C.polygon_chain([1.0, 1.2, 0.9], [0.6, 0.8, 0.7], [0.5, -0.1])
+    m = 6
+    edges = np.array([(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (0, 3), (1, 4), (1, 4)])   # (1, 4) twice
+    yield "random weights, repeated edge", C.rigid_body(
+        edges, rng.uniform(0.5, 2.0, len(edges)), rng.uniform(0.3, 1.5, m),
+        pair_weight=rng.uniform(0.0, 2.0, len(edges)), leader_weight=rng.uniform(0.0, 2.0, m), num_robots=m,
+    )
+
+
+@pytest.mark.parametrize("name,formation", list(bound_formations()), ids=[n for n, _ in bound_formations()])
+def test_curvature_bounds_the_hessian_quadratic_form_robot_by_robot(name, formation):
+    """|vᵀ∇²F v| ≤ Σ_i L_i ‖v_i‖²: diag(L)^−½ ∇²F diag(L)^−½ has no eigenvalue beyond ±1, near the
+    formation (where the bound is tight) and far from it; so diag(ṡ)∇²F is bounded by max ṡ_i L_i."""
+    rng = np.random.default_rng(8)
+    m = formation.num_robots
+    base = formation.offsets if formation.offsets is not None else rng.normal(size=(m, 2))
+    for sigma in (0.0, 0.01, 0.1, 1.0):
+        x = base + rng.normal(0.0, sigma, base.shape)
+        H = hessian(formation, x)
+        L = np.repeat(formation.evaluate(x).curvature, 2)
+        scaled = H / np.sqrt(np.outer(L, L))
+        assert np.max(np.abs(np.linalg.eigvalsh(scaled))) <= 1 + 1e-6
+        s_dot = np.repeat(rng.uniform(0.1, 1.0, m), 2)
+        assert np.max(np.abs(np.linalg.eigvals(s_dot[:, None] * H))) <= np.max(s_dot * L) * (1 + 1e-6)
+
+
+def test_curvature_is_nearly_the_largest_eigenvalue_at_the_formation():
+    """At the formation only the constant μ remains; for the complete graph it is within 1 % of
+    |λ|max, where the Gershgorin row sum is twice that."""
+    formation = C.from_offsets(grid_offsets(5, 6, 1.0), normalize_weights=True)
+    x = formation.offsets
+    lam = np.max(np.abs(np.linalg.eigvalsh(hessian(formation, x))))
+    curvature = formation.evaluate(x).curvature
+    assert np.allclose(curvature, formation.curvature_floor, rtol=1e-12)
+    assert lam <= curvature.max() <= 1.01 * lam
+
+
+def test_grid_laplacian_bound_holds():
+    """The triangulated grid is a piece of the triangular lattice: its Laplacian spectrum ends below 9."""
+    for rows, cols in [(1, 7), (2, 2), (5, 9), (20, 20)]:
+        e = grid_edges(rows, cols)
+        m = rows * cols
+        L = np.zeros((m, m))
+        np.add.at(L, (e[:, 0], e[:, 0]), 1.0)
+        np.add.at(L, (e[:, 1], e[:, 1]), 1.0)
+        np.add.at(L, (e[:, 0], e[:, 1]), -1.0)
+        np.add.at(L, (e[:, 1], e[:, 0]), -1.0)
+        assert np.linalg.eigvalsh(L)[-1] <= 9.0
+
+
+def test_a_normalized_grid_near_its_shape_takes_one_substep_per_control_step():
+    """30 × 30 robots (too many for the exact spectrum: the lattice bound is used), 30 Hz, ṡ = c = 1."""
+    formation = C.grid(30, 30, 1.0, normalize_weights=True)
+    start = formation.offsets + np.random.default_rng(1).normal(0.0, 0.005, formation.offsets.shape)
+    coord = C.Coordinator(formation, C.straight([0, 0], [100, 0]), initial_offsets=start)
+    for _ in range(5):
+        coord.advance(np.zeros(900), 1 / 30)
+        assert coord.substeps_last == 1
+
+
+@pytest.mark.parametrize("m", [24, 31, 60])
+def test_dense_pair_path_equals_the_edge_path(m):
+    rng = np.random.default_rng(m)
+    formation = C.from_offsets(rng.uniform(-3, 3, (m, 2)), pair_weight=rng.uniform(0.1, 2.0, m * (m - 1) // 2))
+    assert formation._dense is not None
+    for sigma in (0.01, 0.3, 3.0):
+        x = formation.offsets + rng.normal(0.0, sigma, (m, 2)) + [5.0, -2.0]   # off-centre on purpose
+        g_dense, s_dense = np.zeros((m, 2)), np.zeros(m)
+        g_edge, s_edge = np.zeros((m, 2)), np.zeros(m)
+        f_dense = formation._dense_pairs(x, g_dense, s_dense)
+        f_edge = formation._edge_pairs(x, g_edge, s_edge)
+        assert f_dense == pytest.approx(f_edge, rel=1e-12)
+        assert np.max(np.abs(g_dense - g_edge)) <= 1e-12 * np.max(np.abs(g_edge))
+        assert np.max(np.abs(s_dense - s_edge)) <= 1e-12 * max(np.max(s_edge), 1e-300)
+
+
+def test_f_never_increases_on_the_dense_path_under_perfect_tracking():
+    formation = C.from_offsets(polygon_offsets(30, 0.5), normalize_weights=True)
+    assert formation._dense is not None
+    start = np.random.default_rng(2).uniform(-1.5, 1.5, (30, 2))
+    coord = C.Coordinator(formation, C.straight([0, 0], [50, 0]), initial_offsets=start)
+    F = [coord.formation_value]
+    for _ in range(200):
+        coord.advance(np.zeros(30), 1 / 30)
+        F.append(coord.formation_value)
+    assert np.all(np.diff(F) <= 0.0)
+    assert F[-1] <= 1e-3 * F[0]
+
+
+def test_scalar_path_queries_equal_the_array_queries_bitwise():
+    paths = [C.straight([0, 0], [3, 4]), C.arc([1, 1], 2.0, 0.3, -2.0), C.circle([0, 0], 1.5),
+             C.polyline([[0, 0], [4, 0], [4, 4], [0, 6], [1, 9]], 0.8)]
+    for path in paths:
+        s_values = np.concatenate([np.linspace(-1.0, path.length + 1.0, 301), path._s])
+        for name in ("position", "heading", "derivative", "curvature"):
+            query = getattr(path, name)
+            batch = query(s_values)
+            for s, expected in zip(s_values, batch):
+                got = query(float(s))
+                assert np.shape(got) == np.shape(expected)
+                assert np.array_equal(got, expected)
+        assert np.array_equal(path.position(2), path.position(np.asarray(2.0)))
+
+
+def test_wrap_angle_keeps_angles_in_range_and_wraps_the_others_by_arctan2():
+    rng = np.random.default_rng(0)
+    inside = np.concatenate([rng.uniform(-np.pi, np.pi, 1000), [np.pi, np.nextafter(-np.pi, 0.0), 0.0, -0.0]])
+    assert np.array_equal(wrap_angle(inside), inside)
+    outside = np.concatenate([rng.uniform(-30, -np.pi, 500), rng.uniform(np.pi, 30, 500), [-np.pi, 3 * np.pi]])
+    reference = np.arctan2(np.sin(outside), np.cos(outside))
+    reference[reference <= -np.pi] += 2 * np.pi
+    assert np.array_equal(wrap_angle(outside), reference)
+    assert wrap_angle(-np.pi) == np.pi and wrap_angle(-np.pi).shape == ()
+    angles = np.array([4.0, 1.0])
+    wrap_angle(angles)[:] = 0.0
+    assert np.array_equal(angles, [4.0, 1.0])    # a new array, never the caller's
+
+
+def test_tracker_treats_each_robot_alone():
+    """Robots inside the ε-ball, obstacles or saturation elsewhere in the batch change nothing for a
+    robot: the batch command equals the one-robot commands bitwise."""
+    rng = np.random.default_rng(4)
+    m = 12
+    pose = np.column_stack([rng.uniform(-1, 1, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+    ref = pose[:, :2] + rng.normal(0.0, 0.2, (m, 2))
+    ref[:4] = pose[:4, :2] + rng.normal(0.0, 0.01, (4, 2))   # inside the ε-ball
+    ref[4] = pose[4, :2]                                        # exactly on the reference
+    velocity, ref_velocity = rng.normal(0, 0.2, (m, 2)), rng.normal(0, 0.2, (m, 2))
+    for kwargs in ({}, dict(max_speed=0.2, max_turn_rate=1.5),
+                   dict(obstacle_distance=0.5, obstacles=[[0.0, 0.0], [0.5, 0.5]], obstacle_radius=0.1)):
+        tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05, **kwargs)
+        batch = tracker.command(pose, velocity, ref, ref_velocity)
+        for i in range(m):
+            one = tracker.command(pose[i:i + 1], velocity[i:i + 1], ref[i:i + 1], ref_velocity[i:i + 1])
+            for field in ("v", "omega", "rho", "delta_phi", "heading_ref", "avoidance"):
+                assert getattr(one, field)[0] == getattr(batch, field)[i]
+
+
+def test_tracker_without_limits_is_the_unsaturated_law():
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05)
+    pose = np.array([[0.0, 0.0, 0.3], [1.0, 1.0, -2.5]])
+    ref = np.array([[1.0, 0.5], [0.0, 3.0]])
+    cmd = tracker.command(pose, np.zeros((2, 2)), ref, np.zeros((2, 2)))
+    assert np.array_equal(cmd.v, 2.0 * cmd.rho * np.cos(cmd.delta_phi))
+    assert np.all(np.abs(cmd.delta_phi) <= np.pi)
+
+
+def test_unicycle_step_without_turning_is_a_straight_line_and_takes_scalars():
+    pose = np.array([[1.0, 2.0, 0.7]])
+    straight = unicycle_step(pose, np.array([0.5]), np.array([0.0]), 0.2)
+    assert np.array_equal(straight[0, :2], [1.0 + 0.1 * math.cos(0.7), 2.0 + 0.1 * math.sin(0.7)])
+    assert np.array_equal(unicycle_step(pose, 0.5, 0.0, 0.2), straight)
+    tiny = unicycle_step(pose, np.array([0.5]), np.array([1e-12]), 0.2)
+    assert np.allclose(tiny[0, :2], straight[0, :2], rtol=0, atol=1e-13)   # turned by ω dt / 2 = 1e-13 rad
