@@ -40,12 +40,21 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from testbed.camera import Renderer
 from testbed.robot import Fleet, RobotGeometry, read_geometry, robot_urdf_path
 from testbed.worlds import RobotStates
 
 GRAVITY_M_S2 = 9.81
 GROUND_FRICTION = 1.0
 OBSTACLE_HEIGHT_M = 0.5
+# The ground's visual: a box whose top face is the plane z = 0 (a plane visual, or a
+# collision-only plane, crashes the EGL renderer plugin); drawn only, it never collides. It is
+# thick because EGL's shadow map (which culls front faces, so it stores the box's bottom) wrongly
+# darkens the ground beyond a line through the camera target when the box is thin: the line
+# moves out with the thickness, out of any view of the 100 m square at 10 m.
+GROUND_VISUAL_HALF_EXTENT_M = 50.0
+GROUND_VISUAL_THICKNESS_M = 10.0
+GROUND_COLOR = (0.78, 0.78, 0.75, 1.0)
 
 # The engine, in one place; the module docstring says why each is set.
 ENGINE = dict(
@@ -110,6 +119,10 @@ class BulletWorld:
         (x_m, y_m); the robots must be under it.
     obstacles: static cylinders (x_m, y_m, radius_m), 0.5 m tall.
     gui: open PyBullet's window (needs DISPLAY; else ``DisplayUnavailableError``).
+    renderer: None (no off-screen camera) or "auto" | "tiny" | "egl": a
+        ``testbed.camera.Renderer`` created right after connecting, before any body (as the EGL
+        plugin needs), as ``self.renderer``; ``renderer_kind`` says which one loaded. It only
+        draws: the bodies and their dynamics are the same with or without it.
     max_wheel_speed_rad_s, motor_torque_n_m: wheel motor limits (speed saturation keeps the
         commanded curvature; see ``testbed.robot.wheel_speeds``).
     deck_friction_torque_n_m: bearing friction of the passive turntable under each deck.
@@ -117,6 +130,7 @@ class BulletWorld:
     drop_height_tolerance_m, drop_tilt_rad: when a carried payload counts as dropped.
 
     Body ids: ``plane_id``, ``robot_ids`` (m,), ``payload_id`` (or None), ``obstacle_ids``.
+    The ground collides as an infinite plane and is drawn as a 100 m square (a box visual).
     """
 
     def __init__(
@@ -128,6 +142,7 @@ class BulletWorld:
         payload: PayloadSpec | None = None,
         obstacles: list[tuple[float, float, float]] = (),
         gui: bool = False,
+        renderer: str | None = None,
         max_wheel_speed_rad_s: float = 20.0,
         motor_torque_n_m: float = 1.0,
         deck_friction_torque_n_m: float = 0.005,
@@ -157,6 +172,7 @@ class BulletWorld:
             raise DisplayUnavailableError("gui=True needs a display, and DISPLAY is not set")
         self.client = BulletClient(pybullet.GUI if gui else pybullet.DIRECT)
         client = self.client
+        self.renderer = None if renderer is None else Renderer(client, renderer)
         client.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, **ENGINE)
         client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
 
@@ -165,7 +181,15 @@ class BulletWorld:
         geometry = self.geometry
 
         plane_shape = client.createCollisionShape(client.GEOM_PLANE)
-        self.plane_id = client.createMultiBody(0.0, plane_shape)
+        half = GROUND_VISUAL_HALF_EXTENT_M
+        thickness = GROUND_VISUAL_THICKNESS_M
+        ground_visual = client.createVisualShape(
+            client.GEOM_BOX,
+            halfExtents=[half, half, 0.5 * thickness],
+            visualFramePosition=[0.0, 0.0, -0.5 * thickness],
+            rgbaColor=list(GROUND_COLOR),
+        )
+        self.plane_id = client.createMultiBody(0.0, plane_shape, ground_visual)
         client.changeDynamics(self.plane_id, -1, lateralFriction=GROUND_FRICTION)
 
         self.robot_ids = []
@@ -268,6 +292,8 @@ class BulletWorld:
 
     def close(self) -> None:
         if self.client is not None:
+            if self.renderer is not None:
+                self.renderer.close()
             self.client.disconnect()
             self.client = None
 
@@ -278,6 +304,11 @@ class BulletWorld:
         self.close()
 
     # -- beyond the interface -----------------------------------------------------------
+
+    @property
+    def renderer_kind(self) -> str | None:
+        """The renderer in use: "egl", "tiny", or None for a world built without one."""
+        return None if self.renderer is None else self.renderer.kind
 
     @property
     def time_s(self) -> float:

@@ -1,0 +1,261 @@
+"""Recorder: frame count and size in both formats, frames that show the run, workers that agree
+with inline rendering, a run that is the same with or without it, stills, and every way a run
+can end (interrupted, an exception, a dead worker) leaving a playable video."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+
+import cv2
+import numpy as np
+import pytest
+
+from testbed.build import make_world, prepare
+from testbed.camera import Camera, egl_plugin_path
+from testbed.loop import Simulation
+from testbed.recorder import FrameRenderer, RenderScene, Sample, StillsRecorder, VideoRecorder, snapshot_name
+from testbed.scenario import scenario_from_dict
+from testbed.video import iter_frames, probe_video
+
+SIZE = (160, 120)
+
+
+def _scenario(backend="kinematic", duration=2.0, **recorder):
+    data = {
+        "backend": backend,
+        "duration": duration,
+        "path": {"type": "line", "points": [[0, 0], [4, 0]]},
+        "coordinator": {"c0": 0.4},
+        "obstacles": [{"at": [1.6, 0.9], "radius": 0.2}],
+        "recorder": {"width": SIZE[0], "height": SIZE[1], "fps": 30, "workers": 0, "renderer": "tiny",
+                     "camera": "top", **recorder},
+    }
+    if backend == "pybullet":
+        data["payload"] = {"mode": "carry"}
+    return scenario_from_dict(data)
+
+
+class Trace:
+    """Every logged pose of the run, as bytes."""
+
+    def __init__(self):
+        self.chunks = []
+
+    def on_start(self, sim):
+        pass
+
+    def on_step(self, step):
+        self.chunks.append(step.truth.pose.tobytes())
+        if step.payload_pose is not None:
+            self.chunks.append(np.asarray(step.payload_pose).tobytes())
+
+    def on_end(self, sim, outcome):
+        pass
+
+
+class AtStep:
+    """Calls ``action(recorder)`` on step ``index``."""
+
+    def __init__(self, index, action):
+        self.index, self.action, self.recorder = index, action, None
+
+    def on_start(self, sim):
+        pass
+
+    def on_step(self, step):
+        if step.index == self.index:
+            self.action(self.recorder)
+
+    def on_end(self, sim, outcome):
+        pass
+
+
+def _run(scenario, directory=None, *, extra=(), **recorder_kwargs):
+    """(recorder or None, outcome, trace bytes) of one run."""
+    setup = prepare(scenario)
+    world = make_world(setup)
+    sim = Simulation(world=world, coordinator=setup.coordinator, tracker=setup.tracker,
+                     rng=np.random.default_rng(scenario.seed))
+    if directory is not None:
+        directory.mkdir(parents=True, exist_ok=True)
+    recorder = None if directory is None else VideoRecorder(setup, directory, scenario.recorder, **recorder_kwargs)
+    trace = Trace()
+    for observer in extra:
+        observer.recorder = recorder
+    try:
+        outcome = sim.run(scenario.duration, [o for o in (recorder, trace, *extra) if o is not None])
+    finally:
+        world.close()
+    return recorder, outcome, b"".join(trace.chunks)
+
+
+def _frames(path):
+    return np.array(list(iter_frames(path)))
+
+
+@pytest.mark.parametrize("suffix, speed", [("mp4", 1.0), ("webm", 2.0)])
+def test_video_has_duration_fps_over_speed_frames_that_show_the_moving_formation(tmp_path, suffix, speed):
+    scenario = _scenario(duration=3.0, format=suffix, speed=speed, fps=20)
+    recorder, outcome, _ = _run(scenario, tmp_path)
+    info = probe_video(tmp_path / f"video.{suffix}")
+    expected = outcome.sim_time * 20 / speed
+    assert abs(info.frame_count - expected) <= 1
+    assert info.frame_count == recorder.frames_written and recorder.frames_dropped == 0
+    assert (info.width_px, info.height_px) == SIZE
+    frames = _frames(recorder.path)
+    assert min(frame.std() for frame in frames) > 5  # not blank
+    # the robots (green overlay dots) move right along the line: their mean column grows
+    green = [np.nonzero((f[..., 1] > 200) & (f[..., 0] < 80) & (f[..., 2] < 80))[1].mean() for f in frames]
+    assert green[-1] > green[0] + 10
+    assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5
+
+
+def test_two_workers_render_the_same_frames_as_the_main_process(tmp_path):
+    scenario = _scenario(duration=1.5, camera="follow")
+    inline, _, _ = _run(scenario, tmp_path / "inline", stills=False)
+    parallel_scenario = scenario.replace(recorder=dataclasses.replace(scenario.recorder, workers=2))
+    parallel, _, _ = _run(parallel_scenario, tmp_path / "parallel", stills=False)
+    a, b = _frames(inline.path), _frames(parallel.path)
+    assert len(a) == len(b) == inline.frames_written == parallel.frames_written == 45
+    assert np.array_equal(a, b)  # same renders in the same order; the encoder is deterministic
+
+
+def test_the_run_is_bitwise_the_same_with_and_without_the_recorder(tmp_path):
+    # pybullet, rendering in this very process (workers: 0) with the best renderer available
+    scenario = _scenario("pybullet", duration=1.0, renderer="auto", camera="follow", snapshots=[0.5])
+    _, outcome_bare, bare = _run(scenario)
+    recorder, outcome_recorded, recorded = _run(scenario, tmp_path)
+    assert recorder.frames_written > 25
+    assert outcome_bare == outcome_recorded
+    assert len(bare) > 1000 and bare == recorded
+
+
+def test_snapshots_and_the_composite_are_written_at_the_requested_size(tmp_path):
+    scenario = _scenario(duration=3.0, camera="follow", snapshots=[0.5, 2.0, 3.0, 99.0])
+    recorder, _, _ = _run(scenario, tmp_path)
+    names = sorted(p.name for p in recorder.stills.written)
+    assert names == sorted([snapshot_name(0.5), snapshot_name(2.0), snapshot_name(3.0), "formation_composite.png"])
+    assert snapshot_name(2.0) == "snapshot_2s.png" and not (tmp_path / snapshot_name(99.0)).exists()
+    for name in names:
+        image = cv2.imread(str(tmp_path / name))
+        assert image.shape == (SIZE[1], SIZE[0], 3) and image.std() > 5
+    # a snapshot is the frame the video shows at that time: at 2 s, of all the (compressed)
+    # frames, frame 60 (30 fps) is the one it looks most like
+    frames = _frames(recorder.path).astype(int)
+    snapshot = cv2.imread(str(tmp_path / snapshot_name(2.0))).astype(int)
+    difference = np.abs(frames - snapshot).mean(axis=(1, 2, 3))
+    assert abs(int(np.argmin(difference)) - 60) <= 1, difference.round(2)
+
+
+def test_composite_shows_the_formation_at_moments_spread_along_the_path(tmp_path):
+    scenario = _scenario(duration=6.0, overlays=False)
+    setup = prepare(scenario)
+    world = make_world(setup)
+    sim = Simulation(world=world, coordinator=setup.coordinator, tracker=setup.tracker, rng=np.random.default_rng(0))
+    stills = StillsRecorder(setup, tmp_path, scenario.recorder, moments=4)
+    sim.run(scenario.duration, [stills])
+    picks = stills.moment_indices()
+    s0 = [stills._history[i].s0 for i in picks]
+    assert len(picks) == 4 and picks[-1] == sim.steps - 1 and np.all(np.diff(s0) > 0.1)
+    composite = cv2.imread(str(tmp_path / "formation_composite.png"))
+    assert composite.shape == (SIZE[1], SIZE[0], 3)
+    # robots are drawn wherever they were at each moment: body pixels (blue chassis) reach from
+    # the first moment's robots to the last one's
+    camera = Camera.top(stills.scene.bbox_xy(), width_px=SIZE[0], height_px=SIZE[1], margin=0.12)
+    first, last = (camera.project(np.c_[stills._history[i].robot_pose[:, :2], np.zeros(3)])[0][:, 0]
+                   for i in (picks[0], picks[-1]))
+    background = composite[5, 5].astype(int)
+    changed = np.nonzero(np.abs(composite.astype(int) - background).max(axis=2) > 20)[1]
+    assert changed.min() < first.min() + 3 and changed.max() > last.max() - 3
+
+
+def test_an_interrupted_run_leaves_a_video_that_plays_to_its_last_frame(tmp_path):
+    scenario = _scenario(duration=4.0, workers=2)
+    stop = AtStep(40, lambda recorder: os.kill(os.getpid(), signal.SIGINT))
+    recorder, outcome, _ = _run(scenario, tmp_path, extra=[stop])
+    assert outcome.interrupted
+    info = probe_video(recorder.path)
+    assert info.frame_count == recorder.frames_written > 0
+    assert abs(info.frame_count - outcome.sim_time * 30) <= 1 + recorder.frames_dropped
+    assert (tmp_path / "formation_composite.png").exists()
+
+
+def test_an_exception_mid_run_closes_the_video_and_stops_the_workers(tmp_path):
+    scenario = _scenario(duration=4.0, workers=2)
+    workers = []
+
+    def fail(recorder):
+        workers.extend(recorder._pool.processes)
+        raise RuntimeError("a bug elsewhere")
+
+    with pytest.raises(RuntimeError, match="a bug elsewhere"):
+        _run(scenario, tmp_path, extra=[AtStep(30, fail)])
+    assert probe_video(tmp_path / "video.mp4").frame_count > 0
+    assert len(workers) == 2 and not any(p.is_alive() for p in workers)
+
+
+def test_workers_ignore_sigint_so_a_ctrl_c_does_not_cost_frames(tmp_path):
+    scenario = _scenario(duration=2.0, workers=2)
+
+    def ctrl_c_to_workers(recorder):
+        for process in recorder._pool.processes:
+            os.kill(process.pid, signal.SIGINT)
+
+    recorder, outcome, _ = _run(scenario, tmp_path, extra=[AtStep(1, ctrl_c_to_workers)], stills=False)
+    assert outcome.reason == "duration" and recorder.error is None
+    assert probe_video(recorder.path).frame_count == recorder.frames_written == 60
+
+
+def test_a_dead_worker_stops_the_recording_not_the_run(tmp_path):
+    scenario = _scenario(duration=3.0, workers=1)
+    _, bare_outcome, bare = _run(scenario)
+
+    def kill(recorder):
+        os.kill(recorder._pool.processes[0].pid, signal.SIGKILL)
+
+    with pytest.warns(RuntimeWarning, match="died"):
+        recorder, outcome, recorded = _run(scenario, tmp_path, extra=[AtStep(40, kill)], stills=False)
+    assert outcome == bare_outcome and recorded == bare
+    assert "died" in recorder.error
+    if recorder.frames_written:
+        assert probe_video(recorder.path).frame_count == recorder.frames_written
+    else:
+        assert not recorder.path.exists()
+
+
+def test_odd_frame_sizes_are_refused_before_the_run():
+    scenario = _scenario(width=161)
+    with pytest.raises(ValueError, match="recorder.width"):
+        VideoRecorder(prepare(scenario), ".", scenario.recorder)
+
+
+def test_interpolated_headings_turn_the_short_way():
+    a = Sample(0.0, np.array([[0.0, 0.0, 3.0]]), None, np.zeros((1, 2)), np.zeros(2), 0.0, 1.0)
+    b = Sample(1.0, np.array([[1.0, 2.0, -3.0]]), None, np.ones((1, 2)), np.ones(2), 1.0, 0.0)
+    mid = a.toward(b, 0.5)
+    np.testing.assert_allclose(mid.robot_pose[0, :2], [0.5, 1.0])
+    assert abs(abs(mid.robot_pose[0, 2]) - np.pi) < 1e-12  # through ±π, not through 0
+    assert mid.t == 0.5 and mid.s0 == 0.5 and mid.formation_value == 0.5
+
+
+@pytest.mark.skipif(egl_plugin_path() is None, reason="pybullet ships no EGL plugin here")
+def test_egl_ground_has_no_false_shadow_edge():
+    # A thin ground box made EGL's shadow map darken the ground beyond a straight edge: rows
+    # (or columns) of the floor jumped by 15-22 grey levels. A matt floor changes smoothly.
+    renderer = FrameRenderer(RenderScene.from_setup(prepare(_scenario())), "egl")
+    if renderer.kind != "egl":
+        renderer.close()
+        pytest.skip(renderer.note)
+    renderer.hide()
+    try:
+        for target, elevation, azimuth in [((0, 0, 0), 25, -90), ((0, 0, 0), 40, 135), ((1.5, 0.5, 0), 60, -90),
+                                           ((3, 2, 0), 40, 0)]:
+            camera = Camera.follow(target, distance_m=5, elevation_deg=elevation, azimuth_deg=azimuth,
+                                   width_px=SIZE[0], height_px=SIZE[1])
+            floor = cv2.cvtColor(renderer.render_bodies(camera), cv2.COLOR_BGR2GRAY)[40:].astype(float)
+            jumps = [np.abs(np.diff(np.median(floor, axis=axis))).max() for axis in (0, 1)]
+            assert max(jumps) < 5, (target, elevation, azimuth, jumps)
+    finally:
+        renderer.close()
