@@ -164,6 +164,16 @@ class Coordinator:
             return frame.point + self.offsets
         return frame.point + self.offsets @ frame.rotation.T
 
+    def tracking_errors(self, positions) -> np.ndarray:
+        """ρ_i = ‖x_i − x_id‖ for robots at ``positions`` (m, 2), m: what ``rates`` takes.
+
+        A square root of the squared sum rather than np.hypot, which costs several times more
+        and guards against over/underflow that distances in metres never reach.
+        """
+        offset = np.asarray(positions, dtype=float) - self.positions()
+        dx, dy = offset[:, 0], offset[:, 1]
+        return np.sqrt(dx * dx + dy * dy)
+
     def to_formation_frame(self, positions) -> np.ndarray:
         """x̃ = Rᵀ (x − p0(s0)): world positions expressed in the formation frame."""
         frame = self._leader_frame()

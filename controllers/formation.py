@@ -181,7 +181,8 @@ class FormationConstraint:
             raise ValueError(f"positions must have shape ({m}, 2), got {x.shape}")
         value = 0.0
         if self._has_leader:
-            res_l = np.einsum("ij,ij->i", x, x) - self.leader_sq_distance
+            px, py = x[:, 0], x[:, 1]
+            res_l = px * px + py * py - self.leader_sq_distance
             coef_l = self._tau4 * res_l                       # 4 τ_i (‖x̃_i‖² − r_i)
             value += 0.25 * float(coef_l @ res_l)
             gradient = x * coef_l[:, None]
@@ -191,7 +192,7 @@ class FormationConstraint:
             stretch = np.zeros(m)
         if self._has_anchor:
             d = x - self.anchor
-            value += float(self.anchor_weight @ np.einsum("ij,ij->i", d, d))
+            value += float(self.anchor_weight @ (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]))
             gradient += self._kappa2[:, None] * d
         if len(self._i):
             pair = self._dense_pairs if self._dense is not None else self._edge_pairs
@@ -229,7 +230,7 @@ class FormationConstraint:
         y = x - (self._ones @ x) / m
         lhs = np.empty((m, 4))                            # rows [y_i, ‖y_i‖², 1]
         lhs[:, :2] = y
-        lhs[:, 2] = np.einsum("ij,ij->i", y, y)
+        lhs[:, 2] = y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1]
         lhs[:, 3] = 1.0
         rhs = np.empty((4, m))                            # columns [−2 y_j, 1, ‖y_j‖²]
         rhs[:2] = -2.0 * y.T

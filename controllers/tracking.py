@@ -127,12 +127,12 @@ class Tracker:
 
         # Outside the ε-ball (every robot, usually) φ̂_d = φ_d; the few inside are overwritten.
         eps = self.epsilon
-        near = rho <= eps
+        near = np.flatnonzero(rho <= eps)   # indices: the gathers below then cost O(few), not O(m)
         heading_ref = phi_d
         with np.errstate(divide="ignore", invalid="ignore"):
             phi_d_dot = cross / sq
-        if near.any():
-            dot = dx * delta_dot[:, 0] + dy * delta_dot[:, 1]     # ρ ρ̇
+        if len(near):
+            dot = dx[near] * delta_dot[near, 0] + dy[near] * delta_dot[near, 1]     # ρ ρ̇
             r = rho[near]
             u = r / eps
             weight = u * u * (3.0 - 2.0 * u)
@@ -146,7 +146,7 @@ class Tracker:
             heading_ref = phi_d.copy()
             heading_ref[near] = theta_r + weight * gap
             # w φ̇_d = (3/ε² − 2ρ/ε³) ρ² φ̇_d ; ẇ = 6 (1 − u)/ε² · ρ ρ̇ — no division by ρ.
-            phi_d_dot[near] = (3.0 / eps**2 - 2.0 * r / eps**3) * cross[near] + 6.0 * (1.0 - u) / eps**2 * dot[near] * gap
+            phi_d_dot[near] = (3.0 / eps**2 - 2.0 * r / eps**3) * cross[near] + 6.0 * (1.0 - u) / eps**2 * dot * gap
 
         delta_phi = wrap_angle(heading_ref - phi)
         v = self.gamma * rho * np.cos(delta_phi)

@@ -184,3 +184,12 @@ def test_unicycle_step_without_turning_is_a_straight_line_and_takes_scalars():
     assert np.array_equal(unicycle_step(pose, 0.5, 0.0, 0.2), straight)
     tiny = unicycle_step(pose, np.array([0.5]), np.array([1e-12]), 0.2)
     assert np.allclose(tiny[0, :2], straight[0, :2], rtol=0, atol=1e-13)   # turned by ω dt / 2 = 1e-13 rad
+
+
+def test_tracking_errors_are_the_distances_to_the_references():
+    formation = C.regular_polygon(5, 1.0)
+    for frame in ("translating", "path"):
+        coord = C.Coordinator(formation, C.arc([0, 0], 2.0, 0.0, 1.0), frame=frame, s0=0.7)
+        positions = coord.positions() + np.random.default_rng(6).normal(0.0, 0.3, (5, 2))
+        offset = positions - coord.positions()
+        assert np.allclose(coord.tracking_errors(positions), np.hypot(offset[:, 0], offset[:, 1]), rtol=1e-15, atol=0)
