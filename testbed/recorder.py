@@ -393,6 +393,9 @@ def _worker_main(scene, options, tasks, results, threads):
                 task = tasks.get(timeout=1.0)
             except queue.Empty:
                 if parent is not None and not parent.is_alive():
+                    # nobody will read what is still queued: exit without flushing it (the
+                    # other workers hold the pipe open, so a full pipe would block forever)
+                    results.cancel_join_thread()
                     break
                 continue
             if task is None:
