@@ -7,6 +7,10 @@ from __future__ import annotations
 import dataclasses
 import os
 import signal
+import subprocess
+import sys
+import textwrap
+import time
 
 import cv2
 import numpy as np
@@ -223,6 +227,51 @@ def test_a_dead_worker_stops_the_recording_not_the_run(tmp_path):
         assert probe_video(recorder.path).frame_count == recorder.frames_written
     else:
         assert not recorder.path.exists()
+
+
+_ORPHAN_SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    import numpy as np
+    sys.path.insert(0, sys.argv[1])
+    from test_recorder import _scenario, prepare, make_world, Simulation, VideoRecorder, Trace
+
+    if __name__ == "__main__":
+        scenario = _scenario(workers=2)
+        setup = prepare(scenario)
+        sim = Simulation(world=make_world(setup), coordinator=setup.coordinator, tracker=setup.tracker,
+                         rng=np.random.default_rng(0))
+        recorder = VideoRecorder(setup, sys.argv[2], scenario.recorder)
+        recorder.on_start(sim)
+        for _ in range(10):
+            recorder.on_step(sim.step())
+        print(*[p.pid for p in recorder._pool.processes], flush=True)
+        time.sleep(60)
+    """
+)
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+def test_workers_exit_when_the_main_process_is_killed(tmp_path):
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT, str(os.path.dirname(__file__)), str(tmp_path)],
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        pids = [int(pid) for pid in parent.stdout.readline().split()]
+        assert len(pids) == 2 and all(_running(pid) for pid in pids)
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.monotonic() + 10.0
+    while any(_running(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_running(pid) for pid in pids)
 
 
 def test_odd_frame_sizes_are_refused_before_the_run():
