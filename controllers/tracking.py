@@ -136,12 +136,8 @@ class Tracker:
             r = rho[near]
             u = r / eps
             weight = u * u * (3.0 - 2.0 * u)
-            speed_ref = np.hypot(ref_velocity[near, 0], ref_velocity[near, 1])
-            theta_r = np.where(
-                speed_ref > 1e-9,
-                np.arctan2(ref_velocity[near, 1], ref_velocity[near, 0]),
-                phi[near],
-            )
+            vx, vy = ref_velocity[near, 0], ref_velocity[near, 1]
+            theta_r = np.where(vx * vx + vy * vy > 1e-18, np.arctan2(vy, vx), phi[near])   # ‖ẋ_d‖ > 1e-9
             gap = wrap_angle(phi_d[near] - theta_r)
             heading_ref = phi_d.copy()
             heading_ref[near] = theta_r + weight * gap
