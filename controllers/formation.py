@@ -169,8 +169,9 @@ class FormationConstraint:
 
         where μ = ``curvature_floor`` bounds the largest eigenvalue of L_c + diag(b), L_c the graph
         Laplacian with edge weights c_e = 8 w_e δ_e. The bracket is the returned L_i − μ. Only
-        stretched terms add to μ; for a formation near its shape this is about half the
-        Gershgorin row sum (which counts every edge twice, once on and once off the diagonal).
+        stretched terms add to μ; near its shape a formation's bound is then from about half
+        (complete graph) to three quarters (sparse graphs) of the Gershgorin row sum, which
+        counts every edge twice, once on and once off the diagonal.
 
         Args:
             x: (m, 2) formation-frame positions x̃.
