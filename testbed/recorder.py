@@ -33,6 +33,11 @@ them in order. At most ``max_pending`` frames are in flight (the loop waits for 
 beyond that), so memory stays bounded whatever the run's length. Workers ignore SIGINT (a
 Ctrl-C in a terminal reaches the whole process group; the parent turns it into an orderly stop)
 and exit when the parent goes away. ``workers: 0`` renders inline, in the loop's thread.
+``on_start`` waits until every worker has built its world, so a renderer that cannot start
+(``egl`` asked for where it does not load) fails the run at its start, as it does inline; a
+worker that fails or dies later stops the recording (with a RuntimeWarning), not the run.
+A script that records with workers needs the ``if __name__ == "__main__":`` guard of every
+'spawn' program.
 
 The end. ``on_end`` runs for every way a run ends (completed, duration, payload dropped,
 interrupted, an exception): it waits at most ``finish_timeout_s`` for the frames in flight,
@@ -61,12 +66,13 @@ import signal
 import time
 import traceback
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from testbed.bullet_world import BulletWorld, PayloadSpec
 from testbed.camera import Camera, FollowSmoother, _native_output
 from testbed.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
 from testbed.video import VideoWriter
@@ -75,6 +81,7 @@ FOLLOW_TIME_CONSTANT_S = 0.5      # video seconds: the follow camera's lag behin
 FOLLOW_ELEVATION_DEG = 40.0
 FOLLOW_AZIMUTH_DEG = -90.0        # seen from −y, so a path along +x runs left to right
 COMPOSITE_MOMENTS = 6
+HISTORY = 1000                    # composite candidates kept over a run (see StillsRecorder)
 _TIME_EPS_S = 1e-9
 _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (composite background)
 
@@ -98,14 +105,13 @@ class RenderScene:
     """Everything a render process needs to build its world and draw the static overlays,
     as plain picklable values (from ``RenderScene.from_setup``).
 
-    payload: None, or (mode, size_m, mass_kg, friction, x_m, y_m, yaw_rad) of the box. The
-    box is drawn only when the backend simulates it (pybullet): the kinematic and ideal worlds
-    log no payload pose.
+    payload: the box, drawn only when the backend simulates it (pybullet): the kinematic and
+    ideal worlds log no payload pose.
     activation_radius_m: (K,) r_ob + d_OA + r_robot (see the module docstring).
     """
 
     start_pose: np.ndarray            # (m, 3)
-    payload: tuple | None
+    payload: PayloadSpec | None
     obstacles: np.ndarray             # (K, 3) x, y, radius
     activation_radius_m: np.ndarray   # (K,)
     path_xy: np.ndarray               # (N, 2)
@@ -122,7 +128,7 @@ class RenderScene:
         if scenario.payload.mode != "none" and setup.payload_start is not None and scenario.backend == "pybullet":
             p = scenario.payload
             x, y, yaw = (float(v) for v in setup.payload_start)
-            payload = (p.mode, tuple(float(v) for v in p.size), float(p.mass), float(p.friction), x, y, yaw)
+            payload = PayloadSpec(p.mode, tuple(float(v) for v in p.size), float(p.mass), float(p.friction), x, y, yaw)
         obstacles = np.asarray(setup.obstacles, dtype=float).reshape(-1, 3)
         tracker = setup.tracker
         activation = obstacles[:, 2] + float(tracker.obstacle_distance) + float(tracker.robot_radius)
@@ -148,9 +154,9 @@ class RenderScene:
         points = [self.path_xy - reach, self.path_xy + reach, start_xy - self.robot_radius_m,
                   start_xy + self.robot_radius_m]
         if self.payload is not None:
-            _, size, _, _, x, y, _ = self.payload
-            half = 0.5 * math.hypot(size[0], size[1])
-            points.append(np.array([[x - half, y - half], [x + half, y + half]]))
+            p = self.payload
+            half = 0.5 * math.hypot(p.size_m[0], p.size_m[1])
+            points.append(np.array([[p.x_m - half, p.y_m - half], [p.x_m + half, p.y_m + half]]))
         if len(self.obstacles):
             reach = np.maximum(self.activation_radius_m, self.obstacles[:, 2])[:, None]
             points += [self.obstacles[:, :2] - reach, self.obstacles[:, :2] + reach]
@@ -162,18 +168,15 @@ class RenderScene:
         centre = self.start_pose[:, :2].mean(axis=0)
         radius = float(np.max(np.hypot(*(self.start_pose[:, :2] - centre).T))) + self.robot_radius_m
         if self.payload is not None:
-            size = self.payload[1]
+            size = self.payload.size_m
             radius = max(radius, 0.5 * math.hypot(size[0], size[1]))
         return radius
 
     def build_world(self, renderer: str):
         """A DIRECT BulletWorld with these bodies and a renderer, not settled (it is only drawn)."""
-        from testbed.bullet_world import BulletWorld, PayloadSpec
-
-        payload = None if self.payload is None else PayloadSpec(*self.payload)
         with _native_output(None, fds=(1,)):  # PyBullet prints a banner on connect
             return BulletWorld(start_pose=self.start_pose, physics_hz=self.physics_hz, control_hz=self.control_hz,
-                               payload=payload, obstacles=[tuple(o) for o in self.obstacles], renderer=renderer,
+                               payload=self.payload, obstacles=[tuple(o) for o in self.obstacles], renderer=renderer,
                                settle_s=0.0)
 
 
@@ -209,7 +212,9 @@ class Sample:
             return replace(self, t=t)
         if w == 1.0:
             return replace(later, t=t)
-        lerp = lambda a, b: a + w * (b - a)  # noqa: E731
+        def lerp(a, b):
+            return a + w * (b - a)
+
         pose = lerp(self.robot_pose, later.robot_pose)
         turn = np.angle(np.exp(1j * (later.robot_pose[:, 2] - self.robot_pose[:, 2])))
         pose[:, 2] = self.robot_pose[:, 2] + w * turn
@@ -289,8 +294,9 @@ def _text_scale(image) -> float:
 class CameraRig:
     """The camera at each sampled time, for one of the three modes (module docstring).
 
-    ``at(t, centroid_xy)`` must be called in time order; in follow mode it advances the
-    smoother (with ``dt`` in video time, simulated dt / speed).
+    ``advance(t, centroid_xy)`` must be called in time order; in follow mode it advances the
+    smoother (with ``dt`` in video time, simulated dt / speed). ``camera()`` is the camera at
+    the last time advanced to.
     """
 
     def __init__(self, scene: RenderScene, options):
@@ -313,13 +319,17 @@ class CameraRig:
         else:
             raise ValueError(f"camera must be follow, top or fixed, got {self.mode!r}")
 
-    def at(self, t: float, centroid_xy) -> Camera:
+    def advance(self, t: float, centroid_xy) -> None:
         if self.mode != "follow":
-            return self._camera
+            return
         dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0) / self.speed
         self._last_t = t
-        x, y = self._smoother.update(np.asarray(centroid_xy, dtype=float), dt)
-        self._camera = self._camera.moved_to((float(x), float(y), self._target_z))
+        self._smoother.update(np.asarray(centroid_xy, dtype=float), dt)
+
+    def camera(self) -> Camera:
+        if self.mode == "follow" and self._smoother.value is not None:
+            x, y = self._smoother.value
+            self._camera = self._camera.moved_to((float(x), float(y), self._target_z))
         return self._camera
 
 
@@ -349,8 +359,9 @@ class _Sampler:
                 break
             at = sample if previous is None or t >= sample.t else previous.toward(sample, t)
             at = replace(at, t=t)
-            self._emit(at, self.rig.at(t, at.centroid_xy))
-        self.rig.at(sample.t, sample.centroid_xy)
+            self.rig.advance(t, at.centroid_xy)
+            self._emit(at, self.rig.camera())
+        self.rig.advance(sample.t, sample.centroid_xy)
         self._previous = sample
         return sample
 
@@ -428,6 +439,27 @@ class _ProcessPool:
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
+    def wait_ready(self, timeout_s: float) -> None:
+        """Wait until every worker has built its world; RecorderError if one failed or died."""
+        ready, deadline = set(), time.monotonic() + timeout_s
+        while len(ready) < len(self.processes):
+            try:
+                message = self.results.get(timeout=0.25)
+            except queue.Empty:
+                self._check_alive()
+                if time.monotonic() > deadline:
+                    raise RecorderError(f"render workers not ready after {timeout_s:g} s") from None
+                continue
+            if message[0] == "error":
+                raise RecorderError(f"render worker {message[1]} failed:\n{message[2]}")
+            ready.add(message[1])
+            self.kind, self.note = message[2], message[3]
+
+    def _check_alive(self) -> None:
+        dead = [p for p in self.processes if p.exitcode not in (None, 0)]
+        if dead:
+            raise RecorderError(f"render worker {dead[0].pid} died (exit code {dead[0].exitcode})")
+
     def submit(self, index, sample, camera) -> None:
         self.tasks.put((index, sample, camera))
 
@@ -439,17 +471,12 @@ class _ProcessPool:
             try:
                 message = self.results.get(timeout=max(0.0, min(0.25, deadline - time.monotonic())))
             except queue.Empty:
-                dead = [p for p in self.processes if p.exitcode not in (None, 0)]
-                if dead:
-                    raise RecorderError(f"render worker {dead[0].pid} died (exit code {dead[0].exitcode})") from None
+                self._check_alive()
                 if time.monotonic() >= deadline:
                     return None
                 continue
             if message[0] == "frame":
                 return message[1], message[2]
-            if message[0] == "ready":
-                self.kind, self.note = message[2], message[3]
-                continue
             raise RecorderError(f"render worker {message[1]} failed:\n{message[2]}")
 
     def close(self, timeout_s: float = 2.0) -> None:
@@ -520,6 +547,7 @@ class VideoRecorder(_Sampler):
         self.workers = int(options.workers)
         self.max_pending = int(max_pending) if max_pending else 2 * self.workers + 2
         self.finish_timeout_s = float(finish_timeout_s)
+        self.ready_timeout_s = 120.0
         self.stills = StillsRecorder(setup, directory, options) if stills else None
         self.frames_written = 0
         self.frames_dropped = 0
@@ -536,9 +564,10 @@ class VideoRecorder(_Sampler):
         self._writer = VideoWriter(self.path, self.options.fps, (self.options.width, self.options.height))
         if self.workers > 0:
             self._pool = _ProcessPool(self.scene, self.options, self.workers)
+            self._pool.wait_ready(self.ready_timeout_s)
         else:
             self._pool = _InlinePool(self.scene, self.options)
-            self.renderer_kind, self.renderer_note = self._pool.kind, self._pool.note
+        self.renderer_kind, self.renderer_note = self._pool.kind, self._pool.note
         if self.stills is not None:
             self.stills.on_start(sim)
 
@@ -583,8 +612,6 @@ class VideoRecorder(_Sampler):
                     self.path.unlink(missing_ok=True)
         finally:
             if pool is not None:
-                if self.renderer_kind is None:
-                    self.renderer_kind, self.renderer_note = pool.kind, pool.note
                 pool.close()
             self._ready.clear()
 
@@ -605,8 +632,6 @@ class VideoRecorder(_Sampler):
         ``timeout_s`` without progress (then the rest are left in flight)."""
         pool = self._pool
         while True:
-            if self.renderer_kind is None and pool.kind is not None:
-                self.renderer_kind, self.renderer_note = pool.kind, pool.note
             # take whatever is already done without waiting
             got = pool.get(0.0)
             while got is not None:
@@ -633,7 +658,8 @@ class StillsRecorder(_Sampler):
         moments: how many moments the composite shows (equally spaced in the leader's s0 over
             the run, the first and last included).
 
-    After the run: ``written`` lists the files written.
+    After the run: ``written`` lists the files written; ``history`` holds the samples the
+    composite chose its moments from.
     """
 
     def __init__(self, setup, directory, options=None, *, composite: bool = True, moments: int = COMPOSITE_MOMENTS):
@@ -644,14 +670,21 @@ class StillsRecorder(_Sampler):
         self.moments = max(2, int(moments))
         self._times = sorted(float(t) for t in options.snapshots)
         self._pending: list[tuple[float, Sample, Camera]] = []
-        self._history: list[Sample] = []
+        # the composite's candidates: a sample each time s0 or t has moved on by 1/HISTORY of
+        # the path or the duration (and the last step), so memory does not grow with the run
+        self.history: list[Sample] = []
+        self._history_ds = float(setup.path.length) / HISTORY
+        self._history_dt = float(setup.scenario.duration) / HISTORY
         self.written: list[Path] = []
 
     def on_start(self, sim) -> None:
         pass
 
     def on_step(self, step) -> None:
-        self._history.append(self._observe(step))
+        sample = self._observe(step)
+        last = self.history[-1] if self.history else None
+        if last is None or sample.s0 - last.s0 >= self._history_ds or sample.t - last.t >= self._history_dt:
+            self.history.append(sample)
 
     def _next_time(self) -> float | None:
         return self._times[0] if self._times else None
@@ -665,15 +698,17 @@ class StillsRecorder(_Sampler):
         last = self._previous
         while last is not None and self._times and self._times[0] <= outcome.sim_time + _TIME_EPS_S:
             t = self._times.pop(0)
-            self._pending.append((t, last, self.rig.at(last.t, last.centroid_xy)))
-        if not self._pending and not (self.composite and self._history):
+            self._pending.append((t, last, self.rig.camera()))
+        if self._previous is not None and self.history and self.history[-1] is not self._previous:
+            self.history.append(self._previous)
+        if not self._pending and not (self.composite and self.history):
             return
         renderer = FrameRenderer(self.scene, self.options.renderer, self.options.overlays, self.options.speed)
         try:
             for t, sample, camera in self._pending:
                 self._write(snapshot_name(t), renderer.render(sample, camera))
             self._pending.clear()
-            if self.composite and self._history:
+            if self.composite and self.history:
                 self._write("formation_composite.png", self.render_composite(renderer))
         finally:
             renderer.close()
@@ -685,9 +720,9 @@ class StillsRecorder(_Sampler):
         self.written.append(path)
 
     def moment_indices(self) -> list[int]:
-        """Indices into the run's steps of the composite's moments: equally spaced in s0 (in
-        time if the leader never moved), first and last step included."""
-        s0 = np.array([s.s0 for s in self._history])
+        """Indices into ``history`` of the composite's moments: equally spaced in s0 (in time if
+        the leader never moved), the first and last step included."""
+        s0 = np.array([s.s0 for s in self.history])
         n = len(s0)
         if s0[-1] - s0[0] > 1e-6:
             targets = np.linspace(s0[0], s0[-1], self.moments)
@@ -710,7 +745,7 @@ class StillsRecorder(_Sampler):
         picks = self.moment_indices()
         alphas = np.linspace(0.45, 1.0, len(picks))
         for i, alpha in zip(picks, alphas):
-            sample = self._history[i]
+            sample = self.history[i]
             renderer.place(sample.robot_pose, sample.payload_pose)
             shot = renderer.render_bodies(camera)
             mask = np.abs(shot.astype(np.int16) - background).max(axis=2) > 6
@@ -727,7 +762,7 @@ class StillsRecorder(_Sampler):
         radius = scene.formation_radius_m()
         labels = []
         for i in picks:
-            sample = self._history[i]
+            sample = self.history[i]
             xy = sample.robot_pose[:, :2]
             if len(scene.edges):
                 draw_edges(image, camera, xy, scene.edges, style.edge_color)
@@ -746,6 +781,6 @@ class StillsRecorder(_Sampler):
             if all(box[2] < b[0] or b[2] < box[0] or box[3] < b[1] or b[3] < box[1] for b in boxes):
                 boxes.append(box)
                 draw_text(image, label, (x, y), scale=scale)
-        title = f"formation at {len(picks)} moments, t = 0 - {self._history[picks[-1]].t:.1f} s"
+        title = f"formation at {len(picks)} moments, t = 0 - {self.history[picks[-1]].t:.1f} s"
         draw_text(image, title, (int(8 * scale / 0.5), int(20 * scale / 0.5)), scale=scale)
         return image

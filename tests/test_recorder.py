@@ -161,14 +161,16 @@ def test_composite_shows_the_formation_at_moments_spread_along_the_path(tmp_path
     stills = StillsRecorder(setup, tmp_path, scenario.recorder, moments=4)
     sim.run(scenario.duration, [stills])
     picks = stills.moment_indices()
-    s0 = [stills._history[i].s0 for i in picks]
-    assert len(picks) == 4 and picks[-1] == sim.steps - 1 and np.all(np.diff(s0) > 0.1)
+    s0 = [stills.history[i].s0 for i in picks]
+    assert len(picks) == 4 and np.all(np.diff(s0) > 0.1)
+    assert stills.history[picks[-1]].t == (sim.steps - 1) * sim.dt  # the last step
+    assert len(stills.history) <= 1002
     composite = cv2.imread(str(tmp_path / "formation_composite.png"))
     assert composite.shape == (SIZE[1], SIZE[0], 3)
     # robots are drawn wherever they were at each moment: body pixels (blue chassis) reach from
     # the first moment's robots to the last one's
     camera = Camera.top(stills.scene.bbox_xy(), width_px=SIZE[0], height_px=SIZE[1], margin=0.12)
-    first, last = (camera.project(np.c_[stills._history[i].robot_pose[:, :2], np.zeros(3)])[0][:, 0]
+    first, last = (camera.project(np.c_[stills.history[i].robot_pose[:, :2], np.zeros(3)])[0][:, 0]
                    for i in (picks[0], picks[-1]))
     background = composite[5, 5].astype(int)
     changed = np.nonzero(np.abs(composite.astype(int) - background).max(axis=2) > 20)[1]
