@@ -16,8 +16,12 @@ constant ``FOLLOW_TIME_CONSTANT_S`` of video time) in time order in the main pro
 resulting camera travels with each frame to whichever process renders it. The smoother is fed
 at every control step and every sampled time, and it integrates a piecewise-linear target
 exactly, so the video and the snapshots see the same camera at the same instant. ``top``
-looks straight down on the path, start poses and obstacles; ``fixed`` uses the scenario's eye
-and target.
+looks straight down on everywhere the formation can go (the path grown by the robots' reach
+from the leader) and the obstacles; ``fixed`` uses the scenario's eye and target.
+
+Renderers: ``renderer`` of the scenario (``testbed.camera.Renderer``). EGL still draws a false
+straight shading edge across thin bodies — the 5 cm carried plate — that its shadow map gets
+wrong (the ground's is avoided, see ``testbed.bullet_world``); ``tiny`` draws none.
 
 Overlays (OpenCV, through the same camera, all on the ground plane): the reference path, the
 virtual leader (cross), each robot (filled dot) with its reference point (ring) and the line
@@ -47,7 +51,8 @@ frame) and shuts the workers down (terminating any that do not exit).
 Files, in ``directory``:
     video.<mp4|webm>            ``VideoRecorder`` (mp4v or VP9, see ``testbed.video``)
     snapshot_<t>s.png           ``StillsRecorder``: at each time of ``snapshots`` reached by the
-                                run, the frame the video shows then (name: ``snapshot_name``)
+                                run, the frame the video shows then (name: ``snapshot_name``;
+                                a time in the run's last control period shows the last step)
     formation_composite.png     ``StillsRecorder``: a top view of the whole run with the
                                 robots drawn at several moments along the path (Fig. 1 style)
 
