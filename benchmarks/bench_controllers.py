@@ -14,13 +14,14 @@ Prints, for the complete graph (m = 10, 100, 1000) and the triangulated-grid nei
 Every figure is the median (and the best) of ≥ 5 repeats. Configurations are separate worker processes asked
 in turn, repeat by repeat (interleaved), because the machine is shared and noisy:
 
-* ``default``: this checkout, glibc's malloc as it comes;
-* ``heap kept``: the same code with ``MALLOC_TRIM_THRESHOLD_`` / ``MALLOC_MMAP_THRESHOLD_`` /
-  ``MALLOC_TOP_PAD_`` set, so freed temporaries stay in the heap — on this VM a fresh page costs
-  microseconds and a 10 000-robot step otherwise faults its multi-megabyte temporaries back in
-  every time;
+* ``default``: this checkout, the process as it comes;
+* ``tuned``: the same code with ``OPENBLAS_NUM_THREADS=1`` (a threaded BLAS call waits for a
+  helper thread, milliseconds on a busy machine; only the complete graph's dense path still
+  calls BLAS) and ``MALLOC_TRIM_THRESHOLD_`` / ``MALLOC_MMAP_THRESHOLD_`` / ``MALLOC_TOP_PAD_``
+  set, so freed temporaries stay in the heap instead of being faulted back in every step
+  (about 200 page faults per 10 000-robot step otherwise);
 * ``--baseline REV``: the code at git REV (``controllers/`` and ``testbed/{worlds,loop}.py``),
-  heap kept, e.g. the commit before the fast paths.
+  tuned likewise, e.g. the commit before the fast paths.
 
 Run:  python benchmarks/bench_controllers.py [--repeats 5] [--baseline REV] [--quick]
 """
@@ -39,8 +40,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CONTROL_DT = 1 / 30
-HEAP_KEPT = {"MALLOC_TRIM_THRESHOLD_": str(1 << 30), "MALLOC_MMAP_THRESHOLD_": str(1 << 25),
-             "MALLOC_TOP_PAD_": str(1 << 26)}
+TUNED = {"OPENBLAS_NUM_THREADS": "1", "MALLOC_TRIM_THRESHOLD_": str(1 << 30),
+         "MALLOC_MMAP_THRESHOLD_": str(1 << 25), "MALLOC_TOP_PAD_": str(1 << 26)}
 # (graph, rows, cols): complete graphs on a rows × cols grid of offsets, and the grid graph itself
 STEP_CASES = [("complete", 2, 5), ("complete", 10, 10), ("complete", 25, 40),
               ("grid", 2, 5), ("grid", 10, 10), ("grid", 25, 40), ("grid", 100, 100)]
@@ -246,9 +247,9 @@ def main(argv=None) -> int:
     repeats = max(5, args.repeats)
 
     tmp = tempfile.TemporaryDirectory()
-    workers = [_Worker("default", ROOT, {}), _Worker("heap kept", ROOT, HEAP_KEPT)]
+    workers = [_Worker("default", ROOT, {}), _Worker("tuned", ROOT, TUNED)]
     if args.baseline:
-        workers.append(_Worker(f"{args.baseline} (heap kept)", _baseline_tree(args.baseline, Path(tmp.name)), HEAP_KEPT))
+        workers.append(_Worker(f"{args.baseline} (tuned)", _baseline_tree(args.baseline, Path(tmp.name)), TUNED))
     import numpy
     print(f"{_cpu()}, {os.cpu_count()} cores (nproc), Python {platform.python_version()}, numpy {numpy.__version__}; "
           f"control step {CONTROL_DT * 1e3:.1f} ms (30 Hz); {repeats} interleaved repeats; "
@@ -270,7 +271,7 @@ def main(argv=None) -> int:
             summary = {name: _summary(r) for name, r in results.items()}
             cells = "".join(f"{med['step'] * 1e3:13.3f} ({best['step'] * 1e3:8.3f}) {med['substeps']:4.0f} ss"
                             for med, best in summary.values())
-            med, best = summary["heap kept"]
+            med, best = summary["tuned"]
             per_edge = best["advance"] / max(med["substeps"], 1) / max(med["edges"], 1) * 1e6
             print(f"{graph:9s} {m:6d} {int(med['edges']):7d}{cells}   {per_edge:10.4f}", flush=True)
             parts_rows.append((graph, m, summary))

@@ -131,7 +131,6 @@ class FormationConstraint:
         self._has_leader = bool(np.any(self.leader_weight > 0))
         self._has_anchor = bool(np.any(self.anchor_weight > 0))
         self._dense = _dense_pair_terms(m, self._i, self._j, self._w4, self._delta)
-        self._ones = np.ones(m)
         # The curvature of F at target lengths, the constant part of every curvature bound.
         self.curvature_floor = _curvature_floor(
             m, self._i, self._j, 8.0 * self._w * self._delta,
@@ -185,7 +184,7 @@ class FormationConstraint:
             px, py = x[:, 0], x[:, 1]
             res_l = px * px + py * py - self.leader_sq_distance
             coef_l = self._tau4 * res_l                       # 4 τ_i (‖x̃_i‖² − r_i)
-            value += 0.25 * float(coef_l @ res_l)
+            value += 0.25 * _dot(coef_l, res_l)
             gradient = x * coef_l[:, None]
             stretch = np.maximum(coef_l, 0.0)
         else:
@@ -193,7 +192,7 @@ class FormationConstraint:
             stretch = np.zeros(m)
         if self._has_anchor:
             d = x - self.anchor
-            value += float(self.anchor_weight @ (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]))
+            value += _dot(self.anchor_weight, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
             gradient += self._kappa2[:, None] * d
         if len(self._i):
             pair = self._dense_pairs if self._dense is not None else self._edge_pairs
@@ -210,7 +209,7 @@ class FormationConstraint:
         ry = py[i] - py[j]
         res = rx * rx + ry * ry - self._delta
         coef = self._w4 * res                             # 4 w_e (‖r_e‖² − δ_e)
-        value = 0.25 * float(coef @ res)
+        value = 0.25 * _dot(coef, res)
         fx, fy = coef * rx, coef * ry
         gradient[:, 0] += np.bincount(i, fx, m) - np.bincount(j, fx, m)
         gradient[:, 1] += np.bincount(i, fy, m) - np.bincount(j, fy, m)
@@ -228,7 +227,7 @@ class FormationConstraint:
         """
         w4, delta = self._dense
         m = self.num_robots
-        y = x - (self._ones @ x) / m
+        y = x - np.einsum("ij->j", x) / m
         lhs = np.empty((m, 4))                            # rows [y_i, ‖y_i‖², 1]
         lhs[:, :2] = y
         lhs[:, 2] = y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1]
@@ -237,14 +236,14 @@ class FormationConstraint:
         rhs[:2] = -2.0 * y.T
         rhs[2] = 1.0
         rhs[3] = lhs[:, 2]
-        res = lhs @ rhs
+        res = lhs @ rhs          # the only BLAS calls: worth it even threaded, see ``_dot``
         res -= delta
         coef = w4 * res                                   # C_ij = 4 w_ij (‖r_ij‖² − δ_ij)
-        value = 0.125 * float(np.vdot(coef, res))         # each pair appears twice
+        value = 0.125 * float(np.einsum("ij,ij->", coef, res))   # each pair appears twice
         sums = coef @ lhs                                 # [C y, C ‖y‖², Σ_j C_ij]
         gradient += sums[:, 3:4] * y - sums[:, :2]
         np.maximum(coef, 0.0, out=res)
-        stretch += 2.0 * (res @ self._ones)
+        stretch += 2.0 * np.einsum("ij->i", res)
         return value
 
     @property
@@ -289,6 +288,14 @@ _DENSE_MIN_ROBOTS = 24
 _DENSE_MAX_ROBOTS = 2048
 # Largest m whose curvature floor is computed from the exact spectrum (an O(m³) eigvalsh).
 _EXACT_SPECTRUM_MAX_ROBOTS = 400
+
+
+def _dot(a, b) -> float:
+    """Σ_k a_k b_k in numpy's own loop, not BLAS: OpenBLAS splits a long ddot across threads,
+    and on a busy machine the caller then waits milliseconds for a helper thread to be
+    scheduled — for a sum that takes microseconds (measured: median 5 µs, worst 8 ms for
+    30 000 terms; einsum: 14 µs, worst 0.1 ms)."""
+    return float(np.einsum("i,i->", a, b))
 
 
 def _dense_pair_terms(m: int, i, j, w4, delta):
