@@ -43,7 +43,7 @@ class _Clock:
     def on_start(self, sim):
         self.start = time.perf_counter()
 
-    def on_step(self, step):
+    def on_step(self, step):  # called before the recorder's: frames written by the step before
         if self.recorder is not None:
             self.marks.append((time.perf_counter(), self.recorder.frames_written))
 
@@ -61,7 +61,7 @@ def _run(scenario, directory: Path | None):
         recorder = VideoRecorder(setup, directory, scenario.recorder, stills=False)
     clock = _Clock(recorder)
     try:
-        sim.run(scenario.duration, [o for o in (recorder, clock) if o is not None])
+        sim.run(scenario.duration, [o for o in (clock, recorder) if o is not None])  # clock first: start-up counts
     finally:
         world.close()
     return recorder, clock
