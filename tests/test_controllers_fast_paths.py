@@ -1,6 +1,7 @@
 """Fast paths give the general path's results, and the tighter curvature bound is still a bound."""
 
 import math
+from decimal import Decimal, localcontext
 
 import numpy as np
 import pytest
@@ -134,14 +135,26 @@ def test_scalar_path_queries_equal_the_array_queries_bitwise():
         assert np.array_equal(path.position(2), path.position(np.asarray(2.0)))
 
 
-def test_wrap_angle_keeps_angles_in_range_and_wraps_the_others_by_arctan2():
+def test_wrap_angle_keeps_angles_in_range_and_shifts_the_others_by_whole_turns():
     rng = np.random.default_rng(0)
     inside = np.concatenate([rng.uniform(-np.pi, np.pi, 1000), [np.pi, np.nextafter(-np.pi, 0.0), 0.0, -0.0]])
     assert np.array_equal(wrap_angle(inside), inside)
-    outside = np.concatenate([rng.uniform(-30, -np.pi, 500), rng.uniform(np.pi, 30, 500), [-np.pi, 3 * np.pi]])
+    boundary = [-np.pi, 3 * np.pi, -3 * np.pi, np.nextafter(np.pi, 4.0), np.nextafter(-np.pi, -4.0), 2 * np.pi]
+    outside = np.concatenate([rng.uniform(-3 * np.pi, -np.pi, 500), rng.uniform(np.pi, 3 * np.pi, 500),
+                              rng.uniform(-1e4, 1e4, 100), boundary])
+    wrapped = wrap_angle(outside)
+    assert np.all((wrapped > -np.pi) & (wrapped <= np.pi))
     reference = np.arctan2(np.sin(outside), np.cos(outside))
     reference[reference <= -np.pi] += 2 * np.pi
-    assert np.array_equal(wrap_angle(outside), reference)
+    gap = np.abs(wrapped - reference)
+    assert np.all(np.minimum(gap, 2 * np.pi - gap) <= 4.5e-16)   # within an ulp of the arctan2 round trip
+    # one turn off: a − k·2π correctly rounded (2π to 40 digits)
+    with localcontext() as decimal:
+        decimal.prec = 50
+        two_pi = 2 * Decimal("3.141592653589793238462643383279502884197")
+        for a, w in zip(outside[:1000], wrapped[:1000]):
+            exact = Decimal(float(a)) - two_pi * int(round((float(a) - float(w)) / (2 * np.pi)))
+            assert abs(Decimal(float(w)) - exact) <= Decimal(0.5 * float(np.spacing(abs(w))))
     assert wrap_angle(-np.pi) == np.pi and wrap_angle(-np.pi).shape == ()
     angles = np.array([4.0, 1.0])
     wrap_angle(angles)[:] = 0.0
