@@ -9,7 +9,8 @@ Prints, for the complete graph (m = 10, 100, 1000) and the triangulated-grid nei
    so every repeat times the same work; the substeps per step and the cost per substep per
    edge show the O(m²) against O(|E|) growth;
 2. one ``testbed.loop.Simulation.step`` with the ``KinematicWorld`` at m = 10 000, 30 Hz, split
-   into its parts, and the real-time factor.
+   into its parts, and the real-time factor;
+3. the same loop step for 3 and 5 robots (regular polygons): what is left is per-call overhead.
 
 Every figure is the median (and the best) of ≥ 5 repeats. Configurations are separate worker processes asked
 in turn, repeat by repeat (interleaved), because the machine is shared and noisy:
@@ -46,6 +47,7 @@ TUNED = {"OPENBLAS_NUM_THREADS": "1", "MALLOC_TRIM_THRESHOLD_": str(1 << 30),
 STEP_CASES = [("complete", 2, 5), ("complete", 10, 10), ("complete", 25, 40),
               ("grid", 2, 5), ("grid", 10, 10), ("grid", 25, 40), ("grid", 100, 100)]
 LOOP_CASE = ("grid", 100, 100)
+SMALL_LOOP_CASES = [("polygon", 1, 3), ("polygon", 1, 5)]   # regular polygons, side 1 m
 
 
 # -- the worker: runs in its own process, with its own code and malloc settings -----------------
@@ -53,6 +55,8 @@ LOOP_CASE = ("grid", 100, 100)
 
 def _formation(C, graph: str, rows: int, cols: int):
     from controllers.formation import grid_edges, grid_offsets
+    if graph == "polygon":
+        return C.regular_polygon(rows * cols, 1.0)
     if graph == "complete":
         return C.from_offsets(grid_offsets(rows, cols, 1.0), normalize_weights=True)
     try:
@@ -296,6 +300,18 @@ def main(argv=None) -> int:
         print(f"{'real-time factor':22s}" + "".join(
             f"{CONTROL_DT / med['Simulation.step']:15.1f}× ({CONTROL_DT / best['Simulation.step']:6.1f}×)"
             for med, best in summary.values()))
+
+        print("\n3. Simulation.step, KinematicWorld, small formations (regular polygons), 30 Hz: median (best) µs")
+        print(f"{'m':>4s}" + "".join(f"{w.name:>28s}" for w in workers))
+        for case in SMALL_LOOP_CASES:
+            results = {w.name: [] for w in workers}
+            for _ in range(repeats):
+                for w in workers:
+                    results[w.name].append(w.ask("loop", case, 200))
+            summary = {name: _summary(r) for name, r in results.items()}
+            print(f"{case[1] * case[2]:4d}" + "".join(
+                f"{med['Simulation.step'] * 1e6:16.1f} ({best['Simulation.step'] * 1e6:8.1f})"
+                for med, best in summary.values()))
         print(f"\nload average (1 min) at the end: {_loadavg()}")
     finally:
         for w in workers:
