@@ -11,12 +11,10 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from benchmarks import sections
 

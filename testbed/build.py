@@ -27,7 +27,6 @@ import numpy as np
 
 import controllers as C
 from controllers.formation import grid_edges, grid_offsets, line_offsets, polygon_offsets
-from testbed.quiet import import_pybullet
 from testbed.scenario import Scenario, ScenarioError
 
 
@@ -48,7 +47,6 @@ class Geometry:
 
 @functools.cache
 def robot_geometry() -> Geometry:
-    import_pybullet()
     from testbed.robot import read_geometry, robot_urdf_path
 
     g = read_geometry(robot_urdf_path())
@@ -326,14 +324,8 @@ def make_world(setup: Setup, *, gui: bool = False):
         return IdealWorld(setup.start_pose, dt)
     if gui and not os.environ.get("DISPLAY"):
         raise DisplayUnavailableError("the PyBullet window needs a display, and DISPLAY is not set")
-    import_pybullet()
-    from testbed.bullet_world import BulletWorld, PayloadSpec
+    from testbed.bullet_world import BulletWorld
 
-    payload = None
-    p = scenario.payload
-    if p.mode != "none":
-        x, y, yaw = setup.payload_start
-        payload = PayloadSpec(p.mode, tuple(p.size), p.mass, p.friction, float(x), float(y), float(yaw))
     geometry = setup.geometry
     robots = scenario.robots
     # wheel speed needed for v_max and ω_max at once, with margin: saturation in the tracker decides
@@ -342,11 +334,22 @@ def make_world(setup: Setup, *, gui: bool = False):
         start_pose=setup.start_pose,
         physics_hz=scenario.rates.physics_hz,
         control_hz=scenario.rates.control_hz,
-        payload=payload,
+        payload=payload_spec(setup),
         obstacles=[tuple(o) for o in setup.obstacles],
         gui=gui,
         max_wheel_speed_rad_s=max(20.0, 1.2 * wheel),
     )
+
+
+def payload_spec(setup: Setup):
+    """The PyBullet payload of the scenario at its start placement, or None without one."""
+    from testbed.bullet_world import PayloadSpec
+
+    p = setup.scenario.payload
+    if p.mode == "none":
+        return None
+    x, y, yaw = (float(v) for v in setup.payload_start)
+    return PayloadSpec(p.mode, tuple(float(v) for v in p.size), float(p.mass), float(p.friction), x, y, yaw)
 
 
 def course_error(setup: Setup):

@@ -37,8 +37,10 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
+from testbed.quiet import import_pybullet, native_output
+
+pybullet = import_pybullet()
+from pybullet_utils.bullet_client import BulletClient  # noqa: E402 (after the quiet import)
 
 from testbed.camera import Renderer
 from testbed.robot import Fleet, RobotGeometry, read_geometry, robot_urdf_path
@@ -170,7 +172,8 @@ class BulletWorld:
 
         if gui and not os.environ.get("DISPLAY"):
             raise DisplayUnavailableError("gui=True needs a display, and DISPLAY is not set")
-        self.client = BulletClient(pybullet.GUI if gui else pybullet.DIRECT)
+        with native_output(fds=(1,)):  # PyBullet prints argv[0]= on connect
+            self.client = BulletClient(pybullet.GUI if gui else pybullet.DIRECT)
         client = self.client
         self.renderer = None if renderer is None else Renderer(client, renderer)
         client.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, **ENGINE)

@@ -37,18 +37,16 @@ they are even at 640×480, and EGL is twice as fast at 1280×720.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import importlib.util
 import math
-import os
-import sys
-import tempfile
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import cv2
 import numpy as np
-import pybullet
+from testbed.quiet import import_pybullet, native_output
+
+pybullet = import_pybullet()
 
 RENDERERS = ("auto", "tiny", "egl")
 
@@ -262,29 +260,6 @@ class FollowSmoother:
         return self._value.copy()
 
 
-@contextlib.contextmanager
-def _native_output(sink: list[str] | None, fds=(1, 2)):
-    """Redirect what C code writes to ``fds`` (the EGL plugin's banners) into ``sink``, or
-    discard it when ``sink`` is None."""
-    libc = ctypes.CDLL(None)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    with (tempfile.TemporaryFile() if sink is not None else open(os.devnull, "wb")) as tmp:
-        saved = [os.dup(fd) for fd in fds]
-        for fd in fds:
-            os.dup2(tmp.fileno(), fd)
-        try:
-            yield
-        finally:
-            libc.fflush(None)  # C stdio buffers fully when stdout is a pipe
-            for fd, original in zip(fds, saved):
-                os.dup2(original, fd)
-                os.close(original)
-            if sink is not None:
-                tmp.seek(0)
-                sink.append(tmp.read().decode(errors="replace"))
-
-
 def egl_plugin_path() -> str | None:
     """File of the EGL renderer plugin shipped with the pybullet wheel, or None."""
     spec = importlib.util.find_spec("eglRenderer")
@@ -331,7 +306,7 @@ class Renderer:
         if path is None:
             return "pybullet ships no eglRenderer module"
         printed: list[str] = []
-        with _native_output(printed):
+        with native_output(printed):
             self._plugin_id = self.client.loadPlugin(path, "_eglRendererPlugin")
         banner = printed[0] if printed else ""
         if self._plugin_id < 0:
@@ -344,7 +319,7 @@ class Renderer:
         """The camera's image as BGR uint8, shape (height_px, width_px, 3), ready for OpenCV."""
         flag = (pybullet.ER_BULLET_HARDWARE_OPENGL if self.kind == "egl"
                 else pybullet.ER_TINY_RENDERER)
-        quiet = _native_output(None, fds=(1,)) if self.kind == "egl" else contextlib.nullcontext()
+        quiet = native_output(None, fds=(1,)) if self.kind == "egl" else contextlib.nullcontext()
         with quiet:  # the plugin prints its GL vendor on the first frames
             _, _, rgba, _, _ = self.client.getCameraImage(
                 camera.width_px, camera.height_px, camera.view_matrix, camera.projection_matrix,
@@ -355,6 +330,6 @@ class Renderer:
     def close(self) -> None:
         """Unload the EGL plugin (if loaded); the client stays connected. Idempotent."""
         if self._plugin_id >= 0:
-            with _native_output(None):
+            with native_output(None):
                 self.client.unloadPlugin(self._plugin_id)
             self._plugin_id = -1

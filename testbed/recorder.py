@@ -77,8 +77,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from testbed.build import payload_spec
 from testbed.bullet_world import BulletWorld, PayloadSpec
-from testbed.camera import Camera, FollowSmoother, _native_output
+from testbed.camera import Camera, FollowSmoother
+from testbed.quiet import native_output
 from testbed.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
 from testbed.video import VideoWriter
 
@@ -129,11 +131,7 @@ class RenderScene:
     @classmethod
     def from_setup(cls, setup) -> "RenderScene":
         scenario = setup.scenario
-        payload = None
-        if scenario.payload.mode != "none" and setup.payload_start is not None and scenario.backend == "pybullet":
-            p = scenario.payload
-            x, y, yaw = (float(v) for v in setup.payload_start)
-            payload = PayloadSpec(p.mode, tuple(float(v) for v in p.size), float(p.mass), float(p.friction), x, y, yaw)
+        payload = payload_spec(setup) if scenario.backend == "pybullet" else None
         obstacles = np.asarray(setup.obstacles, dtype=float).reshape(-1, 3)
         tracker = setup.tracker
         activation = obstacles[:, 2] + float(tracker.obstacle_distance) + float(tracker.robot_radius)
@@ -179,10 +177,9 @@ class RenderScene:
 
     def build_world(self, renderer: str):
         """A DIRECT BulletWorld with these bodies and a renderer, not settled (it is only drawn)."""
-        with _native_output(None, fds=(1,)):  # PyBullet prints a banner on connect
-            return BulletWorld(start_pose=self.start_pose, physics_hz=self.physics_hz, control_hz=self.control_hz,
-                               payload=self.payload, obstacles=[tuple(o) for o in self.obstacles], renderer=renderer,
-                               settle_s=0.0)
+        return BulletWorld(start_pose=self.start_pose, physics_hz=self.physics_hz, control_hz=self.control_hz,
+                           payload=self.payload, obstacles=[tuple(o) for o in self.obstacles], renderer=renderer,
+                           settle_s=0.0)
 
 
 @dataclass(frozen=True)
@@ -438,7 +435,7 @@ class _ProcessPool:
         # Ctrl-C during their start-up cannot kill them; their stdout is silenced (banners).
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            with _native_output(None, fds=(1,)):
+            with native_output(None, fds=(1,)):
                 for process in self.processes:
                     process.start()
         finally:

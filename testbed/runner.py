@@ -186,8 +186,9 @@ def run(
         )
         logger = Logger(setup, directory / "log.npz" if directory is not None else None)
         chain: list[Observer] = [logger]
-        if directory is not None and scenario.recorder.video:
-            chain.append(_recorder(setup, directory))
+        recorder = _recorder(setup, directory) if directory is not None and scenario.recorder.video else None
+        if recorder is not None:
+            chain.append(recorder)
         if progress:
             chain.append(Progress(scenario.duration))
         chain.extend(observers)
@@ -202,6 +203,12 @@ def run(
     metrics = compute_metrics(log, setup, outcome, wall_time=wall, payload_dropped=dropped,
                               formation_value_final=setup.coordinator.formation_value, s0_final=setup.coordinator.s0)
     files = []
+    if recorder is not None:
+        metrics["video"] = {
+            "file": recorder.path.name if recorder.path is not None and recorder.path.exists() else None,
+            "frames": recorder.frames_written, "frames_dropped": recorder.frames_dropped,
+            "renderer": recorder.renderer_kind, "error": recorder.error,
+        }
     if directory is not None:
         _write_json(directory / "metrics.json", metrics)
         if plots and not outcome.interrupted:

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Union
 
-import numpy as np
 import yaml
 
 BACKENDS = ("pybullet", "kinematic", "ideal")
@@ -523,6 +522,9 @@ def validate(scenario: Scenario) -> None:
     if recorder.camera == "fixed" and (recorder.eye is None or recorder.target is None):
         raise ScenarioError("recorder.eye" if recorder.eye is None else "recorder.target",
                             "camera: fixed needs both recorder.eye and recorder.target")
+    for name in ("width", "height"):
+        if recorder.video and getattr(recorder, name) % 2:
+            raise ScenarioError(f"recorder.{name}", f"must be even for video (4:2:0 codecs), got {getattr(recorder, name)}")
     if any(t < 0 for t in recorder.snapshots):
         raise ScenarioError("recorder.snapshots", "times must be ≥ 0")
     build.check(scenario)

@@ -20,37 +20,15 @@ process killed outright (SIGKILL, out of memory) never gets there:
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import os
-import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from testbed.quiet import native_output
+
 FOURCC_BY_SUFFIX = {".mp4": "mp4v", ".webm": "VP90"}
-
-
-@contextlib.contextmanager
-def _captured_native_stderr(sink: list[str]):
-    """Collect what C code writes to file descriptor 2 into ``sink``: OpenCV's FFmpeg wrapper
-    prints there why a writer did not open (and a harmless tag warning for VP90 in WebM)."""
-    libc = ctypes.CDLL(None)
-    sys.stderr.flush()
-    with tempfile.TemporaryFile() as tmp:
-        saved = os.dup(2)
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield
-        finally:
-            libc.fflush(None)
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            sink.append(tmp.read().decode(errors="replace"))
 
 
 class VideoWriter:
@@ -80,7 +58,7 @@ class VideoWriter:
         self.size = (width, height)
         self.frames_written = 0
         printed: list[str] = []
-        with _captured_native_stderr(printed):
+        with native_output(printed, fds=(2,)):
             writer = cv2.VideoWriter(str(self.path), cv2.CAP_FFMPEG,
                                      cv2.VideoWriter_fourcc(*fourcc), self.fps, self.size)
         if not writer.isOpened():

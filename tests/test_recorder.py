@@ -20,7 +20,7 @@ from testbed.build import make_world, prepare
 from testbed.camera import Camera, egl_plugin_path
 from testbed.loop import Simulation
 from testbed.recorder import FrameRenderer, RenderScene, Sample, StillsRecorder, VideoRecorder, snapshot_name
-from testbed.scenario import scenario_from_dict
+from testbed.scenario import ScenarioError, scenario_from_dict
 from testbed.video import iter_frames, probe_video
 
 SIZE = (160, 120)
@@ -277,9 +277,12 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
 
 
 def test_odd_frame_sizes_are_refused_before_the_run():
-    scenario = _scenario(width=161)
-    with pytest.raises(ValueError, match="recorder.width"):
-        VideoRecorder(prepare(scenario), ".", scenario.recorder)
+    with pytest.raises(ScenarioError, match="recorder.width: must be even"):
+        _scenario(width=161)                     # the scenario check, before any directory exists
+    scenario = _scenario()
+    odd = dataclasses.replace(scenario.recorder, height=121)
+    with pytest.raises(ValueError, match="recorder.height"):
+        VideoRecorder(prepare(scenario), ".", odd)  # and the recorder itself, for direct users
 
 
 def test_interpolated_headings_turn_the_short_way():

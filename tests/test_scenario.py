@@ -1,6 +1,5 @@
 """Scenario loading: defaults, overrides of nested fields and list items, show round trip, library."""
 
-import numpy as np
 import pytest
 import yaml
 

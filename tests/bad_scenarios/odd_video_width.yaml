@@ -1,0 +1,2 @@
+# field: recorder.width
+recorder: {width: 641}
