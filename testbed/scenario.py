@@ -14,6 +14,7 @@ import dataclasses
 import difflib
 import importlib.resources
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from typing import Any, Optional, Union
 import yaml
 
 BACKENDS = ("pybullet", "kinematic", "ideal")
+_SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 DEFAULT_SCENARIO = "carry_triangle"
 
 
@@ -451,6 +453,8 @@ def _convert(hint, value, path: str, meta, owner):
         _check_number(value, path, meta)
         return value
     if hint is float:
+        if isinstance(value, str) and _SCIENTIFIC.fullmatch(value.strip()):
+            value = float(value)   # YAML 1.1 reads 1e-9 (no dot) as text; it is plainly a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(path, f"must be a number, got {_kind(value)} {value!r}")
         value = float(value)
