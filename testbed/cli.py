@@ -43,6 +43,25 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
+    sweep = sub.add_parser("sweep", help="run a scenario over a grid of overrides and seeds, in parallel; resumable")
+    sweep.add_argument("scenario", help="library name or YAML file")
+    sweep.add_argument("--grid", action="append", default=[], metavar="KEY.PATH=V1,V2,...",
+                       help="a swept field and its values (YAML), e.g. --grid tracker.gamma=1,2,4; repeat for a product")
+    sweep.add_argument("--seeds", metavar="N|S1,S2,...", help="N seeds 0..N-1, or a list of seeds (default: the "
+                       "scenario's seed)")
+    sweep.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+    sweep.add_argument("--ray", nargs="?", const=True, metavar="ADDRESS", help="run on Ray: a local instance, or "
+                       "join the cluster at ADDRESS (needs the [ray] extra)")
+    sweep.add_argument("--out", type=Path, help="sweep directory (default results/sweep_<name>-<YYYYmmdd-HHMMSS>); "
+                       "the same sweep into the same directory resumes it")
+    sweep.add_argument("--plot", action="append", default=[], metavar="METRIC:PARAM",
+                       help="PNG of a metric against a grid parameter (mean, min-max over seeds); repeatable")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                       help="override a field in every run (video is off unless --set recorder.video=true)")
+    sweep.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
+    sweep.add_argument("--run-plots", action="store_true", help="write each run's plots too (off by default)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
     sub.add_parser("list", help="the embedded scenarios, one line each")
     show = sub.add_parser("show", help="print a scenario as resolved YAML (every default filled in)")
     show.add_argument("scenario")
@@ -128,11 +147,48 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from testbed.runner import ResultsDirectoryError
+    from testbed.sweep import SweepError, default_sweep_dir, parse_grid, parse_seeds, sweep
+
+    try:
+        grid = parse_grid(args.grid)
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+        if args.workers is not None and args.workers < 1:
+            raise SweepError(f"--workers: must be at least 1, got {args.workers}")
+        if args.out is not None:
+            out, unique = args.out, False
+        else:
+            out, unique = default_sweep_dir(_load(args.scenario, args.overrides, backend=args.backend).name), True
+        result = sweep(args.scenario, grid=grid, seeds=seeds, out=out, unique_dir=unique, workers=args.workers,
+                       ray=args.ray, overrides=args.overrides, backend=args.backend, run_plots=args.run_plots,
+                       plot=args.plot, progress=not args.quiet and sys.stdout.isatty())
+    except (SweepError, ResultsDirectoryError) as exc:
+        return _fail(str(exc))
+    if not args.quiet:
+        ran = len(result.rows) - result.skipped
+        lines = [f"{args.scenario} sweep: {len(result.rows)}/{len(result.runs)} runs, {len(result.ok)} ok, "
+                 f"{len(result.failed)} failed ({result.skipped} already complete, {ran} run now) in "
+                 f"{result.elapsed_s:.1f} s"]
+        for row in result.failed[:10]:
+            lines.append(f"  failed {row['id']}: {row['error']}")
+        if len(result.failed) > 10:
+            lines.append(f"  ... and {len(result.failed) - 10} more failed (see results.csv)")
+        if result.interrupted:
+            lines.append(f"  interrupted by {signal.Signals(result.interrupted).name}: run the same command to resume")
+        lines.append(f"  results: {result.directory / 'results.csv'}")
+        lines += [f"  plot: {path}" for path in result.plots]
+        print("\n".join(lines))
+    if result.interrupted:
+        return 128 + result.interrupted
+    return 0
+
+
 def _fmt(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
-COMMANDS = {"run": cmd_run, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
+COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,1035 @@
+"""Parameter sweeps: one scenario over a grid of overrides × seeds, in parallel, resumable.
+
+    sweep("paper_fig2", grid={"tracker.gamma": [1, 2, 4], "coordinator.c0": [0.1, 0.2]}, seeds=5,
+          out="results/gamma_c0")
+
+Every run is the scenario with one grid point and one seed applied as overrides, run by
+``testbed.runner.run`` in a worker process (a spawned local pool, or Ray tasks). The sweep
+directory:
+
+    sweep.json                   what the sweep is: the resolved base scenario, grid and seeds
+    runs/<id>/                   one run's directory, exactly as ``run`` writes it
+    results.csv, results.json    one row per finished run, rewritten atomically after each one
+    <metric>_vs_<param>.png      the ``plot`` figures
+    .lock                        held while a sweep works in the directory
+
+A run is complete when its ``runs/<id>/metrics.json`` parses and does not say ``interrupted``
+(the runner writes it atomically, after the log). Running the same sweep into the same
+directory again skips the complete runs, removes the incomplete ones (what a crash or a kill
+leaves) and runs them and every failed run again; a different sweep (other base scenario, grid
+or seeds) is refused. Video and per-run plots are off unless asked for.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import importlib.util
+import io
+import itertools
+import json
+import math
+import multiprocessing
+import multiprocessing.connection
+import os
+import re
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import yaml
+
+from testbed.scenario import Scenario, ScenarioError, apply_override, load_scenario, parse_overrides, scenario_from_dict
+
+FORMAT = 1
+# measurements of the machine, not results of the run: they differ between two runs of one seed
+MEASURED = ("wall_time", "real_time_factor")
+POLL_S = 0.5
+RAY_MISSING = "ray: Ray is not installed; pip install 'formation-testbed[ray]'"
+
+
+class SweepError(ValueError):
+    """Bad sweep arguments, or a directory the sweep cannot use. ``str()`` is one line."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of the sweep: a grid point and a seed, and the scenario they make (None if invalid)."""
+
+    id: str
+    point: dict
+    seed: int
+    scenario: Scenario | None
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A resolved sweep: the base scenario (file + overrides + backend), the grid, seeds and runs."""
+
+    base: Scenario
+    label: str
+    grid: dict
+    seeds: list[int]
+    runs: list[Run]
+
+
+@dataclass
+class SweepResult:
+    """What a sweep gives back. ``rows`` in grid order (seeds innermost), one per finished run."""
+
+    rows: list[dict]
+    columns: list[str]
+    runs: list[Run]
+    directory: Path | None = None
+    skipped: int = 0                 # runs found complete in the directory and not run again
+    interrupted: int | None = None   # the signal that stopped the sweep
+    plots: list[Path] = field(default_factory=list)
+    workers: int = 0
+    elapsed_s: float = 0.0
+
+    @property
+    def ok(self) -> list[dict]:
+        return [r for r in self.rows if r["status"] == "ok"]
+
+    @property
+    def failed(self) -> list[dict]:
+        return [r for r in self.rows if r["status"] == "failed"]
+
+
+# -- arguments -----------------------------------------------------------------------------------
+
+
+def parse_grid(items: Sequence[str]) -> dict[str, list]:
+    """``--grid`` strings ``key.path=v1,v2,...`` → {key: [values]}; each value is YAML, and commas
+    inside brackets or quotes do not split (``path.points.1=[5, 0],[6, 0]``)."""
+    grid: dict[str, list] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SweepError(f"--grid {item}: expected KEY.PATH=V1,V2,...")
+        if key in grid:
+            raise SweepError(f"--grid {key}: given twice")
+        if not text.strip():
+            raise SweepError(f"--grid {key}: no values")
+        values = []
+        for piece in _split_top_level(text):
+            piece = piece.strip()
+            if not piece:
+                raise SweepError(f"--grid {key}: empty value in {text!r}")
+            try:
+                values.append(yaml.safe_load(piece))
+            except yaml.YAMLError:
+                raise SweepError(f"--grid {key}: cannot parse value {piece!r} (values are YAML)") from None
+        grid[key] = values
+    return grid
+
+
+def _split_top_level(text: str) -> list[str]:
+    pieces, depth, quote, start = [], 0, None, 0
+    for i, ch in enumerate(text):
+        if quote:
+            quote = None if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            pieces.append(text[start:i])
+            start = i + 1
+    pieces.append(text[start:])
+    return pieces
+
+
+def parse_seeds(text: str) -> int | list[int]:
+    """``--seeds N`` → N (seeds 0 … N−1); ``--seeds 3,7,11`` (or ``7,`` for one) → that list."""
+    try:
+        if "," not in text:
+            return int(text)
+        seeds = [int(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        seeds = []
+    if not seeds:
+        raise SweepError(f"--seeds {text}: expected a count N or a list of integer seeds S1,S2,...")
+    return seeds
+
+
+def _seed_list(seeds, base_seed: int) -> list[int]:
+    if seeds is None:
+        return [base_seed]
+    if isinstance(seeds, bool):
+        raise SweepError(f"seeds: expected a count or a list of integers, got {seeds!r}")
+    if isinstance(seeds, int):
+        if seeds < 1:
+            raise SweepError(f"seeds: the number of seeds must be at least 1, got {seeds}")
+        return list(range(seeds))
+    try:
+        listed = list(seeds)
+    except TypeError:
+        raise SweepError(f"seeds: expected a count or a list of integers, got {seeds!r}") from None
+    if not listed or not all(isinstance(s, int) and not isinstance(s, bool) for s in listed):
+        raise SweepError(f"seeds: expected a non-empty list of integers, got {listed!r}")
+    if len(set(listed)) != len(listed):
+        raise SweepError(f"seeds: {listed} has repeated seeds")
+    return listed
+
+
+def _check_grid(grid) -> dict[str, list]:
+    if grid is None:
+        return {}
+    if not isinstance(grid, Mapping):
+        raise SweepError(f"grid: expected a mapping of dotted keys to lists of values, got {type(grid).__name__}")
+    checked = {}
+    for key, values in grid.items():
+        if not isinstance(key, str) or not key:
+            raise SweepError(f"grid: keys are dotted field paths, got {key!r}")
+        if key == "seed":
+            raise SweepError("grid seed: give the seeds as seeds (--seeds), not as a grid key")
+        if isinstance(values, (str, bytes, Mapping)) or not hasattr(values, "__iter__"):
+            raise SweepError(f"grid {key}: expected a list of values, got {values!r}")
+        values = list(values)
+        if not values:
+            raise SweepError(f"grid {key}: no values")
+        seen = [_canonical(v) for v in values]
+        repeated = sorted({s for s in seen if seen.count(s) > 1})
+        if repeated:
+            raise SweepError(f"grid {key}: repeated value {repeated[0]}")
+        checked[key] = values
+    return checked
+
+
+# -- the plan: every run's id and scenario ---------------------------------------------------------
+
+
+def plan(scenario, *, grid=None, seeds=None, overrides=None, backend: str | None = None) -> Plan:
+    """Resolve the sweep before anything runs.
+
+    The base is the scenario with ``overrides`` (``--set``) and ``backend`` applied; it must be
+    valid, and every grid key must name a field of it (else ``SweepError`` / ``ScenarioError``:
+    bad input, nothing runs). A grid value that makes a particular run invalid only makes that
+    run a failed one (``Run.error``).
+    """
+    grid = _check_grid(grid)
+    user = parse_overrides(overrides)
+    for key in grid:
+        clash = [k for k in user if k == key or k.startswith(key + ".") or key.startswith(k + ".")]
+        if clash:
+            raise SweepError(f"grid {key}: also set by an override ({clash[0]}); give it in one place")
+    if not any(k == "recorder" or k.startswith("recorder.video") for k in [*user, *grid]):
+        user["recorder.video"] = False   # a sweep is for numbers; video only when asked for
+    if isinstance(scenario, Scenario):
+        label = scenario.name
+        try:
+            base = scenario_from_dict(scenario.to_dict(), user, backend=backend)
+        except ScenarioError as exc:
+            raise exc.with_source(label) from None
+    else:
+        label = str(scenario)
+        base = load_scenario(scenario, user, backend=backend)
+    base_dict = base.to_dict()
+    for key, values in grid.items():
+        try:
+            apply_override(_deep_copy(base_dict), key, values[0])   # the key's path, whatever the value
+        except ScenarioError as exc:
+            where = "" if exc.field_path == key else f"{exc.field_path}: "
+            raise SweepError(f"{label}: grid {key}: {where}{exc.message}") from None
+    seed_list = _seed_list(seeds, base.seed)
+    if not grid and seeds is None:
+        raise SweepError("nothing to sweep: give a grid (--grid KEY=V1,V2,...) or seeds (--seeds N)")
+
+    short = _short_names(list(grid))
+    runs = []
+    for values in itertools.product(*grid.values()):
+        point = dict(zip(grid, values))
+        for seed in seed_list:
+            run_id = _run_id(short, point, seed)
+            try:
+                runs.append(Run(run_id, point, seed, scenario_from_dict(base_dict, point, seed=seed)))
+            except ScenarioError as exc:
+                runs.append(Run(run_id, point, seed, None, str(exc.with_source(label))))
+    ids = [r.id for r in runs]
+    if len(set(ids)) != len(ids):   # only lossy names can collide; a hash of the exact overrides separates them
+        runs = [Run(f"{r.id}-{_digest(r.point, r.seed)}", r.point, r.seed, r.scenario, r.error)
+                if ids.count(r.id) > 1 else r for r in runs]
+    return Plan(base, label, grid, seed_list, runs)
+
+
+def _short_names(keys: list[str]) -> dict[str, str]:
+    """The shortest trailing part of each key that is unique among the keys (``gamma``, ``0.radius``)."""
+    parts = {k: k.split(".") for k in keys}
+    take = {k: 2 if p[-1].lstrip("-").isdigit() and len(p) > 1 else 1 for k, p in parts.items()}
+    while True:
+        names = {k: ".".join(parts[k][-take[k]:]) for k in keys}
+        clashes = [k for k in keys if list(names.values()).count(names[k]) > 1 and take[k] < len(parts[k])]
+        if not clashes:
+            return names
+        for k in clashes:
+            take[k] += 1
+
+
+def _format_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (int, str)):
+        return str(value)
+    if isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) for v in value):
+        return ",".join(_format_value(v) for v in value)   # [5, 0] → 5,0
+    return json.dumps(_jsonable(value), separators=(",", ":"))
+
+
+def _run_id(short: dict[str, str], point: dict, seed: int) -> str:
+    """``gamma=2_c0=0.1_seed=3``: readable and stable; names that had to be altered to be safe
+    file names (or shortened) get a hash of the exact overrides, so they stay unique."""
+    text = "_".join([f"{short[k]}={_format_value(v)}" for k, v in point.items()] + [f"seed={seed}"])
+    safe = re.sub(r"[^A-Za-z0-9._,+=-]", "-", text)
+    if safe != text or len(safe) > 120:
+        safe = f"{safe[:100]}-{_digest(point, seed)}"
+    return safe
+
+
+def _digest(point, seed) -> str:
+    return hashlib.sha1(_canonical([point, seed]).encode()).hexdigest()[:8]
+
+
+def _canonical(value) -> str:
+    return json.dumps(_jsonable(value), sort_keys=True, separators=(",", ":"))
+
+
+def _jsonable(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return str(value)
+
+
+def _deep_copy(value):
+    return json.loads(json.dumps(value))
+
+
+# -- running one run (in a worker) ---------------------------------------------------------------
+
+
+def execute(task: dict) -> dict:
+    """Run one sweep run; never raises. Called in the worker.
+
+    task: ``scenario``; ``out`` (the run directory, or None to run in memory); ``plots``;
+    ``collect``: run in a temporary directory and return its files (Ray, whose workers may be
+    on other machines than the sweep directory).
+    Returns {status: ok | failed, metrics, error[, files: {name: bytes}]}.
+    """
+    from testbed.runner import run
+
+    tmp = tempfile.mkdtemp(prefix="sweep-run-") if task.get("collect") else None
+    out = Path(tmp) / "run" if tmp else task.get("out")
+    try:
+        result = run(scenario=task["scenario"], out=out, plots=task.get("plots", False), handle_signals=False)
+        reply = {"status": "ok", "metrics": result.metrics, "error": None}
+    except Exception as exc:  # the run's failure is the row's, not the sweep's
+        reply = {"status": "failed", "metrics": None, "error": _one_line(exc)}
+    if tmp:
+        try:
+            files = sorted(p for p in out.iterdir() if p.is_file()) if out.is_dir() else []
+            reply["files"] = {p.name: p.read_bytes() for p in files}
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return reply
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc) if isinstance(exc, ScenarioError) else f"{type(exc).__name__}: {exc}"
+    text = " ".join(text.split())
+    return text if len(text) <= 500 else text[:497] + "..."
+
+
+def _failed(error: str) -> dict:
+    return {"status": "failed", "metrics": None, "error": error}
+
+
+# -- the local pool ------------------------------------------------------------------------------
+
+
+class LocalPool:
+    """Spawned worker processes, each given one task at a time through its own pipe.
+
+    A worker that dies (a crash in C, the OOM killer, a kill) fails only the task it held: its
+    exit is seen on the process sentinel, the task gets a failed reply and a new worker takes
+    its place. Workers ignore SIGINT (Ctrl-C is the sweep's to handle) and end themselves when
+    the sweep's process dies, so a killed sweep leaves no runs going on behind it.
+    """
+
+    def __init__(self, workers: int, target: Callable[[Any], dict] = execute):
+        self._ctx = multiprocessing.get_context("spawn")
+        self._target = target
+        self._slots: list[list] = []   # [process, connection, key of the task it holds or None]
+        for _ in range(workers):
+            self._slots.append(self._start())
+
+    @property
+    def capacity(self) -> int:
+        return len(self._slots)
+
+    @property
+    def busy(self) -> int:
+        return sum(slot[2] is not None for slot in self._slots)
+
+    def _start(self) -> list:
+        here, there = self._ctx.Pipe()
+        process = self._ctx.Process(target=_worker_main, args=(there, self._target), name="sweep-worker")
+        process.start()
+        there.close()
+        return [process, here, None]
+
+    def submit(self, key, payload) -> None:
+        for i, slot in enumerate(self._slots):
+            if slot[2] is None:
+                try:
+                    slot[1].send(payload)
+                except (BrokenPipeError, EOFError, OSError):   # it died while idle: replace it
+                    self._replace(i)
+                    slot = self._slots[i]
+                    slot[1].send(payload)
+                slot[2] = key
+                return
+        raise RuntimeError("no idle worker")
+
+    def wait(self, timeout: float) -> list[tuple[Any, dict]]:
+        busy = [slot for slot in self._slots if slot[2] is not None]
+        if not busy:
+            return []
+        ready = set(multiprocessing.connection.wait([s[1] for s in busy] + [s[0].sentinel for s in busy], timeout))
+        done = []
+        for i, slot in enumerate(self._slots):
+            process, conn, key = slot
+            if key is None or (conn not in ready and process.sentinel not in ready):
+                continue
+            reply = None
+            if conn in ready:
+                try:
+                    reply = conn.recv()
+                except (EOFError, OSError):
+                    reply = None
+            if reply is not None:
+                slot[2] = None
+                done.append((key, reply))
+                continue
+            process.join(5)
+            done.append((key, _failed(_death(process.exitcode))))
+            self._replace(i)
+        return done
+
+    def _replace(self, i: int) -> None:
+        process, conn, _ = self._slots[i]
+        conn.close()
+        if process.is_alive():
+            process.kill()
+        process.join(5)
+        self._slots[i] = self._start()
+
+    def close(self, *, abandon: bool = False) -> None:
+        """Stop the workers: let idle ones exit, or (abandon) end them at once, tasks and all."""
+        for process, conn, _ in self._slots:
+            try:
+                if abandon:
+                    process.terminate()
+                else:
+                    conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for process, conn, _ in self._slots:
+            process.join(10)
+            if process.is_alive():
+                process.kill()
+                process.join(5)
+            conn.close()
+        self._slots = []
+
+
+def _death(exitcode) -> str:
+    if exitcode is None:
+        return "worker process did not answer and was ended"
+    if exitcode < 0:
+        try:
+            return f"worker process killed by {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"worker process killed by signal {-exitcode}"
+    return f"worker process exited with code {exitcode}"
+
+
+def _worker_main(conn, target) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        def orphaned():
+            multiprocessing.connection.wait([parent.sentinel])
+            os._exit(1)
+        threading.Thread(target=orphaned, daemon=True).start()
+    try:   # PyBullet's C printf lines would land in the sweep's terminal
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        sys.stdout.flush()
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    except OSError:
+        pass
+    while True:
+        try:
+            payload = conn.recv()
+        except (EOFError, OSError):
+            return
+        if payload is None:
+            return
+        reply = target(payload)
+        try:
+            conn.send(reply)
+        except (BrokenPipeError, OSError):
+            return
+
+
+# -- the Ray pool --------------------------------------------------------------------------------
+
+
+def _ray_execute(task: dict) -> dict:
+    # ``out`` is a path on the sweep's machine: the run goes to a local temporary directory and
+    # its files travel back with the reply
+    return execute({**task, "out": None, "collect": task.get("out") is not None})
+
+
+class RayPool:
+    """Runs as Ray tasks (one CPU each) on a local Ray instance or an existing cluster.
+
+    address None starts a local instance with ``num_cpus=workers`` and no dashboard; otherwise
+    ``ray.init(address=...)`` joins the cluster (whose nodes must have this
+    package installed). The runs' files come back with the results, so the sweep directory only
+    has to exist where the sweep runs. A task whose worker dies fails (no retries).
+    """
+
+    def __init__(self, workers: int | None, address: str | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise SweepError(RAY_MISSING) from None
+        self._ray = ray
+        self._owns = False
+        if not ray.is_initialized():
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")   # no usage report leaves the machine
+            try:
+                if address is None:
+                    ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
+                             logging_level="WARNING")
+                else:
+                    ray.init(address=address, log_to_driver=False, logging_level="WARNING")
+            except Exception as exc:
+                raise SweepError(f"ray: cannot start or join Ray{f' at {address}' if address else ''}: "
+                                 f"{_one_line(exc)}") from None
+            self._owns = True
+        self.capacity = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(_ray_execute)
+        self._refs: dict = {}
+
+    @property
+    def busy(self) -> int:
+        return len(self._refs)
+
+    def submit(self, key, payload) -> None:
+        self._refs[self._remote.remote(payload)] = key
+
+    def wait(self, timeout: float) -> list[tuple[Any, dict]]:
+        if not self._refs:
+            return []
+        ready, _ = self._ray.wait(list(self._refs), num_returns=1, timeout=timeout)
+        if ready:
+            ready, _ = self._ray.wait(list(self._refs), num_returns=len(self._refs), timeout=0)
+        done = []
+        for ref in ready:
+            key = self._refs.pop(ref)
+            try:
+                done.append((key, self._ray.get(ref)))
+            except Exception as exc:   # the worker died, or Ray could not run the task
+                done.append((key, _failed(_one_line(exc).splitlines()[0])))
+        return done
+
+    def close(self, *, abandon: bool = False) -> None:
+        if abandon:
+            for ref in list(self._refs):
+                try:
+                    self._ray.cancel(ref, force=True)
+                except Exception:
+                    pass
+        self._refs.clear()
+        if self._owns:
+            self._ray.shutdown()
+
+
+# -- the sweep -----------------------------------------------------------------------------------
+
+
+class _Signals:
+    """SIGINT / SIGTERM (main thread only) are recorded, not raised: the sweep's loop looks at
+    ``signum`` between polls, so no signal lands inside Ray's or multiprocessing's C code."""
+
+    def __enter__(self):
+        self.previous, self.signum = {}, None
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.signum is None:
+            self.signum = signum
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def sweep(
+    scenario: Scenario | str | Path,
+    *,
+    grid: Mapping[str, Sequence] | None = None,
+    seeds: int | Sequence[int] | None = None,
+    out: str | Path | None = None,
+    unique_dir: bool = False,
+    workers: int | None = None,
+    ray: bool | str | None = None,
+    overrides: dict | list | None = None,
+    backend: str | None = None,
+    run_plots: bool = False,
+    plot: Sequence[str] = (),
+    progress: bool = False,
+) -> SweepResult:
+    """Run ``scenario`` once per grid point and seed; return (and with ``out`` write) the table.
+
+    Args:
+        scenario: a library name, a YAML path or a Scenario.
+        grid: {dotted key: [values]}; the runs are the Cartesian product, in key order.
+        seeds: N (seeds 0 … N−1) or a list of seeds; None: the scenario's own seed.
+        out: the sweep directory; a directory holding the same sweep is resumed. None: in memory
+            (no files, nothing to resume).
+        unique_dir: add -2, -3, … to ``out`` when it exists instead of resuming (default names).
+        workers: parallel runs (default ``os.cpu_count()``).
+        ray: None/False the local process pool; True a local Ray instance; "ADDRESS" a cluster.
+        overrides: applied to every run (``--set`` strings or a mapping). Video is off unless
+            ``recorder.video`` is set here or in the grid.
+        backend: the backend of every run.
+        run_plots: write each run's plots (off by default: they cost more than a kinematic run).
+        plot: "METRIC:PARAM" figures of the metric against a grid parameter, mean and min–max
+            over seeds, one line per combination of the other parameters (needs ``out``).
+        progress: a tqdm bar over runs on stdout (the CLI turns it on for terminals).
+    """
+    started = time.monotonic()
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise SweepError(f"workers: must be an integer of at least 1, got {workers!r}")
+    if ray and importlib.util.find_spec("ray") is None:
+        raise SweepError(RAY_MISSING)
+    the_plan = plan(scenario, grid=grid, seeds=seeds, overrides=overrides, backend=backend)
+    grid, runs = the_plan.grid, the_plan.runs
+    metric_names = _metric_columns(the_plan.base)
+    figures = [_parse_plot(text, grid, metric_names) for text in plot]
+    if figures and out is None:
+        raise SweepError("plot: figures need a sweep directory (out)")
+    columns = _columns(list(grid), metric_names)
+
+    directory = lock = None
+    if out is not None:
+        definition = {"format": FORMAT, "scenario": the_plan.label, "grid": _jsonable(grid),
+                      "seeds": the_plan.seeds, "base": _jsonable(the_plan.base.to_dict())}
+        directory, lock = _open_directory(Path(out), definition, unique=unique_dir)
+    try:
+        return _sweep_in(directory, the_plan, columns, figures, workers=workers, ray=ray, run_plots=run_plots,
+                         progress=progress, started=started)
+    finally:
+        if lock is not None:
+            lock.close()
+
+
+def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started):
+    runs = the_plan.runs
+    runs_dir = directory / "runs" if directory is not None else None
+    rows: dict[str, dict] = {}
+    todo: list[Run] = []
+    skipped = 0
+    if runs_dir is not None:
+        runs_dir.mkdir(exist_ok=True)
+    for run in runs:
+        metrics = _complete_metrics(runs_dir / run.id) if runs_dir is not None else None
+        if metrics is not None:
+            rows[run.id] = _row(run, "ok", None, metrics)
+            skipped += 1
+        elif run.scenario is None:
+            rows[run.id] = _row(run, "failed", run.error, None)
+        else:
+            if runs_dir is not None:
+                _clear(runs_dir, run.id)
+            todo.append(run)
+    columns = _merge_columns(columns, rows.values())
+
+    def save():
+        if directory is not None:
+            _write_table(directory, columns, _ordered(runs, rows))
+
+    save()
+    n_workers = min(workers or os.cpu_count() or 1, len(todo))
+    bar = None
+    # started before the signals are taken over: Ctrl-C stops a start-up that hangs (a wrong Ray address)
+    pool = (RayPool(workers, None if ray is True else str(ray)) if ray else LocalPool(n_workers)) if todo else None
+    with _Signals() as signals:
+        try:
+            if progress:
+                bar = _Bar(len(runs), len(rows), sum(r["status"] == "failed" for r in rows.values()))
+            queue = deque(todo)
+            by_id = {r.id: r for r in todo}
+            while (queue or (pool is not None and pool.busy)) and signals.signum is None:
+                while queue and pool.busy < pool.capacity:
+                    run = queue.popleft()
+                    pool.submit(run.id, {"scenario": run.scenario, "plots": run_plots,
+                                         "out": str(runs_dir / run.id) if runs_dir is not None else None})
+                for run_id, reply in pool.wait(POLL_S):
+                    rows[run_id] = _finish(by_id[run_id], reply, runs_dir)
+                    columns = _merge_columns(columns, [rows[run_id]])
+                    save()
+                    if bar is not None:
+                        bar.update(rows[run_id]["status"])
+                if bar is not None:
+                    bar.tick()
+            if pool is not None and signals.signum is None:
+                pool.close()
+                pool = None
+        finally:
+            if pool is not None:   # interrupted, or a bug on its way out: abandon the runs going on
+                pool.close(abandon=True)
+            if bar is not None:
+                bar.close()
+            save()
+        written = []
+        if directory is not None and signals.signum is None:
+            ordered = _ordered(runs, rows)
+            for metric, param in figures:
+                written.append(plot_metric(ordered, metric, param, list(the_plan.grid),
+                                           directory / _plot_name(metric, param)))
+    full = [{c: row.get(c) for c in columns} for row in _ordered(runs, rows)]
+    return SweepResult(full, columns, runs, directory, skipped, signals.signum, written,
+                       n_workers, time.monotonic() - started)
+
+
+def default_sweep_dir(name: str, root: str | Path = "results") -> Path:
+    return Path(root) / f"sweep_{name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+def _finish(run: Run, reply: dict, runs_dir: Path | None) -> dict:
+    """The row of a finished run; with Ray, first write the files it sent back (metrics.json last)."""
+    if runs_dir is not None and "files" in reply:
+        target = runs_dir / run.id
+        target.mkdir(exist_ok=True)
+        files = reply["files"]
+        for name, data in files.items():
+            if name != "metrics.json":
+                (target / name).write_bytes(data)
+        if "metrics.json" in files:
+            _atomic_write(target / "metrics.json", files["metrics.json"])
+    if reply["status"] != "ok":
+        return _row(run, "failed", reply["error"], None)
+    metrics = _complete_metrics(runs_dir / run.id) if runs_dir is not None else reply["metrics"]
+    if metrics is None:
+        return _row(run, "failed", "the run finished but its metrics.json is missing or unreadable", None)
+    return _row(run, "ok", None, metrics)
+
+
+# -- the directory -------------------------------------------------------------------------------
+
+
+def _open_directory(path: Path, definition: dict, *, unique: bool):
+    if unique:
+        from testbed.runner import claim_directory
+
+        path = claim_directory(path, unique=True)
+    if path.exists() and not path.is_dir():
+        raise SweepError(f"{path}: exists and is not a directory")
+    path.mkdir(parents=True, exist_ok=True)
+    lock = _lock(path)
+    try:
+        spec = path / "sweep.json"
+        if spec.exists():
+            try:
+                old = json.loads(spec.read_text())
+            except (OSError, ValueError) as exc:
+                raise SweepError(f"{spec}: cannot read the sweep's definition: {exc}") from None
+            difference = _difference(old, definition)
+            if difference:
+                raise SweepError(f"{path} holds a different sweep ({difference}); run the same sweep to resume it, "
+                                 "or choose another --out")
+        else:
+            if any(p.name != ".lock" for p in path.iterdir()):
+                raise SweepError(f"{path} is not empty and is not a sweep directory; results are never overwritten")
+            _atomic_write(spec, (json.dumps(definition, indent=2) + "\n").encode())
+    except BaseException:
+        lock.close()
+        raise
+    return path, lock
+
+
+def _lock(path: Path):
+    handle = open(path / ".lock", "a+")
+    try:
+        import fcntl
+    except ImportError:   # no advisory locks here: trust the user not to run two sweeps at once
+        return handle
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise SweepError(f"{path}: another sweep is working in this directory") from None
+    return handle
+
+
+def _difference(old: dict, new: dict) -> str:
+    if old.get("format") != new["format"]:
+        return f"written by sweep format {old.get('format')}, this is {new['format']}"
+    parts = []
+    for key in ("grid", "seeds"):
+        if _canonical(old.get(key)) != _canonical(new[key]):
+            parts.append(f"{key} {_canonical(old.get(key))} here, {_canonical(new[key])} now")
+    old_base, new_base = _flatten(old.get("base") or {}), _flatten(new["base"])
+    fields = [k for k in sorted(set(old_base) | set(new_base))
+              if _canonical(old_base.get(k)) != _canonical(new_base.get(k))]
+    if fields:
+        shown = ", ".join(fields[:3]) + (f" and {len(fields) - 3} more" if len(fields) > 3 else "")
+        parts.append(f"the scenario differs in {shown}")
+    return "; ".join(parts)
+
+
+def _complete_metrics(run_dir: Path) -> dict | None:
+    try:
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+        return None
+    return metrics
+
+
+def _clear(runs_dir: Path, run_id: str) -> None:
+    """Remove what an unfinished run left in runs/<id> — that directory and nothing else."""
+    target = runs_dir / run_id
+    if target.parent != runs_dir or run_id in ("", ".", "..") or "/" in run_id or os.sep in run_id:
+        raise RuntimeError(f"refusing to clear {target}")
+    if target.is_symlink() or target.is_file():
+        target.unlink()
+    elif target.is_dir():
+        shutil.rmtree(target)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+# -- the table -----------------------------------------------------------------------------------
+
+
+def _flatten(mapping: Mapping, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _metric_columns(base: Scenario) -> list[str]:
+    """The metric columns, from the report of a run that took no step (its keys are always the same)."""
+    try:
+        from testbed import build
+        from testbed.loop import Outcome
+        from testbed.metrics import compute_metrics
+
+        metrics = compute_metrics({}, build.prepare(base), Outcome("duration", 0.0, 0), wall_time=0.0,
+                                  payload_dropped=None, formation_value_final=0.0, s0_final=0.0)
+    except Exception:   # the base does not build: the columns come from the first finished run
+        return []
+    return [k for k in _flatten(metrics) if k != "seed"]
+
+
+def _columns(grid_keys: list[str], metric_names: list[str]) -> list[str]:
+    head = ["id", *grid_keys, "seed", "status", "error"]
+    return head + [m if m not in head else f"metrics.{m}" for m in metric_names]
+
+
+def _merge_columns(columns: list[str], rows) -> list[str]:
+    columns = list(columns)
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    return columns
+
+
+def _row(run: Run, status: str, error: str | None, metrics: dict | None) -> dict:
+    row = {"id": run.id, **run.point, "seed": run.seed, "status": status, "error": error}
+    head = set(row)
+    for key, value in _flatten(metrics or {}).items():
+        if key != "seed":   # the same as the seed column
+            row[key if key not in head else f"metrics.{key}"] = value
+    return row
+
+
+def _ordered(runs: list[Run], rows: dict) -> list[dict]:
+    return [rows[r.id] for r in runs if r.id in rows]
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (int, str)):
+        return str(value)
+    return json.dumps(_jsonable(value))
+
+
+def _write_table(directory: Path, columns: list[str], rows: list[dict]) -> None:
+    full = [{c: row.get(c) for c in columns} for row in rows]
+    _atomic_write(directory / "results.json", (json.dumps(_jsonable(full), indent=1) + "\n").encode())
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(columns)
+    for row in full:
+        writer.writerow([_cell(row[c]) for c in columns])
+    _atomic_write(directory / "results.csv", text.getvalue().encode())
+
+
+# -- figures -------------------------------------------------------------------------------------
+
+
+def _parse_plot(text: str, grid: dict, metric_names: list[str]) -> tuple[str, str]:
+    metric, sep, param = text.rpartition(":")
+    if not sep or not metric or not param:
+        raise SweepError(f"--plot {text}: expected METRIC:PARAM, e.g. tracking_error_mean:tracker.gamma")
+    short = _short_names(list(grid))
+    matches = [k for k in grid if param in (k, short[k])]
+    if not matches:
+        raise SweepError(f"--plot {text}: {param!r} is not a grid parameter; the grid has {', '.join(grid) or 'none'}")
+    if metric_names and metric not in metric_names:
+        raise SweepError(f"--plot {text}: no metric {metric!r}; metrics: {', '.join(metric_names)}")
+    return metric, matches[0]
+
+
+def _plot_name(metric: str, param: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]", "-", f"{metric}_vs_{param}") + ".png"
+
+
+def _number(value) -> float | None:
+    if isinstance(value, bool):
+        return float(value)
+    if isinstance(value, (int, float)) and math.isfinite(value):
+        return float(value)
+    return None
+
+
+def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str], path: Path,
+                size_px=(1000, 700)) -> Path:
+    """PNG of ``metric`` against grid parameter ``param``: the mean over seeds (line) and the
+    min–max band, one line per combination of the other grid parameters. Failed runs and
+    missing values are left out; booleans count as 0/1 (so ``completed`` plots a rate)."""
+    from testbed.plots import new_figure, write_figure
+
+    others = [k for k in grid_keys if k != param]
+    xs_seen: list = []
+    groups: dict[str, dict[str, list[float]]] = {}
+    labels: dict[str, str] = {}
+    for row in rows:
+        if _canonical(row[param]) not in [_canonical(x) for x in xs_seen]:
+            xs_seen.append(row[param])
+        if row["status"] != "ok":
+            continue
+        y = _number(row.get(metric))
+        if y is None:
+            continue
+        key = _canonical([row[k] for k in others])
+        labels[key] = ", ".join(f"{k}={_format_value(row[k])}" for k in others)
+        groups.setdefault(key, {}).setdefault(_canonical(row[param]), []).append(y)
+    numeric = all(_number(x) is not None and not isinstance(x, bool) for x in xs_seen)
+    position = {_canonical(x): (float(x) if numeric else float(i)) for i, x in enumerate(xs_seen)}
+    fig, axes = new_figure(size_px)
+    ax = axes[0, 0]
+    counts = []
+    for key, by_x in groups.items():
+        xs = sorted(by_x, key=lambda k: position[k])
+        at = [position[k] for k in xs]
+        values = [by_x[k] for k in xs]
+        counts += [len(v) for v in values]
+        mean = [sum(v) / len(v) for v in values]
+        line, = ax.plot(at, mean, marker="o", label=labels[key] or None)
+        ax.fill_between(at, [min(v) for v in values], [max(v) for v in values], color=line.get_color(), alpha=0.2,
+                        linewidth=0)
+    if not numeric:
+        ax.set_xticks([position[_canonical(x)] for x in xs_seen], [_format_value(x) for x in xs_seen])
+    if not groups:
+        ax.text(0.5, 0.5, "no finished run has a value", transform=ax.transAxes, ha="center", va="center")
+    n = "0" if not counts else str(counts[0]) if min(counts) == max(counts) else f"{min(counts)}–{max(counts)}"
+    ax.set_title(f"{metric} against {param}: mean over seeds (line), min–max (band); {n} runs per point")
+    ax.set_xlabel(param)
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+    if others and groups:
+        ax.legend(title=", ".join(others) if len(others) > 1 else None, fontsize="small")
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    write_figure(fig, tmp, size_px)
+    os.replace(tmp, path)
+    return path
+
+
+# -- progress ------------------------------------------------------------------------------------
+
+
+class _Bar:
+    """tqdm over runs: done / total, failed, runs per minute (of the runs done by this sweep)."""
+
+    def __init__(self, total: int, done: int, failed: int):
+        from tqdm import tqdm
+
+        self.start, self.ran, self.failed = time.monotonic(), 0, failed
+        self.bar = tqdm(total=total, initial=done, unit="run", file=sys.stdout, leave=False, dynamic_ncols=True,
+                        bar_format="{l_bar}{bar}| {n}/{total} runs{postfix} [{elapsed}<{remaining}]")
+        self._postfix()
+
+    def _postfix(self):
+        minutes = (time.monotonic() - self.start) / 60.0
+        rate = f"{self.ran / minutes:.1f} runs/min" if self.ran and minutes > 0 else "- runs/min"
+        self.bar.set_postfix_str(f"{self.failed} failed, {self.bar.total - self.bar.n} remaining, {rate}")
+
+    def tick(self) -> None:   # the clock and the rate move between runs too
+        self._postfix()
+
+    def update(self, status: str) -> None:
+        self.ran += 1
+        self.failed += status == "failed"
+        self.bar.update(1)
+        self._postfix()
+
+    def close(self) -> None:
+        self.bar.close()
