@@ -165,7 +165,7 @@ class Coordinator:
         return frame.point + self.offsets @ frame.rotation.T
 
     def tracking_errors(self, positions) -> np.ndarray:
-        """ρ_i = ‖x_i − x_id‖ for robots at ``positions`` (m, 2), m: what ``rates`` takes.
+        """ρ_i = ‖x_i − x_id‖, m, of robots at ``positions`` (m, 2): the errors ``rates`` takes.
 
         A square root of the squared sum rather than np.hypot, which costs several times more
         and guards against over/underflow that distances in metres never reach.

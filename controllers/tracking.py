@@ -125,7 +125,7 @@ class Tracker:
         cross = dx * delta_dot[:, 1] - dy * delta_dot[:, 0]   # ρ² φ̇_d
         phi_d = np.arctan2(dy, dx)
 
-        # Outside the ε-ball (every robot, usually) φ̂_d = φ_d; the few inside are overwritten.
+        # Outside the ε-ball φ̂_d = φ_d and φ̇_d = ρ²φ̇_d / ρ²; the robots inside are overwritten.
         eps = self.epsilon
         near = np.flatnonzero(rho <= eps)   # indices: the gathers below then cost O(few), not O(m)
         heading_ref = phi_d

@@ -72,7 +72,7 @@ def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float)
 
     Uses the chord form Δ = v·dt·sinc(ω dt / 2)·(cos, sin)(φ + ω dt / 2), which is exact for
     arcs and stays well conditioned as ω → 0 (straight line); sinc(0) = 1 is the one special
-    case (sin(h)/h directly: np.sinc costs twice as much for the same value).
+    case (sin(h)/h written out: np.sinc costs twice as much for the same function).
     """
     half = 0.5 * np.asarray(omega, dtype=float) * dt
     sinc = np.divide(np.sin(half), half, out=np.ones_like(half), where=half != 0.0)
