@@ -143,7 +143,7 @@ def _grid_scenario(m: int, backend: str, control_hz: int, extra=None) -> dict:
         "name": f"grid{m}", "backend": backend, "rates": {"physics_hz": 240, "control_hz": control_hz},
         "robots": {"count": m, "max_speed": 0.8},
         "formation": {"shape": "grid", "rows": rows, "spacing": 0.8, "normalize_weights": True},
-        "coordinator": {"c0": 0.3},
+        "coordinator": {"c0": 0.3, "alpha0": 1.0 / m},   # ρ_a sums m errors: α0 ~ 1/m keeps the leader moving
         "path": {"type": "polyline", "points": [[0, 0], [200, 0], [300, 100]], "corner_radius": 20.0},
         "recorder": {"video": False},
     }

@@ -8,6 +8,13 @@ Python API (the command line is a thin layer over it)::
     result.metrics["shape_error_max_settled"], result.log["rho"]
 """
 
+import os
+
+# One BLAS thread: the dense complete-graph path of F makes small matrix products, and a threaded
+# BLAS on a shared 2-core machine waits milliseconds for the other core (set before numpy loads;
+# an explicit setting wins).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from testbed.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_library
 
 

@@ -132,8 +132,7 @@ class Simulation:
         payload_pose = self.world.payload_pose()
         extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
 
-        offset = measured.position - self.coordinator.positions()
-        rho = np.hypot(offset[:, 0], offset[:, 1])
+        rho = self.coordinator.tracking_errors(measured.position)
         reference = self.coordinator.reference(rho, extra)
         command = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
 

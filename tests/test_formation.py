@@ -47,7 +47,7 @@ def test_gradient_matches_central_differences(name, formation):
 
 @pytest.mark.parametrize("name,formation", list(formations()), ids=[n for n, _ in formations()])
 def test_curvature_bounds_the_hessian(name, formation):
-    """The per-robot Gershgorin bound must exceed every Hessian eigenvalue (used to size steps)."""
+    """The per-robot curvature bound must exceed every Hessian eigenvalue (used to size steps)."""
     rng = np.random.default_rng(1)
     m = formation.num_robots
     for _ in range(10):
