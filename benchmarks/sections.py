@@ -65,12 +65,9 @@ def _state(world) -> bytes:
     return np.array(parts).tobytes()
 
 
-def loop_overhead(quick: bool):
-    """Full control loop (sense → coordinate → track → actuate → physics → log) against bare
-    stepSimulation of an identical carry_triangle world replaying the same wheel speeds."""
-    scenario = load_scenario("carry_triangle")
-    trials = 5 if quick else 9
-    chunk, chunks = 24, (6 if quick else 20)            # 0.5 s of simulated time per chunk
+def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
+    """Median (loop time / bare time) and the loop's real-time factor over ``trials`` pairs of
+    fresh worlds, advanced chunk by chunk in alternating order."""
     steps = chunk * chunks
     # the wheel speeds the loop sends, recorded once (the loop is deterministic)
     setup = build.prepare(scenario)
@@ -114,9 +111,20 @@ def loop_overhead(quick: bool):
         bare_world.close()
         ratios.append(loop_s / bare_s)
         rtfs.append(steps / scenario.rates.control_hz / loop_s)
-    yield row("loop overhead: full loop / bare stepSimulation (carry_triangle)", np.median(ratios), "ratio", "≤ 1.05",
-              f"median of {trials}, range {min(ratios):.3f}–{max(ratios):.3f}")
-    yield row("  real-time factor of the full loop (same runs)", np.median(rtfs), "× real time")
+    return np.array(ratios), np.array(rtfs)
+
+
+def loop_overhead(quick: bool):
+    """Full control loop (sense → coordinate → track → actuate → physics → log) against bare
+    stepSimulation of an identical world replaying the same wheel speeds."""
+    trials = 5 if quick else 9
+    cases = [("carry_triangle", load_scenario("carry_triangle"), 6 if quick else 20),
+             ("30-robot grid", scenario_from_dict(_grid_scenario(30, "pybullet", 48)), 2 if quick else 6)]
+    for label, scenario, chunks in cases:
+        ratios, rtfs = _overhead(scenario, trials, chunks)
+        yield row(f"loop overhead: full loop / bare stepSimulation ({label})", np.median(ratios), "ratio", "≤ 1.05",
+                  f"median of {trials}, range {ratios.min():.3f}–{ratios.max():.3f}; "
+                  f"loop at {np.median(rtfs):.1f}× real time")
 
 
 # -- real-time factors -------------------------------------------------------------------------

@@ -222,6 +222,8 @@ class BulletWorld:
 
         for body in self._dynamic_bodies():
             client.changeDynamics(body, -1, **BODY_DYNAMICS)
+        self._step = client.stepSimulation            # bound once: see Fleet
+        self._get_pose = client.getBasePositionAndOrientation
         self._settle(settle_s)
         self.step_count = 0
 
@@ -282,7 +284,7 @@ class BulletWorld:
         self.fleet.actuate(v, omega)
 
     def advance(self) -> None:
-        step = self.client.stepSimulation
+        step = self._step
         for _ in range(self.steps_per_control):
             step()
         self.step_count += self.steps_per_control
@@ -290,7 +292,7 @@ class BulletWorld:
     def payload_pose(self) -> np.ndarray | None:
         if self.payload_id is None:
             return None
-        position, quaternion = self.client.getBasePositionAndOrientation(self.payload_id)
+        position, quaternion = self._get_pose(self.payload_id)
         return np.array(position + quaternion)
 
     def close(self) -> None:

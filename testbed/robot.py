@@ -192,6 +192,11 @@ class Fleet:
         self._deck_joint = joints[DECK_JOINT]
         self._wheel_forces = [self.motor_torque_n_m] * 2
         self.wheel_speeds_rad_s = np.zeros((len(self.body_ids), 2))
+        # BulletClient builds a new bound function on every attribute access (~3 µs); bind once
+        self._get_pose = client.getBasePositionAndOrientation
+        self._get_velocity = client.getBaseVelocity
+        self._set_motors = client.setJointMotorControlArray
+        self._velocity_control = client.VELOCITY_CONTROL
         for body in self.body_ids:
             # The turntable is passive: a velocity motor towards zero with a small torque
             # limit stands in for its bearing friction.
@@ -212,17 +217,17 @@ class Fleet:
 
     def sense(self) -> RobotStates:
         """Pose and planar velocity of every robot's base, read in one pass."""
-        client = self._client
-        m = len(self.body_ids)
-        position = np.empty((m, 3))
-        quaternion = np.empty((m, 4))
-        linear = np.empty((m, 3))
-        angular = np.empty((m, 3))
-        for i, body in enumerate(self.body_ids):
-            position[i], quaternion[i] = client.getBasePositionAndOrientation(body)
-            linear[i], angular[i] = client.getBaseVelocity(body)
-        pose = np.column_stack([position[:, :2], yaw_from_quaternion(quaternion)])
-        return RobotStates(pose=pose, velocity=linear[:, :2], omega=angular[:, 2])
+        get_pose, get_velocity = self._get_pose, self._get_velocity
+        rows = []
+        for body in self.body_ids:
+            (x, y, _), quaternion = get_pose(body)
+            (vx, vy, _), (_, _, wz) = get_velocity(body)
+            rows.append((x, y, *quaternion, vx, vy, wz))
+        a = np.array(rows)
+        pose = np.empty((len(rows), 3))
+        pose[:, :2] = a[:, :2]
+        pose[:, 2] = yaw_from_quaternion(a[:, 2:6])
+        return RobotStates(pose=pose, velocity=a[:, 6:8], omega=a[:, 8])
 
     def actuate(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Command wheel velocities for (v, ω); returns the (left, right) wheel speeds sent."""
@@ -239,13 +244,7 @@ class Fleet:
 
     def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
         """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
-        client = self._client
         self.wheel_speeds_rad_s = np.column_stack([left_rad_s, right_rad_s])
+        motors, joints, mode, forces = self._set_motors, self._wheel_joints, self._velocity_control, self._wheel_forces
         for body, wl, wr in zip(self.body_ids, left_rad_s.tolist(), right_rad_s.tolist()):
-            client.setJointMotorControlArray(
-                body,
-                self._wheel_joints,
-                client.VELOCITY_CONTROL,
-                targetVelocities=[wl, wr],
-                forces=self._wheel_forces,
-            )
+            motors(body, joints, mode, targetVelocities=[wl, wr], forces=forces)
