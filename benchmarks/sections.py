@@ -203,6 +203,45 @@ def kinematic_scaling(quick: bool):
                   "≥ 10 at m = 10,000", f"{rtf_log:.1f}× with the logger")
 
 
+# -- controllers -----------------------------------------------------------------------------
+
+
+def controller_cost(quick: bool):
+    """One coordinator + tracker step (reference, tracker, advance) against m, complete graph
+    against the triangulated grid's neighbour graph: O(m²) per substep against O(|E|)."""
+    from benchmarks.bench_controllers import _StepCase
+
+    steps = 15 if quick else 41
+    cases = [("complete", 2, 5), ("complete", 10, 10)] + ([] if quick else [("complete", 25, 40)])
+    cases += [("grid", 2, 5), ("grid", 10, 10), ("grid", 25, 40), ("grid", 100, 100)]
+    for graph, rows, cols in cases:
+        case = _StepCase(graph, rows, cols)
+        case.run(3)  # warm up
+        result = case.run(steps)
+        m = rows * cols
+        target = {("complete", 100): "≤ 0.5 ms", ("grid", 10000): "≤ 20 ms"}.get((graph, m))
+        yield row(f"coordinator + tracker step, {graph:8s} graph, m = {m:5d}", result["step"] * 1e3, "ms", target,
+                  f"|E| = {result['edges']}, {result['substeps']:.0f} substeps")
+
+
+# -- recorder --------------------------------------------------------------------------------
+
+
+def recorder(quick: bool):
+    """Frames per second of the whole recorder (render, overlays, ordering, encoding) at 640×480."""
+    from benchmarks.bench_recorder import recorder_fps
+
+    seconds = 3.0 if quick else 8.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [("tiny", 2), ("egl", 2)] if quick else [("tiny", 1), ("tiny", 2), ("egl", 1), ("egl", 2)]
+        for renderer, workers in cases:
+            directory = Path(tmp) / f"{renderer}{workers}"
+            directory.mkdir()
+            overall, steady, startup, kind = recorder_fps(renderer, workers, seconds, directory)
+            yield row(f"recorder frames/s at 640×480, {kind}, {workers} worker{'s' if workers > 1 else ''}", steady,
+                      "frames/s", "≥ 15", f"{overall:.1f} overall with {startup:.1f} s start-up")
+
+
 # -- memory ------------------------------------------------------------------------------------
 
 _PEAK_RSS = """
@@ -217,14 +256,17 @@ print(json.dumps({"self_mb": self_kb / 1024, "child_mb": child_kb / 1024, "sim_t
 
 
 def memory(quick: bool):
-    duration = 20.0 if quick else 60.0
+    duration = 6.0 if quick else 60.0
     with tempfile.TemporaryDirectory() as tmp:
         code = _PEAK_RSS.replace("DURATION", str(duration))
         out = subprocess.run([sys.executable, "-c", code, str(Path(tmp) / "run")], capture_output=True, text=True,
                              check=True, timeout=1200)
         figures = json.loads(out.stdout.strip().splitlines()[-1])
-    yield row(f"peak RSS, {duration:.0f} s carry_triangle with video: main process", figures["self_mb"], "MB",
-              "≤ 500 (all processes)", f"largest render worker {figures['child_mb']:.0f} MB")
+    workers = load_scenario("carry_triangle").recorder.workers
+    total = figures["self_mb"] + workers * figures["child_mb"]
+    yield row(f"peak RSS, {duration:.0f} s carry_triangle with video, all processes", total, "MB", "≤ 500",
+              f"main {figures['self_mb']:.0f} MB + {workers} render workers × ≤ {figures['child_mb']:.0f} MB "
+              f"(bound: each at its own peak)")
     # log memory per step at three run lengths: linear growth means a constant figure
     per_step = []
     for seconds in (10.0, 20.0, 40.0):
@@ -245,5 +287,7 @@ SECTIONS = {
     "real_time_factor": real_time_factor,
     "pybullet_scaling": pybullet_scaling,
     "kinematic_scaling": kinematic_scaling,
+    "controller_cost": controller_cost,
+    "recorder": recorder,
     "memory": memory,
 }

@@ -170,7 +170,9 @@ class Recorder:
     height: int = spec(480, doc="frame height", unit="px", check="integer≥1")
     fps: float = spec(30.0, doc="video frame rate", unit="1/s", check="positive")
     format: str = spec("mp4", doc="mp4 (mp4v) | webm (VP9, plays in browsers)", choices=("mp4", "webm"))
-    renderer: str = spec("auto", doc="auto (EGL where it loads, else tiny) | tiny | egl", choices=("auto", "tiny", "egl"))
+    renderer: str = spec("tiny", doc="tiny (TinyRenderer, ~150 MB a process) | egl (faster at large sizes; Mesa "
+                         "llvmpipe costs ~450 MB a process) | auto (egl where it loads, else tiny)",
+                         choices=("auto", "tiny", "egl"))
     speed: float = spec(1.0, doc="fast-forward factor: video seconds = simulated seconds / speed", check="positive")
     overlays: bool = spec(True, doc="draw path, leader, references, edges, d_OA circles and a status line")
     workers: int = spec(2, doc="render worker processes (0: render in the main process)", check="nonnegative")
