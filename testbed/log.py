@@ -1,6 +1,8 @@
-"""The run log: one row per control step, in preallocated arrays that grow by doubling.
+"""The run log: one row per control step, in preallocated blocks of rows (about 8 MB each).
 
-Memory grows linearly with the run's length and no per-step Python objects are kept. A step
+Memory grows linearly with the run's length, no per-step Python objects are kept and nothing
+is copied while the run goes on (a full block is kept and a new one started); the blocks are
+joined when the log is read. A step
 only copies what the loop computed; the derived columns (shape error, separation, clearance)
 are computed afterwards for all rows at once, in blocks, so logging costs the loop almost
 nothing. With a
@@ -34,8 +36,11 @@ class Logger:
         self.setup = setup
         self.path = Path(path) if path is not None else None
         self.checkpoint_s = float(checkpoint_s)
-        self._rows = 0
-        self._data: dict[str, np.ndarray] = {}
+        self._rows = 0          # rows written in all
+        self._filled = 0        # rows written in the current block
+        self._blocks: list[dict[str, np.ndarray]] = []
+        self._spec: dict[str, tuple] = {}
+        self._block_rows = 1
         self._last_save = time.monotonic()
         self._world = None
 
@@ -55,17 +60,22 @@ class Logger:
         if has_payload and mode == "push":
             spec["payload_contact"] = (m,)
             spec["course_error"] = ()
-        capacity = 256
-        self._data = {
-            key: np.zeros((capacity, *shape), dtype=bool if key == "payload_contact" else float)
-            for key, shape in spec.items()
-        }
+        self._spec = spec
+        row_bytes = 8 * sum(int(np.prod(shape)) for shape in spec.values())
+        self._block_rows = int(np.clip(8_000_000 // row_bytes, 16, 4096))
+        self._blocks = []
+        self._filled = self._block_rows    # the first step opens a block
+
+    def _new_block(self) -> None:
+        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key == "payload_contact" else float)
+                             for key, shape in self._spec.items()})
+        self._filled = 0
 
     def on_step(self, step: Step) -> None:
-        if self._rows == len(self._data["t"]):
-            self._data = {k: np.concatenate([v, np.zeros_like(v)]) for k, v in self._data.items()}
-        n = self._rows
-        d = self._data
+        if self._filled == self._block_rows:
+            self._new_block()
+        n = self._filled
+        d = self._blocks[-1]
         d["t"][n] = step.t
         d["s0"][n] = step.reference.s0
         d["leader"][n] = step.reference.leader
@@ -80,6 +90,7 @@ class Logger:
         if "payload_contact" in d:
             d["payload_contact"][n] = self._world.payload_contacts()
             d["course_error"][n] = step.extra_error
+        self._filled += 1
         self._rows += 1
         if self.path is not None and time.monotonic() - self._last_save >= self.checkpoint_s:
             self.save()
@@ -92,7 +103,13 @@ class Logger:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log so far, trimmed to the rows written (copies), with the derived columns."""
-        log = {key: value[: self._rows].copy() for key, value in self._data.items()}
+        if not self._spec:
+            return {}
+        parts = [block for block in self._blocks[:-1]] + ([{k: v[: self._filled] for k, v in self._blocks[-1].items()}]
+                                                          if self._blocks else [])
+        log = {key: (np.concatenate([part[key] for part in parts]) if parts
+                     else np.empty((0, *shape), dtype=bool if key == "payload_contact" else float))
+               for key, shape in self._spec.items()}
         if "pose" in log:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))
         return log

@@ -1,0 +1,42 @@
+"""The run log: every step's values land in their row, across block boundaries, atomically saved."""
+
+import numpy as np
+
+from testbed import build
+from testbed.log import Logger, load_log
+from testbed.loop import Simulation
+from testbed.scenario import load_scenario
+
+
+def test_rows_across_block_boundaries_hold_each_steps_values(tmp_path):
+    setup = build.prepare(load_scenario("paper_fig2"))
+    sim = Simulation(build.make_world(setup), setup.coordinator, setup.tracker, np.random.default_rng(0))
+    logger = Logger(setup, tmp_path / "log.npz")
+    logger.on_start(sim)
+    logger._block_rows = logger._filled = 7      # small blocks: 50 steps span 8 of them
+    steps = []
+    for _ in range(50):
+        step = sim.step()
+        logger.on_step(step)
+        steps.append(step)
+    logger.save()
+    for log in (logger.arrays(), load_log(tmp_path / "log.npz")):
+        assert len(log["t"]) == 50
+        assert np.array_equal(log["t"], [s.t for s in steps])
+        assert np.array_equal(log["pose"], np.array([s.truth.pose for s in steps]))
+        assert np.array_equal(log["rho"], np.array([s.command.rho for s in steps]))
+        assert np.array_equal(log["reference"], np.array([s.reference.position for s in steps]))
+        # derived columns are computed from the logged poses
+        expected = [setup.formation.shape_error(s.truth.position) for s in steps]
+        assert np.allclose(log["shape_error"], expected, rtol=0, atol=1e-12)
+        assert np.allclose(log["clearance"], [setup.tracker.clearance(s.truth.position).min(axis=1) for s in steps])
+    assert not (tmp_path / "log.npz.tmp").exists()
+
+
+def test_an_empty_log_has_every_column_with_zero_rows():
+    setup = build.prepare(load_scenario("paper_fig2"))
+    sim = Simulation(build.make_world(setup), setup.coordinator, setup.tracker, np.random.default_rng(0))
+    logger = Logger(setup)
+    logger.on_start(sim)
+    log = logger.arrays()
+    assert log["pose"].shape == (0, 3, 3) and log["t"].shape == (0,) and log["shape_error"].shape == (0,)
