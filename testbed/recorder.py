@@ -63,6 +63,7 @@ Files, in ``directory``:
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 import multiprocessing
 import os
@@ -398,6 +399,7 @@ def _worker_main(scene, options, tasks, results, threads):
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))  # llvmpipe: one frame per core
     parent = multiprocessing.parent_process()
+    _frames_from_mmap()
     try:
         renderer = FrameRenderer(scene, options.renderer, options.overlays, options.speed)
         results.put(("ready", os.getpid(), renderer.kind, renderer.note))
@@ -516,6 +518,20 @@ def _options(setup, options):
     return setup.scenario.recorder if options is None else options
 
 
+def _frames_from_mmap(threshold_bytes: int = 256 * 1024) -> None:
+    """Pin glibc's mmap threshold so every frame buffer (~1 MB) is mapped and unmapped.
+
+    glibc otherwise raises the threshold after the first large free, frames then come from the
+    heap, and a heap fragmented by a stream of them is never given back: the main process's peak
+    memory varied from 160 to 590 MB between identical 60 s runs. Linux/glibc only; elsewhere a
+    no-op."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, threshold_bytes)   # M_MMAP_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 class VideoRecorder(_Sampler):
     """Writes ``video.<format>`` of a run (and, unless ``stills=False``, the snapshots and the
     formation composite, through a ``StillsRecorder``).
@@ -563,6 +579,7 @@ class VideoRecorder(_Sampler):
     # Observer hooks
 
     def on_start(self, sim) -> None:
+        _frames_from_mmap()
         self._writer = VideoWriter(self.path, self.options.fps, (self.options.width, self.options.height))
         if self.workers > 0:
             self._pool = _ProcessPool(self.scene, self.options, self.workers)
