@@ -87,14 +87,6 @@ class Sensing:
         return RobotStates(pose, truth.velocity, truth.omega)
 
 
-class Interrupted(Exception):
-    """Raised inside the loop by SIGINT / SIGTERM so that observers can finish their files."""
-
-    def __init__(self, signal_number: int):
-        super().__init__(signal.Signals(signal_number).name)
-        self.signal_number = signal_number
-
-
 @dataclass
 class Simulation:
     """A world driven by the paper's coordinator and trackers.
@@ -148,24 +140,27 @@ class Simulation:
     def run(self, duration: float, observers: Sequence[Observer] = (), *, handle_signals: bool = True) -> Outcome:
         """Step until completed, failed, ``duration`` s of simulated time, or a signal.
 
-        SIGINT and SIGTERM are turned into an orderly stop (observers still get ``on_end``,
-        so the video and log are finalized); the caller decides the exit code.
+        SIGINT and SIGTERM are turned into an orderly stop: the handler only notes the signal,
+        and the loop stops after the control step in progress (so no observer is cut off
+        half-way through, say, reading a frame from a render worker), then calls ``on_end``
+        so the video and log are finalized; the caller decides the exit code.
         """
         max_steps = int(round(duration / self.dt))
         previous = {}
+        caught: list[int] = []
         if handle_signals:
-            def _raise(signum, frame):
-                raise Interrupted(signum)
+            def _note(signum, frame):
+                caught.append(signum)
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:
-                    previous[sig] = signal.signal(sig, _raise)
+                    previous[sig] = signal.signal(sig, _note)
                 except ValueError:  # not the main thread: leave signals alone
                     break
         outcome = None
         try:
             for obs in observers:
                 obs.on_start(self)
-            while self.steps < max_steps:
+            while self.steps < max_steps and not caught:
                 step = self.step()
                 for obs in observers:
                     obs.on_step(step)
@@ -177,15 +172,12 @@ class Simulation:
                     outcome = Outcome("completed", self.t, self.steps)
                     break
             else:
-                outcome = Outcome("duration", self.t, self.steps)
-        except Interrupted as exc:
-            outcome = Outcome("interrupted", self.t, self.steps, exc.signal_number)
+                outcome = (Outcome("interrupted", self.t, self.steps, caught[0]) if caught
+                           else Outcome("duration", self.t, self.steps))
         finally:
             if outcome is None:  # an exception is on its way out: still close the files
                 outcome = Outcome("error", self.t, self.steps)
-            # a second Ctrl-C while the observers finish their files must not cut them short
-            for sig in previous:
-                signal.signal(sig, signal.SIG_IGN)
+            # further signals while the observers finish their files are noted, not acted on
             try:
                 for obs in observers:
                     obs.on_end(self, outcome)
