@@ -69,6 +69,7 @@ import multiprocessing
 import os
 import queue
 import signal
+import sys
 import time
 import traceback
 import warnings
@@ -395,6 +396,7 @@ class _InlinePool:
 def _worker_main(scene, options, tasks, results, threads):
     """A render process: build the world once, then render (index, sample, camera) tasks."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker inherits the loop's handler
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))  # llvmpipe: one frame per core
@@ -422,11 +424,17 @@ def _worker_main(scene, options, tasks, results, threads):
         results.put(("error", os.getpid(), traceback.format_exc()))
 
 
+# How render workers start. "fork" needs nothing from the user's script; "spawn" (the only choice
+# off Linux) re-imports the script's main module in every worker, so scripts that record video
+# then need the ``if __name__ == "__main__":`` guard.
+START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
+
+
 class _ProcessPool:
-    """``workers`` spawn processes fed by one task queue; results come back in any order."""
+    """``workers`` processes fed by one task queue; results come back in any order."""
 
     def __init__(self, scene, options, workers: int):
-        context = multiprocessing.get_context("spawn")
+        context = multiprocessing.get_context(START_METHOD)
         self.tasks = context.Queue()
         self.results = context.Queue()
         threads = max(1, (os.cpu_count() or 1) // workers) if "LP_NUM_THREADS" not in os.environ else 0
@@ -580,12 +588,13 @@ class VideoRecorder(_Sampler):
 
     def on_start(self, sim) -> None:
         _frames_from_mmap()
-        self._writer = VideoWriter(self.path, self.options.fps, (self.options.width, self.options.height))
+        # workers first: with the fork start method they must not inherit the encoder's threads
         if self.workers > 0:
             self._pool = _ProcessPool(self.scene, self.options, self.workers)
             self._pool.wait_ready(self.ready_timeout_s)
         else:
             self._pool = _InlinePool(self.scene, self.options)
+        self._writer = VideoWriter(self.path, self.options.fps, (self.options.width, self.options.height))
         self.renderer_kind, self.renderer_note = self._pool.kind, self._pool.note
         if self.stills is not None:
             self.stills.on_start(sim)

@@ -24,6 +24,7 @@ from typing import Any, Optional, Union
 import yaml
 
 BACKENDS = ("pybullet", "kinematic", "ideal")
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9._-]{1,100}")
 _SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 DEFAULT_SCENARIO = "carry_triangle"
 
@@ -190,9 +191,9 @@ class Completion:
 
 @dataclass(frozen=True)
 class Scenario:
-    name: str = spec("scenario", doc="name, used for the results directory")
+    name: str = spec("scenario", doc="name, used for the results directory (letters, digits, . _ -)")
     description: str = spec("", doc="one line shown by `list`")
-    seed: int = spec(0, doc="seed of the run's one random generator")
+    seed: int = spec(0, doc="seed of the run's one random generator (sensor noise draws from it)", check="nonnegative")
     backend: str = spec("pybullet", doc="pybullet | kinematic | ideal", choices=BACKENDS)
     duration: float = spec(60.0, doc="simulated time at most; the run ends earlier once completed", unit="s",
                            check="positive")
@@ -518,6 +519,9 @@ def validate(scenario: Scenario) -> None:
     """Checks that need more than one field. Raises ScenarioError naming the field."""
     from testbed import build  # the builders know the geometry; import here to avoid a cycle
 
+    if not _PLAIN_NAME.fullmatch(scenario.name) or scenario.name in (".", ".."):
+        raise ScenarioError("name", f"must be a plain name of letters, digits, '.', '_' or '-' (it names the results "
+                            f"directory), got {scenario.name!r}")
     rates = scenario.rates
     if rates.physics_hz % rates.control_hz:
         raise ScenarioError("rates.control_hz", f"must divide physics_hz ({rates.physics_hz}), got {rates.control_hz}")

@@ -206,7 +206,9 @@ def _check_grid(grid) -> dict[str, list]:
         if repeated:
             raise SweepError(f"grid {key}: repeated value {repeated[0]}")
         checked[key] = values
-    return checked
+    # one order whatever the order of the --grid flags: run ids, rows and columns follow the keys
+    # sorted, so the same sweep given in another order resumes instead of running again
+    return dict(sorted(checked.items()))
 
 
 # -- the plan: every run's id and scenario ---------------------------------------------------------

@@ -313,3 +313,19 @@ def test_egl_ground_has_no_false_shadow_edge():
             assert max(jumps) < 5, (target, elevation, azimuth, jumps)
     finally:
         renderer.close()
+
+
+def test_a_script_without_a_main_guard_records_video(tmp_path):
+    """Render workers must not re-run the user's script: a plain script (here fed on stdin, no
+    ``if __name__ == "__main__":``) still gets its video."""
+    out = tmp_path / "run"
+    code = textwrap.dedent(f"""
+        from testbed import load_scenario, run
+        result = run(scenario=load_scenario("paper_fig2", {{"duration": 2, "recorder.width": 160,
+                                                           "recorder.height": 120}}), out={str(out)!r})
+        print(result.metrics["video"]["frames"])
+    """)
+    proc = subprocess.run([sys.executable, "-"], input=code, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert int(proc.stdout.strip().splitlines()[-1]) == 60
+    assert probe_video(out / "video.mp4").frame_count == 60

@@ -41,7 +41,7 @@ def test_grid_sweep_rows_are_the_runs_own_scenarios_and_metrics(tmp_path):
     assert len({r["id"] for r in rows}) == 8
     assert {(r["tracker.gamma"], r["coordinator.c0"], r["seed"]) for r in rows} == {
         (g, c, s) for g in (1, 4) for c in (0.1, 0.2) for s in (0, 1)}
-    assert rows[0]["id"] == "gamma=1_c0=0.1_seed=0"
+    assert rows[0]["id"] == "c0=0.1_gamma=1_seed=0"   # grid keys in sorted order
     for row in rows:
         run_dir = out / "runs" / row["id"]
         # video and per-run plots are off by default in a sweep
@@ -241,7 +241,7 @@ def test_run_ids_are_safe_file_names_and_unique(tmp_path):
     runs = plan("paper_fig2", grid={"path.points.1": [[5, 0], [6, 0]], "recorder.camera": ["top", "fixed"],
                                     "obstacles.0.radius": [0.2], "payload.size": [[1, 1, 0.1]]}, seeds=[1]).runs
     ids = [r.id for r in runs]
-    assert ids[0] == "points.1=5,0_camera=top_radius=0.2_size=1,1,0.1_seed=1"
+    assert ids[0] == "radius=0.2_points.1=5,0_size=1,1,0.1_camera=top_seed=1"
     assert len(set(ids)) == len(ids) and all("/" not in i and " " not in i for i in ids)
     # a string that is no safe name gets a hash of its exact value: still unique, still stable
     odd = plan("paper_fig2", grid={"name": ["a/b", "a b"]}, seeds=[0]).runs
@@ -259,3 +259,13 @@ def test_execute_reports_a_failing_run_instead_of_raising(tmp_path):
     assert reply["status"] == "failed" and reply["error"].startswith("ResultsDirectoryError: ")
     collected = execute({"scenario": scenario, "collect": True})
     assert collected["status"] == "ok" and set(collected["files"]) == {"scenario.yaml", "log.npz", "metrics.json"}
+
+
+def test_the_same_grid_in_another_flag_order_resumes_instead_of_running_again(tmp_path):
+    out = tmp_path / "s"
+    first = sweep("paper_fig2", grid={"tracker.gamma": [1, 2], "coordinator.c0": [0.1, 0.2]}, out=out, workers=1,
+                  overrides=QUICK)
+    again = sweep("paper_fig2", grid={"coordinator.c0": [0.1, 0.2], "tracker.gamma": [1, 2]}, out=out, workers=1,
+                  overrides=QUICK)
+    assert again.skipped == 4 and len(again.rows) == 4
+    assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(r["id"] for r in first.rows)

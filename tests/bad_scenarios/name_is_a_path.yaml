@@ -1,0 +1,2 @@
+# field: name
+name: ../../escape

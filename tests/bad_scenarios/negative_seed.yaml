@@ -1,0 +1,2 @@
+# field: seed
+seed: -1
