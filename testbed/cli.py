@@ -7,6 +7,7 @@ stderr: ``error: FILE: field.path: what is wrong``), 130 / 143 interrupted by SI
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
@@ -199,6 +200,10 @@ def main(argv=None) -> int:
         return _fail(str(exc))
     except KeyboardInterrupt:  # outside the loop (which handles it itself): nothing half-written
         return 128 + signal.SIGINT
+    except BrokenPipeError:  # `formation-testbed list | head`: the reader left, nothing to report
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

@@ -96,7 +96,7 @@ class Progress:
 
         self._start = time.monotonic()
         self._bar = tqdm(total=round(self.duration, 3), unit="sim s", file=self.stream, leave=False,
-                         mininterval=self.min_interval_s, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s {postfix}")
+                         mininterval=self.min_interval_s, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s{postfix}")
 
     def on_step(self, step: Step) -> None:
         elapsed = time.monotonic() - self._start
@@ -131,7 +131,8 @@ def claim_directory(path: Path, *, unique: bool) -> Path:
             if not unique:
                 if candidate.is_dir() and not any(candidate.iterdir()):
                     return candidate
-                raise ResultsDirectoryError(f"{candidate} already exists and is not empty; results are never overwritten")
+                what = "is a file" if not candidate.is_dir() else "already exists and is not empty"
+                raise ResultsDirectoryError(f"{candidate} {what}; results are never overwritten")
             n += 1
             candidate = path.with_name(f"{path.name}-{n}")
 
@@ -189,6 +190,8 @@ def run(
         recorder = _recorder(setup, directory) if directory is not None and scenario.recorder.video else None
         if recorder is not None:
             chain.append(recorder)
+        elif directory is not None and scenario.recorder.snapshots:
+            chain.append(_stills(setup, directory))   # snapshots asked for without video
         if progress:
             chain.append(Progress(scenario.duration))
         chain.extend(observers)
@@ -221,6 +224,12 @@ def _recorder(setup: build.Setup, directory: Path) -> Observer:
     from testbed.recorder import VideoRecorder
 
     return VideoRecorder(setup, directory, setup.scenario.recorder)
+
+
+def _stills(setup: build.Setup, directory: Path) -> Observer:
+    from testbed.recorder import StillsRecorder
+
+    return StillsRecorder(setup, directory, setup.scenario.recorder, composite=False)
 
 
 def _plots(log, setup, directory) -> list[Path]:

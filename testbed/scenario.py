@@ -143,7 +143,8 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class Payload:
-    mode: str = spec("none", doc="carry (on the decks) | push (on the ground) | none", choices=("carry", "push", "none"))
+    mode: str = spec("none", doc="carry (on the decks) | push (on the ground) | none; simulated on the pybullet "
+                     "backend only", choices=("carry", "push", "none"))
     size: tuple = spec((1.4, 1.4, 0.05), doc="box extents along the path, across, up", unit="m", shape=(3,))
     mass: float = spec(2.0, doc="box mass", unit="kg", check="positive")
     friction: float = spec(0.8, doc="box lateral friction coefficient", check="nonnegative")
@@ -214,7 +215,7 @@ class Scenario:
         return _plain(dataclasses.asdict(self))
 
     def to_yaml(self) -> str:
-        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None, width=100)
+        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None, width=100, allow_unicode=True)
 
     def replace(self, **changes) -> "Scenario":
         return dataclasses.replace(self, **changes)
@@ -337,7 +338,8 @@ def apply_override(data: dict, key: str, value) -> None:
                 raise ScenarioError(here, f"is a list item: expected an index, got {part!r}")
             index = int(part)
             if not -len(node) <= index < len(node):
-                raise ScenarioError(here, f"index {index} is out of range: the list has {len(node)} items")
+                raise ScenarioError(here, f"index {index} is out of range: the list has {len(node)} items "
+                                    f"(to add items, set the whole list: --set {'.'.join(parts[:depth])}=[...])")
             if last:
                 node[index] = value
                 return
@@ -359,6 +361,8 @@ def apply_override(data: dict, key: str, value) -> None:
         child = node.get(part)
         if child is None:
             default = _default_of(cls, part) if cls is not None else None
+            if default is None and not dataclasses.is_dataclass(child_cls):
+                raise ScenarioError(here, f"is not set, so it has no items yet: give the whole list, --set {here}=[...]")
             child = _deep_copy(default) if isinstance(default, (dict, list, tuple)) else {}
         elif isinstance(child, tuple):
             child = list(child)

@@ -1,7 +1,7 @@
 name: paper_fig2
 description: "Fig. 2: an obstacle on the leader's path; the robots pass it on different sides"
 backend: kinematic
-duration: 60.0
+duration: 90.0
 robots: {count: 3, max_speed: 0.5, max_turn_rate: 2.0}
 formation: {shape: polygon, side: 1.0, pair_weight: 0.5, leader_weight: 1.0}
 coordinator: {c0: 0.2}
