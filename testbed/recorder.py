@@ -396,7 +396,6 @@ class _InlinePool:
 def _worker_main(scene, options, tasks, results, threads):
     """A render process: build the world once, then render (index, sample, camera) tasks."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker inherits the loop's handler
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))  # llvmpipe: one frame per core
@@ -424,17 +423,38 @@ def _worker_main(scene, options, tasks, results, threads):
         results.put(("error", os.getpid(), traceback.format_exc()))
 
 
-# How render workers start. "fork" needs nothing from the user's script; "spawn" (the only choice
-# off Linux) re-imports the script's main module in every worker, so scripts that record video
-# then need the ``if __name__ == "__main__":`` guard.
-START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
+@contextlib.contextmanager
+def _main_module_hidden():
+    """Start spawn workers without the user's main module.
+
+    A spawned process normally re-runs the parent's ``__main__`` (by path, or by name under
+    ``-m``) before its target, so an unguarded script would run again in every render worker
+    and a script fed on stdin could not start one. The workers need nothing from it — their
+    target and arguments all live in ``testbed`` — so while they start, the main module's file
+    and spec are hidden from multiprocessing's preparation step. (Forking instead would avoid
+    the re-run but hands the workers the parent's OpenGL/EGL state, which crashes llvmpipe.)
+    """
+    main = sys.modules.get("__main__")
+    saved = {}
+    if main is not None:
+        for name in ("__file__", "__spec__"):
+            if name in vars(main):
+                saved[name] = vars(main)[name]
+        main.__dict__.pop("__file__", None)
+        main.__spec__ = None
+    try:
+        yield
+    finally:
+        if main is not None:
+            main.__dict__.pop("__spec__", None)
+            main.__dict__.update(saved)
 
 
 class _ProcessPool:
     """``workers`` processes fed by one task queue; results come back in any order."""
 
     def __init__(self, scene, options, workers: int):
-        context = multiprocessing.get_context(START_METHOD)
+        context = multiprocessing.get_context("spawn")
         self.tasks = context.Queue()
         self.results = context.Queue()
         threads = max(1, (os.cpu_count() or 1) // workers) if "LP_NUM_THREADS" not in os.environ else 0
@@ -445,7 +465,7 @@ class _ProcessPool:
         # Ctrl-C during their start-up cannot kill them; their stdout is silenced (banners).
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            with native_output(None, fds=(1,)):
+            with native_output(None, fds=(1,)), _main_module_hidden():
                 for process in self.processes:
                     process.start()
         finally:
@@ -588,7 +608,6 @@ class VideoRecorder(_Sampler):
 
     def on_start(self, sim) -> None:
         _frames_from_mmap()
-        # workers first: with the fork start method they must not inherit the encoder's threads
         if self.workers > 0:
             self._pool = _ProcessPool(self.scene, self.options, self.workers)
             self._pool.wait_ready(self.ready_timeout_s)
