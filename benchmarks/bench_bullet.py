@@ -47,7 +47,7 @@ def grid(num_robots: int, spacing_m: float = 0.6) -> np.ndarray:
 def final_state(world: BulletWorld) -> bytes:
     client = world.client
     state = []
-    for body in world.robot_ids + [world.payload_id]:
+    for body in world.robot_ids + ([] if world.payload_id is None else [world.payload_id]):
         state += client.getBasePositionAndOrientation(body)[0] + client.getBaseVelocity(body)[0]
     return np.array(state).tobytes()
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.bench_bullet import final_state, run_bare
 from testbed import build
 from testbed.log import Logger
 from testbed.loop import Sensing, Simulation
@@ -43,28 +44,6 @@ def simulation(setup, world, *, logger=True):
 # -- loop overhead -----------------------------------------------------------------------------
 
 
-def _replay(world, wheel_speeds):
-    """Bare PyBullet: the recorded wheel speeds through raw motor calls, then stepSimulation."""
-    client = world.client
-    fleet = world.fleet
-    joints = fleet._wheel_joints
-    forces = [fleet.motor_torque_n_m] * 2
-    for speeds in wheel_speeds:
-        for body, (wl, wr) in zip(world.robot_ids, speeds.tolist()):
-            client.setJointMotorControlArray(body, joints, client.VELOCITY_CONTROL, targetVelocities=[wl, wr],
-                                             forces=forces)
-        for _ in range(world.steps_per_control):
-            client.stepSimulation()
-
-
-def _state(world) -> bytes:
-    c = world.client
-    parts = []
-    for body in world.robot_ids + ([world.payload_id] if world.payload_id is not None else []):
-        parts += c.getBasePositionAndOrientation(body)[0] + c.getBaseVelocity(body)[0]
-    return np.array(parts).tobytes()
-
-
 def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
     """Median (loop time / bare time) and the loop's real-time factor over ``trials`` pairs of
     fresh worlds, advanced chunk by chunk in alternating order."""
@@ -76,7 +55,8 @@ def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
     wheels = []
     for _ in range(steps):
         sim.step()
-        wheels.append(world.fleet.wheel_speeds_rad_s.copy())
+        speeds = world.fleet.wheel_speeds_rad_s
+        wheels.append((speeds[:, 0].copy(), speeds[:, 1].copy()))
     world.close()
 
     ratios, rtfs = [], []
@@ -94,7 +74,7 @@ def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
                         obs.on_step(step)
 
             def bare_part():
-                _replay(bare_world, wheels[k * chunk:(k + 1) * chunk])
+                run_bare(bare_world, wheels[k * chunk:(k + 1) * chunk])
 
             first, second = (loop_part, bare_part) if (k + trial) % 2 == 0 else (bare_part, loop_part)
             t0 = time.perf_counter()
@@ -105,7 +85,7 @@ def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
             a, b = (t1 - t0, t2 - t1) if first is loop_part else (t2 - t1, t1 - t0)
             loop_s += a
             bare_s += b
-        if _state(loop_world) != _state(bare_world):
+        if final_state(loop_world) != final_state(bare_world):
             raise RuntimeError("the bare replay diverged from the loop: they did not do the same work")
         loop_world.close()
         bare_world.close()

@@ -77,10 +77,6 @@ def _fail(message: str) -> int:
     return EXIT_BAD_INPUT
 
 
-def _load(source, overrides, **changes):
-    return load_scenario(source, overrides, **changes)
-
-
 def cmd_list(args) -> int:
     for name, path in sorted(scenario_library().items()):
         try:
@@ -92,7 +88,7 @@ def cmd_list(args) -> int:
 
 
 def cmd_show(args) -> int:
-    sys.stdout.write(_load(args.scenario, args.overrides).to_yaml())
+    sys.stdout.write(load_scenario(args.scenario, args.overrides).to_yaml())
     return 0
 
 
@@ -116,7 +112,7 @@ def cmd_run(args) -> int:
     overrides = list(args.overrides)
     if args.no_video:
         overrides.append("recorder.video=false")
-    scenario = _load(args.scenario, overrides, seed=args.seed, backend=args.backend)
+    scenario = load_scenario(args.scenario, overrides, seed=args.seed, backend=args.backend)
     if args.gui and scenario.backend != "pybullet":
         return _fail(f"--gui: the {scenario.backend} backend has no window; use --backend pybullet")
     out, unique = (args.out, False) if args.out is not None else (default_results_dir(scenario), True)
@@ -160,7 +156,7 @@ def cmd_sweep(args) -> int:
         if args.out is not None:
             out, unique = args.out, False
         else:
-            out, unique = default_sweep_dir(_load(args.scenario, args.overrides, backend=args.backend).name), True
+            out, unique = default_sweep_dir(load_scenario(args.scenario, args.overrides, backend=args.backend).name), True
         result = sweep(args.scenario, grid=grid, seeds=seeds, out=out, unique_dir=unique, workers=args.workers,
                        ray=args.ray, overrides=args.overrides, backend=args.backend, run_plots=args.run_plots,
                        plot=args.plot, progress=not args.quiet and sys.stdout.isatty())

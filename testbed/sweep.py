@@ -645,7 +645,7 @@ def sweep(
     if ray and importlib.util.find_spec("ray") is None:
         raise SweepError(RAY_MISSING)
     the_plan = plan(scenario, grid=grid, seeds=seeds, overrides=overrides, backend=backend)
-    grid, runs = the_plan.grid, the_plan.runs
+    grid = the_plan.grid
     metric_names = _metric_columns(the_plan.base)
     figures = [_parse_plot(text, grid, metric_names) for text in plot]
     if figures and out is None:
