@@ -141,16 +141,16 @@ class Coordinator:
         frame = self._frame_cache
         if frame is None or frame.s0 != self.s0:
             s0 = self.s0
-            tangent = self.path.derivative(s0)
+            point, tangent, heading, curvature = self.path.frame_at(s0)
             if self.frame == "translating":
                 rotation = _IDENTITY
             else:
-                theta = float(self.path.heading(s0))
-                c, s = math.cos(theta), math.sin(theta)
+                c, s = math.cos(heading), math.sin(heading)
                 rotation = np.array([[c, -s], [s, c]])
+            # ‖∂p0/∂s0‖ = 1 on an arc-length path, but the leader's rate divides by it as the
+            # paper writes it, so any path parameterization keeps ṡ0 right
             frame = self._frame_cache = _PathFrame(
-                s0, self.path.position(s0), tangent, math.hypot(tangent[0], tangent[1]),
-                float(self.path.curvature(s0)), rotation,
+                s0, point, tangent, math.hypot(tangent[0], tangent[1]), curvature, rotation,
             )
         return frame
 
@@ -171,8 +171,7 @@ class Coordinator:
         and guards against over/underflow that distances in metres never reach.
         """
         offset = np.asarray(positions, dtype=float) - self.positions()
-        dx, dy = offset[:, 0], offset[:, 1]
-        return np.sqrt(dx * dx + dy * dy)
+        return np.sqrt(np.einsum("ij,ij->i", offset, offset))
 
     def to_formation_frame(self, positions) -> np.ndarray:
         """x̃ = Rᵀ (x − p0(s0)): world positions expressed in the formation frame."""
@@ -227,11 +226,18 @@ class Coordinator:
 
     # -- integration ----------------------------------------------------------------------
 
-    def advance(self, rho, dt: float, extra_error: float = 0.0) -> None:
-        """Advance (s0, x̃_d) by dt with the rates of tracking errors ρ held over the step."""
+    def advance(self, rho, dt: float, extra_error: float = 0.0, *, reference: Reference | None = None) -> None:
+        """Advance (s0, x̃_d) by dt with the rates of tracking errors ρ held over the step.
+
+        ``reference``: what ``reference(rho, extra_error)`` returned at the current state; its
+        rates are then reused instead of computed a second time.
+        """
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        s_dot, s0_dot = self.rates(rho, extra_error)
+        if reference is not None and reference.s0 == self.s0:
+            s_dot, s0_dot = reference.s_dot, reference.s0_dot
+        else:
+            s_dot, s0_dot = self.rates(rho, extra_error)
         self.s0 = min(self.s0 + s0_dot * dt, self.path.length)
         self.offsets, self._eval, self.substeps_last = descend(self.formation, self.offsets, s_dot, dt, self._eval)
 

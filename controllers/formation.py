@@ -131,6 +131,8 @@ class FormationConstraint:
         self._has_leader = bool(np.any(self.leader_weight > 0))
         self._has_anchor = bool(np.any(self.anchor_weight > 0))
         self._dense = _dense_pair_terms(m, self._i, self._j, self._w4, self._delta)
+        self._small = None if self._dense is not None else _small_terms(
+            m, self._i, self._j, self._w4, self._delta, self._tau4, self.leader_sq_distance)
         # The curvature of F at target lengths, the constant part of every curvature bound.
         self.curvature_floor = _curvature_floor(
             m, self._i, self._j, 8.0 * self._w * self._delta,
@@ -179,6 +181,12 @@ class FormationConstraint:
         x = np.ascontiguousarray(x, dtype=float)
         if x.shape != (m, 2):
             raise ValueError(f"positions must have shape ({m}, 2), got {x.shape}")
+        if self._small is not None:
+            value, gradient, stretch = self._small_terms(x)
+            if self._has_anchor:
+                value += self._anchor_terms(x, gradient)
+            stretch += self.curvature_floor
+            return FormationEvaluation(value, gradient, stretch)
         value = 0.0
         if self._has_leader:
             px, py = x[:, 0], x[:, 1]
@@ -191,15 +199,38 @@ class FormationConstraint:
             gradient = np.zeros((m, 2))
             stretch = np.zeros(m)
         if self._has_anchor:
-            d = x - self.anchor
-            value += _dot(self.anchor_weight, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-            gradient += self._kappa2[:, None] * d
+            value += self._anchor_terms(x, gradient)
         if len(self._i):
             pair = self._dense_pairs if self._dense is not None else self._edge_pairs
             value += pair(x, gradient, stretch)
         stretch *= 3.0
         stretch += self.curvature_floor
         return FormationEvaluation(value, gradient, stretch)
+
+    def _anchor_terms(self, x, gradient) -> float:
+        """Anchor terms: adds their gradient in place, returns their part of F."""
+        d = x - self.anchor
+        gradient += self._kappa2[:, None] * d
+        return _dot(self.anchor_weight, d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+    def _small_terms(self, x):
+        """Pair and leader terms of a small formation as rows of one incidence matrix.
+
+        A leader term is a pair term with the leader at x̃ = 0: a row with +1 for robot i
+        alone. Then r = B x̃ holds every x̃_i − x̃_j and x̃_i, ∇F = Bᵀ (c ⊙ r) and the stretch
+        sum is one more product — a handful of numpy calls in all, where the edge path's
+        gathers and scatters take dozens (what a small formation's time goes on).
+        Returns (F, ∇F, 3 × the stretch bracket of ``evaluate``).
+        """
+        incidence, incidence_t, stretch_t, w4, delta = self._small
+        r = incidence @ x
+        res = np.einsum("ij,ij->i", r, r)
+        res -= delta
+        coef = w4 * res
+        value = 0.25 * _dot(coef, res)
+        gradient = incidence_t @ (coef[:, None] * r)
+        stretch = stretch_t @ np.maximum(coef, 0.0)
+        return value, gradient, stretch
 
     def _edge_pairs(self, x, gradient, stretch) -> float:
         """Pair terms over the edge list; adds ∇F and 2 Σ_{e∋i} (4 w_e res_e)⁺ in place, returns F."""
@@ -310,6 +341,37 @@ def _dense_pair_terms(m: int, i, j, w4, delta):
     w4_dense[i, j] = w4_dense[j, i] = w4
     delta_dense[i, j] = delta_dense[j, i] = delta
     return w4_dense, delta_dense
+
+
+# The incidence-matrix evaluation of small formations (``FormationConstraint._small_terms``)
+# does O(terms × m) work in a few numpy calls; the edge path does O(terms) in dozens. Measured
+# per evaluation: 10 µs against 20 µs at m = 3, equal at about 36 000 entries (a 10 × 10 grid).
+_SMALL_MAX_ENTRIES = 16384
+
+
+def _small_terms(m: int, i, j, w4, delta, tau4, leader_sq_distance):
+    """(B, Bᵀ, 3 Sᵀ, 4w, δ) over the rows [pair terms; leader terms] if they are few, else None.
+
+    B has +1 at i and −1 at j in a pair row, +1 at i in robot i's leader row; S, the stretch
+    weights of ``evaluate``'s curvature bound, has 2 at i and at j in a pair row and 1 at i
+    in a leader row.
+    """
+    leaders = np.flatnonzero(tau4 > 0)
+    rows = len(i) + len(leaders)
+    if not rows or rows * m > _SMALL_MAX_ENTRIES:
+        return None
+    pair_rows = np.arange(len(i))
+    leader_rows = len(i) + np.arange(len(leaders))
+    incidence = np.zeros((rows, m))
+    stretch = np.zeros((rows, m))
+    np.add.at(incidence, (pair_rows, i), 1.0)
+    np.add.at(incidence, (pair_rows, j), -1.0)
+    incidence[leader_rows, leaders] = 1.0
+    np.add.at(stretch, (pair_rows, i), 2.0)
+    np.add.at(stretch, (pair_rows, j), 2.0)
+    stretch[leader_rows, leaders] = 1.0
+    return (incidence, np.ascontiguousarray(incidence.T), np.ascontiguousarray(3.0 * stretch.T),
+            np.concatenate([w4, tau4[leaders]]), np.concatenate([delta, leader_sq_distance[leaders]]))
 
 
 def _curvature_floor(m: int, i, j, c, b, laplacian_bound) -> float:

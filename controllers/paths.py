@@ -85,15 +85,21 @@ class ReferencePath:
     def position(self, s) -> np.ndarray:
         """p0(s), shape s.shape + (2,)."""
         if isinstance(s, (float, int)):
-            (qx, qy, theta, kappa), local = self._locate_scalar(s)
-            half = 0.5 * kappa * local
-            y = math.pi * (half / math.pi)   # np.sinc's own steps, so the scalar path rounds alike
-            chord = local * (math.sin(y) / y if y else 1.0)
-            mid = theta + half
-            return np.array([qx + chord * math.cos(mid), qy + chord * math.sin(mid)])
+            return self.frame_at(s)[0]
         s, k, local = self._locate(s)
         point, _ = self._advance(self._q[k], self._theta[k], local, self._kappa[k])
         return point
+
+    def frame_at(self, s: float) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """(p0(s), ∂p0/∂s, heading, curvature) at one s, from one segment lookup."""
+        (qx, qy, theta, kappa), local = self._locate_scalar(s)
+        half = 0.5 * kappa * local
+        y = math.pi * (half / math.pi)   # np.sinc's own steps, so the scalar path rounds alike
+        chord = local * (math.sin(y) / y if y else 1.0)
+        mid = theta + half
+        heading = theta + kappa * local
+        return (np.array([qx + chord * math.cos(mid), qy + chord * math.sin(mid)]),
+                np.array([math.cos(heading), math.sin(heading)]), heading, kappa)
 
     def heading(self, s) -> np.ndarray:
         """Tangent direction atan2(∂p0y/∂s, ∂p0x/∂s), rad (continuous, not wrapped)."""

@@ -120,18 +120,19 @@ class Tracker:
         ref_velocity = np.asarray(ref_velocity, dtype=float)
         delta_dot = ref_velocity - np.asarray(velocity, dtype=float)
         dx, dy = delta[:, 0], delta[:, 1]
-        sq = dx * dx + dy * dy
+        sq = np.einsum("ij,ij->i", delta, delta)
         rho = np.sqrt(sq)        # not np.hypot: several times slower, and no ρ here under/overflows
         cross = dx * delta_dot[:, 1] - dy * delta_dot[:, 0]   # ρ² φ̇_d
         phi_d = np.arctan2(dy, dx)
 
-        # Outside the ε-ball φ̂_d = φ_d and φ̇_d = ρ²φ̇_d / ρ²; the robots inside are overwritten.
+        # Outside the ε-ball φ̂_d = φ_d and φ̇_d = ρ²φ̇_d / ρ² (there ρ² > ε², so the floor on
+        # the divisor changes nothing); the robots inside are overwritten.
         eps = self.epsilon
-        near = np.flatnonzero(rho <= eps)   # indices: the gathers below then cost O(few), not O(m)
         heading_ref = phi_d
-        with np.errstate(divide="ignore", invalid="ignore"):
-            phi_d_dot = cross / sq
-        if len(near):
+        phi_d_dot = cross / np.maximum(sq, eps * eps)
+        inside = rho <= eps
+        if inside.any():
+            near = np.flatnonzero(inside)   # indices: the gathers below cost O(few), not O(m)
             dot = dx[near] * delta_dot[near, 0] + dy[near] * delta_dot[near, 1]     # ρ ρ̇
             r = rho[near]
             u = r / eps
@@ -152,7 +153,7 @@ class Tracker:
             v = v * brake
             omega = omega + avoidance
         else:
-            avoidance = np.zeros_like(v)
+            avoidance = np.zeros(len(v))
         if self.max_speed < np.inf or self.max_turn_rate < np.inf:
             v, omega = saturate(v, omega, self.max_speed, self.max_turn_rate)
         return TrackingCommand(v, omega, rho, delta_phi, heading_ref, avoidance)
@@ -198,7 +199,10 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
     """Scale (v, ω) of each robot by one factor so |v| ≤ v_max and |ω| ≤ ω_max (keeps ω/v)."""
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
+    speed, turn = np.abs(v), np.abs(omega)
+    if speed.max(initial=0.0) <= max_speed and turn.max(initial=0.0) <= max_turn_rate:
+        return v.copy(), omega.copy()   # nothing to scale: the common case, no division to guard
     with np.errstate(divide="ignore"):
-        scale = np.minimum(max_speed / np.abs(v), max_turn_rate / np.abs(omega))
+        scale = np.minimum(max_speed / speed, max_turn_rate / turn)
     np.minimum(scale, 1.0, out=scale)
     return v * scale, omega * scale

@@ -128,7 +128,7 @@ class Simulation:
         reference = self.coordinator.reference(rho, extra)
         command = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
 
-        self.coordinator.advance(rho, self.dt, extra)
+        self.coordinator.advance(rho, self.dt, extra, reference=reference)
         self.world.actuate(command.v, command.omega, self.coordinator.positions())
         self.world.advance()
 

@@ -14,6 +14,7 @@ the same factor, which keeps the curvature ω / v of the commanded arc.
 from __future__ import annotations
 
 import importlib.resources
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -216,18 +217,20 @@ class Fleet:
         }
 
     def sense(self) -> RobotStates:
-        """Pose and planar velocity of every robot's base, read in one pass."""
-        get_pose, get_velocity = self._get_pose, self._get_velocity
+        """Pose and planar velocity of every robot's base, read in one pass.
+
+        The heading is taken from each quaternion (x, y, z, w) as ``yaw_from_quaternion``
+        does, in the loop that already visits every body: for a handful of robots numpy's
+        fixed cost per call would be most of this function's time.
+        """
+        get_pose, get_velocity, atan2 = self._get_pose, self._get_velocity, math.atan2
         rows = []
         for body in self.body_ids:
-            (x, y, _), quaternion = get_pose(body)
+            (x, y, _), (qx, qy, qz, qw) = get_pose(body)
             (vx, vy, _), (_, _, wz) = get_velocity(body)
-            rows.append((x, y, *quaternion, vx, vy, wz))
+            rows.append((x, y, atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)), vx, vy, wz))
         a = np.array(rows)
-        pose = np.empty((len(rows), 3))
-        pose[:, :2] = a[:, :2]
-        pose[:, 2] = yaw_from_quaternion(a[:, 2:6])
-        return RobotStates(pose=pose, velocity=a[:, 6:8], omega=a[:, 8])
+        return RobotStates(pose=a[:, :3], velocity=a[:, 3:5], omega=a[:, 5])
 
     def actuate(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Command wheel velocities for (v, ω); returns the (left, right) wheel speeds sent."""
@@ -236,15 +239,20 @@ class Fleet:
         omega = np.asarray(omega, dtype=float)
         if v.shape != (m,) or omega.shape != (m,):
             raise ValueError(f"v and omega must have shape ({m},), got {v.shape} and {omega.shape}")
-        if not (np.isfinite(v).all() and np.isfinite(omega).all()):
-            raise ValueError("v and omega must be finite")
         left, right = wheel_speeds(v, omega, self.geometry, self.max_wheel_speed_rad_s)
         self.set_wheel_speeds(left, right)
         return left, right
 
     def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
         """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
-        self.wheel_speeds_rad_s = np.column_stack([left_rad_s, right_rad_s])
+        speeds = np.empty((len(self.body_ids), 2))
+        speeds[:, 0] = left_rad_s
+        speeds[:, 1] = right_rad_s
+        # one finiteness check of all speeds: a NaN or an infinite command (or an inf/inf
+        # from the saturation of one) makes the sum non-finite
+        if not math.isfinite(speeds.sum()):
+            raise ValueError("v, omega and wheel speeds must be finite")
+        self.wheel_speeds_rad_s = speeds
         motors, joints, mode, forces = self._set_motors, self._wheel_joints, self._velocity_control, self._wheel_forces
-        for body, wl, wr in zip(self.body_ids, left_rad_s.tolist(), right_rad_s.tolist()):
-            motors(body, joints, mode, targetVelocities=[wl, wr], forces=forces)
+        for body, targets in zip(self.body_ids, speeds.tolist()):
+            motors(body, joints, mode, targetVelocities=targets, forces=forces)

@@ -107,6 +107,40 @@ def test_dense_pair_path_equals_the_edge_path(m):
         assert np.max(np.abs(s_dense - s_edge)) <= 1e-12 * max(np.max(s_edge), 1e-300)
 
 
+def small_formations():
+    rng = np.random.default_rng(5)
+    yield "triangle", C.regular_polygon(3, 1.0)
+    yield "grid 4x5", C.grid(4, 5, 1.0, normalize_weights=True)
+    yield "polygon chain (anchor)", C.polygon_chain([1.0, 1.2, 0.9], [0.6, 0.8, 0.7], [0.5, -0.1])
+    m = 6
+    edges = np.array([(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (0, 3), (1, 4), (1, 4)])   # (1, 4) twice
+    yield "random weights, repeated edge, some leaders off", C.rigid_body(
+        edges, rng.uniform(0.5, 2.0, len(edges)), rng.uniform(0.3, 1.5, m),
+        pair_weight=rng.uniform(0.0, 2.0, len(edges)), leader_weight=[0.0, 1.0, 0.0, 2.0, 0.5, 0.0], num_robots=m,
+    )
+
+
+@pytest.mark.parametrize("name,formation", list(small_formations()), ids=[n for n, _ in small_formations()])
+def test_small_incidence_path_equals_the_edge_path(name, formation):
+    """F, ∇F and the curvature bound of a small formation's incidence-matrix evaluation are the
+    edge path's, up to the order of the sums."""
+    assert formation._small is not None
+    rng = np.random.default_rng(11)
+    m = formation.num_robots
+    base = formation.offsets if formation.offsets is not None else rng.normal(size=(m, 2))
+    for sigma in (0.01, 0.3, 3.0):
+        x = base + rng.normal(0.0, sigma, (m, 2)) + [5.0, -2.0]
+        small = formation.evaluate(x)
+        terms, formation._small = formation._small, None
+        try:
+            edge = formation.evaluate(x)
+        finally:
+            formation._small = terms
+        assert small.value == pytest.approx(edge.value, rel=1e-12)
+        assert np.max(np.abs(small.gradient - edge.gradient)) <= 1e-12 * np.max(np.abs(edge.gradient))
+        assert np.max(np.abs(small.curvature - edge.curvature)) <= 1e-12 * np.max(edge.curvature)
+
+
 def test_f_never_increases_on_the_dense_path_under_perfect_tracking():
     formation = C.from_offsets(polygon_offsets(30, 0.5), normalize_weights=True)
     assert formation._dense is not None
