@@ -21,6 +21,8 @@ def wrap_angle(angle_rad):
     robot facing exactly away from its target turns the same way every time).
     """
     wrapped = np.array(angle_rad, dtype=float)
+    if wrapped.size and np.pi > wrapped.max() and wrapped.min() > -np.pi:   # the common case, cheaply
+        return wrapped
     outside = (wrapped > np.pi) | (wrapped <= -np.pi)
     if not outside.any():
         return wrapped

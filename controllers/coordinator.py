@@ -171,7 +171,8 @@ class Coordinator:
         and guards against over/underflow that distances in metres never reach.
         """
         offset = np.asarray(positions, dtype=float) - self.positions()
-        return np.sqrt(np.einsum("ij,ij->i", offset, offset))
+        dx, dy = offset[:, 0], offset[:, 1]
+        return np.sqrt(dx * dx + dy * dy)
 
     def to_formation_frame(self, positions) -> np.ndarray:
         """x̃ = Rᵀ (x − p0(s0)): world positions expressed in the formation frame."""
@@ -260,7 +261,7 @@ def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluatio
     substeps = 0
     scale = None
     while remaining > 0.0:
-        stiffness = float(np.max(s_dot * ev.curvature))
+        stiffness = float((s_dot * ev.curvature).max())
         h = remaining if stiffness * remaining <= 1.5 else 1.5 / stiffness
         if scale is not None:
             h = min(h, scale)

@@ -224,10 +224,10 @@ class FormationConstraint:
         """
         incidence, incidence_t, stretch_t, w4, delta = self._small
         r = incidence @ x
-        res = np.einsum("ij,ij->i", r, r)
-        res -= delta
+        rx, ry = r[:, 0], r[:, 1]
+        res = rx * rx + ry * ry - delta
         coef = w4 * res
-        value = 0.25 * _dot(coef, res)
+        value = 0.25 * float(coef @ res)   # few terms: BLAS does not split this across threads
         gradient = incidence_t @ (coef[:, None] * r)
         stretch = stretch_t @ np.maximum(coef, 0.0)
         return value, gradient, stretch

@@ -120,7 +120,7 @@ class Tracker:
         ref_velocity = np.asarray(ref_velocity, dtype=float)
         delta_dot = ref_velocity - np.asarray(velocity, dtype=float)
         dx, dy = delta[:, 0], delta[:, 1]
-        sq = np.einsum("ij,ij->i", delta, delta)
+        sq = dx * dx + dy * dy
         rho = np.sqrt(sq)        # not np.hypot: several times slower, and no ρ here under/overflows
         cross = dx * delta_dot[:, 1] - dy * delta_dot[:, 0]   # ρ² φ̇_d
         phi_d = np.arctan2(dy, dx)
@@ -130,9 +130,8 @@ class Tracker:
         eps = self.epsilon
         heading_ref = phi_d
         phi_d_dot = cross / np.maximum(sq, eps * eps)
-        inside = rho <= eps
-        if inside.any():
-            near = np.flatnonzero(inside)   # indices: the gathers below cost O(few), not O(m)
+        if len(rho) and rho.min() <= eps:
+            near = np.flatnonzero(rho <= eps)   # indices: the gathers below cost O(few), not O(m)
             dot = dx[near] * delta_dot[near, 0] + dy[near] * delta_dot[near, 1]     # ρ ρ̇
             r = rho[near]
             u = r / eps
@@ -200,7 +199,7 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     speed, turn = np.abs(v), np.abs(omega)
-    if speed.max(initial=0.0) <= max_speed and turn.max(initial=0.0) <= max_turn_rate:
+    if not len(v) or (speed.max() <= max_speed and turn.max() <= max_turn_rate):
         return v.copy(), omega.copy()   # nothing to scale: the common case, no division to guard
     with np.errstate(divide="ignore"):
         scale = np.minimum(max_speed / speed, max_turn_rate / turn)

@@ -150,13 +150,27 @@ def wheel_speeds(
     When either wheel would exceed ``max_wheel_speed_rad_s`` both are divided by the same
     factor, so the robot drives the commanded arc more slowly instead of a different arc.
     """
-    v = np.asarray(v, dtype=float)
-    omega = np.asarray(omega, dtype=float)
-    half_track = 0.5 * geometry.track_width_m
-    left = (v - omega * half_track) / geometry.wheel_radius_m
-    right = (v + omega * half_track) / geometry.wheel_radius_m
-    scale = np.maximum(1.0, np.maximum(np.abs(left), np.abs(right)) / max_wheel_speed_rad_s)
-    return left / scale, right / scale
+    speeds = _wheel_speeds(np.asarray(v, dtype=float), np.asarray(omega, dtype=float),
+                           _unicycle_to_wheels(geometry), max_wheel_speed_rad_s)
+    return speeds[:, 0], speeds[:, 1]
+
+
+def _unicycle_to_wheels(geometry: RobotGeometry) -> np.ndarray:
+    """M with [ω_left, ω_right] = [v, ω] M."""
+    r, half_track = geometry.wheel_radius_m, 0.5 * geometry.track_width_m
+    return np.array([[1.0 / r, 1.0 / r], [-half_track / r, half_track / r]])
+
+
+def _wheel_speeds(v, omega, to_wheels: np.ndarray, max_wheel_speed_rad_s: float) -> np.ndarray:
+    """(m, 2) saturated (left, right) wheel speeds: one matrix product for all robots."""
+    command = np.empty((len(v), 2))
+    command[:, 0] = v
+    command[:, 1] = omega
+    speeds = command @ to_wheels
+    peak = np.abs(speeds).max(axis=1, initial=0.0)
+    if not peak.max(initial=0.0) <= max_wheel_speed_rad_s:   # some wheel over its limit (or NaN)
+        speeds /= np.maximum(1.0, peak / max_wheel_speed_rad_s)[:, None]
+    return speeds
 
 
 def yaw_from_quaternion(quaternion_xyzw: np.ndarray) -> np.ndarray:
@@ -192,6 +206,7 @@ class Fleet:
         self._wheel_joints = [joints[LEFT_WHEEL_JOINT], joints[RIGHT_WHEEL_JOINT]]
         self._deck_joint = joints[DECK_JOINT]
         self._wheel_forces = [self.motor_torque_n_m] * 2
+        self._to_wheels = _unicycle_to_wheels(geometry)
         self.wheel_speeds_rad_s = np.zeros((len(self.body_ids), 2))
         # BulletClient builds a new bound function on every attribute access (~3 µs); bind once
         self._get_pose = client.getBasePositionAndOrientation
@@ -239,17 +254,20 @@ class Fleet:
         omega = np.asarray(omega, dtype=float)
         if v.shape != (m,) or omega.shape != (m,):
             raise ValueError(f"v and omega must have shape ({m},), got {v.shape} and {omega.shape}")
-        left, right = wheel_speeds(v, omega, self.geometry, self.max_wheel_speed_rad_s)
-        self.set_wheel_speeds(left, right)
-        return left, right
+        speeds = _wheel_speeds(v, omega, self._to_wheels, self.max_wheel_speed_rad_s)
+        self._send(speeds)
+        return speeds[:, 0], speeds[:, 1]
 
     def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
         """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
         speeds = np.empty((len(self.body_ids), 2))
         speeds[:, 0] = left_rad_s
         speeds[:, 1] = right_rad_s
-        # one finiteness check of all speeds: a NaN or an infinite command (or an inf/inf
-        # from the saturation of one) makes the sum non-finite
+        self._send(speeds)
+
+    def _send(self, speeds: np.ndarray) -> None:
+        """(m, 2) wheel speeds to the motors, after one finiteness check of them all."""
+        # a NaN or an infinite command (or an inf/inf from its saturation) makes the sum non-finite
         if not math.isfinite(speeds.sum()):
             raise ValueError("v, omega and wheel speeds must be finite")
         self.wheel_speeds_rad_s = speeds
