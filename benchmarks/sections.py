@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -45,8 +46,16 @@ def simulation(setup, world, *, logger=True):
 
 
 def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
-    """Median (loop time / bare time) and the loop's real-time factor over ``trials`` pairs of
-    fresh worlds, advanced chunk by chunk in alternating order."""
+    """Loop against bare replay: a dict of arrays, one entry per chunk of ``chunk`` control
+    steps, over ``trials`` triples of fresh worlds advanced chunk by chunk, the order rotated
+    every chunk so all three see the same machine load.
+
+    The three: the full loop (with the logger); bare ``stepSimulation`` replaying the wheel
+    speeds the loop sent, through raw motor calls; and the loop's reads and writes alone —
+    sense, payload pose and the same wheel speeds through the fleet, no coordinator, tracker
+    or logger — which is the floor any controller driven through the World interface pays.
+    Both replays must end bitwise where the loop ends, or they did not do the same work.
+    """
     steps = chunk * chunks
     # the wheel speeds the loop sends, recorded once (the loop is deterministic)
     setup = build.prepare(scenario)
@@ -59,52 +68,76 @@ def _overhead(scenario, trials: int, chunks: int, chunk: int = 24):
         wheels.append((speeds[:, 0].copy(), speeds[:, 1].copy()))
     world.close()
 
-    ratios, rtfs = [], []
+    def reads_and_writes(world, part):
+        for left, right in part:
+            world.sense()
+            world.payload_pose()
+            world.fleet.set_wheel_speeds(left, right)
+            world.advance()
+
+    chunk_seconds = []   # (loop, bare, reads and writes) per chunk
     for trial in range(trials):
         setup = build.prepare(scenario)
         loop_world = build.make_world(setup)
         sim, observers = simulation(setup, loop_world)
         bare_world = build.make_world(build.prepare(scenario))
-        loop_s = bare_s = 0.0
+        io_world = build.make_world(build.prepare(scenario))
         for k in range(chunks):
+            part = wheels[k * chunk:(k + 1) * chunk]
+
             def loop_part():
                 for _ in range(chunk):
                     step = sim.step()
                     for obs in observers:
                         obs.on_step(step)
 
-            def bare_part():
-                run_bare(bare_world, wheels[k * chunk:(k + 1) * chunk])
-
-            first, second = (loop_part, bare_part) if (k + trial) % 2 == 0 else (bare_part, loop_part)
-            t0 = time.perf_counter()
-            first()
-            t1 = time.perf_counter()
-            second()
-            t2 = time.perf_counter()
-            a, b = (t1 - t0, t2 - t1) if first is loop_part else (t2 - t1, t1 - t0)
-            loop_s += a
-            bare_s += b
-        if final_state(loop_world) != final_state(bare_world):
-            raise RuntimeError("the bare replay diverged from the loop: they did not do the same work")
-        loop_world.close()
-        bare_world.close()
-        ratios.append(loop_s / bare_s)
-        rtfs.append(steps / scenario.rates.control_hz / loop_s)
-    return np.array(ratios), np.array(rtfs)
+            runs = (loop_part, lambda: run_bare(bare_world, part), lambda: reads_and_writes(io_world, part))
+            seconds = np.zeros(3)
+            for which in np.roll(np.arange(3), k + trial):
+                t0 = time.perf_counter()
+                runs[which]()
+                seconds[which] = time.perf_counter() - t0
+            chunk_seconds.append(seconds)
+        for other in (bare_world, io_world):
+            if final_state(loop_world) != final_state(other):
+                raise RuntimeError("a replay diverged from the loop: they did not do the same work")
+        for w in (loop_world, bare_world, io_world):
+            w.close()
+    # Per chunk, the three ran within a few tens of milliseconds of each other: their ratios
+    # compare like with like, and the median over chunks drops those a neighbour's burst hit.
+    loop_s, bare_s, io_s = np.array(chunk_seconds).T
+    per_step_us = 1e6 / chunk
+    return {
+        "ratio": loop_s / bare_s,
+        "floor": io_s / bare_s,
+        "rtf": chunk / scenario.rates.control_hz / loop_s,
+        "bare_us": bare_s * per_step_us,
+        "io_us": (io_s - bare_s) * per_step_us,
+        "control_us": (loop_s - io_s) * per_step_us,
+    }
 
 
 def loop_overhead(quick: bool):
     """Full control loop (sense → coordinate → track → actuate → physics → log) against bare
-    stepSimulation of an identical world replaying the same wheel speeds."""
+    stepSimulation of an identical world replaying the same wheel speeds, with the loop's
+    time per control step split into Bullet, the World interface's reads and writes, and the
+    rest (coordinator, tracker, wheel speeds, log)."""
     trials = 5 if quick else 9
-    cases = [("carry_triangle", load_scenario("carry_triangle"), 6 if quick else 20),
-             ("30-robot grid", scenario_from_dict(_grid_scenario(30, "pybullet", 48)), 2 if quick else 6)]
+    carry = load_scenario("carry_triangle")
+    cases = [("carry_triangle", carry, 6 if quick else 20),
+             ("30-robot grid", scenario_from_dict(_grid_scenario(30, "pybullet", 48)), 2 if quick else 6),
+             ("carry_triangle at 24 Hz control", carry.replace(rates=dataclasses.replace(carry.rates, control_hz=24)),
+              3 if quick else 10)]
     for label, scenario, chunks in cases:
-        ratios, rtfs = _overhead(scenario, trials, chunks)
-        yield row(f"loop overhead: full loop / bare stepSimulation ({label})", np.median(ratios), "ratio", "≤ 1.05",
-                  f"median of {trials}, range {ratios.min():.3f}–{ratios.max():.3f}; "
-                  f"loop at {np.median(rtfs):.1f}× real time")
+        f = _overhead(scenario, trials, chunks)
+        median = {key: float(np.median(values)) for key, values in f.items()}
+        physics_steps = scenario.rates.physics_hz // scenario.rates.control_hz
+        yield row(f"loop overhead: full loop / bare stepSimulation ({label})", median["ratio"], "ratio", "≤ 1.05",
+                  f"median of {len(f['ratio'])} chunks in {trials} trials, quartiles "
+                  f"{np.percentile(f['ratio'], 25):.3f}–{np.percentile(f['ratio'], 75):.3f}; reads and writes alone "
+                  f"{median['floor']:.3f}; per control step: Bullet {median['bare_us']:.0f} µs ({physics_steps} steps), "
+                  f"reads/writes {median['io_us']:.0f} µs, coordinator + tracker + log {median['control_us']:.0f} µs; "
+                  f"loop at {median['rtf']:.1f}× real time")
 
 
 # -- real-time factors -------------------------------------------------------------------------
