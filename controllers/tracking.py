@@ -199,7 +199,7 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     speed, turn = np.abs(v), np.abs(omega)
-    if not len(v) or (speed.max() <= max_speed and turn.max() <= max_turn_rate):
+    if not v.size or (speed.max() <= max_speed and turn.max() <= max_turn_rate):
         return v.copy(), omega.copy()   # nothing to scale: the common case, no division to guard
     with np.errstate(divide="ignore"):
         scale = np.minimum(max_speed / speed, max_turn_rate / turn)
