@@ -167,6 +167,12 @@ def test_scalar_path_queries_equal_the_array_queries_bitwise():
                 assert np.shape(got) == np.shape(expected)
                 assert np.array_equal(got, expected)
         assert np.array_equal(path.position(2), path.position(np.asarray(2.0)))
+        # the coordinator's one-lookup frame is the four queries at once
+        for s in s_values[::7]:
+            point, tangent, heading, curvature = path.frame_at(float(s))
+            assert np.array_equal(point, path.position(s))
+            assert np.array_equal(tangent, path.derivative(s))
+            assert heading == path.heading(s) and curvature == path.curvature(s)
 
 
 def test_wrap_angle_keeps_angles_in_range_and_shifts_the_others_by_whole_turns():

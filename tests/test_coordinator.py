@@ -162,3 +162,24 @@ def test_path_frame_turns_the_formation_with_the_path_tangent():
         R = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
         assert np.allclose(coord.positions(), coord.leader() + formation.anchor @ R.T)
     assert theta == pytest.approx(0.5 * 0.05 * 100 / 2.0, abs=1e-9)   # s0 / R: the arc starts heading +x
+
+
+@pytest.mark.parametrize("frame", ["translating", "path"])
+def test_advance_with_the_steps_reference_is_advance_from_the_errors(frame):
+    """Reusing the rates of the reference the tracker was given changes nothing, bit for bit;
+    a reference from another state is not reused."""
+    formation = C.regular_polygon(4, 1.0)
+    path = C.polyline([[0, 0], [3, 0], [3, 3]], 1.0)
+    make = lambda: C.Coordinator(formation, path, frame=frame, c0=0.3, initial_offsets=formation.offsets * 1.2)
+    plain, reused = make(), make()
+    rng = np.random.default_rng(4)
+    stale = None
+    for k in range(60):
+        rho = rng.uniform(0.0, 0.3, 4)
+        extra = 0.1 * k % 0.3
+        plain.advance(rho, 1 / 48, extra)
+        reference = reused.reference(rho, extra)
+        reused.advance(rho, 1 / 48, extra, reference=stale if k % 10 == 9 else reference)
+        stale = reference
+        assert plain.s0 == reused.s0
+        assert np.array_equal(plain.offsets, reused.offsets)
