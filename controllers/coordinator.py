@@ -46,6 +46,8 @@ class Reference:
     leader: (2,) x0 = p0(s0), m.       leader_velocity: (2,) ẋ0, m/s.
     s0: leader path parameter, m.      s0_dot: ṡ0, m/s.
     s_dot: (m,) ṡ_i.                   formation_value: F(x̃_d).
+    rho: (m,) the tracking errors ρ_i the rates were computed from, m.
+    extra_error: what was added to ρ_a besides them, m.
     """
 
     position: np.ndarray
@@ -56,6 +58,8 @@ class Reference:
     s0_dot: float
     s_dot: np.ndarray
     formation_value: float
+    rho: np.ndarray
+    extra_error: float
 
 
 class Coordinator:
@@ -147,8 +151,7 @@ class Coordinator:
             else:
                 c, s = math.cos(heading), math.sin(heading)
                 rotation = np.array([[c, -s], [s, c]])
-            # ‖∂p0/∂s0‖ = 1 on an arc-length path, but the leader's rate divides by it as the
-            # paper writes it, so any path parameterization keeps ṡ0 right
+            # ‖∂p0/∂s0‖ is 1 on these arc-length paths; ṡ0 still divides by it, as the paper writes it
             frame = self._frame_cache = _PathFrame(
                 s0, point, tangent, math.hypot(tangent[0], tangent[1]), curvature, rotation,
             )
@@ -202,6 +205,7 @@ class Coordinator:
         ẋ_id = ∂p0/∂s0 ṡ0 + R x̃̇_id + Ṙ x̃_id, with Ṙ = θ̇0 R J (J the 90° rotation) in the path
         frame, θ̇0 = κ(s0) ṡ0 on an arc-length path, and Ṙ = 0 in the translating frame.
         """
+        rho = np.asarray(rho, dtype=float)
         s_dot, s0_dot = self.rates(rho, extra_error)
         frame = self._leader_frame()
         offsets_dot = self._eval.gradient * (-s_dot)[:, None]
@@ -223,6 +227,8 @@ class Coordinator:
             s0_dot=s0_dot,
             s_dot=s_dot,
             formation_value=self._eval.value,
+            rho=rho,
+            extra_error=float(extra_error),
         )
 
     # -- integration ----------------------------------------------------------------------
@@ -230,12 +236,14 @@ class Coordinator:
     def advance(self, rho, dt: float, extra_error: float = 0.0, *, reference: Reference | None = None) -> None:
         """Advance (s0, x̃_d) by dt with the rates of tracking errors ρ held over the step.
 
-        ``reference``: what ``reference(rho, extra_error)`` returned at the current state; its
-        rates are then reused instead of computed a second time.
+        ``reference``: what ``reference`` returned for this step. The rates depend only on ρ,
+        the extra error and s0, so when those three are the reference's, its rates are reused
+        instead of computed a second time; otherwise they are computed afresh.
         """
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        if reference is not None and reference.s0 == self.s0:
+        if (reference is not None and reference.s0 == self.s0 and reference.extra_error == extra_error
+                and (reference.rho is rho or np.array_equal(reference.rho, rho))):
             s_dot, s0_dot = reference.s_dot, reference.s0_dot
         else:
             s_dot, s0_dot = self.rates(rho, extra_error)

@@ -16,10 +16,12 @@ The three forms of the paper are special cases, built by the constructors below:
   (d_i, r_i are squared lengths in the paper; the constructor takes lengths and squares them).
 * ``absolute_position`` — §II: F = Σ_i ‖x̃_i − a_i‖² (fixes the orientation too).
 
-Everything is vectorized over robots and edges: one pass of numpy over arrays of edges, with
-``np.bincount`` scattering the edge contributions back onto robots; a graph joining at least a
-quarter of all pairs (the complete graph) is evaluated instead on dense m × m arrays, where a
-matrix product does the gathering and the scattering (see ``FormationConstraint.evaluate``).
+Everything is vectorized over robots and edges, in one of three ways that give the same sums
+(see ``FormationConstraint.evaluate``): a small formation's terms are the rows of one incidence
+matrix, so a few matrix products gather and scatter them; a large one runs one pass of numpy
+over arrays of edges, with ``np.bincount`` scattering the edge contributions back onto robots;
+a graph joining at least a quarter of all pairs (the complete graph) of a few dozen robots or
+more is evaluated on dense m × m arrays, where a matrix product does both.
 """
 
 from __future__ import annotations
@@ -219,7 +221,9 @@ class FormationConstraint:
         A leader term is a pair term with the leader at x̃ = 0: a row with +1 for robot i
         alone. Then r = B x̃ holds every x̃_i − x̃_j and x̃_i, ∇F = Bᵀ (c ⊙ r) and the stretch
         sum is one more product — a handful of numpy calls in all, where the edge path's
-        gathers and scatters take dozens (what a small formation's time goes on).
+        gathers and scatters take dozens (what a small formation's time goes on). A robot at
+        an infinite position makes every row NaN here (0 · inf), where the edge path keeps
+        the others finite; F is not finite either way.
         Returns (F, ∇F, 3 × the stretch bracket of ``evaluate``).
         """
         incidence, incidence_t, stretch_t, w4, delta = self._small

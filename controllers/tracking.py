@@ -130,7 +130,7 @@ class Tracker:
         eps = self.epsilon
         heading_ref = phi_d
         phi_d_dot = cross / np.maximum(sq, eps * eps)
-        if len(rho) and rho.min() <= eps:
+        if len(rho) and not rho.min() > eps:   # (a NaN ρ does not hide the others)
             near = np.flatnonzero(rho <= eps)   # indices: the gathers below cost O(few), not O(m)
             dot = dx[near] * delta_dot[near, 0] + dy[near] * delta_dot[near, 1]     # ρ ρ̇
             r = rho[near]
@@ -199,7 +199,7 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     speed, turn = np.abs(v), np.abs(omega)
-    if not v.size or (speed.max() <= max_speed and turn.max() <= max_turn_rate):
+    if v.shape == omega.shape and (not v.size or (speed.max() <= max_speed and turn.max() <= max_turn_rate)):
         return v.copy(), omega.copy()   # nothing to scale: the common case, no division to guard
     with np.errstate(divide="ignore"):
         scale = np.minimum(max_speed / speed, max_turn_rate / turn)

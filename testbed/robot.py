@@ -150,9 +150,9 @@ def wheel_speeds(
     When either wheel would exceed ``max_wheel_speed_rad_s`` both are divided by the same
     factor, so the robot drives the commanded arc more slowly instead of a different arc.
     """
-    speeds = _wheel_speeds(np.asarray(v, dtype=float), np.asarray(omega, dtype=float),
-                           _unicycle_to_wheels(geometry), max_wheel_speed_rad_s)
-    return speeds[:, 0], speeds[:, 1]
+    v, omega = np.broadcast_arrays(np.asarray(v, dtype=float), np.asarray(omega, dtype=float))
+    speeds = _wheel_speeds(v.ravel(), omega.ravel(), _unicycle_to_wheels(geometry), max_wheel_speed_rad_s)
+    return speeds[:, 0].reshape(v.shape), speeds[:, 1].reshape(v.shape)
 
 
 def _unicycle_to_wheels(geometry: RobotGeometry) -> np.ndarray:
@@ -256,7 +256,7 @@ class Fleet:
             raise ValueError(f"v and omega must have shape ({m},), got {v.shape} and {omega.shape}")
         speeds = _wheel_speeds(v, omega, self._to_wheels, self.max_wheel_speed_rad_s)
         self._send(speeds)
-        return speeds[:, 0], speeds[:, 1]
+        return speeds[:, 0].copy(), speeds[:, 1].copy()
 
     def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
         """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
@@ -269,7 +269,7 @@ class Fleet:
         """(m, 2) wheel speeds to the motors, after one finiteness check of them all."""
         # a NaN or an infinite command (or an inf/inf from its saturation) makes the sum non-finite
         if not math.isfinite(speeds.sum()):
-            raise ValueError("v, omega and wheel speeds must be finite")
+            raise ValueError("wheel speeds must be finite (a command was NaN or infinite)")
         self.wheel_speeds_rad_s = speeds
         motors, joints, mode, forces = self._set_motors, self._wheel_joints, self._velocity_control, self._wheel_forces
         for body, targets in zip(self.body_ids, speeds.tolist()):

@@ -167,12 +167,13 @@ def test_scalar_path_queries_equal_the_array_queries_bitwise():
                 assert np.shape(got) == np.shape(expected)
                 assert np.array_equal(got, expected)
         assert np.array_equal(path.position(2), path.position(np.asarray(2.0)))
-        # the coordinator's one-lookup frame is the four queries at once
-        for s in s_values[::7]:
-            point, tangent, heading, curvature = path.frame_at(float(s))
-            assert np.array_equal(point, path.position(s))
-            assert np.array_equal(tangent, path.derivative(s))
-            assert heading == path.heading(s) and curvature == path.curvature(s)
+        # the coordinator's one-lookup frame is the four array queries at once
+        for s, point, tangent, heading, curvature in zip(
+                s_values, path.position(s_values), path.derivative(s_values), path.heading(s_values),
+                path.curvature(s_values)):
+            got = path.frame_at(float(s))
+            assert np.array_equal(got[0], point) and np.array_equal(got[1], tangent)
+            assert got[2] == heading and got[3] == curvature
 
 
 def test_wrap_angle_keeps_angles_in_range_and_shifts_the_others_by_whole_turns():
@@ -202,14 +203,15 @@ def test_wrap_angle_keeps_angles_in_range_and_shifts_the_others_by_whole_turns()
 
 
 def test_tracker_treats_each_robot_alone():
-    """Robots inside the ε-ball, obstacles or saturation elsewhere in the batch change nothing for a
-    robot: the batch command equals the one-robot commands bitwise."""
+    """Robots inside the ε-ball, obstacles, saturation or a NaN elsewhere in the batch change nothing
+    for a robot: the batch command equals the one-robot commands bitwise."""
     rng = np.random.default_rng(4)
     m = 12
     pose = np.column_stack([rng.uniform(-1, 1, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
     ref = pose[:, :2] + rng.normal(0.0, 0.2, (m, 2))
     ref[:4] = pose[:4, :2] + rng.normal(0.0, 0.01, (4, 2))   # inside the ε-ball
     ref[4] = pose[4, :2]                                        # exactly on the reference
+    ref[11] = np.nan                                            # a broken measurement
     velocity, ref_velocity = rng.normal(0, 0.2, (m, 2)), rng.normal(0, 0.2, (m, 2))
     for kwargs in ({}, dict(max_speed=0.2, max_turn_rate=1.5),
                    dict(obstacle_distance=0.5, obstacles=[[0.0, 0.0], [0.5, 0.5]], obstacle_radius=0.1)):
@@ -218,7 +220,7 @@ def test_tracker_treats_each_robot_alone():
         for i in range(m):
             one = tracker.command(pose[i:i + 1], velocity[i:i + 1], ref[i:i + 1], ref_velocity[i:i + 1])
             for field in ("v", "omega", "rho", "delta_phi", "heading_ref", "avoidance"):
-                assert getattr(one, field)[0] == getattr(batch, field)[i]
+                assert np.array_equal(getattr(one, field)[0], getattr(batch, field)[i], equal_nan=True)
 
 
 def test_tracker_without_limits_is_the_unsaturated_law():

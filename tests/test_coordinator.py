@@ -167,14 +167,14 @@ def test_path_frame_turns_the_formation_with_the_path_tangent():
 @pytest.mark.parametrize("frame", ["translating", "path"])
 def test_advance_with_the_steps_reference_is_advance_from_the_errors(frame):
     """Reusing the rates of the reference the tracker was given changes nothing, bit for bit;
-    a reference from another state is not reused."""
+    a reference made for other errors is not reused, also where s0 stands still at the end."""
     formation = C.regular_polygon(4, 1.0)
-    path = C.polyline([[0, 0], [3, 0], [3, 3]], 1.0)
-    make = lambda: C.Coordinator(formation, path, frame=frame, c0=0.3, initial_offsets=formation.offsets * 1.2)
+    path = C.polyline([[0, 0], [1.5, 0], [1.5, 1.5]], 0.5)
+    make = lambda: C.Coordinator(formation, path, frame=frame, c0=1.0, initial_offsets=formation.offsets * 1.2)
     plain, reused = make(), make()
     rng = np.random.default_rng(4)
     stale = None
-    for k in range(60):
+    for k in range(400):   # the leader reaches the end of its path after about 250 steps
         rho = rng.uniform(0.0, 0.3, 4)
         extra = 0.1 * k % 0.3
         plain.advance(rho, 1 / 48, extra)
@@ -183,3 +183,4 @@ def test_advance_with_the_steps_reference_is_advance_from_the_errors(frame):
         stale = reference
         assert plain.s0 == reused.s0
         assert np.array_equal(plain.offsets, reused.offsets)
+    assert plain.at_end

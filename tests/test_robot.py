@@ -181,6 +181,18 @@ def test_wheel_speed_saturation_keeps_the_curvature():
     assert np.all(scale[1:] < 1.0)
 
 
+def test_wheel_speeds_broadcast_like_numpy_and_match_the_formula():
+    """Scalars and broadcast shapes give the shape numpy would, each entry ω_l,r = (v ∓ ωb/2)/r."""
+    r, half = GEOMETRY.wheel_radius_m, 0.5 * GEOMETRY.track_width_m
+    left, right = wheel_speeds(0.3, 0.5, GEOMETRY, 1e3)
+    assert np.shape(left) == () and left == pytest.approx((0.3 - 0.5 * half) / r, rel=1e-14)
+    v, omega = np.array([[0.1], [0.2]]), np.array([0.5, -0.5, 1.0])
+    left, right = wheel_speeds(v, omega, GEOMETRY, 1e3)
+    assert left.shape == right.shape == (2, 3)
+    np.testing.assert_allclose(left, (v - omega * half) / r, rtol=1e-14)
+    np.testing.assert_allclose(right, (v + omega * half) / r, rtol=1e-14)
+
+
 @pytest.mark.parametrize("v, omega", [(0.3, 0.0), (0.2, 0.5), (0.0, 1.0), (0.5, -1.0), (0.1, 2.0)])
 def test_commanded_unicycle_speeds_are_driven(v, omega):
     world = BulletWorld(start_pose=[[0.0, 0.0, 0.3]])
