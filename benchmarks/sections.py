@@ -127,7 +127,7 @@ def loop_overhead(quick: bool):
     cases = [("carry_triangle", carry, 6 if quick else 20),
              ("30-robot grid", scenario_from_dict(_grid_scenario(30, "pybullet", 48)), 2 if quick else 6),
              ("carry_triangle at 24 Hz control", carry.replace(rates=dataclasses.replace(carry.rates, control_hz=24)),
-              3 if quick else 10)]
+              2 if quick else 10)]
     for label, scenario, chunks in cases:
         f = _overhead(scenario, trials, chunks)
         median = {key: float(np.median(values)) for key, values in f.items()}
@@ -225,12 +225,13 @@ def controller_cost(quick: bool):
     from benchmarks.bench_controllers import _StepCase
 
     steps = 15 if quick else 41
-    cases = [("complete", 2, 5), ("complete", 10, 10)] + ([] if quick else [("complete", 25, 40)])
+    cases = [("complete", 2, 5), ("complete", 10, 10), ("complete", 25, 40)]
     cases += [("grid", 2, 5), ("grid", 10, 10), ("grid", 25, 40), ("grid", 100, 100)]
     for graph, rows, cols in cases:
         case = _StepCase(graph, rows, cols)
-        case.run(3)  # warm up
-        result = case.run(steps)
+        big = graph == "complete" and rows * cols >= 1000   # about 0.4 s a step: a few do
+        case.run(1 if big else 3)  # warm up
+        result = case.run(3 if big and quick else 9 if big else steps)
         m = rows * cols
         target = {("complete", 100): "≤ 0.5 ms", ("grid", 10000): "≤ 20 ms"}.get((graph, m))
         yield row(f"coordinator + tracker step, {graph:8s} graph, m = {m:5d}", result["step"] * 1e3, "ms", target,
@@ -244,9 +245,9 @@ def recorder(quick: bool):
     """Frames per second of the whole recorder (render, overlays, ordering, encoding) at 640×480."""
     from benchmarks.bench_recorder import recorder_fps
 
-    seconds = 3.0 if quick else 8.0
+    seconds = 1.5 if quick else 8.0
     with tempfile.TemporaryDirectory() as tmp:
-        cases = [("tiny", 2), ("egl", 2)] if quick else [("tiny", 1), ("tiny", 2), ("egl", 1), ("egl", 2)]
+        cases = [("tiny", 1), ("tiny", 2), ("egl", 1), ("egl", 2)]
         for renderer, workers in cases:
             directory = Path(tmp) / f"{renderer}{workers}"
             directory.mkdir()
@@ -277,9 +278,9 @@ def memory(quick: bool):
         figures = json.loads(out.stdout.strip().splitlines()[-1])
     workers = load_scenario("carry_triangle").recorder.workers
     total = figures["self_mb"] + workers * figures["child_mb"]
-    yield row(f"peak RSS, {duration:.0f} s carry_triangle with video, all processes", total, "MB", "≤ 500",
-              f"main {figures['self_mb']:.0f} MB + {workers} render workers × ≤ {figures['child_mb']:.0f} MB "
-              f"(bound: each at its own peak)")
+    yield row("peak RSS of a carry_triangle run with video, all processes", total, "MB", "≤ 500 for 60 s",
+              f"{duration:.0f} s run: main {figures['self_mb']:.0f} MB + {workers} render workers × "
+              f"≤ {figures['child_mb']:.0f} MB (bound: each at its own peak)")
     # log memory per step at three run lengths: linear growth means a constant figure
     per_step = []
     for seconds in (10.0, 20.0, 40.0):
