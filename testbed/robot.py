@@ -33,8 +33,14 @@ DECK_JOINT = "deck_joint"
 
 
 def robot_urdf_path() -> Path:
-    """Path of the shipped robot model (works installed editable or from a wheel)."""
-    return Path(str(importlib.resources.files("testbed.urdf").joinpath("diff_drive.urdf")))
+    """Path of the shipped robot model: package data when installed (editable or from a wheel),
+    else the checkout's ``urdf/`` — what a script run from a checkout's root imports when a
+    wheel is installed, since the checkout's ``testbed/`` then comes first on sys.path and the
+    wheel's ``testbed.urdf`` is not inside it."""
+    try:
+        return Path(str(importlib.resources.files("testbed.urdf").joinpath("diff_drive.urdf")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "urdf" / "diff_drive.urdf"
 
 
 @dataclass(frozen=True)

@@ -112,3 +112,10 @@ def test_a_wheel_installed_in_a_fresh_venv_runs_an_embedded_scenario(tmp_path):
                            cwd=work, check=True).stdout
     assert str(env_dir) in where                       # the installed copy ran, not the checkout
     assert json.loads((work / "r" / "metrics.json").read_text())["backend"] == "pybullet"
+    # From the checkout's root (how `python -m benchmarks` runs) the checkout's testbed/ comes
+    # first on sys.path, and a wheel's package data is not inside it: the URDF must still be found.
+    proc = subprocess.run([python, "-m", "testbed", "run", "push_line", "--no-video", "--quiet",
+                           "--set", "duration=1", "--out", str(tmp_path / "from_checkout")],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / "from_checkout" / "metrics.json").read_text())["backend"] == "pybullet"
