@@ -239,3 +239,16 @@ def test_yaw_from_quaternion_inverts_a_yaw_rotation():
     zero = np.zeros_like(yaw)
     quaternion = np.column_stack([zero, zero, np.sin(yaw / 2), np.cos(yaw / 2)])
     np.testing.assert_allclose(yaw_from_quaternion(quaternion), yaw, atol=1e-12)
+
+
+def test_sensed_heading_is_the_yaw_of_each_body_quaternion():
+    """Fleet.sense computes the heading in its per-body loop; it must be yaw_from_quaternion's."""
+    world = BulletWorld(start_pose=[[0.0, 0.0, -3.0], [1.0, 0.0, 0.4], [0.0, 1.0, 2.9]])
+    try:
+        world.actuate(np.array([0.2, 0.1, 0.0]), np.array([1.0, -0.5, 2.0]))
+        for _ in range(10):
+            world.advance()
+        quaternions = np.array([world.client.getBasePositionAndOrientation(b)[1] for b in world.robot_ids])
+        np.testing.assert_allclose(world.sense().heading, yaw_from_quaternion(quaternions), rtol=0, atol=1e-15)
+    finally:
+        world.close()
