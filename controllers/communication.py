@@ -117,3 +117,32 @@ class Channel:
 def delay_steps(delay_s: float, dt: float) -> int:
     """A delay in s as whole control steps (nearest; the channel delivers once per step)."""
     return int(round(float(delay_s) / float(dt)))
+
+
+class Links:
+    """Robots ↔ coordinator: ρ_i reports go up, references (x_id, ẋ_id) come down.
+
+    Two ``Channel``s with the same settings, drawn in a fixed order each step (up, then down).
+    ``reference`` holds what each robot last received: (m, 4) x_id, ẋ_id; ``age_s`` its age.
+    """
+
+    def __init__(self, initial_position: np.ndarray, initial_velocity: np.ndarray, *, dt: float, **channel):
+        initial_position = np.asarray(initial_position, dtype=float)
+        m = len(initial_position)
+        self.up = Channel(np.zeros(m), dt=dt, **channel)
+        self.down = Channel(np.hstack([initial_position, np.asarray(initial_velocity, dtype=float)]), dt=dt, **channel)
+        self.age_s = np.zeros(m)
+
+    @property
+    def reference_position(self) -> np.ndarray:
+        return self.down.held[:, :2]
+
+    def report(self, rho: np.ndarray, link_length_m: np.ndarray | None = None) -> np.ndarray:
+        """The ρ_i the coordinator holds after this step's reports."""
+        received, _ = self.up.transmit(np.asarray(rho, dtype=float), link_length_m)
+        return received
+
+    def broadcast(self, position: np.ndarray, velocity: np.ndarray, link_length_m: np.ndarray | None = None):
+        """The (x_id, ẋ_id) each robot holds after this step's broadcast, and their age (s)."""
+        received, self.age_s = self.down.transmit(np.hstack([position, velocity]), link_length_m)
+        return received[:, :2], received[:, 2:], self.age_s

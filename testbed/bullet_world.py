@@ -226,6 +226,7 @@ class BulletWorld:
         self._get_pose = client.getBasePositionAndOrientation
         self._settle(settle_s)
         self.step_count = 0
+        self._pushes: dict[int, list[float]] = {}
 
     # -- construction -------------------------------------------------------------------
 
@@ -285,8 +286,21 @@ class BulletWorld:
 
     def advance(self) -> None:
         step = self._step
+        if self._pushes:
+            return self._advance_pushed()
         for _ in range(self.steps_per_control):
             step()
+        self.step_count += self.steps_per_control
+
+    def _advance_pushed(self) -> None:
+        """Physics steps with the push forces applied at every one (PyBullet clears external
+        forces after each stepSimulation)."""
+        client = self.client
+        for _ in range(self.steps_per_control):
+            for body, force in self._pushes.items():
+                com = self._get_pose(body)[0]
+                client.applyExternalForce(body, -1, force, com, client.WORLD_FRAME)
+            self._step()
         self.step_count += self.steps_per_control
 
     def payload_pose(self) -> np.ndarray | None:
@@ -307,6 +321,31 @@ class BulletWorld:
 
     def __exit__(self, *exc_info) -> None:
         self.close()
+
+    # -- faults (testbed.faults) ---------------------------------------------------------
+
+    def set_wheel_slip(self, robot: int, wheel: str, friction: float | None) -> None:
+        """wheel_slip: the wheel's lateral friction (rolling 0) while set; None restores it."""
+        self.fleet.set_wheel_friction(robot, wheel, friction)
+
+    def set_motor_torque(self, robot: int, torque_n_m: float | None) -> None:
+        """motor_weak: robot's wheel motor torque limit, N·m; None restores the rating."""
+        self.fleet.set_motor_torque(robot, torque_n_m)
+
+    def set_push(self, robot: int | None, force_n: np.ndarray | None) -> None:
+        """push: a world-frame force (N) on the payload (robot None) or a robot's base at every
+        physics step from now; None stops it."""
+        body = self.payload_id if robot is None else self.robot_ids[robot]
+        if body is None:
+            raise ValueError("a push without a robot acts on the payload, and this world has none")
+        if force_n is None:
+            self._pushes.pop(body, None)
+        else:
+            self._pushes[body] = [float(f) for f in force_n]
+
+    def odometry_speed(self) -> np.ndarray:
+        """(m,) forward speed the wheel encoders read, m/s."""
+        return self.fleet.odometry_speed()
 
     # -- beyond the interface -----------------------------------------------------------
 

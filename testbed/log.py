@@ -14,7 +14,10 @@ Arrays (T rows): t, s0, leader (T,2), pose (T,m,3: x, y, heading rad), reference
 rho (T,m), v (T,m), omega (T,m), formation_value (T,) = F(x̃_d), shape_error (T,),
 separation (T,) (smallest robot centre distance); with obstacles clearance (T,m) (robot rim to
 the nearest obstacle surface); with a payload payload_pose (T,7: xyz + quaternion xyzw); when
-pushing payload_contact (T,m) and course_error (T,).
+pushing payload_contact (T,m) and course_error (T,); with faults fault_active (T, n_faults) (bool,
+the scenario's ``faults`` in order); when the controllers do not see the truth estimate (T,m,3)
+(the pose they were given; ``pose`` is the truth); with imperfect links reference_received
+(T,m,2) (the x_id the trackers used) and reference_age (T,m) (s since it was sent).
 """
 
 from __future__ import annotations
@@ -27,6 +30,16 @@ import numpy as np
 
 from testbed.build import Setup, min_separation
 from testbed.loop import Outcome, Simulation, Step
+
+
+BOOL_KEYS = ("payload_contact", "fault_active")
+
+
+def estimate_logged(scenario) -> bool:
+    """The controllers are given something other than the truth: log what they were given."""
+    s = scenario.sensing
+    return (s.estimator == "ekf" or (s.estimator == "noisy" and (s.position_noise > 0 or s.heading_noise > 0))
+            or any(f.type == "sensor_dropout" for f in scenario.faults))
 
 
 class Logger:
@@ -60,6 +73,14 @@ class Logger:
         if has_payload and mode == "push":
             spec["payload_contact"] = (m,)
             spec["course_error"] = ()
+        scenario = self.setup.scenario
+        if scenario.faults:
+            spec["fault_active"] = (len(scenario.faults),)
+        if estimate_logged(scenario):
+            spec["estimate"] = (m, 3)
+        if sim.links is not None:
+            spec["reference_received"] = (m, 2)
+            spec["reference_age"] = (m,)
         self._spec = spec
         row_bytes = 8 * sum(int(np.prod(shape)) for shape in spec.values())
         self._block_rows = int(np.clip(8_000_000 // row_bytes, 16, 4096))
@@ -67,7 +88,7 @@ class Logger:
         self._filled = self._block_rows    # the first step opens a block
 
     def _new_block(self) -> None:
-        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key == "payload_contact" else float)
+        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key in BOOL_KEYS else float)
                              for key, shape in self._spec.items()})
         self._filled = 0
 
@@ -90,6 +111,13 @@ class Logger:
         if "payload_contact" in d:
             d["payload_contact"][n] = self._world.payload_contacts()
             d["course_error"][n] = step.extra_error
+        if "fault_active" in d:
+            d["fault_active"][n] = step.faults_active
+        if "estimate" in d:
+            d["estimate"][n] = step.measured.pose
+        if "reference_age" in d:
+            d["reference_received"][n] = step.reference_received
+            d["reference_age"][n] = step.reference_age
         self._filled += 1
         self._rows += 1
         if self.path is not None and time.monotonic() - self._last_save >= self.checkpoint_s:
@@ -108,7 +136,7 @@ class Logger:
         parts = [block for block in self._blocks[:-1]] + ([{k: v[: self._filled] for k, v in self._blocks[-1].items()}]
                                                           if self._blocks else [])
         log = {key: (np.concatenate([part[key] for part in parts]) if parts
-                     else np.empty((0, *shape), dtype=bool if key == "payload_contact" else float))
+                     else np.empty((0, *shape), dtype=bool if key in BOOL_KEYS else float))
                for key, shape in self._spec.items()}
         if "pose" in log:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))

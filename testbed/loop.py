@@ -40,6 +40,10 @@ class Step:
     command: TrackingCommand
     payload_pose: np.ndarray | None
     extra_error: float
+    faults_active: np.ndarray | None = None        # (n_faults,) bool, the scenario's faults active at t
+    reference_received: np.ndarray | None = None   # (m, 2) x_id the trackers used (over the links), or None: reference.position
+    reference_age: np.ndarray | None = None        # (m,) s since that reference was sent
+    wheel_command: tuple | None = None             # (v, omega) the wheels got after the actuation faults, or None: command
 
 
 class Observer(Protocol):
@@ -111,28 +115,63 @@ class Simulation:
     extra_error: Callable[[np.ndarray | None], float] | None = None
     is_complete: Callable[[Step], bool] | None = None
     is_failed: Callable[[Step], str | None] | None = None
+    estimator: Callable | None = None
+    faults: object | None = None
+    links: object | None = None
 
     def __post_init__(self):
         self.dt = float(self.world.control_dt)
         self.t = 0.0
         self.steps = 0
+        if self.links is not None:
+            self._leader = self.coordinator.positions().mean(axis=0)
 
     def step(self) -> Step:
-        """One control step: sense → coordinate → track → actuate → advance."""
+        """One control step: sense → (faults switch) → estimate → communicate ρ_i up →
+        coordinate → communicate x_id, ẋ_id down → track → faults on actuation → world.
+
+        Each stage the scenario does not use is skipped (no faults, perfect links, the noisy
+        estimator): the step is then exactly the testbed's original one, bit for bit.
+        """
         truth = self.world.sense()
-        measured = self.sensing.measure(truth, self.rng)
+        faults = self.faults
+        active = faults.update(self.t, self.world) if faults else None
+        if self.estimator is None:
+            measured = self.sensing.measure(truth, self.rng)
+        else:
+            measured = self.estimator(truth, self.world, self.rng, self.steps, faults.dropout() if faults else None)
         payload_pose = self.world.payload_pose()
         extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
 
-        rho = self.coordinator.tracking_errors(measured.position)
+        links = self.links
+        received = age = None
+        if links is None:
+            rho = self.coordinator.tracking_errors(measured.position)
+        else:
+            # each robot measures ρ_i against the reference it last received, and reports it
+            gap = measured.position - links.reference_position
+            length = np.hypot(*(truth.position - self._leader).T)
+            rho = links.report(np.hypot(gap[:, 0], gap[:, 1]), length)
+        if faults:
+            rho = faults.reports(rho)
         reference = self.coordinator.reference(rho, extra)
-        command = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
+        ref_position, ref_velocity = reference.position, reference.velocity
+        if links is not None:
+            self._leader = reference.leader
+            ref_position, ref_velocity, age = links.broadcast(ref_position, ref_velocity, length)
+            received = ref_position
+        tracker = faults.tracker(self.tracker, truth.position) if faults else self.tracker
+        command = tracker.command(measured.pose, measured.velocity, ref_position, ref_velocity)
 
         self.coordinator.advance(rho, self.dt, extra, reference=reference)
-        self.world.actuate(command.v, command.omega, self.coordinator.positions())
+        v, omega = command.v, command.omega
+        if faults:
+            v, omega = faults.actuation(v, omega)
+        self.world.actuate(v, omega, self.coordinator.positions())
         self.world.advance()
 
-        step = Step(self.steps, self.t, truth, measured, reference, command, payload_pose, extra)
+        step = Step(self.steps, self.t, truth, measured, reference, command, payload_pose, extra, active,
+                    received, age, None if v is command.v else (v, omega))
         self.steps += 1
         self.t = self.steps * self.dt
         return step

@@ -10,6 +10,8 @@ Definitions (also in the README):
 * payload.dropped — a carried payload fell off or tilted past the world's limit.
 * payload.max_contact_loss_s — pushing: the longest time any one robot was out of contact
   with the crate (after its first contact).
+* estimation_error_mean, estimation_error_max — ‖estimated − true position‖ of the robots over
+  the run, m (0 when the controllers see the truth).
 """
 
 from __future__ import annotations
@@ -73,7 +75,20 @@ def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: flo
         "min_robot_separation": _num(log["separation"].min()) if rows and scenario.robots.count > 1 else None,
         "payload": _payload_metrics(log, setup, payload_dropped, dt),
     }
+    metrics.update(_estimation_metrics(log))
     return metrics
+
+
+def _estimation_metrics(log: dict) -> dict:
+    """estimation_error_mean / _max: ‖estimated − true position‖ over robots and steps, m
+    (0 when the controllers see the truth)."""
+    pose, estimate = log.get("pose"), log.get("estimate")
+    if pose is None or not len(pose):
+        return {"estimation_error_mean": None, "estimation_error_max": None}
+    if estimate is None:
+        return {"estimation_error_mean": 0.0, "estimation_error_max": 0.0}
+    error = np.hypot(estimate[..., 0] - pose[..., 0], estimate[..., 1] - pose[..., 1])
+    return {"estimation_error_mean": float(error.mean()), "estimation_error_max": float(error.max())}
 
 
 def _payload_metrics(log: dict, setup: Setup, dropped: bool | None, dt: float) -> dict:

@@ -212,6 +212,7 @@ class Fleet:
         self._wheel_joints = [joints[LEFT_WHEEL_JOINT], joints[RIGHT_WHEEL_JOINT]]
         self._deck_joint = joints[DECK_JOINT]
         self._wheel_forces = [self.motor_torque_n_m] * 2
+        self._body_forces = [self._wheel_forces] * len(self.body_ids)   # per robot: a motor_weak fault changes one
         self._to_wheels = _unicycle_to_wheels(geometry)
         self.wheel_speeds_rad_s = np.zeros((len(self.body_ids), 2))
         # BulletClient builds a new bound function on every attribute access (~3 µs); bind once
@@ -277,6 +278,33 @@ class Fleet:
         if not math.isfinite(speeds.sum()):
             raise ValueError("wheel speeds must be finite (a command was NaN or infinite)")
         self.wheel_speeds_rad_s = speeds
-        motors, joints, mode, forces = self._set_motors, self._wheel_joints, self._velocity_control, self._wheel_forces
-        for body, targets in zip(self.body_ids, speeds.tolist()):
+        motors, joints, mode = self._set_motors, self._wheel_joints, self._velocity_control
+        for body, targets, forces in zip(self.body_ids, speeds.tolist(), self._body_forces):
             motors(body, joints, mode, targetVelocities=targets, forces=forces)
+
+    # -- faults (testbed.faults) --------------------------------------------------------------
+
+    def set_motor_torque(self, robot: int, torque_n_m: float | None) -> None:
+        """Robot ``robot``'s wheel motors' torque limit (N·m); None restores the rating."""
+        forces = self._wheel_forces if torque_n_m is None else [float(torque_n_m)] * 2
+        self._body_forces = list(self._body_forces)
+        self._body_forces[robot] = forces
+
+    def set_wheel_friction(self, robot: int, wheel: str, friction: float | None) -> None:
+        """Lateral friction of a wheel ("left" | "right" | "both"), rolling friction 0 while set;
+        None restores the URDF's values."""
+        client, body = self._client, self.body_ids[robot]
+        if not hasattr(self, "_wheel_friction"):
+            info = client.getDynamicsInfo(body, self._wheel_joints[0])
+            self._wheel_friction = (info[1], info[6])        # lateral, rolling (the same URDF for every robot)
+        links = {"left": self._wheel_joints[:1], "right": self._wheel_joints[1:], "both": self._wheel_joints}[wheel]
+        lateral, rolling = self._wheel_friction if friction is None else (float(friction), 0.0)
+        for link in links:   # a wheel link's index is its joint's
+            client.changeDynamics(body, link, lateralFriction=lateral, rollingFriction=rolling)
+
+    def odometry_speed(self) -> np.ndarray:
+        """(m,) forward speed from the wheel encoders, r (ω_l + ω_r) / 2, m/s (what the wheels turn
+        at, which is not how the robot moves when they slip)."""
+        get = self._client.getJointStates
+        rates = np.array([[state[1] for state in get(body, self._wheel_joints)] for body in self.body_ids])
+        return 0.5 * self.geometry.wheel_radius_m * rates.sum(axis=1)

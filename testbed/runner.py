@@ -184,6 +184,7 @@ def run(
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
             is_complete=CompletionCheck(setup),
             is_failed=payload_drop_check(world),
+            **realism(setup, rng),
         )
         logger = Logger(setup, directory / "log.npz" if directory is not None else None)
         chain: list[Observer] = [logger]
@@ -218,6 +219,29 @@ def run(
             files += _plots(log, setup, directory)
         files = sorted(p for p in directory.iterdir() if p.is_file())
     return RunResult(scenario, metrics, log, outcome, directory, files)
+
+
+def realism(setup: build.Setup, rng: np.random.Generator) -> dict:
+    """The estimator, faults and links of the scenario, as Simulation keywords; none of them when
+    the scenario leaves them at their defaults (the loop then runs its original step)."""
+    from controllers.communication import Links, delay_steps
+    from testbed.estimators import make_estimator
+    from testbed.faults import FaultSchedule
+
+    scenario = setup.scenario
+    out = {}
+    if scenario.faults:
+        out["faults"] = FaultSchedule(scenario.faults, scenario.robots.count, setup.geometry.wheel_radius_m,
+                                      setup.geometry.track_width_m, setup.geometry.body_radius_m, rng)
+    if scenario.sensing.estimator != "noisy" or any(f.type == "sensor_dropout" for f in scenario.faults):
+        out["estimator"] = make_estimator(scenario, setup.start_pose)
+    c = scenario.communication
+    steps = delay_steps(c.delay, 1.0 / scenario.rates.control_hz)
+    if steps or c.loss > 0 or c.range is not None:
+        position = setup.coordinator.positions()
+        out["links"] = Links(position, np.zeros_like(position), dt=1.0 / scenario.rates.control_hz,
+                             delay_steps=steps, loss=c.loss, model=c.model, burst=c.burst, range_m=c.range, rng=rng)
+    return out
 
 
 def _recorder(setup: build.Setup, directory: Path) -> Observer:

@@ -157,10 +157,60 @@ class Payload:
     course_weight: float = spec(1.0, doc="push: weight of the crate's course error added to ρ_a", check="nonnegative")
 
 
+ESTIMATORS = ("truth", "noisy", "ekf")
+
+
 @dataclass(frozen=True)
 class Sensing:
-    position_noise: float = spec(0.0, doc="std of Gaussian position noise", unit="m", check="nonnegative")
-    heading_noise: float = spec(0.0, doc="std of Gaussian heading noise", unit="rad", check="nonnegative")
+    estimator: str = spec("noisy", doc="what the controllers see: truth | noisy (the true pose plus Gaussian noise "
+                          "of position_noise / heading_noise) | ekf (odometry + gyro fused with absolute fixes)",
+                          choices=ESTIMATORS)
+    position_noise: float = spec(0.0, doc="noisy: std of Gaussian position noise", unit="m", check="nonnegative")
+    heading_noise: float = spec(0.0, doc="noisy: std of Gaussian heading noise", unit="rad", check="nonnegative")
+    fix_rate: float = spec(5.0, doc="ekf: rate of the absolute pose fixes (overhead tracker, GPS-like), at "
+                           "most the control rate; a fix comes at the first control step of each 1/fix_rate", unit="Hz",
+                           check="positive")
+    fix_noise: float = spec(0.05, doc="ekf: std of a fix's position", unit="m", check="nonnegative")
+    fix_heading_noise: float = spec(0.05, doc="ekf: std of a fix's heading", unit="rad", check="nonnegative")
+    fix_loss: float = spec(0.0, doc="ekf: probability that a fix is missing (dropout)", check="nonnegative")
+    odometry_noise: float = spec(0.02, doc="ekf: std of the wheel encoders' speed, a fraction of the speed",
+                                 check="nonnegative")
+    gyro_noise: float = spec(0.01, doc="ekf: std of the gyro's yaw rate", unit="rad/s", check="nonnegative")
+
+
+FAULT_TYPES = ("stall", "wheel_slip", "motor_weak", "wheel_noise", "push", "sensor_dropout", "fail")
+
+
+@dataclass(frozen=True)
+class Fault:
+    type: str = spec(doc="stall | wheel_slip | motor_weak | wheel_noise | push | sensor_dropout | fail",
+                     choices=FAULT_TYPES)
+    at: float = spec(0.0, doc="start time", unit="s", check="nonnegative")
+    duration: Optional[float] = spec(None, doc="how long it lasts; omitted: to the end (fail: always)", unit="s",
+                                     check="positive")
+    robot: Optional[int] = spec(None, doc="index of the robot it applies to (push: omitted = on the payload)",
+                                check="nonnegative")
+    wheel: str = spec("both", doc="wheel_slip: left | right | both", choices=("left", "right", "both"))
+    friction: float = spec(0.05, doc="wheel_slip: the wheel's lateral friction while slipping (rolling friction "
+                           "drops to 0)", check="nonnegative")
+    torque: float = spec(0.1, doc="motor_weak: the wheel motors' torque limit", unit="N·m", check="nonnegative")
+    std: float = spec(0.0, doc="wheel_noise: std of the multiplicative noise on each wheel's commanded speed",
+                      check="nonnegative")
+    bias: float = spec(0.0, doc="wheel_noise: bias on each wheel's commanded speed, a fraction of it")
+    force: tuple = spec((0.0, 0.0, 0.0), doc="push: force [fx, fy, fz] in the world frame", unit="N", shape=(3,))
+
+
+@dataclass(frozen=True)
+class Communication:
+    delay: float = spec(0.0, doc="latency of every message, rounded to whole control steps", unit="s",
+                        check="nonnegative")
+    loss: float = spec(0.0, doc="probability that a message is lost (long-run rate); below 1", check="nonnegative")
+    model: str = spec("bernoulli", doc="loss model: bernoulli (independent) | gilbert_elliott (bursts)",
+                      choices=("bernoulli", "gilbert_elliott"))
+    burst: float = spec(1.0, doc="gilbert_elliott: mean length of a burst of losses", unit="messages",
+                        check="positive")
+    range: Optional[float] = spec(None, doc="links longer than this drop (robot to the coordinator, which sits at "
+                                  "the virtual leader); omitted: unlimited", unit="m", check="positive")
 
 
 @dataclass(frozen=True)
@@ -206,7 +256,10 @@ class Scenario:
     tracker: TrackerGains = spec(factory=TrackerGains, doc="Algorithm III.1 and §IV.A gains")
     obstacles: tuple = spec((), doc="round obstacles [{at, radius}]")
     payload: Payload = spec(factory=Payload, doc="the shared box")
-    sensing: Sensing = spec(factory=Sensing, doc="measurement noise")
+    sensing: Sensing = spec(factory=Sensing, doc="what the controllers see of the robots' state")
+    communication: Communication = spec(factory=Communication, doc="the links between the robots and the "
+                                        "coordinator (ρ_i up, x_id and ẋ_id down); default perfect")
+    faults: tuple = spec((), doc="timed faults [{type, at, duration, robot, ...}]")
     recorder: Recorder = spec(factory=Recorder, doc="video, camera, snapshots")
     completion: Completion = spec(factory=Completion, doc="when a run counts as completed")
 
@@ -222,7 +275,7 @@ class Scenario:
 
 
 # list-of-dataclass fields: the element type (typing cannot say it of a tuple field simply)
-ELEMENT_TYPES = {(Scenario, "obstacles"): Obstacle}
+ELEMENT_TYPES = {(Scenario, "obstacles"): Obstacle, (Scenario, "faults"): Fault}
 
 
 def _plain(value):
@@ -541,7 +594,44 @@ def validate(scenario: Scenario) -> None:
             raise ScenarioError(f"recorder.{name}", f"must be even for video (4:2:0 codecs), got {getattr(recorder, name)}")
     if any(t < 0 for t in recorder.snapshots):
         raise ScenarioError("recorder.snapshots", "times must be ≥ 0")
+    _check_realism(scenario)
     build.check(scenario)
+
+
+# the faults a plant without wheels, contact or forces cannot show
+BULLET_ONLY_FAULTS = ("wheel_slip", "motor_weak", "push")
+ROBOT_FAULTS = ("stall", "wheel_slip", "motor_weak", "wheel_noise", "sensor_dropout", "fail")
+
+
+def _check_realism(scenario: Scenario) -> None:
+    """Sensing, communication and fault fields that only make sense together."""
+    s = scenario.sensing
+    control_hz = scenario.rates.control_hz
+    if s.estimator == "ekf":
+        if s.fix_rate > control_hz:
+            raise ScenarioError("sensing.fix_rate", f"must be at most the control rate ({control_hz} Hz), "
+                                f"got {s.fix_rate:g}")
+    if not s.fix_loss < 1:
+        raise ScenarioError("sensing.fix_loss", f"must be below 1, got {s.fix_loss:g}")
+    c = scenario.communication
+    if not c.loss < 1:
+        raise ScenarioError("communication.loss", f"must be below 1, got {c.loss:g}")
+    if c.burst < 1:
+        raise ScenarioError("communication.burst", f"must be ≥ 1 message, got {c.burst:g}")
+    m = scenario.robots.count
+    for k, f in enumerate(scenario.faults):
+        where = f"faults.{k}"
+        if f.robot is not None and f.robot >= m:
+            raise ScenarioError(f"{where}.robot", f"robot index must be 0..{m - 1}, got {f.robot}")
+        if f.type in ROBOT_FAULTS and f.robot is None:
+            raise ScenarioError(f"{where}.robot", f"a {f.type} fault needs the robot it applies to")
+        if f.type == "fail" and f.duration is not None:
+            raise ScenarioError(f"{where}.duration", "a failed robot stays failed: omit duration")
+        if scenario.backend != "pybullet" and f.type in BULLET_ONLY_FAULTS:
+            raise ScenarioError(f"{where}.type", f"{f.type} needs the pybullet backend (wheels, contact and forces), "
+                                f"not {scenario.backend}")
+        if f.type == "push" and f.robot is None and scenario.payload.mode == "none":
+            raise ScenarioError(f"{where}.robot", "a push without a robot acts on the payload, and there is none")
 
 
 def field_reference() -> str:

@@ -109,6 +109,10 @@ class KinematicWorld:
     def advance(self) -> None:
         self._pose = unicycle_step(self._pose, self._v, self._omega, self.control_dt)
 
+    def odometry_speed(self) -> np.ndarray:
+        """(m,) forward speed the wheels turned at over the last period (no slip here), m/s."""
+        return self._v.copy()
+
     def payload_pose(self) -> None:
         return None
 
@@ -144,6 +148,11 @@ class IdealWorld:
         self._velocity = step / self.control_dt
         self._omega = wrap_angle(heading - self._pose[:, 2]) / self.control_dt
         self._pose = np.column_stack([self._next, heading])
+
+    def odometry_speed(self) -> np.ndarray:
+        """(m,) the speed along the heading over the last period, m/s."""
+        heading = self._pose[:, 2]
+        return self._velocity[:, 0] * np.cos(heading) + self._velocity[:, 1] * np.sin(heading)
 
     def payload_pose(self) -> None:
         return None

@@ -1,0 +1,155 @@
+"""Timed faults: the scenario's ``faults:`` list, switched on and off by simulated time.
+
+Each entry is active on ``at ≤ t < at + duration`` (t the control step's start time; no
+duration: to the end of the run) and acts on the robot ``robot``:
+
+* ``stall`` — the robot's wheels are held at zero speed (its commands are replaced by 0).
+* ``fail`` — like a stall, for good; the coordinator no longer waits for the robot (its ρ_i
+  is reported as 0, it is out of the formation) and the others' trackers see it as a round
+  obstacle of the robot's radius, so they steer clear of it.
+* ``wheel_noise`` — each wheel's commanded speed ω_w becomes ω_w (1 + bias + std·n), n ~ N(0, 1)
+  drawn every control step from the run's generator (ARGoS's differential-steering actuator
+  noise is multiplicative in the same way).
+* ``sensor_dropout`` — the robot's measurements stop arriving: the ``noisy``/``truth``
+  estimators hold the last value, the EKF predicts from odometry without fixes.
+* ``wheel_slip`` (pybullet) — the wheel's lateral friction drops to ``friction`` and its
+  rolling friction to 0; restored when the fault ends.
+* ``motor_weak`` (pybullet) — the robot's wheel motors' torque limit becomes ``torque`` N·m.
+* ``push`` (pybullet) — ``force`` (N, world frame) on the payload's centre of mass, or on the
+  robot's base when ``robot`` is given, at every physics step while active (an impulse of
+  force × duration).
+
+The faults act through a fixed sequence of named functions, called by the loop at their
+places in the step (the Isaac Lab manager style): ``update`` at the step's start (switch
+world-level faults on and off), ``measurement`` (dropouts), ``reports`` (failed robots' ρ_i),
+``actuation`` (stall, fail, wheel noise). With no faults the loop skips them all.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from testbed.scenario import Fault, ScenarioError
+
+ACTUATION_FAULTS = ("stall", "fail", "wheel_noise")
+
+
+def fault_label(fault: Fault) -> str:
+    """A short name for the status line and the campaign tables, e.g. ``stall r1``."""
+    who = f" r{fault.robot}" if fault.robot is not None else (" payload" if fault.type == "push" else "")
+    return f"{fault.type}{who}"
+
+
+@dataclass
+class FaultSchedule:
+    """The run's faults over time; see the module docstring.
+
+    Args:
+        faults: the scenario's fault entries.
+        num_robots: m.
+        wheel_radius_m, track_width_m: the wheel geometry (for wheel-level noise).
+        robot_radius_m: a failed robot's radius as an obstacle.
+        rng: the run's one Generator.
+    """
+
+    faults: tuple
+    num_robots: int
+    wheel_radius_m: float
+    track_width_m: float
+    robot_radius_m: float
+    rng: np.random.Generator
+
+    def __post_init__(self):
+        self.faults = tuple(self.faults)
+        self.active = np.zeros(len(self.faults), dtype=bool)
+        self.failed = np.zeros(self.num_robots, dtype=bool)
+        self.labels = [fault_label(f) for f in self.faults]
+        self._world_faults_on: set[int] = set()
+
+    def __bool__(self) -> bool:
+        return bool(self.faults)
+
+    # -- the named functions, in the order the loop calls them --------------------------------
+
+    def update(self, t: float, world) -> np.ndarray:
+        """Which faults are active at t (n_faults,); switches world-level faults on and off."""
+        eps = 1e-9   # step times are k·dt in floating point: an 'at' of 2.0 starts at the step t ≈ 2.0
+        for k, f in enumerate(self.faults):
+            on = t >= f.at - eps and (f.duration is None or f.type == "fail" or t < f.at + f.duration - eps)
+            self.active[k] = on
+            if f.type == "fail" and on:
+                self.failed[f.robot] = True
+            if f.type in ("wheel_slip", "motor_weak", "push"):
+                was = k in self._world_faults_on
+                if on != was:
+                    _world_fault(world, f, on)
+                    (self._world_faults_on.add if on else self._world_faults_on.discard)(k)
+        return self.active.copy()
+
+    def dropout(self) -> np.ndarray | None:
+        """(m,) True where the robot's measurements do not arrive this step, or None."""
+        mask = None
+        for k, f in enumerate(self.faults):
+            if self.active[k] and f.type == "sensor_dropout":
+                mask = np.zeros(self.num_robots, dtype=bool) if mask is None else mask
+                mask[f.robot] = True
+        return mask
+
+    def reports(self, rho: np.ndarray) -> np.ndarray:
+        """ρ_i as reported to the coordinator: a failed robot is out of the formation (0)."""
+        if not self.failed.any():
+            return rho
+        return np.where(self.failed, 0.0, rho)
+
+    def tracker(self, tracker, positions: np.ndarray):
+        """The tracker the others use: failed robots added as round obstacles (paper tracker only;
+        a plug-in tracker without obstacles is used as it is)."""
+        if not self.failed.any() or not hasattr(tracker, "obstacles"):
+            return tracker
+        if getattr(self, "_failed_tracker_for", None) is not None and (self._failed_tracker_for == self.failed).all():
+            return self._failed_tracker
+        # the failed robots never move again: their positions now are where they stay
+        where = np.asarray(positions, dtype=float)[self.failed, :2]
+        extended = copy.copy(tracker)
+        extended.obstacles = np.vstack([tracker.obstacles, where])
+        extended.obstacle_radius = np.concatenate([tracker.obstacle_radius, np.full(len(where), self.robot_radius_m)])
+        if not extended.obstacle_distance > 0:
+            extended.obstacle_distance = 2.0 * self.robot_radius_m
+        self._failed_tracker, self._failed_tracker_for = extended, self.failed.copy()
+        return extended
+
+    def actuation(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The commands the wheels get: stall and fail hold them at 0, wheel noise perturbs them."""
+        touched = False
+        for k, f in enumerate(self.faults):
+            if not self.active[k] or f.type not in ACTUATION_FAULTS:
+                continue
+            if not touched:
+                v, omega, touched = np.array(v, dtype=float), np.array(omega, dtype=float), True
+            i = f.robot
+            if f.type in ("stall", "fail"):
+                v[i] = omega[i] = 0.0
+            else:
+                r, half = self.wheel_radius_m, 0.5 * self.track_width_m
+                wheels = np.array([v[i] - omega[i] * half, v[i] + omega[i] * half]) / r
+                wheels *= 1.0 + f.bias + f.std * self.rng.standard_normal(2)
+                v[i] = 0.5 * r * (wheels[0] + wheels[1])
+                omega[i] = r * (wheels[1] - wheels[0]) / (2.0 * half)
+        return v, omega
+
+
+def _world_fault(world, fault: Fault, on: bool) -> None:
+    """Switch a pybullet-only fault on (or off) through the world's fault methods."""
+    method = {"wheel_slip": "set_wheel_slip", "motor_weak": "set_motor_torque", "push": "set_push"}[fault.type]
+    apply = getattr(world, method, None)
+    if apply is None:
+        raise ScenarioError("faults", f"{fault.type} needs a world with {method}() (the pybullet backend)")
+    if fault.type == "wheel_slip":
+        apply(fault.robot, fault.wheel, fault.friction if on else None)
+    elif fault.type == "motor_weak":
+        apply(fault.robot, fault.torque if on else None)
+    else:
+        apply(fault.robot, np.asarray(fault.force, dtype=float) if on else None)
