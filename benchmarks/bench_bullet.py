@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-from testbed.bullet_world import BulletWorld, PayloadSpec
-from testbed.robot import wheel_speeds
+from testbed.worlds.bullet import BulletWorld, PayloadSpec
+from testbed.worlds.robot import wheel_speeds
 
 PLATE = PayloadSpec("carry", size_m=(1.4, 1.4, 0.05), mass_kg=2.0, friction=1.0, x_m=0.0, y_m=0.0)
 TRIANGLE = np.column_stack(

@@ -23,8 +23,8 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from testbed.camera import Camera, Renderer, egl_plugin_path
-from testbed.video import VideoWriter
+from testbed.recording.camera import Camera, Renderer, egl_plugin_path
+from testbed.recording.video import VideoWriter
 
 SIZES = ((320, 240), (640, 480), (1280, 720))
 ROBOT_XY = ((0.45, 0.35), (-0.45, 0.35), (-0.45, -0.35), (0.45, -0.35))

@@ -47,7 +47,7 @@ class Geometry:
 
 @functools.cache
 def robot_geometry() -> Geometry:
-    from testbed.robot import read_geometry, robot_urdf_path
+    from testbed.worlds.robot import read_geometry, robot_urdf_path
 
     g = read_geometry(robot_urdf_path())
     return Geometry(g.body_radius_m, g.deck_radius_m, g.deck_height_m, g.wheel_radius_m, g.track_width_m)
@@ -324,7 +324,7 @@ def make_world(setup: Setup, *, gui: bool = False):
         return IdealWorld(setup.start_pose, dt)
     if gui and not os.environ.get("DISPLAY"):
         raise DisplayUnavailableError("the PyBullet window needs a display, and DISPLAY is not set")
-    from testbed.bullet_world import BulletWorld
+    from testbed.worlds.bullet import BulletWorld
 
     geometry = setup.geometry
     robots = scenario.robots
@@ -343,7 +343,7 @@ def make_world(setup: Setup, *, gui: bool = False):
 
 def payload_spec(setup: Setup):
     """The PyBullet payload of the scenario at its start placement, or None without one."""
-    from testbed.bullet_world import PayloadSpec
+    from testbed.worlds.bullet import PayloadSpec
 
     p = setup.scenario.payload
     if p.mode == "none":

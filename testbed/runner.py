@@ -8,7 +8,7 @@ directory, writes the run's files there:
     log.npz         one row per control step (checkpointed during the run)
     metrics.json    the end-of-run report (testbed.metrics)
     video.<fmt>, snapshot_*.png, formation_composite.png   (recorder, when video is on)
-    *.png plots     (testbed.plots)
+    *.png plots     (testbed.recording.plots)
 """
 
 from __future__ import annotations
@@ -221,18 +221,18 @@ def run(
 
 
 def _recorder(setup: build.Setup, directory: Path) -> Observer:
-    from testbed.recorder import VideoRecorder
+    from testbed.recording.recorder import VideoRecorder
 
     return VideoRecorder(setup, directory, setup.scenario.recorder)
 
 
 def _stills(setup: build.Setup, directory: Path) -> Observer:
-    from testbed.recorder import StillsRecorder
+    from testbed.recording.recorder import StillsRecorder
 
     return StillsRecorder(setup, directory, setup.scenario.recorder, composite=False)
 
 
 def _plots(log, setup, directory) -> list[Path]:
-    from testbed.plots import write_plots
+    from testbed.recording.plots import write_plots
 
     return write_plots(log, setup, directory)

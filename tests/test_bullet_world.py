@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from controllers.angles import wrap_angle
-from testbed.bullet_world import BulletWorld, DisplayUnavailableError, PayloadSpec
-from testbed.robot import yaw_from_quaternion
+from testbed.worlds.bullet import BulletWorld, DisplayUnavailableError, PayloadSpec
+from testbed.worlds.robot import yaw_from_quaternion
 
 SIDE_M = 1.0
 CIRCUMRADIUS_M = SIDE_M / np.sqrt(3.0)

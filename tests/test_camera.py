@@ -8,9 +8,9 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
-from testbed import camera as camera_module
-from testbed import overlay
-from testbed.camera import Camera, FollowSmoother, Renderer
+from testbed.recording import camera as camera_module
+from testbed.recording import overlay
+from testbed.recording.camera import Camera, FollowSmoother, Renderer
 
 SPHERES = {  # world centre (m) → BGR colour of a small sphere
     (0.0, 0.0, 0.05): (0, 0, 255),

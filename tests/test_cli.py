@@ -101,21 +101,24 @@ def test_a_wheel_installed_in_a_fresh_venv_runs_an_embedded_scenario(tmp_path):
     """Non-editable `pip install .`: the scenarios and the URDF must come from package data."""
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
+    clean = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}   # the fresh venv alone decides
     python = env_dir / "bin" / "python"
-    subprocess.run([python, "-m", "pip", "install", "-q", str(ROOT)], check=True, capture_output=True, timeout=900)
+    subprocess.run([python, "-m", "pip", "install", "-q", str(ROOT)], check=True, capture_output=True, timeout=900,
+                   env=clean)
     work = tmp_path / "elsewhere"
     work.mkdir()
     proc = subprocess.run([env_dir / "bin" / "formation-testbed", "run", "push_line", "--no-video", "--quiet",
-                           "--set", "duration=2", "--out", "r"], capture_output=True, text=True, cwd=work, timeout=300)
+                           "--set", "duration=2", "--out", "r"], capture_output=True, text=True, cwd=work, timeout=300,
+                          env=clean)
     assert proc.returncode == 0, proc.stderr
     where = subprocess.run([python, "-c", "import testbed; print(testbed.__file__)"], capture_output=True, text=True,
-                           cwd=work, check=True).stdout
+                           cwd=work, check=True, env=clean).stdout
     assert str(env_dir) in where                       # the installed copy ran, not the checkout
     assert json.loads((work / "r" / "metrics.json").read_text())["backend"] == "pybullet"
     # From the checkout's root (how `python -m benchmarks` runs) the checkout's testbed/ comes
     # first on sys.path, and a wheel's package data is not inside it: the URDF must still be found.
     proc = subprocess.run([python, "-m", "testbed", "run", "push_line", "--no-video", "--quiet",
                            "--set", "duration=1", "--out", str(tmp_path / "from_checkout")],
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+                          capture_output=True, text=True, cwd=ROOT, timeout=300, env=clean)
     assert proc.returncode == 0, proc.stderr
     assert json.loads((tmp_path / "from_checkout" / "metrics.json").read_text())["backend"] == "pybullet"

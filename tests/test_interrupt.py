@@ -16,7 +16,7 @@ import time
 import pytest
 
 from testbed.log import load_log
-from testbed.video import probe_video
+from testbed.recording.video import probe_video
 
 SMALL_VIDEO = ["--set", "recorder.width=160", "--set", "recorder.height=120", "--set", "recorder.workers=1"]
 

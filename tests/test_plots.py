@@ -9,7 +9,7 @@ import pytest
 
 from testbed.build import make_world, prepare
 from testbed.loop import Simulation
-from testbed.plots import new_figure, write_figure, write_plots
+from testbed.recording.plots import new_figure, write_figure, write_plots
 from testbed.scenario import scenario_from_dict
 
 RUN_PLOTS = {"trajectories.png", "formation_error.png", "tracking_error.png", "s0.png"}

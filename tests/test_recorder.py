@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from testbed.build import make_world, prepare
-from testbed.camera import Camera, egl_plugin_path
+from testbed.recording.camera import Camera, egl_plugin_path
 from testbed.loop import Simulation
-from testbed.recorder import FrameRenderer, RenderScene, Sample, StillsRecorder, VideoRecorder, snapshot_name
+from testbed.recording.recorder import FrameRenderer, RenderScene, Sample, StillsRecorder, VideoRecorder, snapshot_name
 from testbed.scenario import ScenarioError, scenario_from_dict
-from testbed.video import iter_frames, probe_video
+from testbed.recording.video import iter_frames, probe_video
 
 SIZE = (160, 120)
 

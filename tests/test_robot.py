@@ -12,8 +12,8 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
-from testbed.bullet_world import BulletWorld
-from testbed.robot import (
+from testbed.worlds.bullet import BulletWorld
+from testbed.worlds.robot import (
     LEFT_WHEEL_JOINT,
     RIGHT_WHEEL_JOINT,
     read_geometry,
@@ -126,7 +126,7 @@ _CAPTURE_LOAD = textwrap.dedent(
         os.dup2(capture.fileno(), 1)  # the C library writes to the descriptors, not sys.stdout
         os.dup2(capture.fileno(), 2)
     if sys.argv[1] == "world":
-        from testbed.bullet_world import BulletWorld, PayloadSpec
+        from testbed.worlds.bullet import BulletWorld, PayloadSpec
         plate = PayloadSpec("carry", (1.4, 1.4, 0.05), 2.0, 1.0, 0.5, 0.3)
         BulletWorld(start_pose=[[0, 0, 0], [1, 0, 0], [0.5, 0.87, 0]], payload=plate,
                     obstacles=[(3.0, 3.0, 0.2)], settle_s=0.1).close()

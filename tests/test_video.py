@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from testbed.video import VideoWriter, iter_frames, probe_video
+from testbed.recording.video import VideoWriter, iter_frames, probe_video
 
 SIZE = (320, 240)
 
@@ -79,7 +79,7 @@ CHILD = textwrap.dedent("""
     import numpy as np
     sys.path.insert(0, {tests!r})
     from test_video import _frame
-    from testbed.video import VideoWriter
+    from testbed.recording.video import VideoWriter
 
     writer = VideoWriter({path!r}, fps=15, size=(320, 240))
 

@@ -1,7 +1,7 @@
 """The world interface, and the two simulator-free worlds (``kinematic``, ``ideal``).
 
 A world is the plant: it holds the robots' true state, takes one (v, ω) command per robot
-and advances by one control period. The PyBullet world (``testbed.bullet_world``)
+and advances by one control period. The PyBullet world (``testbed.worlds.bullet``)
 implements the same interface, so the control loop in ``testbed.loop`` does not know which
 plant it drives.
 

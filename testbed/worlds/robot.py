@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.worlds import RobotStates
+from testbed.worlds.kinematic import RobotStates
 
 BASE_LINK = "base_link"
 LEFT_WHEEL_LINK = "left_wheel"
@@ -40,7 +40,7 @@ def robot_urdf_path() -> Path:
     try:
         return Path(str(importlib.resources.files("testbed.urdf").joinpath("diff_drive.urdf")))
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / "urdf" / "diff_drive.urdf"
+        return Path(__file__).resolve().parents[2] / "urdf" / "diff_drive.urdf"
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from testbed.quiet import import_pybullet, native_output
@@ -42,9 +43,8 @@ from testbed.quiet import import_pybullet, native_output
 pybullet = import_pybullet()
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402 (after the quiet import)
 
-from testbed.camera import Renderer
-from testbed.robot import Fleet, RobotGeometry, read_geometry, robot_urdf_path
-from testbed.worlds import RobotStates
+from testbed.worlds.robot import Fleet, RobotGeometry, read_geometry, robot_urdf_path
+from testbed.worlds.kinematic import RobotStates
 
 GRAVITY_M_S2 = 9.81
 GROUND_FRICTION = 1.0
@@ -121,12 +121,14 @@ class BulletWorld:
         (x_m, y_m); the robots must be under it.
     obstacles: static cylinders (x_m, y_m, radius_m), 0.5 m tall.
     gui: open PyBullet's window (needs DISPLAY; else ``DisplayUnavailableError``).
-    renderer: None (no off-screen camera) or "auto" | "tiny" | "egl": a
-        ``testbed.camera.Renderer`` created right after connecting, before any body (as the EGL
-        plugin needs), as ``self.renderer``; ``renderer_kind`` says which one loaded. It only
-        draws: the bodies and their dynamics are the same with or without it.
+    renderer: None (no off-screen camera), or a callable taking the new client and returning its
+        renderer (``testbed.recording.camera.Renderer``: the recorder passes it, so the plant
+        does not import the recording layer). It is called right after connecting, before any
+        body (as the EGL plugin needs), and kept as ``self.renderer``; ``renderer_kind`` says
+        which one loaded. It only draws: the bodies and their dynamics are the same with or
+        without it.
     max_wheel_speed_rad_s, motor_torque_n_m: wheel motor limits (speed saturation keeps the
-        commanded curvature; see ``testbed.robot.wheel_speeds``).
+        commanded curvature; see ``testbed.worlds.robot.wheel_speeds``).
     deck_friction_torque_n_m: bearing friction of the passive turntable under each deck.
     settle_s: simulated time spent at construction letting everything come to rest.
     drop_height_tolerance_m, drop_tilt_rad: when a carried payload counts as dropped.
@@ -144,7 +146,7 @@ class BulletWorld:
         payload: PayloadSpec | None = None,
         obstacles: list[tuple[float, float, float]] = (),
         gui: bool = False,
-        renderer: str | None = None,
+        renderer: Callable[[BulletClient], object] | None = None,
         max_wheel_speed_rad_s: float = 20.0,
         motor_torque_n_m: float = 1.0,
         deck_friction_torque_n_m: float = 0.005,
@@ -175,7 +177,7 @@ class BulletWorld:
         with native_output(fds=(1,)):  # PyBullet prints argv[0]= on connect
             self.client = BulletClient(pybullet.GUI if gui else pybullet.DIRECT)
         client = self.client
-        self.renderer = None if renderer is None else Renderer(client, renderer)
+        self.renderer = None if renderer is None else renderer(client)
         client.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, **ENGINE)
         client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
 

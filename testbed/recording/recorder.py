@@ -19,9 +19,9 @@ exactly, so the video and the snapshots see the same camera at the same instant.
 looks straight down on everywhere the formation can go (the path grown by the robots' reach
 from the leader) and the obstacles; ``fixed`` uses the scenario's eye and target.
 
-Renderers: ``renderer`` of the scenario (``testbed.camera.Renderer``). EGL still draws a false
+Renderers: ``renderer`` of the scenario (``testbed.recording.camera.Renderer``). EGL still draws a false
 straight shading edge across thin bodies — the 5 cm carried plate — that its shadow map gets
-wrong (the ground's is avoided, see ``testbed.bullet_world``); ``tiny`` draws none.
+wrong (the ground's is avoided, see ``testbed.worlds.bullet``); ``tiny`` draws none.
 
 Overlays (OpenCV, through the same camera, all on the ground plane): the reference path, the
 virtual leader (cross), each robot (filled dot) with its reference point (ring) and the line
@@ -49,7 +49,7 @@ writes those it can in order and drops the rest, closes the video (so it decodes
 frame) and shuts the workers down (terminating any that do not exit).
 
 Files, in ``directory``:
-    video.<mp4|webm>            ``VideoRecorder`` (mp4v or VP9, see ``testbed.video``)
+    video.<mp4|webm>            ``VideoRecorder`` (mp4v or VP9, see ``testbed.recording.video``)
     snapshot_<t>s.png           ``StillsRecorder``: at each time of ``snapshots`` reached by the
                                 run, the frame the video shows then (name: ``snapshot_name``;
                                 a time in the run's last control period shows the last step)
@@ -80,11 +80,11 @@ import cv2
 import numpy as np
 
 from testbed.build import payload_spec
-from testbed.bullet_world import BulletWorld, PayloadSpec
-from testbed.camera import Camera, FollowSmoother
+from testbed.worlds.bullet import BulletWorld, PayloadSpec
+from testbed.recording.camera import Camera, FollowSmoother, Renderer
 from testbed.quiet import native_output
-from testbed.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
-from testbed.video import VideoWriter
+from testbed.recording.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
+from testbed.recording.video import VideoWriter
 
 FOLLOW_TIME_CONSTANT_S = 0.5      # video seconds: the follow camera's lag behind the centroid
 FOLLOW_ELEVATION_DEG = 40.0
@@ -180,7 +180,8 @@ class RenderScene:
     def build_world(self, renderer: str):
         """A DIRECT BulletWorld with these bodies and a renderer, not settled (it is only drawn)."""
         return BulletWorld(start_pose=self.start_pose, physics_hz=self.physics_hz, control_hz=self.control_hz,
-                           payload=self.payload, obstacles=[tuple(o) for o in self.obstacles], renderer=renderer,
+                           payload=self.payload, obstacles=[tuple(o) for o in self.obstacles],
+                           renderer=lambda client: Renderer(client, renderer),
                            settle_s=0.0)
 
 

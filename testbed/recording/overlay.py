@@ -4,7 +4,7 @@ Every function draws in place on a BGR uint8 image and returns it. Inputs are pl
 arrays in world metres — (N, 2) points lie on the ground plane z = 0, (N, 3) points are taken
 as given — so a recorder can draw from logged data without the objects that produced it.
 ``camera`` is anything with ``project(points (N, 3)) -> (pixels (N, 2), in_front (N,))``, such
-as ``testbed.camera.Camera``; the render used the same matrices, so the marks sit on the
+as ``testbed.recording.camera.Camera``; the render used the same matrices, so the marks sit on the
 geometry. Lines are drawn with sub-pixel precision (OpenCV's ``shift``) and anti-aliased; parts
 behind the camera are left out.
 

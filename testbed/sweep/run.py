@@ -23,63 +23,32 @@ or seeds) is refused. Video and per-run plots are off unless asked for.
 from __future__ import annotations
 
 import csv
-import hashlib
 import importlib.util
 import io
-import itertools
 import json
 import math
-import multiprocessing
-import multiprocessing.connection
 import os
 import re
 import shutil
 import signal
 import sys
-import tempfile
 import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Mapping, Sequence
 
-import yaml
 
-from testbed.scenario import Scenario, ScenarioError, apply_override, load_scenario, parse_overrides, scenario_from_dict
+from testbed.scenario import Scenario
 
-FORMAT = 1
+from testbed.sweep.planning import FORMAT, Plan, Run, SweepError, _canonical, _format_value, _jsonable, _short_names, plan
+from testbed.sweep.pools import POLL_S, RAY_MISSING, LocalPool, RayPool
+
+
 # measurements of the machine, not results of the run: they differ between two runs of one seed
 MEASURED = ("wall_time", "real_time_factor")
-POLL_S = 0.5
-RAY_MISSING = "ray: Ray is not installed; pip install 'formation-testbed[ray]'"
-
-
-class SweepError(ValueError):
-    """Bad sweep arguments, or a directory the sweep cannot use. ``str()`` is one line."""
-
-
-@dataclass(frozen=True)
-class Run:
-    """One run of the sweep: a grid point and a seed, and the scenario they make (None if invalid)."""
-
-    id: str
-    point: dict
-    seed: int
-    scenario: Scenario | None
-    error: str | None = None
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A resolved sweep: the base scenario (file + overrides + backend), the grid, seeds and runs."""
-
-    base: Scenario
-    label: str
-    grid: dict
-    seeds: list[int]
-    runs: list[Run]
 
 
 @dataclass
@@ -103,485 +72,6 @@ class SweepResult:
     @property
     def failed(self) -> list[dict]:
         return [r for r in self.rows if r["status"] == "failed"]
-
-
-# -- arguments -----------------------------------------------------------------------------------
-
-
-def parse_grid(items: Sequence[str]) -> dict[str, list]:
-    """``--grid`` strings ``key.path=v1,v2,...`` → {key: [values]}; each value is YAML, and commas
-    inside brackets or quotes do not split (``path.points.1=[5, 0],[6, 0]``)."""
-    grid: dict[str, list] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise SweepError(f"--grid {item}: expected KEY.PATH=V1,V2,...")
-        if key in grid:
-            raise SweepError(f"--grid {key}: given twice")
-        if not text.strip():
-            raise SweepError(f"--grid {key}: no values")
-        values = []
-        for piece in _split_top_level(text):
-            piece = piece.strip()
-            if not piece:
-                raise SweepError(f"--grid {key}: empty value in {text!r}")
-            try:
-                values.append(yaml.safe_load(piece))
-            except yaml.YAMLError:
-                raise SweepError(f"--grid {key}: cannot parse value {piece!r} (values are YAML)") from None
-        grid[key] = values
-    return grid
-
-
-def _split_top_level(text: str) -> list[str]:
-    pieces, depth, quote, start = [], 0, None, 0
-    for i, ch in enumerate(text):
-        if quote:
-            quote = None if ch == quote else quote
-        elif ch in "'\"":
-            quote = ch
-        elif ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-        elif ch == "," and depth == 0:
-            pieces.append(text[start:i])
-            start = i + 1
-    pieces.append(text[start:])
-    return pieces
-
-
-def parse_seeds(text: str) -> int | list[int]:
-    """``--seeds N`` → N (seeds 0 … N−1); ``--seeds 3,7,11`` (or ``7,`` for one) → that list."""
-    try:
-        if "," not in text:
-            return int(text)
-        seeds = [int(p) for p in text.split(",") if p.strip()]
-    except ValueError:
-        seeds = []
-    if not seeds:
-        raise SweepError(f"--seeds {text}: expected a count N or a list of integer seeds S1,S2,...")
-    return seeds
-
-
-def _seed_list(seeds, base_seed: int) -> list[int]:
-    if seeds is None:
-        return [base_seed]
-    if isinstance(seeds, bool):
-        raise SweepError(f"seeds: expected a count or a list of integers, got {seeds!r}")
-    if isinstance(seeds, int):
-        if seeds < 1:
-            raise SweepError(f"seeds: the number of seeds must be at least 1, got {seeds}")
-        return list(range(seeds))
-    try:
-        listed = list(seeds)
-    except TypeError:
-        raise SweepError(f"seeds: expected a count or a list of integers, got {seeds!r}") from None
-    if not listed or not all(isinstance(s, int) and not isinstance(s, bool) for s in listed):
-        raise SweepError(f"seeds: expected a non-empty list of integers, got {listed!r}")
-    if len(set(listed)) != len(listed):
-        raise SweepError(f"seeds: {listed} has repeated seeds")
-    return listed
-
-
-def _check_grid(grid) -> dict[str, list]:
-    if grid is None:
-        return {}
-    if not isinstance(grid, Mapping):
-        raise SweepError(f"grid: expected a mapping of dotted keys to lists of values, got {type(grid).__name__}")
-    checked = {}
-    for key, values in grid.items():
-        if not isinstance(key, str) or not key:
-            raise SweepError(f"grid: keys are dotted field paths, got {key!r}")
-        if key == "seed":
-            raise SweepError("grid seed: give the seeds as seeds (--seeds), not as a grid key")
-        if isinstance(values, (str, bytes, Mapping)) or not hasattr(values, "__iter__"):
-            raise SweepError(f"grid {key}: expected a list of values, got {values!r}")
-        values = list(values)
-        if not values:
-            raise SweepError(f"grid {key}: no values")
-        seen = [_canonical(v) for v in values]
-        repeated = sorted({s for s in seen if seen.count(s) > 1})
-        if repeated:
-            raise SweepError(f"grid {key}: repeated value {repeated[0]}")
-        checked[key] = values
-    # one order whatever the order of the --grid flags: run ids, rows and columns follow the keys
-    # sorted, so the same sweep given in another order resumes instead of running again
-    return dict(sorted(checked.items()))
-
-
-# -- the plan: every run's id and scenario ---------------------------------------------------------
-
-
-def plan(scenario, *, grid=None, seeds=None, overrides=None, backend: str | None = None) -> Plan:
-    """Resolve the sweep before anything runs.
-
-    The base is the scenario with ``overrides`` (``--set``) and ``backend`` applied; it must be
-    valid, and every grid key must name a field of it (else ``SweepError`` / ``ScenarioError``:
-    bad input, nothing runs). A grid value that makes a particular run invalid only makes that
-    run a failed one (``Run.error``).
-    """
-    grid = _check_grid(grid)
-    user = parse_overrides(overrides)
-    for key in grid:
-        clash = [k for k in user if k == key or k.startswith(key + ".") or key.startswith(k + ".")]
-        if clash:
-            raise SweepError(f"grid {key}: also set by an override ({clash[0]}); give it in one place")
-    if not any(k == "recorder" or k.startswith("recorder.video") for k in [*user, *grid]):
-        user["recorder.video"] = False   # a sweep is for numbers; video only when asked for
-    if isinstance(scenario, Scenario):
-        label = scenario.name
-        try:
-            base = scenario_from_dict(scenario.to_dict(), user, backend=backend)
-        except ScenarioError as exc:
-            raise exc.with_source(label) from None
-    else:
-        label = str(scenario)
-        base = load_scenario(scenario, user, backend=backend)
-    base_dict = base.to_dict()
-    for key, values in grid.items():
-        try:
-            apply_override(_deep_copy(base_dict), key, values[0])   # the key's path, whatever the value
-        except ScenarioError as exc:
-            where = "" if exc.field_path == key else f"{exc.field_path}: "
-            raise SweepError(f"{label}: grid {key}: {where}{exc.message}") from None
-    seed_list = _seed_list(seeds, base.seed)
-    if not grid and seeds is None:
-        raise SweepError("nothing to sweep: give a grid (--grid KEY=V1,V2,...) or seeds (--seeds N)")
-
-    short = _short_names(list(grid))
-    runs = []
-    for values in itertools.product(*grid.values()):
-        point = dict(zip(grid, values))
-        for seed in seed_list:
-            run_id = _run_id(short, point, seed)
-            try:
-                runs.append(Run(run_id, point, seed, scenario_from_dict(base_dict, point, seed=seed)))
-            except ScenarioError as exc:
-                runs.append(Run(run_id, point, seed, None, str(exc.with_source(label))))
-    ids = [r.id for r in runs]
-    if len(set(ids)) != len(ids):   # only lossy names can collide; a hash of the exact overrides separates them
-        runs = [Run(f"{r.id}-{_digest(r.point, r.seed)}", r.point, r.seed, r.scenario, r.error)
-                if ids.count(r.id) > 1 else r for r in runs]
-    return Plan(base, label, grid, seed_list, runs)
-
-
-def _short_names(keys: list[str]) -> dict[str, str]:
-    """The shortest trailing part of each key that is unique among the keys (``gamma``, ``0.radius``)."""
-    parts = {k: k.split(".") for k in keys}
-    take = {k: 2 if p[-1].lstrip("-").isdigit() and len(p) > 1 else 1 for k, p in parts.items()}
-    while True:
-        names = {k: ".".join(parts[k][-take[k]:]) for k in keys}
-        clashes = [k for k in keys if list(names.values()).count(names[k]) > 1 and take[k] < len(parts[k])]
-        if not clashes:
-            return names
-        for k in clashes:
-            take[k] += 1
-
-
-def _format_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if value is None:
-        return "null"
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (int, str)):
-        return str(value)
-    if isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) for v in value):
-        return ",".join(_format_value(v) for v in value)   # [5, 0] → 5,0
-    return json.dumps(_jsonable(value), separators=(",", ":"))
-
-
-def _run_id(short: dict[str, str], point: dict, seed: int) -> str:
-    """``gamma=2_c0=0.1_seed=3``: readable and stable; names that had to be altered to be safe
-    file names (or shortened) get a hash of the exact overrides, so they stay unique."""
-    text = "_".join([f"{short[k]}={_format_value(v)}" for k, v in point.items()] + [f"seed={seed}"])
-    safe = re.sub(r"[^A-Za-z0-9._,+=-]", "-", text)
-    if safe != text or len(safe) > 120:
-        safe = f"{safe[:100]}-{_digest(point, seed)}"
-    return safe
-
-
-def _digest(point, seed) -> str:
-    return hashlib.sha1(_canonical([point, seed]).encode()).hexdigest()[:8]
-
-
-def _canonical(value) -> str:
-    return json.dumps(_jsonable(value), sort_keys=True, separators=(",", ":"))
-
-
-def _jsonable(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return str(value)
-
-
-def _deep_copy(value):
-    return json.loads(json.dumps(value))
-
-
-# -- running one run (in a worker) ---------------------------------------------------------------
-
-
-def execute(task: dict) -> dict:
-    """Run one sweep run; never raises. Called in the worker.
-
-    task: ``scenario``; ``out`` (the run directory, or None to run in memory); ``plots``;
-    ``collect``: run in a temporary directory and return its files (Ray, whose workers may be
-    on other machines than the sweep directory).
-    Returns {status: ok | failed, metrics, error[, files: {name: bytes}]}.
-    """
-    from testbed.runner import run
-
-    tmp = tempfile.mkdtemp(prefix="sweep-run-") if task.get("collect") else None
-    out = Path(tmp) / "run" if tmp else task.get("out")
-    try:
-        result = run(scenario=task["scenario"], out=out, plots=task.get("plots", False), handle_signals=False)
-        reply = {"status": "ok", "metrics": result.metrics, "error": None}
-    except Exception as exc:  # the run's failure is the row's, not the sweep's
-        reply = {"status": "failed", "metrics": None, "error": _one_line(exc)}
-    if tmp:
-        try:
-            files = sorted(p for p in out.iterdir() if p.is_file()) if out.is_dir() else []
-            reply["files"] = {p.name: p.read_bytes() for p in files}
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
-    return reply
-
-
-def _one_line(exc: BaseException) -> str:
-    text = str(exc) if isinstance(exc, ScenarioError) else f"{type(exc).__name__}: {exc}"
-    text = " ".join(text.split())
-    return text if len(text) <= 500 else text[:497] + "..."
-
-
-def _failed(error: str) -> dict:
-    return {"status": "failed", "metrics": None, "error": error}
-
-
-# -- the local pool ------------------------------------------------------------------------------
-
-
-class LocalPool:
-    """Spawned worker processes, each given one task at a time through its own pipe.
-
-    A worker that dies (a crash in C, the OOM killer, a kill) fails only the task it held: its
-    exit is seen on the process sentinel, the task gets a failed reply and a new worker takes
-    its place. Workers ignore SIGINT (Ctrl-C is the sweep's to handle) and end themselves when
-    the sweep's process dies, so a killed sweep leaves no runs going on behind it.
-    """
-
-    def __init__(self, workers: int, target: Callable[[Any], dict] = execute):
-        self._ctx = multiprocessing.get_context("spawn")
-        self._target = target
-        self._slots: list[list] = []   # [process, connection, key of the task it holds or None]
-        for _ in range(workers):
-            self._slots.append(self._start())
-
-    @property
-    def capacity(self) -> int:
-        return len(self._slots)
-
-    @property
-    def busy(self) -> int:
-        return sum(slot[2] is not None for slot in self._slots)
-
-    def _start(self) -> list:
-        here, there = self._ctx.Pipe()
-        process = self._ctx.Process(target=_worker_main, args=(there, self._target), name="sweep-worker")
-        process.start()
-        there.close()
-        return [process, here, None]
-
-    def submit(self, key, payload) -> None:
-        for i, slot in enumerate(self._slots):
-            if slot[2] is None:
-                try:
-                    slot[1].send(payload)
-                except (BrokenPipeError, EOFError, OSError):   # it died while idle: replace it
-                    self._replace(i)
-                    slot = self._slots[i]
-                    slot[1].send(payload)
-                slot[2] = key
-                return
-        raise RuntimeError("no idle worker")
-
-    def wait(self, timeout: float) -> list[tuple[Any, dict]]:
-        busy = [slot for slot in self._slots if slot[2] is not None]
-        if not busy:
-            return []
-        ready = set(multiprocessing.connection.wait([s[1] for s in busy] + [s[0].sentinel for s in busy], timeout))
-        done = []
-        for i, slot in enumerate(self._slots):
-            process, conn, key = slot
-            if key is None or (conn not in ready and process.sentinel not in ready):
-                continue
-            reply = None
-            if conn in ready:
-                try:
-                    reply = conn.recv()
-                except (EOFError, OSError):
-                    reply = None
-            if reply is not None:
-                slot[2] = None
-                done.append((key, reply))
-                continue
-            process.join(5)
-            done.append((key, _failed(_death(process.exitcode))))
-            self._replace(i)
-        return done
-
-    def _replace(self, i: int) -> None:
-        process, conn, _ = self._slots[i]
-        conn.close()
-        if process.is_alive():
-            process.kill()
-        process.join(5)
-        self._slots[i] = self._start()
-
-    def close(self, *, abandon: bool = False) -> None:
-        """Stop the workers: let idle ones exit, or (abandon) end them at once, tasks and all."""
-        for process, conn, _ in self._slots:
-            try:
-                if abandon:
-                    process.terminate()
-                else:
-                    conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for process, conn, _ in self._slots:
-            process.join(10)
-            if process.is_alive():
-                process.kill()
-                process.join(5)
-            conn.close()
-        self._slots = []
-
-
-def _death(exitcode) -> str:
-    if exitcode is None:
-        return "worker process did not answer and was ended"
-    if exitcode < 0:
-        try:
-            return f"worker process killed by {signal.Signals(-exitcode).name}"
-        except ValueError:
-            return f"worker process killed by signal {-exitcode}"
-    return f"worker process exited with code {exitcode}"
-
-
-def _worker_main(conn, target) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = multiprocessing.parent_process()
-    if parent is not None:
-        def orphaned():
-            multiprocessing.connection.wait([parent.sentinel])
-            os._exit(1)
-        threading.Thread(target=orphaned, daemon=True).start()
-    try:   # PyBullet's C printf lines would land in the sweep's terminal
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        sys.stdout.flush()
-        os.dup2(devnull, 1)
-        os.close(devnull)
-    except OSError:
-        pass
-    while True:
-        try:
-            payload = conn.recv()
-        except (EOFError, OSError):
-            return
-        if payload is None:
-            return
-        reply = target(payload)
-        try:
-            conn.send(reply)
-        except (BrokenPipeError, OSError):
-            return
-
-
-# -- the Ray pool --------------------------------------------------------------------------------
-
-
-def _ray_execute(task: dict) -> dict:
-    # ``out`` is a path on the sweep's machine: the run goes to a local temporary directory and
-    # its files travel back with the reply
-    return execute({**task, "out": None, "collect": task.get("out") is not None})
-
-
-class RayPool:
-    """Runs as Ray tasks (one CPU each) on a local Ray instance or an existing cluster.
-
-    address None starts a local instance with ``num_cpus=workers`` and no dashboard; otherwise
-    ``ray.init(address=...)`` joins the cluster (whose nodes must have this
-    package installed). The runs' files come back with the results, so the sweep directory only
-    has to exist where the sweep runs. A task whose worker dies fails (no retries).
-    """
-
-    def __init__(self, workers: int | None, address: str | None = None):
-        try:
-            import ray
-        except ImportError:
-            raise SweepError(RAY_MISSING) from None
-        self._ray = ray
-        self._owns = False
-        if not ray.is_initialized():
-            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")   # no usage report leaves the machine
-            try:
-                if address is None:
-                    ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
-                             logging_level="WARNING")
-                else:
-                    ray.init(address=address, log_to_driver=False, logging_level="WARNING")
-            except Exception as exc:
-                raise SweepError(f"ray: cannot start or join Ray{f' at {address}' if address else ''}: "
-                                 f"{_one_line(exc)}") from None
-            self._owns = True
-        self.capacity = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        self._remote = ray.remote(num_cpus=1, max_retries=0)(_ray_execute)
-        self._refs: dict = {}
-
-    @property
-    def busy(self) -> int:
-        return len(self._refs)
-
-    def submit(self, key, payload) -> None:
-        self._refs[self._remote.remote(payload)] = key
-
-    def wait(self, timeout: float) -> list[tuple[Any, dict]]:
-        if not self._refs:
-            return []
-        ready, _ = self._ray.wait(list(self._refs), num_returns=1, timeout=timeout)
-        if ready:
-            ready, _ = self._ray.wait(list(self._refs), num_returns=len(self._refs), timeout=0)
-        done = []
-        for ref in ready:
-            key = self._refs.pop(ref)
-            try:
-                done.append((key, self._ray.get(ref)))
-            except Exception as exc:   # the worker died, or Ray could not run the task
-                done.append((key, _failed(_one_line(exc).splitlines()[0])))
-        return done
-
-    def close(self, *, abandon: bool = False) -> None:
-        if abandon:
-            for ref in list(self._refs):
-                try:
-                    self._ray.cancel(ref, force=True)
-                except Exception:
-                    pass
-        self._refs.clear()
-        if self._owns:
-            self._ray.shutdown()
-
-
-# -- the sweep -----------------------------------------------------------------------------------
 
 
 class _Signals:
@@ -757,9 +247,6 @@ def _finish(run: Run, reply: dict, runs_dir: Path | None) -> dict:
     return _row(run, "ok", None, metrics)
 
 
-# -- the directory -------------------------------------------------------------------------------
-
-
 def _open_directory(path: Path, definition: dict, *, unique: bool):
     if unique:
         from testbed.runner import claim_directory
@@ -847,9 +334,6 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-# -- the table -----------------------------------------------------------------------------------
-
-
 def _flatten(mapping: Mapping, prefix: str = "") -> dict:
     flat = {}
     for key, value in mapping.items():
@@ -923,9 +407,6 @@ def _write_table(directory: Path, columns: list[str], rows: list[dict]) -> None:
     _atomic_write(directory / "results.csv", text.getvalue().encode())
 
 
-# -- figures -------------------------------------------------------------------------------------
-
-
 def _parse_plot(text: str, grid: dict, metric_names: list[str]) -> tuple[str, str]:
     metric, sep, param = text.rpartition(":")
     if not sep or not metric or not param:
@@ -956,7 +437,7 @@ def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str],
     """PNG of ``metric`` against grid parameter ``param``: the mean over seeds (line) and the
     min–max band, one line per combination of the other grid parameters. Failed runs and
     missing values are left out; booleans count as 0/1 (so ``completed`` plots a rate)."""
-    from testbed.plots import new_figure, write_figure
+    from testbed.recording.plots import new_figure, write_figure
 
     others = [k for k in grid_keys if k != param]
     xs_seen: list = []
@@ -1003,9 +484,6 @@ def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str],
     write_figure(fig, tmp, size_px)
     os.replace(tmp, path)
     return path
-
-
-# -- progress ------------------------------------------------------------------------------------
 
 
 class _Bar:
