@@ -16,7 +16,8 @@ separation (T,) (smallest robot centre distance); with obstacles clearance (T,m)
 the nearest obstacle surface); with a payload payload_pose (T,7: xyz + quaternion xyzw); when
 pushing payload_contact (T,m) and course_error (T,); with faults fault_active (T, n_faults) (bool,
 the scenario's ``faults`` in order); when the controllers do not see the truth estimate (T,m,3)
-(the pose they were given; ``pose`` is the truth); with imperfect links reference_received
+(the pose they were given; ``pose`` is the truth); carrying payload_offset (T,2) (plate centre − the robots' centroid, world frame: its offset on
+the decks); with imperfect links reference_received
 (T,m,2) (the x_id the trackers used) and reference_age (T,m) (s since it was sent).
 """
 
@@ -140,6 +141,9 @@ class Logger:
                for key, shape in self._spec.items()}
         if "pose" in log:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))
+            if "payload_pose" in log and self.setup.scenario.payload.mode == "carry":
+                # how far the plate sits from the robots' centroid (its offset on the decks), m
+                log["payload_offset"] = log["payload_pose"][:, :2] - log["pose"][:, :, :2].mean(axis=1)
         return log
 
     def save(self, path: Path | None = None) -> None:

@@ -118,6 +118,7 @@ class Simulation:
     estimator: Callable | None = None
     faults: object | None = None
     links: object | None = None
+    goal_shift: Callable | None = None
 
     def __post_init__(self):
         self.dt = float(self.world.control_dt)
@@ -143,10 +144,12 @@ class Simulation:
         payload_pose = self.world.payload_pose()
         extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
 
+        # carrying: a plate that slid on the decks moves the formation's goal (testbed.payload)
+        shift = None if self.goal_shift is None else self.goal_shift(payload_pose, truth.position, self.coordinator.s0)
         links = self.links
         received = age = None
         if links is None:
-            rho = self.coordinator.tracking_errors(measured.position)
+            rho = self.coordinator.tracking_errors(measured.position if shift is None else measured.position - shift)
         else:
             # each robot measures ρ_i against the reference it last received, and reports it
             gap = measured.position - links.reference_position
@@ -156,6 +159,9 @@ class Simulation:
             rho = faults.reports(rho)
         reference = self.coordinator.reference(rho, extra)
         ref_position, ref_velocity = reference.position, reference.velocity
+        if shift is not None:
+            ref_position = ref_position + shift
+            received = ref_position
         if links is not None:
             self._leader = reference.leader
             ref_position, ref_velocity, age = links.broadcast(ref_position, ref_velocity, length)
@@ -167,7 +173,7 @@ class Simulation:
         v, omega = command.v, command.omega
         if faults:
             v, omega = faults.actuation(v, omega)
-        self.world.actuate(v, omega, self.coordinator.positions())
+        self.world.actuate(v, omega, self.coordinator.positions() if shift is None else self.coordinator.positions() + shift)
         self.world.advance()
 
         step = Step(self.steps, self.t, truth, measured, reference, command, payload_pose, extra, active,

@@ -235,6 +235,11 @@ def realism(setup: build.Setup, rng: np.random.Generator) -> dict:
                                       setup.geometry.track_width_m, setup.geometry.body_radius_m, rng)
     if scenario.sensing.estimator != "noisy" or any(f.type == "sensor_dropout" for f in scenario.faults):
         out["estimator"] = make_estimator(scenario, setup.start_pose)
+    if scenario.payload.mode == "carry" and scenario.payload.offset_correction and scenario.backend == "pybullet":
+        from testbed.payload import PlateCorrection
+
+        start = setup.payload_start[:2] - setup.start_pose[:, :2].mean(axis=0)
+        out["goal_shift"] = PlateCorrection(start, setup.path.length)
     c = scenario.communication
     steps = delay_steps(c.delay, 1.0 / scenario.rates.control_hz)
     if steps or c.loss > 0 or c.range is not None:

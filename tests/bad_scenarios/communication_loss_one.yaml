@@ -1,0 +1,2 @@
+# field: communication.loss
+communication: {loss: 1.0}

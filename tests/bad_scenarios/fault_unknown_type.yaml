@@ -1,0 +1,2 @@
+# field: faults.0.type
+faults: [{type: stal, robot: 0}]

@@ -1,0 +1,2 @@
+# field: sensing.estimator
+sensing: {estimator: kalman}
