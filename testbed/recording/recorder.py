@@ -196,14 +196,17 @@ class Sample:
     leader_xy: np.ndarray             # (2,) virtual leader x0
     s0: float
     formation_value: float
+    faults: str = ""                  # the active faults' labels, for the status line
 
     @classmethod
-    def from_step(cls, step) -> "Sample":
+    def from_step(cls, step, fault_labels=()) -> "Sample":
         payload = None if step.payload_pose is None else np.array(step.payload_pose, dtype=float)
         ref = step.reference
+        active = getattr(step, "faults_active", None)
+        faults = "" if active is None else ", ".join(label for label, on in zip(fault_labels, active) if on)
         return cls(float(step.t), np.array(step.truth.pose, dtype=float), payload,
                    np.array(ref.position, dtype=float), np.array(ref.leader, dtype=float),
-                   float(ref.s0), float(ref.formation_value))
+                   float(ref.s0), float(ref.formation_value), faults)
 
     @property
     def centroid_xy(self) -> np.ndarray:
@@ -231,7 +234,7 @@ class Sample:
             payload = np.r_[lerp(self.payload_pose[:3], later.payload_pose[:3]), q / np.linalg.norm(q)]
         return Sample(t, pose, payload, lerp(self.reference_xy, later.reference_xy),
                       lerp(self.leader_xy, later.leader_xy), lerp(self.s0, later.s0),
-                      lerp(self.formation_value, later.formation_value))
+                      lerp(self.formation_value, later.formation_value), later.faults if w >= 0.5 else self.faults)
 
 
 class FrameRenderer:
@@ -282,6 +285,8 @@ class FrameRenderer:
         speed = "" if self.speed == 1.0 else f"   x{self.speed:g}"
         scale = _text_scale(image)
         text = f"t {sample.t:6.2f} s   s0 {sample.s0:5.2f} m   F {sample.formation_value:.2e}{speed}"
+        if sample.faults:
+            text += f"   FAULT {sample.faults}"
         return draw_text(image, text, (int(8 * scale / 0.5), int(20 * scale / 0.5)), scale=scale)
 
     def close(self) -> None:
@@ -348,6 +353,9 @@ class _Sampler:
         self.scene = RenderScene.from_setup(setup)
         self.rig = CameraRig(self.scene, options)
         self._previous: Sample | None = None
+        from testbed.faults import fault_label
+
+        self._fault_labels = [fault_label(f) for f in setup.scenario.faults]
 
     def _next_time(self) -> float | None:
         raise NotImplementedError
@@ -356,7 +364,7 @@ class _Sampler:
         raise NotImplementedError
 
     def _observe(self, step) -> Sample:
-        sample = Sample.from_step(step)
+        sample = Sample.from_step(step, self._fault_labels)
         previous = self._previous
         while True:
             t = self._next_time()
