@@ -63,6 +63,21 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--run-plots", action="store_true", help="write each run's plots too (off by default)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
+    campaign = sub.add_parser("campaign", help="N seeded draws of a fault set: success rate (95 %% Wilson), time "
+                              "to goal, payload error, what broke each failed trial")
+    campaign.add_argument("scenario", nargs="+", help="library names or YAML files")
+    campaign.add_argument("--draws", type=int, default=50, help="trials per scenario (seeds 0..N-1; default 50)")
+    campaign.add_argument("--faults", default="standard", help="fault set: standard | none (default standard)")
+    campaign.add_argument("--sweep", metavar="KEY.PATH=V1,V2,...", help="repeat the campaign per value of one field "
+                          "and plot the success rate against it, e.g. communication.delay=0,0.05,0.1")
+    campaign.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
+    campaign.add_argument("--ray", nargs="?", const=True, metavar="ADDRESS", help="run the trials on Ray")
+    campaign.add_argument("--out", type=Path, help="directory for campaign.json, campaign.md and the plot")
+    campaign.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                          help="override a field in every trial")
+    campaign.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
+    campaign.add_argument("--no-blame", action="store_true", help="do not rerun failed trials to find what broke them")
+
     sub.add_parser("list", help="the embedded scenarios, one line each")
     show = sub.add_parser("show", help="print a scenario as resolved YAML (every default filled in)")
     show.add_argument("scenario")
@@ -185,7 +200,17 @@ def _fmt(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
-COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
+def cmd_campaign(args) -> int:
+    from testbed.campaign import main_campaign
+    from testbed.sweep import SweepError
+
+    try:
+        return main_campaign(args)
+    except SweepError as exc:
+        return _fail(str(exc))
+
+
+COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "campaign": cmd_campaign, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
 
 
 def main(argv=None) -> int:

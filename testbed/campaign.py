@@ -1,0 +1,350 @@
+"""Campaigns: a scenario over N seeded draws of a fault set → success rate, with what broke.
+
+Trial s (s = 0 … N−1) runs the scenario with seed s and the fault set drawn from its own
+Generator ``default_rng([DRAW_SEED, s])`` (so trial s is the same trial in every campaign,
+whatever N). A trial *succeeds* when the run completed, the payload was not dropped and it
+ended in its goal region (no payload: completed). Reported:
+
+* success rate k / N with its 95 % Wilson score interval (Wilson 1927: good at rates near 1
+  and small N, where the normal approximation gives intervals past 100 %);
+* time to goal (mean and max over the successes), payload error at the end (mean, max);
+* for each failed trial what broke it: the trial is run again with each of its faults left
+  out in turn, and the faults whose removal makes it succeed are named (a failure no single
+  removal cures is "combined"). Only failures are rerun, so this costs little when the
+  scheme is robust.
+
+A sweep (``--sweep communication.delay=0,0.05,0.1``) repeats the campaign per value and plots
+the success rate against it with the Wilson intervals. Trials run on the sweep's pools
+(``testbed.sweep.pools``: spawned local workers, or Ray).
+
+The standard fault set (``standard``, the issue's): Gaussian sensing noise (5 mm, 0.01 rad),
+wheel noise on every robot (std 5 %, bias drawn in ±2 %), one stall of a random robot for
+2–5 s, one 20 N × 0.5 s push across the path (on the payload, else on a robot), all starting
+at random times in [3, 20] s, 50 ms link delay and 5 % Bernoulli loss.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from testbed.scenario import Scenario, ScenarioError, load_scenario
+
+DRAW_SEED = 13_2026
+Z_95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (successes out of n), as (low, high)."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = successes / n
+    denominator = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denominator
+    half = z / denominator * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def standard_faults(scenario: Scenario, rng: np.random.Generator) -> dict:
+    """One draw of the standard fault set as scenario overrides (see the module docstring)."""
+    m = scenario.robots.count
+    heading = float(_path_heading(scenario))
+    side = rng.choice([-1.0, 1.0])
+    across = 20.0 * side * np.array([-math.sin(heading), math.cos(heading), 0.0])
+    faults = [{"type": "wheel_noise", "robot": i, "std": 0.05, "bias": float(rng.uniform(-0.02, 0.02))}
+              for i in range(m)]
+    faults.append({"type": "stall", "robot": int(rng.integers(m)), "at": float(rng.uniform(3.0, 20.0)),
+                   "duration": float(rng.uniform(2.0, 5.0))})
+    push = {"type": "push", "at": float(rng.uniform(3.0, 20.0)), "duration": 0.5,
+            "force": [float(f) for f in across]}
+    if scenario.payload.mode == "none":
+        push["robot"] = int(rng.integers(m))
+    if scenario.backend == "pybullet":
+        faults.append(push)
+    return {"faults": faults, "sensing.position_noise": 0.005, "sensing.heading_noise": 0.01,
+            "communication.delay": 0.05, "communication.loss": 0.05}
+
+
+def _path_heading(scenario: Scenario) -> float:
+    from testbed.build import build_path
+
+    return build_path(scenario).heading(0.0)
+
+
+FAULT_SETS = {"standard": standard_faults, "none": lambda scenario, rng: {}}
+
+
+@dataclass
+class Trial:
+    seed: int
+    overrides: dict
+    scenario: Scenario
+    metrics: dict | None = None
+    error: str | None = None
+    broken_by: list[str] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        return self.metrics is not None and trial_success(self.metrics)
+
+
+def trial_success(metrics: dict) -> bool:
+    """Completed, not dropped, payload (if any) in its goal region."""
+    if "success" in metrics and metrics["success"] is not None:
+        return bool(metrics["success"])
+    payload = metrics.get("payload") or {}
+    if not metrics.get("completed"):
+        return False
+    if payload.get("mode", "none") == "none" or payload.get("final_position_error") is None:
+        return True   # no payload, or none simulated (the kinematic backends)
+    return not payload.get("dropped") and bool(payload.get("in_goal"))
+
+
+def plan_trials(scenario: Scenario, draws: int, fault_set: str, extra: dict) -> list[Trial]:
+    if fault_set not in FAULT_SETS:
+        raise ScenarioError("--faults", f"unknown fault set {fault_set!r}; known: {', '.join(FAULT_SETS)}")
+    base = scenario.to_dict()
+    trials = []
+    for s in range(draws):
+        overrides = {**FAULT_SETS[fault_set](scenario, np.random.default_rng([DRAW_SEED, s])), **extra}
+        trials.append(Trial(s, overrides, _with(base, overrides, seed=s)))
+    return trials
+
+
+def _with(base: dict, overrides: dict, **changes) -> Scenario:
+    from testbed.scenario import scenario_from_dict
+
+    return scenario_from_dict(base, overrides={**overrides, "recorder.video": False}, **changes)
+
+
+def _execute_all(tasks: list[Scenario], *, workers: int, ray) -> list[dict]:
+    """Run the scenarios on a pool; replies in order ({status, metrics, error})."""
+    from testbed.sweep.pools import POLL_S, LocalPool, RayPool, execute
+
+    if not tasks:
+        return []
+    if workers <= 1 and not ray:
+        return [execute({"scenario": s, "plots": False}) for s in tasks]
+    pool = RayPool(workers, None if ray is True else str(ray)) if ray else LocalPool(min(workers, len(tasks)))
+    replies: list[dict | None] = [None] * len(tasks)
+    queue = list(range(len(tasks)))
+    try:
+        while queue or pool.busy:
+            while queue and pool.busy < pool.capacity:
+                i = queue.pop(0)
+                pool.submit(i, {"scenario": tasks[i], "plots": False})
+            for i, reply in pool.wait(POLL_S):
+                replies[i] = reply
+        pool.close()
+        pool = None
+    finally:
+        if pool is not None:
+            pool.close(abandon=True)
+    return replies
+
+
+def run_campaign(scenario: Scenario, *, draws: int, fault_set: str = "standard", extra: dict | None = None,
+                 workers: int = 1, ray=None, blame: bool = True) -> dict:
+    """N trials of ``scenario`` under the fault set; returns the summary (see ``summarize``)."""
+    started = time.monotonic()
+    trials = plan_trials(scenario, draws, fault_set, dict(extra or {}))
+    for trial, reply in zip(trials, _execute_all([t.scenario for t in trials], workers=workers, ray=ray)):
+        trial.metrics, trial.error = reply.get("metrics"), reply.get("error")
+    if blame:
+        _blame([t for t in trials if not t.success], workers=workers, ray=ray)
+    return summarize(scenario, trials, fault_set, extra or {}, time.monotonic() - started)
+
+
+def _fault_parts(overrides: dict) -> list[tuple[str, dict]]:
+    """The trial's faults as named, separately removable parts."""
+    from testbed.faults import fault_label
+    from testbed.scenario import Fault
+
+    parts = []
+    faults = overrides.get("faults", [])
+    for k, f in enumerate(faults):
+        rest = [g for j, g in enumerate(faults) if j != k]
+        parts.append((fault_label(Fault(**{**f, "force": tuple(f.get("force", (0, 0, 0)))})), {"faults": rest}))
+    if overrides.get("sensing.position_noise") or overrides.get("sensing.heading_noise"):
+        parts.append(("sensing noise", {"sensing.position_noise": 0.0, "sensing.heading_noise": 0.0}))
+    if overrides.get("communication.delay"):
+        parts.append(("link delay", {"communication.delay": 0.0}))
+    if overrides.get("communication.loss"):
+        parts.append(("link loss", {"communication.loss": 0.0}))
+    return parts
+
+
+def _blame(failed: list[Trial], *, workers: int, ray) -> None:
+    jobs = []
+    for trial in failed:
+        base = trial.scenario.to_dict()
+        for label, removal in _fault_parts(trial.overrides):
+            jobs.append((trial, label, _with(base, {**trial.overrides, **removal}, seed=trial.seed)))
+    replies = _execute_all([j[2] for j in jobs], workers=workers, ray=ray)
+    for (trial, label, _), reply in zip(jobs, replies):
+        if reply.get("metrics") is not None and trial_success(reply["metrics"]):
+            trial.broken_by.append(label)
+    for trial in failed:
+        if not trial.broken_by:
+            trial.broken_by = ["combined"]
+
+
+def _why(trial: Trial) -> str:
+    if trial.metrics is None:
+        return f"error: {trial.error}"
+    m = trial.metrics
+    payload = m.get("payload") or {}
+    if payload.get("dropped"):
+        return "payload dropped"
+    if not m.get("completed"):
+        return f"not completed ({m.get('end_reason')}, leader at {m.get('leader_progress', 0):.0%})"
+    return f"payload {payload['final_position_error']:.3f} m from goal"
+
+
+def summarize(scenario: Scenario, trials: list[Trial], fault_set: str, extra: dict, elapsed_s: float) -> dict:
+    n = len(trials)
+    ok = [t for t in trials if t.success]
+    low, high = wilson_interval(len(ok), n)
+    times = [t.metrics["sim_time"] for t in ok]
+    errors = [t.metrics["payload"]["final_position_error"] for t in trials
+              if t.metrics is not None and (t.metrics.get("payload") or {}).get("final_position_error") is not None]
+    return {
+        "scenario": scenario.name, "backend": scenario.backend, "fault_set": fault_set, "extra": extra,
+        "draws": n, "successes": len(ok), "success_rate": len(ok) / n if n else None,
+        "wilson_95": [low, high],
+        "time_to_goal_mean": float(np.mean(times)) if times else None,
+        "time_to_goal_max": float(np.max(times)) if times else None,
+        "payload_error_mean": float(np.mean(errors)) if errors else None,
+        "payload_error_max": float(np.max(errors)) if errors else None,
+        "failures": [{"seed": t.seed, "why": _why(t), "broken_by": t.broken_by} for t in trials if not t.success],
+        "elapsed_s": elapsed_s,
+        "trials": [{"seed": t.seed, "success": t.success, "overrides": t.overrides,
+                    "end_reason": None if t.metrics is None else t.metrics["end_reason"],
+                    "sim_time": None if t.metrics is None else t.metrics["sim_time"],
+                    "payload_error": None if t.metrics is None else (t.metrics.get("payload") or {}).get("final_position_error"),
+                    "estimation_error_mean": None if t.metrics is None else t.metrics.get("estimation_error_mean"),
+                    "error": t.error} for t in trials],
+    }
+
+
+def table(summary: dict) -> str:
+    """The campaign's results as a Markdown table plus its failures."""
+    s = summary
+    low, high = s["wilson_95"]
+    fmt = lambda v, unit="": "n/a" if v is None else f"{v:.2f}{unit}"
+    lines = [
+        "| scenario | fault set | draws | success | 95 % Wilson | time to goal mean / max | payload error mean / max |",
+        "|---|---|---|---|---|---|---|",
+        f"| {s['scenario']} | {s['fault_set']}{_extra(s['extra'])} | {s['draws']} | {s['successes']}/{s['draws']} "
+        f"({100 * s['success_rate']:.0f} %) | {100 * low:.1f}–{100 * high:.1f} % | "
+        f"{fmt(s['time_to_goal_mean'], ' s')} / {fmt(s['time_to_goal_max'], ' s')} | "
+        f"{fmt(s['payload_error_mean'], ' m')} / {fmt(s['payload_error_max'], ' m')} |",
+    ]
+    if s["failures"]:
+        lines += ["", "| failed seed | what happened | broken by |", "|---|---|---|"]
+        lines += [f"| {f['seed']} | {f['why']} | {', '.join(f['broken_by'])} |" for f in s["failures"]]
+    return "\n".join(lines)
+
+
+def _extra(extra: dict) -> str:
+    return "" if not extra else " + " + ", ".join(f"{k}={v}" for k, v in extra.items())
+
+
+def sweep_campaign(scenario: Scenario, key: str, values: list, *, draws: int, fault_set: str, extra: dict,
+                   workers: int, ray, blame: bool) -> list[dict]:
+    """The campaign at each value of one field (e.g. communication.delay)."""
+    return [run_campaign(scenario, draws=draws, fault_set=fault_set, extra={**extra, key: v}, workers=workers,
+                         ray=ray, blame=blame) for v in values]
+
+
+def plot_sweep(summaries: list[dict], key: str, path: Path) -> Path:
+    """Success rate (with the 95 % Wilson interval) against the swept value, one line per scenario."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name in dict.fromkeys(s["scenario"] for s in summaries):
+        rows = [s for s in summaries if s["scenario"] == name]
+        x = np.array([float(s["extra"][key]) for s in rows])
+        y = np.array([s["success_rate"] for s in rows])
+        low = np.array([s["wilson_95"][0] for s in rows])
+        high = np.array([s["wilson_95"][1] for s in rows])
+        ax.errorbar(x, 100 * y, yerr=100 * np.vstack([y - low, high - y]), marker="o", capsize=3, label=name)
+    ax.axhline(95, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel(key)
+    ax.set_ylabel("success rate, % (95 % Wilson)")
+    ax.set_ylim(-2, 102)
+    ax.set_title(f"success vs {key}, {summaries[0]['draws']} draws of '{summaries[0]['fault_set']}' each")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def parse_sweep(text: str) -> tuple[str, list]:
+    """"KEY=V1,V2,..." → (key, [values]) with YAML values."""
+    import yaml
+
+    if "=" not in text:
+        raise ScenarioError("--sweep", f"expected KEY.PATH=V1,V2,..., got {text!r}")
+    key, values = text.split("=", 1)
+    try:
+        parsed = [yaml.safe_load(v) for v in values.split(",") if v.strip()]
+    except yaml.YAMLError:
+        raise ScenarioError("--sweep", f"cannot parse the values {values!r}") from None
+    if not parsed:
+        raise ScenarioError("--sweep", "needs at least one value")
+    return key.strip(), parsed
+
+
+def main_campaign(args) -> int:
+    """The ``campaign`` subcommand: tables on stdout, campaign.json (+ plot) in --out."""
+    scenarios = [load_scenario(name, args.overrides, backend=args.backend) for name in args.scenario]
+    extra = {}
+    sweep = parse_sweep(args.sweep) if args.sweep else None
+    if sweep is not None:   # a swept key that is no field, or a bad value, fails here, naming it
+        from testbed.scenario import scenario_from_dict
+
+        for scenario in scenarios:
+            for value in sweep[1]:
+                scenario_from_dict(scenario.to_dict(), overrides={sweep[0]: value})
+    if args.draws < 1:
+        raise ScenarioError("--draws", f"must be at least 1, got {args.draws}")
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    summaries = []
+    for scenario in scenarios:
+        if sweep is None:
+            rows = [run_campaign(scenario, draws=args.draws, fault_set=args.faults, extra=extra,
+                                 workers=args.workers, ray=args.ray, blame=not args.no_blame)]
+        else:
+            rows = sweep_campaign(scenario, sweep[0], sweep[1], draws=args.draws, fault_set=args.faults, extra=extra,
+                                  workers=args.workers, ray=args.ray, blame=not args.no_blame)
+        for row in rows:
+            print(table(row) + "\n", flush=True)
+        summaries += rows
+    if out is not None:
+        (out / "campaign.json").write_text(json.dumps(summaries, indent=2, default=_json_default) + "\n")
+        (out / "campaign.md").write_text("\n\n".join(table(s) for s in summaries) + "\n")
+        if sweep is not None:
+            path = plot_sweep(summaries, sweep[0], out / f"success_vs_{sweep[0].replace('.', '_')}.png")
+            print(f"plot: {path}")
+        print(f"results: {out}")
+    return 0
+
+
+def _json_default(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(type(value).__name__)
