@@ -25,7 +25,24 @@ def test_stall_holds_the_robot_raises_its_rho_and_the_leader_waits_then_resumes(
     """§II: ṡ0 = c0 e^(−α0 ρ_a) — a robot that cannot move holds the formation back."""
     base = {**KINEMATIC, "duration": 20}
     free = _run("carry_triangle", base).log
-    log = _run("carry_triangle", {**base, "faults": [{"type": "stall", "robot": 1, "at": 3.0, "duration": 5.0}]}).log
+
+    class VirtualVehicleRates:       # an observer: reads the Step, changes nothing
+        def __init__(self):
+            self.rates = []
+
+        def on_start(self, sim):
+            pass
+
+        def on_end(self, sim, outcome):
+            pass
+
+        def on_step(self, step):
+            self.rates.append(step.reference.s_dot.copy())
+
+    rates = VirtualVehicleRates()
+    stalled = load_scenario("carry_triangle", {**base, "faults": [{"type": "stall", "robot": 1, "at": 3.0,
+                                                                    "duration": 5.0}]})
+    log = run(scenario=stalled, observers=[rates]).log
     on = log["fault_active"][:, 0]
     t, dt = log["t"], log["t"][1]
     assert on.sum() == 5 * 48 and t[on][0] == pytest.approx(3.0)
@@ -33,6 +50,8 @@ def test_stall_holds_the_robot_raises_its_rho_and_the_leader_waits_then_resumes(
     assert np.hypot(*(held - held[0]).T).max() < 0.01
     rho = log["rho"][on, 1]
     assert (np.diff(rho) >= 0).all() and rho[-1] > 5 * free["rho"][on, 1].max()
+    s_dot = np.array(rates.rates)[on, 1]                    # ṡ_1 = c e^(−α ρ_1) falls with it
+    assert (np.diff(s_dot) <= 0).all() and s_dot[-1] < 0.6 * s_dot[0]
     rate, free_rate = _rate(log["s0"], dt), _rate(free["s0"], dt)
     end = np.flatnonzero(on)[-1]
     # the leader slows while the robot is stuck (measured: to 59 % of its free rate after 5 s)
