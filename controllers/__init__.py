@@ -7,6 +7,13 @@ coordinator and tracker can drive simulated or real robots. Nothing here imports
 * ``paths``       — reference paths p0(s) for the virtual leader (§II)
 * ``coordinator`` — virtual leader and virtual vehicles, ṡ_i and ṡ0 (§II)
 * ``tracking``    — Algorithm III.1 with the ε-smoothed heading and obstacle avoidance (§III, §IV.A)
+
+Baselines to compare against (not the paper's; each module cites its source):
+
+* ``kanayama``        — Kanayama et al. 1990 unicycle reference tracking
+* ``proportional``    — feed-forward + proportional velocity through a look-ahead point
+* ``leader_follower`` — Desai, Ostrowski & Kumar 2001 l–ψ leader–follower coordination
+* ``avoidance``       — the paper's eq. (1) obstacle term, for trackers other than Algorithm III.1
 """
 
 from controllers.angles import wrap_angle
