@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import controllers as C
-from controllers.kanayama import Kanayama, make_kanayama
+from controllers.kanayama import make_kanayama
 from controllers.leader_follower import LeaderFollower, make_leader_follower
 from controllers.proportional import make_proportional
 from controllers.protocols import CoordinatorLaw, TrackerLaw
@@ -46,8 +46,8 @@ def track(tracker, reference, seconds, pose=(-0.3, 0.3, 0.5)):
 
 @pytest.mark.parametrize("reference", [straight, circle])
 def test_kanayama_converges_onto_a_moving_reference(reference):
-    # from 0.42 m and 0.5 rad off: the default gains put the linearized lateral poles at −1/s
-    # (critically damped at 0.2 m/s), so 20 s leave e^(−20)-small errors; 1 mm is generous
+    # from 0.42 m and 0.5 rad off: the default gains put the linearized lateral poles at −4/s
+    # (critically damped at 0.2 m/s), so 20 s leave e^(−80)-small errors; 1 mm is generous
     errors = track(make_kanayama(context=CONTEXT), reference, 20.0)
     assert errors[0] > 0.3
     assert errors[-int(5 / DT):].max() < 1e-3
@@ -85,7 +85,7 @@ def test_kanayama_feed_forward_starts_at_zero_and_ignores_a_reference_that_stand
     tracker = make_kanayama(context=CONTEXT)
     pose = np.array([[0.0, 0.0, 0.3]])
     _, omega = tracker.command(pose, None, pose[:, :2], np.array([[0.2, 0.0]]))
-    assert omega[0] == pytest.approx(0.2 * 10.0 * np.sin(-0.3))   # no ω_r on the first call: no previous θ_r
+    assert omega[0] == pytest.approx(0.2 * tracker.k_theta * np.sin(-0.3))   # no ω_r on the first call: no previous θ_r
     v, omega = tracker.command(pose, None, pose[:, :2], np.zeros((1, 2)))
     assert v[0] == 0.0 and omega[0] == 0.0                       # standing still: v_r = 0, ω_r = 0, e = 0
 
@@ -142,7 +142,7 @@ def _rotation(theta):
 
 def drive(coordinator, seconds, start):
     """The testbed's step order on unicycles: ρ → reference → Kanayama → saturate → advance → move."""
-    tracker = Kanayama(k_x=2.0, k_y=25.0, k_theta=10.0, control_dt=DT)
+    tracker = make_kanayama(context=CONTEXT)
     pose = np.array(start, dtype=float)
     for _ in range(int(round(seconds / DT))):
         rho = coordinator.tracking_errors(pose[:, :2])
