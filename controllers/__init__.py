@@ -27,7 +27,7 @@ from controllers.formation import (
     rigid_body,
 )
 from controllers.paths import PathError, ReferencePath, arc, circle, polyline, straight
-from controllers.tracking import Tracker, TrackingCommand, saturate
+from controllers.tracking import Tracker, TrackingCommand, clearance, obstacle_avoidance, saturate
 
 __all__ = [
     "Coordinator", "Reference", "descend",
@@ -35,5 +35,5 @@ __all__ = [
     "complete_graph", "from_offsets", "grid", "line", "nearest_neighbour_graph",
     "paper_triangle", "polygon_chain", "regular_polygon", "rigid_body",
     "PathError", "ReferencePath", "arc", "circle", "polyline", "straight",
-    "Tracker", "TrackingCommand", "saturate", "wrap_angle",
+    "Tracker", "TrackingCommand", "clearance", "obstacle_avoidance", "saturate", "wrap_angle",
 ]

@@ -59,6 +59,10 @@ class TrackingCommand:
     heading_ref: np.ndarray
     avoidance: np.ndarray
 
+    def __iter__(self):
+        """``v, omega = tracker.command(...)``: the tracker contract (controllers.protocols)."""
+        return iter((self.v, self.omega))
+
 
 class Tracker:
     """Algorithm III.1 with the ε-smoothed heading and reactive obstacle avoidance, vectorized.
@@ -167,31 +171,62 @@ class Tracker:
 
     def _obstacles(self, pose, v):
         """The eq. (1) steering term and the approach brake factor on v, per robot."""
-        m = len(pose)
         if not self._avoiding:
+            m = len(pose)
             return np.zeros(m), np.ones(m)
-        to_ob = self.obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
-        centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
-        d = centre - self.robot_radius - self.obstacle_radius[None, :]
-        active = d < self.obstacle_distance
-        weight = np.where(active, 1.0 / np.maximum(d, self.min_obstacle_distance) ** 2, 0.0)
-        bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
-        phi_oa = np.pi + bearing
-        steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
-        if not self.obstacle_brake:
-            return steer, np.ones(m)
-        # moving towards obstacle k: the motion direction sign(v)·(cos φ, sin φ) has a positive
-        # component along the bearing to it
-        approach = v[:, None] * np.cos(bearing - pose[:, 2:3]) > 0
-        d_min = min(self.min_obstacle_distance, 0.5 * self.obstacle_distance)
-        room = np.clip((d - d_min) / (self.obstacle_distance - d_min), 0.0, 1.0)
-        factor = np.where(active & approach, room, 1.0)
-        return steer, np.min(factor, axis=1)
+        return obstacle_avoidance(pose, v, self.obstacles, self.obstacle_radius, robot_radius=self.robot_radius,
+                                  obstacle_distance=self.obstacle_distance,
+                                  min_obstacle_distance=self.min_obstacle_distance, brake=self.obstacle_brake)
 
     def clearance(self, positions) -> np.ndarray:
         """(m, K) rim-to-surface distance of each robot to each obstacle, m."""
         to_ob = self.obstacles[None, :, :] - np.asarray(positions, dtype=float)[:, None, :2]
         return np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
+
+
+def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: float, obstacle_distance: float,
+                       min_obstacle_distance: float = 0.02, brake: bool = True):
+    """Eq. (1)'s obstacle term for any tracker: (steer (m,) rad/s to add to ω, factor (m,) on v).
+
+    steer = Σ_ob w_OA(d) · wrap(φ_OA − φ), w_OA(d) = 1/max(d, d_min)² for d < d_OA, else 0, with
+    d the robot's rim to the obstacle's surface and φ_OA = π + bearing to the obstacle (the
+    paper's term). ``brake``: the testbed's addition (module notes): while the motion sign(v)
+    points towards an obstacle within d_OA, v is scaled by (d − d_min)/(d_OA − d_min) ∈ [0, 1].
+
+    pose (m, 3); v (m,) the command the brake applies to; obstacles (K, 2) centres, m;
+    obstacle_radius (K,), m.
+    """
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    obstacle_radius = np.asarray(obstacle_radius, dtype=float)
+    m = len(pose)
+    to_ob = obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
+    centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
+    d = centre - robot_radius - obstacle_radius[None, :]
+    active = d < obstacle_distance
+    weight = np.where(active, 1.0 / np.maximum(d, min_obstacle_distance) ** 2, 0.0)
+    bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
+    phi_oa = np.pi + bearing
+    steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
+    if not brake:
+        return steer, np.ones(m)
+    # moving towards obstacle k: the motion direction sign(v)·(cos φ, sin φ) has a positive
+    # component along the bearing to it
+    approach = v[:, None] * np.cos(bearing - pose[:, 2:3]) > 0
+    d_min = min(min_obstacle_distance, 0.5 * obstacle_distance)
+    room = np.clip((d - d_min) / (obstacle_distance - d_min), 0.0, 1.0)
+    factor = np.where(active & approach, room, 1.0)
+    return steer, np.min(factor, axis=1)
+
+
+def clearance(positions, obstacles, robot_radius: float) -> np.ndarray:
+    """(m, K) distance from each robot's rim to each round obstacle's surface, m.
+
+    positions (m, 2); obstacles (K, 3) x, y, radius (the scene's, ``testbed.build.Setup.obstacles``).
+    """
+    positions = np.asarray(positions, dtype=float)
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    to_ob = obstacles[None, :, :2] - positions[:, None, :2]
+    return np.hypot(to_ob[..., 0], to_ob[..., 1]) - robot_radius - obstacles[None, :, 2]
 
 
 def saturate(v, omega, max_speed: float, max_turn_rate: float):

@@ -19,6 +19,7 @@ Conventions:
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from dataclasses import dataclass
@@ -27,11 +28,9 @@ import numpy as np
 
 import controllers as C
 from controllers.formation import grid_edges, grid_offsets, line_offsets, polygon_offsets
-from testbed.scenario import Scenario, ScenarioError
-
-
-class DisplayUnavailableError(RuntimeError):
-    """--gui on a machine without a display."""
+from testbed import registry
+from testbed.errors import DisplayUnavailableError, ScenarioError
+from testbed.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -55,22 +54,40 @@ def robot_geometry() -> Geometry:
 
 @dataclass
 class Setup:
-    """Everything a run needs except the plant."""
+    """Everything a run needs except the plant.
+
+    The controllers (``coordinator``, ``tracker``, ``safety``) are whatever the scenario's
+    sections made; observers (log, metrics, recorder, plots) read the scene's facts from here
+    (``obstacles``, ``geometry``, ``payload_start``, ``goal``, ``path``, ``formation``), never
+    from a controller.
+    """
 
     scenario: Scenario
     formation: C.FormationConstraint
     path: C.ReferencePath
-    coordinator: C.Coordinator
-    tracker: C.Tracker
+    coordinator: object                 # controllers.protocols.CoordinatorLaw
+    tracker: object                     # controllers.protocols.TrackerLaw
     start_pose: np.ndarray              # (m, 3) x, y, heading rad
     payload_start: np.ndarray | None    # (3,) x, y, yaw of the payload's centre
     goal: np.ndarray | None             # (2,) where the payload centre should end
     geometry: Geometry
+    safety: object = None               # controllers.protocols.SafetyFilter, or None
+    types: dict = dataclasses.field(default_factory=dict)   # kind → the type name that made it (metrics.json)
 
     @property
     def obstacles(self) -> np.ndarray:
         """(K, 3) x, y, radius."""
-        return np.array([[*o.at, o.radius] for o in self.scenario.obstacles]).reshape(-1, 3)
+        return np.array([[*o.at, o.radius] for o in self.scenario.obstacles], dtype=float).reshape(-1, 3)
+
+    @property
+    def robot_radius(self) -> float:
+        """The robot body's rim radius, m (what clearance and separation are measured from)."""
+        return self.geometry.body_radius_m
+
+    @property
+    def limits(self) -> tuple[float, float]:
+        """(v_max m/s, ω_max rad/s): what the loop saturates every tracker's command to."""
+        return self.scenario.robots.max_speed, self.scenario.robots.max_turn_rate
 
 
 def build_path(scenario: Scenario) -> C.ReferencePath:
@@ -193,12 +210,15 @@ def _rotation(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def prepare(scenario: Scenario) -> Setup:
-    """Formation, path, coordinator, tracker and start poses; every check that needs no simulator."""
+def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup:
+    """Formation, path, controllers and start poses; every check that needs no simulator.
+
+    rng: the run's one generator, handed to the plug-in factories that ask for it (``context.rng``);
+    None gives them a generator of their own seeded with the scenario's seed (``validate``).
+    """
     geometry = robot_geometry()
     path = build_path(scenario)
-    rng = np.random.default_rng(scenario.seed)
-    offsets, edges, distances = formation_offsets(scenario, rng)
+    offsets, edges, distances = formation_offsets(scenario, np.random.default_rng(scenario.seed))
     offsets = np.array(offsets, dtype=float)
     payload = scenario.payload
     if payload.mode == "push":
@@ -225,27 +245,29 @@ def prepare(scenario: Scenario) -> Setup:
         initial = offsets @ _rotation(heading0).T if frame == "translating" else offsets
         start = None
         start_field = "formation"
-    g = scenario.coordinator
-    coordinator = C.Coordinator(formation, path, c=g.c, alpha=g.alpha, c0=g.c0, alpha0=g.alpha0, frame=frame,
-                                initial_offsets=initial)
+    robots = scenario.robots
+    context = registry.Context(
+        num_robots=robots.count, control_dt=1.0 / scenario.rates.control_hz, max_speed=robots.max_speed,
+        max_turn_rate=robots.max_turn_rate, robot_radius=geometry.body_radius_m,
+        obstacles=tuple((float(o.at[0]), float(o.at[1]), float(o.radius)) for o in scenario.obstacles),
+        rng=rng if rng is not None else np.random.default_rng(scenario.seed), payload_mode=payload.mode,
+        formation=formation, path=path, frame=frame, offsets=offsets, initial_offsets=initial,
+        start_pose=None if start is None else start.copy())
+    coordinator = registry.build("coordinator", scenario.coordinator, context)
     if start is None:
         refs = coordinator.positions()
         start = np.column_stack([refs, np.full(len(refs), heading0)])
-
-    t = scenario.tracker
-    obstacles = np.array([o.at for o in scenario.obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([o.radius for o in scenario.obstacles], dtype=float)
-    tracker = C.Tracker(gamma=t.gamma, k=t.k, epsilon=t.epsilon, max_speed=scenario.robots.max_speed,
-                        max_turn_rate=scenario.robots.max_turn_rate, obstacle_distance=t.obstacle_distance,
-                        obstacles=obstacles, obstacle_radius=radii, robot_radius=geometry.body_radius_m,
-                        obstacle_brake=t.obstacle_brake)
+    context = dataclasses.replace(context, start_pose=start.copy())
+    tracker = registry.build("tracker", scenario.tracker, context)
+    safety = registry.build("safety", scenario.safety, context)
 
     payload_start = goal = None
     if payload.mode != "none":
         centre = start[:, :2].mean(axis=0) if payload.mode == "carry" else coordinator.leader()
         payload_start = np.array([centre[0], centre[1], heading0])
         goal = np.array(payload.goal if payload.goal is not None else path.position(path.length), dtype=float)
-    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry)
+    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry, safety,
+                  {kind: getattr(scenario, kind).type for kind in registry.DEFAULT_TYPES})
     _check_start(setup, start_field)
     return setup
 
@@ -259,7 +281,7 @@ def _check_start(setup: Setup, start_field: str) -> None:
             raise ScenarioError(start_field, f"robots {i} and {j} start {sep:.3g} m apart (centre to centre), closer "
                                 f"than two robot radii ({2 * geometry.body_radius_m:.3g} m)")
     if len(scenario.obstacles):
-        clearance = setup.tracker.clearance(start[:, :2])
+        clearance = C.clearance(start[:, :2], setup.obstacles, setup.robot_radius)
         i, k = np.unravel_index(np.argmin(clearance), clearance.shape)
         if clearance[i, k] < 0:
             raise ScenarioError(f"obstacles.{k}", f"overlaps robot {i} at its start pose "
@@ -312,23 +334,26 @@ def check(scenario: Scenario) -> None:
 # -- the plant and the loop ----------------------------------------------------------------------
 
 
-def make_world(setup: Setup, *, gui: bool = False):
-    """The plant for the scenario's backend."""
-    from testbed.worlds import IdealWorld, KinematicWorld
+def _kinematic_world(setup: Setup, gui: bool):
+    from testbed.worlds import KinematicWorld
 
-    scenario = setup.scenario
-    dt = 1.0 / scenario.rates.control_hz
-    if scenario.backend == "kinematic":
-        return KinematicWorld(setup.start_pose, dt)
-    if scenario.backend == "ideal":
-        return IdealWorld(setup.start_pose, dt)
+    return KinematicWorld(setup.start_pose, 1.0 / setup.scenario.rates.control_hz)
+
+
+def _ideal_world(setup: Setup, gui: bool):
+    from testbed.worlds import IdealWorld
+
+    return IdealWorld(setup.start_pose, 1.0 / setup.scenario.rates.control_hz)
+
+
+def _bullet_world(setup: Setup, gui: bool):
     if gui and not os.environ.get("DISPLAY"):
         raise DisplayUnavailableError("the PyBullet window needs a display, and DISPLAY is not set")
     from testbed.worlds.bullet import BulletWorld
 
-    geometry = setup.geometry
+    scenario, geometry = setup.scenario, setup.geometry
     robots = scenario.robots
-    # wheel speed needed for v_max and ω_max at once, with margin: saturation in the tracker decides
+    # wheel speed needed for v_max and ω_max at once, with margin: saturation in the loop decides
     wheel = (robots.max_speed + 0.5 * geometry.track_width_m * robots.max_turn_rate) / geometry.wheel_radius_m
     return BulletWorld(
         start_pose=setup.start_pose,
@@ -339,6 +364,15 @@ def make_world(setup: Setup, *, gui: bool = False):
         gui=gui,
         max_wheel_speed_rad_s=max(20.0, 1.2 * wheel),
     )
+
+
+# the plant of each backend (testbed.worlds.BACKENDS names them)
+WORLDS = {"pybullet": _bullet_world, "kinematic": _kinematic_world, "ideal": _ideal_world}
+
+
+def make_world(setup: Setup, *, gui: bool = False):
+    """The plant for the scenario's backend."""
+    return WORLDS[setup.scenario.backend](setup, gui)
 
 
 def payload_spec(setup: Setup):

@@ -12,11 +12,13 @@ import signal
 import sys
 from pathlib import Path
 
+from testbed.worlds.kinematic import BACKENDS
 from testbed.scenario import (
     DEFAULT_SCENARIO,
     ScenarioError,
     load_scenario,
     scenario_library,
+    source_label,
 )
 
 EXIT_BAD_INPUT = 2
@@ -39,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                      help="override a field (YAML value), e.g. --set tracker.gamma=4 --set obstacles.0.radius=0.3")
     run.add_argument("--seed", type=int, help="seed of the run's random generator")
-    run.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
+    run.add_argument("--backend", choices=BACKENDS)
     run.add_argument("--no-video", action="store_true", help="do not record video")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -59,7 +61,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="PNG of a metric against a grid parameter (mean, min-max over seeds); repeatable")
     sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                        help="override a field in every run (video is off unless --set recorder.video=true)")
-    sweep.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
+    sweep.add_argument("--backend", choices=BACKENDS)
     sweep.add_argument("--run-plots", action="store_true", help="write each run's plots too (off by default)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
@@ -93,10 +95,16 @@ def cmd_show(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    from testbed.build import prepare
+
     status = 0
     for source in args.files:
         try:
             scenario = load_scenario(source)
+            try:
+                prepare(scenario)   # the checks across fields, and the plug-ins' own
+            except ScenarioError as exc:
+                raise exc.with_source(str(source)) from None
         except ScenarioError as exc:
             print(f"error: {exc}", file=sys.stderr)
             status = EXIT_BAD_INPUT
@@ -106,7 +114,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from testbed.build import DisplayUnavailableError
+    from testbed.errors import DisplayUnavailableError
     from testbed.runner import ResultsDirectoryError, default_results_dir, run
 
     overrides = list(args.overrides)
@@ -119,6 +127,8 @@ def cmd_run(args) -> int:
     try:
         result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
                      progress=not args.quiet and sys.stdout.isatty())
+    except ScenarioError as exc:   # the checks across fields run when the run prepares
+        return _fail(str(exc.with_source(source_label(args.scenario))))
     except ResultsDirectoryError as exc:
         return _fail(f"--out: {exc}")
     except DisplayUnavailableError as exc:

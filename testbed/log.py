@@ -81,7 +81,7 @@ class Logger:
         d["leader"][n] = step.reference.leader
         d["pose"][n] = step.truth.pose
         d["reference"][n] = step.reference.position
-        d["rho"][n] = step.command.rho
+        d["rho"][n] = step.rho
         d["v"][n] = step.command.v
         d["omega"][n] = step.command.omega
         d["formation_value"][n] = step.reference.formation_value
@@ -132,9 +132,9 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
     T, m, _ = positions.shape
     edges = setup.formation.live_edges
     target = np.sqrt(setup.formation.edge_sq_length[setup.formation.edge_weight > 0])
-    tracker = setup.tracker
+    obstacles = setup.obstacles
     out = {"shape_error": np.zeros(T), "separation": np.full(T, np.inf)}
-    if len(tracker.obstacles):
+    if len(obstacles):
         out["clearance"] = np.zeros((T, m))
     rows = max(1, block_elements // max(len(edges), m * m if m <= 64 else m, 1))
     for start in range(0, T, rows):
@@ -150,8 +150,8 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
         elif m > 64:
             out["separation"][start:start + rows] = [min_separation(p)[0] for p in block]
         if "clearance" in out:
-            to_ob = block[:, :, None, :] - tracker.obstacles[None, None, :, :]
-            gap = np.hypot(to_ob[..., 0], to_ob[..., 1]) - tracker.robot_radius - tracker.obstacle_radius
+            to_ob = block[:, :, None, :] - obstacles[None, None, :, :2]
+            gap = np.hypot(to_ob[..., 0], to_ob[..., 1]) - setup.robot_radius - obstacles[:, 2]
             out["clearance"][start:start + rows] = gap.min(axis=2)
     return out
 

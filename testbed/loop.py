@@ -1,8 +1,12 @@
 """The control loop: one function reads a control step top to bottom.
 
     sense (true state; the measurement adds seeded noise) → coordinate (virtual leader and
-    virtual vehicles) → track (v, ω per robot, with obstacle avoidance) → actuate → advance the
-    plant by one control period → observe (logger, recorder, progress, termination).
+    virtual vehicles) → track (v, ω per robot, with obstacle avoidance) → saturate to the robot
+    limits → safety filter (optional) → actuate → advance the plant by one control period →
+    observe (logger, recorder, progress, termination).
+
+The coordinator, tracker and safety filter are any objects meeting ``controllers.protocols``
+(the paper's are the default; a scenario's ``type:`` sections choose others).
 
 Observers watch the loop through three hooks called in a fixed order — ``on_start`` once,
 ``on_step`` after every control step, ``on_end`` once (also after an interruption) — and never
@@ -17,9 +21,18 @@ from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
-from controllers.coordinator import Coordinator, Reference
-from controllers.tracking import Tracker, TrackingCommand
+from controllers.coordinator import Reference
+from controllers.protocols import CoordinatorLaw, SafetyFilter, SafetyResult, TrackerLaw
+from controllers.tracking import saturate
 from testbed.worlds import RobotStates, World
+
+
+@dataclass(frozen=True)
+class Command:
+    """(v, ω) per robot: v (m,) m/s, omega (m,) rad/s."""
+
+    v: np.ndarray
+    omega: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -27,17 +40,23 @@ class Step:
     """Everything known about one control step, at its start time ``t``.
 
     ``truth`` is the plant's state at t, ``measured`` what the controller saw (with noise),
-    ``reference`` the coordinator's output the tracker used, ``command`` the tracker's output
-    held over [t, t + dt), ``payload_pose`` the payload at t (or None), ``extra_error`` what
-    was added to ρ_a besides the robots' errors (a pushed crate's course error).
+    ``rho`` the tracking errors ρ_i the coordinator measured, ``reference`` its output the
+    tracker used, ``nominal`` the tracker's command saturated to the robot limits, ``command``
+    what was applied over [t, t + dt) (``nominal`` unless the safety filter changed it),
+    ``safety`` the filter's report (None without a filter), ``payload_pose`` the payload at t
+    (or None), ``extra_error`` what was added to ρ_a besides the robots' errors (a pushed
+    crate's course error).
     """
 
     index: int
     t: float
     truth: RobotStates
     measured: RobotStates
+    rho: np.ndarray
     reference: Reference
-    command: TrackingCommand
+    nominal: Command
+    command: Command
+    safety: SafetyResult | None
     payload_pose: np.ndarray | None
     extra_error: float
 
@@ -89,14 +108,18 @@ class Sensing:
 
 @dataclass
 class Simulation:
-    """A world driven by the paper's coordinator and trackers.
+    """A world driven by a coordinator, a tracker and (optionally) a safety filter.
 
     Args:
         world: the plant (kinematic, ideal or PyBullet), see ``testbed.worlds.World``.
-        coordinator: virtual leader + virtual vehicles.
-        tracker: Algorithm III.1 (+ obstacle avoidance).
+        coordinator: a ``controllers.protocols.CoordinatorLaw`` (the paper's: virtual leader +
+            virtual vehicles).
+        tracker: a ``controllers.protocols.TrackerLaw`` (the paper's: Algorithm III.1 with
+            obstacle avoidance).
         rng: the run's one random generator (sensor noise draws from it).
         sensing: measurement noise.
+        limits: (v_max m/s, ω_max rad/s) every command is saturated to (``controllers.saturate``).
+        safety: a ``controllers.protocols.SafetyFilter`` applied after saturation, or None.
         extra_error: called with the payload pose (or None) each step; its value (m) is added
             to ρ_a so the leader also waits for it (e.g. a pushed crate off its course).
         is_complete: called after each step; True ends the run as completed.
@@ -104,10 +127,12 @@ class Simulation:
     """
 
     world: World
-    coordinator: Coordinator
-    tracker: Tracker
+    coordinator: CoordinatorLaw
+    tracker: TrackerLaw
     rng: np.random.Generator
     sensing: Sensing = field(default_factory=Sensing)
+    limits: tuple[float, float] = (np.inf, np.inf)
+    safety: SafetyFilter | None = None
     extra_error: Callable[[np.ndarray | None], float] | None = None
     is_complete: Callable[[Step], bool] | None = None
     is_failed: Callable[[Step], str | None] | None = None
@@ -118,7 +143,7 @@ class Simulation:
         self.steps = 0
 
     def step(self) -> Step:
-        """One control step: sense → coordinate → track → actuate → advance."""
+        """One control step: sense → coordinate → track → saturate → filter → actuate → advance."""
         truth = self.world.sense()
         measured = self.sensing.measure(truth, self.rng)
         payload_pose = self.world.payload_pose()
@@ -126,13 +151,19 @@ class Simulation:
 
         rho = self.coordinator.tracking_errors(measured.position)
         reference = self.coordinator.reference(rho, extra)
-        command = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
+        v, omega = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
+        nominal = Command(*saturate(v, omega, *self.limits))
+        report = None
+        command = nominal
+        if self.safety is not None:
+            report = self.safety.filter(measured.pose, measured.velocity, nominal.v, nominal.omega)
+            command = Command(report.v, report.omega)
 
         self.coordinator.advance(rho, self.dt, extra, reference=reference)
         self.world.actuate(command.v, command.omega, self.coordinator.positions())
         self.world.advance()
 
-        step = Step(self.steps, self.t, truth, measured, reference, command, payload_pose, extra)
+        step = Step(self.steps, self.t, truth, measured, rho, reference, nominal, command, report, payload_pose, extra)
         self.steps += 1
         self.t = self.steps * self.dt
         return step

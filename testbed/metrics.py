@@ -54,6 +54,7 @@ def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: flo
         "scenario": scenario.name,
         "seed": scenario.seed,
         "backend": scenario.backend,
+        "controllers": dict(setup.types),
         "num_robots": scenario.robots.count,
         "end_reason": outcome.reason,
         "steps": rows,

@@ -69,17 +69,16 @@ class CompletionCheck:
         return (
             self.setup.coordinator.at_end
             and not moving
-            and float(step.command.rho.max()) <= self.tolerance
+            and float(step.rho.max()) <= self.tolerance
             and self.setup.formation.shape_error(step.truth.position) <= self.tolerance
         )
 
 
 def payload_drop_check(world):
     """Ends a carry run once the world says the payload is dropped (only worlds with a payload)."""
-    dropped = getattr(world, "payload_dropped", None)
-    if dropped is None or world.payload_pose() is None:
+    if world.payload_pose() is None:
         return None
-    return lambda step: "payload_dropped" if dropped() else None
+    return lambda step: "payload_dropped" if world.payload_dropped() else None
 
 
 class Progress:
@@ -153,6 +152,8 @@ def run(
     plots: bool = True,
     observers: Sequence[Observer] = (),
     handle_signals: bool = True,
+    tracker=None,
+    coordinator=None,
 ) -> RunResult:
     """Run one scenario.
 
@@ -165,22 +166,30 @@ def run(
         progress: a progress bar on stdout (the CLI turns it on for terminals).
         plots: write the plots (with ``out``).
         observers: extra observers, called after the built-in ones.
+        tracker, coordinator: ready objects (``controllers.protocols``) to use instead of what
+            the scenario's sections make; ``metrics.json`` then names their classes.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    setup = build.prepare(scenario)
+    rng = np.random.default_rng(scenario.seed)   # the run's one generator
+    setup = build.prepare(scenario, rng)
+    for kind, obj in (("tracker", tracker), ("coordinator", coordinator)):
+        if obj is not None:   # a ready object: metrics.json names its class
+            setattr(setup, kind, obj)
+            setup.types[kind] = f"{type(obj).__module__}:{type(obj).__qualname__} (object)"
     world = build.make_world(setup, gui=gui)   # before the directory: a world that cannot be made leaves nothing
     try:
         directory = claim_directory(Path(out), unique=unique_dir) if out is not None else None
         if directory is not None:
             (directory / "scenario.yaml").write_text(scenario.to_yaml())
-        rng = np.random.default_rng(scenario.seed)
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,
             tracker=setup.tracker,
             rng=rng,
             sensing=Sensing(scenario.sensing.position_noise, scenario.sensing.heading_noise),
+            limits=setup.limits,
+            safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
             is_complete=CompletionCheck(setup),
             is_failed=payload_drop_check(world),
@@ -198,7 +207,7 @@ def run(
         start = time.monotonic()
         outcome = sim.run(scenario.duration, chain, handle_signals=handle_signals)
         wall = time.monotonic() - start
-        dropped = world.payload_dropped() if hasattr(world, "payload_dropped") and world.payload_pose() is not None else None
+        dropped = world.payload_dropped()
     finally:
         world.close()
 

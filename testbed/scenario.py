@@ -23,37 +23,23 @@ from typing import Any, Optional, Union
 
 import yaml
 
-BACKENDS = ("pybullet", "kinematic", "ideal")
+from testbed import registry
+from testbed.errors import ScenarioError
+from testbed.worlds.kinematic import BACKENDS
+
 _PLAIN_NAME = re.compile(r"[A-Za-z0-9._-]{1,100}")
 _SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 DEFAULT_SCENARIO = "carry_triangle"
 
 
-class ScenarioError(ValueError):
-    """A scenario that cannot be run. ``str()`` is the one-line message for the user."""
-
-    def __init__(self, field_path: str, message: str, source: str | None = None):
-        super().__init__(message)
-        self.field_path = field_path
-        self.message = message
-        self.source = source
-
-    def with_source(self, source: str) -> "ScenarioError":
-        return ScenarioError(self.field_path, self.message, self.source or source)
-
-    def __str__(self) -> str:
-        where = f"{self.source}: " if self.source else ""
-        return f"{where}{self.field_path}: {self.message}"
-
-
 def spec(default=dataclasses.MISSING, *, doc: str, unit: str = "", check: str = "", choices=(), shape=None,
-         factory=dataclasses.MISSING):
+         factory=dataclasses.MISSING, kind: str | None = None):
     """A scenario field: its default, unit, description and the check its value must pass.
 
     check: "" | "positive" (> 0) | "nonnegative" (≥ 0) | "integer≥1".
     shape: for lists of numbers, e.g. (2,) or (None, 3) (None: any length ≥ 1).
     """
-    meta = dict(doc=doc, unit=unit, check=check, choices=tuple(choices), shape=shape)
+    meta = dict(doc=doc, unit=unit, check=check, choices=tuple(choices), shape=shape, kind=kind)
     if factory is not dataclasses.MISSING:
         return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
@@ -103,17 +89,6 @@ class Formation:
 
 
 @dataclass(frozen=True)
-class CoordinatorGains:
-    c: float = spec(1.0, doc="ṡ_i = c e^(−α ρ_i): speed of the virtual vehicles' descent on F", unit="1/s",
-                    check="positive")
-    alpha: float = spec(1.0, doc="α_i, how much a robot's tracking error slows its virtual vehicle", unit="1/m",
-                        check="positive")
-    c0: float = spec(0.2, doc="leader speed c0 in ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a)", unit="m/s", check="positive")
-    alpha0: float = spec(1.0, doc="α0, how much the summed error ρ_a slows the leader", unit="1/m",
-                         check="positive")
-
-
-@dataclass(frozen=True)
 class PathSpec:
     type: str = spec("polyline", doc="line | arc | circle | polyline", choices=("line", "arc", "circle", "polyline"))
     points: tuple = spec(factory=lambda: ((0.0, 0.0), (4.0, 0.0)), doc="polyline waypoints; line: [start, end]",
@@ -123,16 +98,6 @@ class PathSpec:
     radius: float = spec(2.0, doc="arc/circle radius", unit="m", check="positive")
     start_angle: float = spec(-90.0, doc="arc/circle: angle of the start point about the centre", unit="deg")
     sweep: float = spec(180.0, doc="arc: swept angle, positive turns left; circle: ±360", unit="deg")
-
-
-@dataclass(frozen=True)
-class TrackerGains:
-    gamma: float = spec(2.0, doc="γ in v = γ ρ cos Δφ", unit="1/s", check="positive")
-    k: float = spec(3.0, doc="k in ω = k Δφ + φ̇_d", unit="1/s", check="positive")
-    epsilon: float = spec(0.05, doc="ε, radius of the smoothed-heading ball", unit="m", check="positive")
-    obstacle_distance: float = spec(0.6, doc="d_OA, distance at which obstacle avoidance turns on", unit="m",
-                                    check="nonnegative")
-    obstacle_brake: bool = spec(True, doc="slow approach to obstacles within d_OA (an addition to eq. 1)")
 
 
 @dataclass(frozen=True)
@@ -191,28 +156,66 @@ class Completion:
 
 
 @dataclass(frozen=True)
+class Section:
+    """A plug-in section (``coordinator``, ``tracker``, ``safety``): the factory's ``type`` name and
+    its keyword parameters, every default filled in (``testbed.registry``).
+
+    Parameters read as attributes (``scenario.tracker.gamma``); ``params`` keeps them in the
+    factory's order, as (name, value) pairs so the scenario stays hashable.
+    """
+
+    kind: str
+    type: str
+    params: tuple = ()
+
+    def __getattr__(self, name):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        for key, value in self.__dict__.get("params", ()):
+            if key == name:
+                return value
+        raise AttributeError(f"{self.__dict__.get('kind', 'section')} type {self.__dict__.get('type')!r} has no "
+                             f"parameter {name!r}")
+
+    def get(self, name, default=None):
+        return dict(self.params).get(name, default)
+
+    def to_dict(self) -> dict:
+        return {"type": self.type, **{k: _plain(v) for k, v in self.params}}
+
+
+def _section(kind: str):
+    """A default section: the kind's default type with every parameter at its default."""
+    return lambda: _build_section(kind, {}, kind)
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str = spec("scenario", doc="name, used for the results directory (letters, digits, . _ -)")
     description: str = spec("", doc="one line shown by `list`")
     seed: int = spec(0, doc="seed of the run's one random generator (sensor noise draws from it)", check="nonnegative")
-    backend: str = spec("pybullet", doc="pybullet | kinematic | ideal", choices=BACKENDS)
+    backend: str = spec("pybullet", doc=" | ".join(BACKENDS), choices=BACKENDS)
     duration: float = spec(60.0, doc="simulated time at most; the run ends earlier once completed", unit="s",
                            check="positive")
     rates: Rates = spec(factory=Rates, doc="physics and control rates")
     robots: Robots = spec(factory=Robots, doc="the robots")
     formation: Formation = spec(factory=Formation, doc="the formation constraint F")
-    coordinator: CoordinatorGains = spec(factory=CoordinatorGains, doc="§II gains")
+    coordinator: Section = spec(factory=_section("coordinator"), kind="coordinator", doc="the coordination layer: type (paper | "
+                                "leader_follower | package.module:factory) and its parameters (§II gains for paper)")
     path: PathSpec = spec(factory=PathSpec, doc="the virtual leader's path p0(s)")
-    tracker: TrackerGains = spec(factory=TrackerGains, doc="Algorithm III.1 and §IV.A gains")
+    tracker: Section = spec(factory=_section("tracker"), kind="tracker", doc="the tracking layer: type (paper | kanayama | "
+                            "proportional | package.module:factory) and its parameters (Algorithm III.1, §IV.A for paper)")
     obstacles: tuple = spec((), doc="round obstacles [{at, radius}]")
     payload: Payload = spec(factory=Payload, doc="the shared box")
     sensing: Sensing = spec(factory=Sensing, doc="measurement noise")
     recorder: Recorder = spec(factory=Recorder, doc="video, camera, snapshots")
     completion: Completion = spec(factory=Completion, doc="when a run counts as completed")
+    safety: Section = spec(factory=_section("safety"), kind="safety", doc="a safety filter after the tracker: type (none | barrier | "
+                           "package.module:factory) and its parameters")
 
     def to_dict(self) -> dict:
         """Plain YAML-ready mapping with every field filled in."""
-        return _plain(dataclasses.asdict(self))
+        return _plain({f.name: _as_plain(getattr(self, f.name)) for f in dataclasses.fields(self)})
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None, width=100, allow_unicode=True)
@@ -223,6 +226,16 @@ class Scenario:
 
 # list-of-dataclass fields: the element type (typing cannot say it of a tuple field simply)
 ELEMENT_TYPES = {(Scenario, "obstacles"): Obstacle}
+
+
+def _as_plain(value):
+    if isinstance(value, Section):
+        return value.to_dict()
+    if dataclasses.is_dataclass(value):
+        return {f.name: _as_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (list, tuple)):
+        return [_as_plain(v) for v in value]
+    return value
 
 
 def _plain(value):
@@ -260,6 +273,12 @@ def resolve_source(name_or_path: str | Path | None) -> Path:
     raise ScenarioError("(scenario)", f"no scenario or file named {str(name_or_path)!r}{suffix}", str(name_or_path))
 
 
+def source_label(name_or_path: str | Path | None) -> str:
+    """How error lines name a scenario: the library name, or the file as given."""
+    source = resolve_source(name_or_path)
+    return str(source) if source.parent != Path(str(importlib.resources.files("testbed.scenarios"))) else source.stem
+
+
 def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list | None = None, **changes) -> Scenario:
     """Load a scenario by library name or file path, apply overrides, fill defaults, validate.
 
@@ -268,7 +287,7 @@ def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list
     changes: top-level shortcuts, e.g. seed=3, backend="kinematic".
     """
     source = resolve_source(name_or_path)
-    label = str(source) if source.parent != Path(str(importlib.resources.files("testbed.scenarios"))) else source.stem
+    label = source_label(source)
     try:
         text = source.read_text()
     except (OSError, UnicodeDecodeError) as exc:
@@ -349,6 +368,26 @@ def apply_override(data: dict, key: str, value) -> None:
             continue
         if not isinstance(node, dict):
             raise ScenarioError(here, f"{'.'.join(parts[:depth]) or 'the scenario'} has no fields to set")
+        if isinstance(cls, str):   # inside a plug-in section of this kind: the factory's parameters
+            if part == "type" and last:
+                # a new type starts its section afresh from that type's defaults (the old type's
+                # parameters mean nothing to it): what a sweep over tracker.type needs
+                node.clear()
+                node["type"] = value
+                return
+            type_name = node.get("type", registry.DEFAULT_TYPES[cls])
+            factory = registry.factory_for(cls, type_name, f"{'.'.join(parts[:depth])}.type")
+            names = list(registry.schema(factory).parameters)
+            if part not in names and part != "type":
+                raise ScenarioError(here, _unknown(part, names) + f" (of {cls} type {type_name!r})")
+            if last:
+                node[part] = value
+                return
+            child = node.get(part)
+            if not isinstance(child, (dict, list)):
+                raise ScenarioError(here, "has no items to set: give the whole value")
+            node, cls = child, None
+            continue
         if cls is not None:
             names = [f.name for f in dataclasses.fields(cls)]
             if part not in names:
@@ -368,7 +407,10 @@ def apply_override(data: dict, key: str, value) -> None:
             child = list(child)
         node[part] = child
         node = child
-        cls = child_cls if dataclasses.is_dataclass(child_cls) else element
+        if child_cls is Section:
+            cls = {f.name: f for f in dataclasses.fields(cls)}[part].metadata["kind"]
+        else:
+            cls = child_cls if dataclasses.is_dataclass(child_cls) else element
 
 
 def _default_of(cls, name):
@@ -377,7 +419,7 @@ def _default_of(cls, name):
         return f.default
     if f.default_factory is not dataclasses.MISSING:
         value = f.default_factory()
-        return _plain(dataclasses.asdict(value)) if dataclasses.is_dataclass(value) else value
+        return _plain(_as_plain(value)) if dataclasses.is_dataclass(value) else value
     return None
 
 
@@ -420,6 +462,46 @@ def _build(cls, data: Any, path: str):
         raise ScenarioError(where, str(exc)) from None
 
 
+def _build_section(kind: str, data: Any, path: str) -> Section:
+    """A plug-in section from its raw mapping: ``type`` resolved to a factory, the other keys
+    checked against the factory's keyword parameters (``testbed.registry.schema``)."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(path, f"must be a mapping with a type and its parameters, got {_kind(data)}")
+    type_name = data.get("type", registry.DEFAULT_TYPES[kind])
+    if not isinstance(type_name, str):
+        raise ScenarioError(_join(path, "type"), f"must be text (a built-in name or 'package.module:factory'), got "
+                            f"{_kind(type_name)} {type_name!r}")
+    factory = registry.factory_for(kind, type_name, _join(path, "type"))
+    parameters = registry.schema(factory).parameters
+    for key in data:
+        if key != "type" and key not in parameters:
+            raise ScenarioError(_join(path, str(key)), _unknown(key, list(parameters)) + f" (of {kind} type {type_name!r})")
+    values = []
+    for name, p in parameters.items():
+        fpath = _join(path, name)
+        if name in data:
+            meta = dataclasses.asdict(p.meta)
+            value = (_convert(p.annotation, data[name], fpath, meta, None) if p.annotation not in (None, typing.Any)
+                     else _frozen(data[name]))
+        elif p.default is dataclasses.MISSING:
+            raise ScenarioError(fpath, f"required parameter of {kind} type {type_name!r} is missing")
+        else:
+            value = _frozen(p.default)
+        values.append((name, value))
+    return Section(kind, type_name, tuple(values))
+
+
+def _frozen(value):
+    """Plain YAML data made hashable: lists become tuples, mappings tuples of pairs."""
+    if isinstance(value, dict):
+        return tuple((k, _frozen(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
 def _join(path: str, name: str) -> str:
     return f"{path}.{name}" if path else name
 
@@ -438,6 +520,8 @@ def _convert(hint, value, path: str, meta, owner):
         if value is None:
             return None
         return _convert(args[0], value, path, meta, owner)
+    if hint is Section:
+        return _build_section(meta["kind"], value, path)
     if dataclasses.is_dataclass(hint):
         return _build(hint, value, path)
     element = ELEMENT_TYPES.get(owner)
@@ -445,7 +529,7 @@ def _convert(hint, value, path: str, meta, owner):
         if not isinstance(value, list):
             raise ScenarioError(path, f"must be a list, got {_kind(value)}")
         return tuple(_build(element, item, f"{path}.{i}") for i, item in enumerate(value))
-    if hint is tuple:
+    if hint is tuple or (owner is None and typing.get_origin(hint) in (tuple, list)):
         return _numbers(value, path, meta.get("shape"))
     if hint is bool:
         if not isinstance(value, bool):
@@ -476,6 +560,8 @@ def _convert(hint, value, path: str, meta, owner):
             extra = f" (did you mean {hint_[0]!r}?)" if hint_ else ""
             raise ScenarioError(path, f"must be one of {' | '.join(choices)}, got {value!r}{extra}")
         return value
+    if owner is None:   # a plug-in parameter with an annotation the loader does not check
+        return _frozen(value)
     raise ScenarioError(path, f"unsupported field type {hint}")  # pragma: no cover - a bug in this module
 
 
@@ -521,8 +607,6 @@ def _numbers(value, path, shape):
 
 def validate(scenario: Scenario) -> None:
     """Checks that need more than one field. Raises ScenarioError naming the field."""
-    from testbed import build  # the builders know the geometry; import here to avoid a cycle
-
     if not _PLAIN_NAME.fullmatch(scenario.name) or scenario.name in (".", ".."):
         raise ScenarioError("name", f"must be a plain name of letters, digits, '.', '_' or '-' (it names the results "
                             f"directory), got {scenario.name!r}")
@@ -541,7 +625,6 @@ def validate(scenario: Scenario) -> None:
             raise ScenarioError(f"recorder.{name}", f"must be even for video (4:2:0 codecs), got {getattr(recorder, name)}")
     if any(t < 0 for t in recorder.snapshots):
         raise ScenarioError("recorder.snapshots", "times must be ≥ 0")
-    build.check(scenario)
 
 
 def field_reference() -> str:
@@ -552,6 +635,9 @@ def field_reference() -> str:
         hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
             name = _join(prefix, f.name)
+            if hints[f.name] is Section:
+                section(f.metadata["kind"], name, f.metadata["doc"])
+                continue
             if dataclasses.is_dataclass(hints[f.name]):
                 walk(hints[f.name], name)
                 continue
@@ -569,6 +655,15 @@ def field_reference() -> str:
             shown = "(required)" if default == "(required)" else yaml.safe_dump(_plain(default), default_flow_style=True).strip()
             shown = shown.removesuffix("\n...").removesuffix(" ...")
             rows.append(f"| `{name}` | {f.metadata.get('unit', '')} | `{shown}` | {f.metadata['doc'].replace('|', '/')} |")
+
+    def section(kind, name, doc):
+        rows.append(f"| `{name}.type` | | `{registry.DEFAULT_TYPES[kind]}` | {doc.replace('|', '/')} |")
+        for type_name in registry.builtin_names(kind):
+            for p in registry.schema(registry.factory_for(kind, type_name)).parameters.values():
+                shown = yaml.safe_dump(_plain(p.default), default_flow_style=True).strip()
+                shown = shown.removesuffix("\n...").removesuffix(" ...")
+                doc_ = p.meta.doc.replace("|", "/")
+                rows.append(f"| `{name}.{p.name}` | {p.meta.unit} | `{shown}` | type {type_name}: {doc_} |")
 
     walk(Scenario, "")
     return "\n".join(rows)

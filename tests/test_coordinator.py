@@ -38,7 +38,7 @@ def test_theorem_ii1_formation_error_decreases_to_zero_under_perfect_tracking(na
         assert np.all(np.diff(F) <= 1e-12 * F[:-1]), "F increased"
         assert F[0] > 1e-2 and F[-1] <= 1e-8
         assert formation.shape_error(coord.offsets) <= 1e-3
-        rho = np.array([s.command.rho for s in steps])
+        rho = np.array([s.rho for s in steps])
         assert rho.max() <= 1e-12          # the ideal world really tracks perfectly
 
 
@@ -76,16 +76,18 @@ def test_corollary_ii1_kinematic_world_converges_with_bounded_tracking_error():
     start_offsets = formation.offsets + rng.normal(0, 0.3, size=(3, 2))
     start_pose = np.column_stack([start_offsets + rng.normal(0, 0.2, size=(3, 2)), rng.uniform(-1.0, 1.0, 3)])
     gamma, k, c, c0 = 2.0, 3.0, 1.0, 0.2
+    tracker = C.Tracker(gamma=gamma, k=k, epsilon=0.05)
     coord, steps = run(formation, C.straight([0, 0], [100, 0]), KinematicWorld, offsets=start_offsets,
-                       start_pose=start_pose, seconds=40.0, c=c, c0=c0,
-                       tracker=C.Tracker(gamma=gamma, k=k, epsilon=0.05))
+                       start_pose=start_pose, seconds=40.0, c=c, c0=c0, tracker=tracker)
     F = np.array([s.reference.formation_value for s in steps])
-    rho = np.array([s.command.rho for s in steps])
+    rho = np.array([s.rho for s in steps])
     assert F[-1] <= 1e-8 < F[0]
     # Theorem III.1's bound, from its proof: ρ(t) ≤ e^{γ(Δφ0²/k − t)} ρ(0) + (cK + c0)/γ · e^{γ Δφ0²/k},
     # K = max ‖∂p̃/∂s‖ = max ‖∇_i F‖ along the run.
     t = np.array([s.t for s in steps])
-    dphi0 = np.abs(steps[0].command.delta_phi)
+    first = steps[0]
+    dphi0 = np.abs(tracker.command(first.measured.pose, first.measured.velocity, first.reference.position,
+                                   first.reference.velocity).delta_phi)
     K = max(np.linalg.norm(C.Coordinator(formation, C.straight([0, 0], [1, 0]), initial_offsets=start_offsets)
                            .reference(np.zeros(3)).velocity, axis=1).max(), 1e-9)
     K = max(K, max(np.abs(s.reference.velocity - s.reference.leader_velocity).max() / c for s in steps))

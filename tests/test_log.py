@@ -24,7 +24,7 @@ def test_rows_across_block_boundaries_hold_each_steps_values(tmp_path):
         assert len(log["t"]) == 50
         assert np.array_equal(log["t"], [s.t for s in steps])
         assert np.array_equal(log["pose"], np.array([s.truth.pose for s in steps]))
-        assert np.array_equal(log["rho"], np.array([s.command.rho for s in steps]))
+        assert np.array_equal(log["rho"], np.array([s.rho for s in steps]))
         assert np.array_equal(log["reference"], np.array([s.reference.position for s in steps]))
         # derived columns are computed from the logged poses
         expected = [setup.formation.shape_error(s.truth.position) for s in steps]

@@ -28,7 +28,7 @@ def simulate(data: dict, steps: int):
         "leader": np.array([s.reference.leader for s in rows]).reshape(-1, 2),
         "pose": np.array([s.truth.pose for s in rows]).reshape(-1, m, 3),
         "reference": np.array([s.reference.position for s in rows]).reshape(-1, m, 2),
-        "rho": np.array([s.command.rho for s in rows]).reshape(-1, m),
+        "rho": np.array([s.rho for s in rows]).reshape(-1, m),
         "v": np.array([s.command.v for s in rows]).reshape(-1, m),
         "omega": np.array([s.command.omega for s in rows]).reshape(-1, m),
         "formation_value": np.array([s.reference.formation_value for s in rows]),

@@ -19,3 +19,11 @@ def test_ci_runs_exactly_the_readme_test_command():
     command = ci.strip().splitlines()[-1]
     assert command.startswith("python3 -m venv .venv") and "pytest" in command
     assert f"```sh\n{command}\n```" in readme
+
+
+if __name__ == "__main__":   # python tests/test_readme.py: rewrite the README's field table from the code
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    head, rest = text.split("<!-- fields:begin -->\n", 1)
+    _, tail = rest.split("\n<!-- fields:end -->", 1)
+    readme.write_text(f"{head}<!-- fields:begin -->\n{field_reference()}\n<!-- fields:end -->{tail}")

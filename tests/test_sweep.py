@@ -52,9 +52,10 @@ def test_grid_sweep_rows_are_the_runs_own_scenarios_and_metrics(tmp_path):
         assert resolved["recorder"]["video"] is False
         metrics = json.loads((run_dir / "metrics.json").read_text())
         assert metrics["seed"] == row["seed"]
-        payload = metrics.pop("payload")
+        nested = {key: metrics.pop(key) for key in ("payload", "controllers")}
         assert all(row[k] == v for k, v in metrics.items() if k != "seed")
-        assert all(row[f"payload.{k}"] == v for k, v in payload.items())
+        assert all(row[f"{key}.{k}"] == v for key, part in nested.items() for k, v in part.items())
+        assert row["controllers.tracker"] == "paper"
     # the seed is applied: the same grid point with another seed gives other numbers
     assert rows[0]["tracking_error_mean"] != rows[1]["tracking_error_mean"]
     # the two tables hold the same rows; the CSV's cells are the JSON values as text

@@ -31,6 +31,7 @@ from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from controllers.tracking import clearance
 from testbed.build import Setup
 
 PAPER_FIGURES = ("paper_fig1", "paper_fig2")
@@ -136,18 +137,18 @@ class _Run:
             self.shape_error = np.array([setup.formation.shape_error(p) for p in self.position])
         payload = log.get("payload_pose")
         self.payload_xy = None if payload is None else np.asarray(payload, dtype=float).reshape(T, -1)[:, :2]
-        tracker = setup.tracker
-        self.obstacles = np.asarray(tracker.obstacles, dtype=float).reshape(-1, 2)
-        self.obstacle_radius = np.asarray(tracker.obstacle_radius, dtype=float).reshape(-1)
+        scene = np.asarray(setup.obstacles, dtype=float).reshape(-1, 3)
+        self.obstacles = scene[:, :2]
+        self.obstacle_radius = scene[:, 2]
         self.num_obstacles = len(self.obstacles)
-        self.robot_radius = float(tracker.robot_radius)
-        self.d_oa = float(tracker.obstacle_distance)
+        self.robot_radius = float(setup.robot_radius)
+        self.d_oa = float(setup.scenario.tracker.get("obstacle_distance", 0.0) or 0.0)
         self.edges = np.asarray(setup.formation.live_edges, dtype=np.intp).reshape(-1, 2)
         if self.num_obstacles:
             if "clearance" in log:
                 self.clearance = np.asarray(log["clearance"], dtype=float).reshape(T, self.m)
             else:  # same definition as the log's: rim to the nearest obstacle surface
-                flat = tracker.clearance(self.position.reshape(-1, 2))
+                flat = clearance(self.position.reshape(-1, 2), scene, self.robot_radius)
                 self.clearance = flat.min(axis=1).reshape(T, self.m)
         else:
             self.clearance = None
@@ -390,8 +391,9 @@ def _s0(run: _Run, size_px) -> Figure:
     # ṡ0 = c0 e^(−α0 ρ_a) on an arc-length path: below c0 the leader is waiting for the robots
     s0_dot = np.gradient(run.s0, run.t) if run.T >= 2 and np.all(np.diff(run.t) > 0) else np.zeros(run.T)
     bottom.plot(run.t, s0_dot, color="tab:green", lw=1.2, marker=marker, label=r"$\dot s_0$")
-    c0 = run.setup.scenario.coordinator.c0
-    bottom.axhline(c0, color="0.4", ls="--", lw=1.0, label=f"$c_0$ = {c0:g} m/s (no tracking error)")
+    c0 = run.setup.scenario.coordinator.get("c0")
+    if c0 is not None:
+        bottom.axhline(c0, color="0.4", ls="--", lw=1.0, label=f"$c_0$ = {c0:g} m/s (no tracking error)")
     bottom.set_ylabel(r"leader speed $\dot s_0$ (m/s)")
     bottom.set_ylim(bottom=min(0.0, float(s0_dot.min()) if run.T else 0.0))
     bottom.legend(loc="best", fontsize=9)

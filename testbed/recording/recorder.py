@@ -135,8 +135,9 @@ class RenderScene:
         scenario = setup.scenario
         payload = payload_spec(setup) if scenario.backend == "pybullet" else None
         obstacles = np.asarray(setup.obstacles, dtype=float).reshape(-1, 3)
-        tracker = setup.tracker
-        activation = obstacles[:, 2] + float(tracker.obstacle_distance) + float(tracker.robot_radius)
+        # the d_OA circle: where a tracker with an obstacle_distance parameter starts avoiding
+        d_oa = float(scenario.tracker.get("obstacle_distance", 0.0) or 0.0)
+        activation = obstacles[:, 2] + d_oa + float(setup.robot_radius)
         return cls(
             start_pose=np.array(setup.start_pose, dtype=float),
             payload=payload,

@@ -12,6 +12,7 @@ from typing import Mapping, Sequence
 
 import yaml
 
+from testbed.build import prepare
 from testbed.scenario import Scenario, ScenarioError, apply_override, load_scenario, parse_overrides, scenario_from_dict
 
 
@@ -173,6 +174,10 @@ def plan(scenario, *, grid=None, seeds=None, overrides=None, backend: str | None
     else:
         label = str(scenario)
         base = load_scenario(scenario, user, backend=backend)
+    try:   # the base's checks across fields and its plug-ins, once (each run prepares its own again)
+        prepare(base)
+    except ScenarioError as exc:
+        raise exc.with_source(label) from None
     base_dict = base.to_dict()
     for key, values in grid.items():
         try:

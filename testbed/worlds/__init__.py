@@ -5,6 +5,6 @@ the PyBullet world (``bullet``) and the URDF robot it is made of (``robot``).
 backends run without loading PyBullet.
 """
 
-from testbed.worlds.kinematic import IdealWorld, KinematicWorld, RobotStates, World, unicycle_step
+from testbed.worlds.kinematic import BACKENDS, IdealWorld, KinematicWorld, RobotStates, World, unicycle_step
 
-__all__ = ["IdealWorld", "KinematicWorld", "RobotStates", "World", "unicycle_step"]
+__all__ = ["BACKENDS", "IdealWorld", "KinematicWorld", "RobotStates", "World", "unicycle_step"]

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from testbed.errors import DisplayUnavailableError
 from testbed.quiet import import_pybullet, native_output
 
 pybullet = import_pybullet()
@@ -71,10 +72,6 @@ BODY_DYNAMICS = dict(
     angularDamping=0.0,
     activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
 )
-
-
-class DisplayUnavailableError(RuntimeError):
-    """A GUI world was asked for on a machine without a display."""
 
 
 @dataclass(frozen=True)
@@ -342,15 +339,15 @@ class BulletWorld:
             )
             client.resetBaseVelocity(self.payload_id, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
-    def payload_contacts(self) -> np.ndarray:
-        """(m,) bool: robot i touched the payload (any link) in the last physics step.
+    def payload_contacts(self) -> np.ndarray | None:
+        """(m,) bool: robot i touched the payload (any link) in the last physics step; None without one.
 
         Contact is the deck when carrying and the bumper when pushing. The contacts are those
         of the last ``stepSimulation``; a ``set_state`` teleport does not update them.
         """
-        touching = np.zeros(self.num_robots, dtype=bool)
         if self.payload_id is None:
-            return touching
+            return None
+        touching = np.zeros(self.num_robots, dtype=bool)
         for contact in self.client.getContactPoints(bodyA=self.payload_id):
             i = self._robot_index.get(contact[2])
             if i is not None:
@@ -366,10 +363,13 @@ class BulletWorld:
         # z component of the body z axis, R[2, 2] = 1 - 2 (x² + y²)
         return float(np.arccos(np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0)))
 
-    def payload_dropped(self) -> bool:
-        """A carried payload has fallen off or is sliding off the decks (see module docstring)."""
+    def payload_dropped(self) -> bool | None:
+        """A carried payload has fallen off or is sliding off the decks (see module docstring);
+        None without a payload, False for a pushed one."""
         spec = self.payload_spec
-        if spec is None or spec.mode != "carry":
+        if spec is None:
+            return None
+        if spec.mode != "carry":
             return False
         low = self.payload_pose()[2] < self._payload_rest_z(spec) - self.drop_height_tolerance_m
         return bool(low or self.payload_tilt_rad() > self.drop_tilt_rad)

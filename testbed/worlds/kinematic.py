@@ -25,6 +25,9 @@ import numpy as np
 
 from controllers.angles import wrap_angle
 
+# the backends a scenario can name; testbed.build.WORLDS makes each one's plant
+BACKENDS = ("pybullet", "kinematic", "ideal")
+
 
 @dataclass(frozen=True)
 class RobotStates:
@@ -64,7 +67,28 @@ class World(Protocol):
         """(7,) position and quaternion (x, y, z, w) of the payload, or None without one."""
         ...
 
+    def payload_contacts(self) -> np.ndarray | None:
+        """(m,) bool: robot i touched the payload in the last step; None without a payload."""
+        ...
+
+    def payload_dropped(self) -> bool | None:
+        """A carried payload fell off the decks; None without a payload."""
+        ...
+
     def close(self) -> None: ...
+
+
+class _NoPayload:
+    """The payload half of the World interface for plants that simulate none."""
+
+    def payload_pose(self) -> None:
+        return None
+
+    def payload_contacts(self) -> None:
+        return None
+
+    def payload_dropped(self) -> None:
+        return None
 
 
 def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
@@ -85,7 +109,7 @@ def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float)
     return out
 
 
-class KinematicWorld:
+class KinematicWorld(_NoPayload):
     """Unicycles integrated exactly over each control period; no dynamics, no contact."""
 
     def __init__(self, start_pose: np.ndarray, control_dt: float):
@@ -109,14 +133,11 @@ class KinematicWorld:
     def advance(self) -> None:
         self._pose = unicycle_step(self._pose, self._v, self._omega, self.control_dt)
 
-    def payload_pose(self) -> None:
-        return None
-
     def close(self) -> None:
         pass
 
 
-class IdealWorld:
+class IdealWorld(_NoPayload):
     """Every robot sits exactly on its reference point (ρ_i = 0, Theorem II.1).
 
     The heading follows the direction the reference moved in; a robot whose reference did
@@ -144,9 +165,6 @@ class IdealWorld:
         self._velocity = step / self.control_dt
         self._omega = wrap_angle(heading - self._pose[:, 2]) / self.control_dt
         self._pose = np.column_stack([self._next, heading])
-
-    def payload_pose(self) -> None:
-        return None
 
     def close(self) -> None:
         pass

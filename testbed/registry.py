@@ -1,0 +1,230 @@
+"""The map from a scenario's ``type:`` names to factories, and the facts a factory may ask for.
+
+A plug-in section of a scenario is Drake-style tagged: ``type`` names the factory, the other keys
+are its keyword parameters::
+
+    tracker: {type: paper, gamma: 2.0, k: 3.0}          # built in (Algorithm III.1), the default
+    tracker: {type: kanayama, k_x: 1.0}                  # a built-in baseline
+    tracker: {type: my_lab.trackers:make, gain: 1.5}     # a user's own, importable from sys.path
+
+A factory is any callable. Its keyword parameters, with their annotations and defaults, are the
+section's schema (what ``validate``, ``show``, ``--set tracker.gain=2``, ``--grid
+tracker.type=paper,kanayama`` and the README's field table know). Annotations that are checked:
+``float``, ``int``, ``bool``, ``str``, ``tuple`` (a list of numbers), ``Optional[...]`` of those,
+optionally wrapped as ``Annotated[float, Param(doc=..., unit=..., check="positive")]``; other
+annotations take the YAML value as it is. A keyword-only parameter ``context`` receives the
+run's facts (``Context``). Built-in names are ``BUILTINS`` below ("module:attr" strings, imported
+only when used), plus whatever ``register`` added.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib
+import inspect
+import typing
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from testbed.errors import ScenarioError
+
+# the kinds of plug-in section, and the type each takes when the scenario names none
+DEFAULT_TYPES = {"coordinator": "paper", "tracker": "paper", "safety": "none"}
+
+BUILTINS: dict[str, dict[str, str]] = {
+    "coordinator": {
+        "paper": "testbed.plugins:paper_coordinator",
+    },
+    "tracker": {
+        "paper": "testbed.plugins:paper_tracker",
+    },
+    "safety": {
+        "none": "testbed.plugins:no_safety",
+    },
+}
+
+# what the loop calls on each kind's object (controllers.protocols)
+REQUIRED_METHODS = {
+    "coordinator": ("tracking_errors", "reference", "advance", "positions"),
+    "tracker": ("command",),
+    "safety": ("filter",),
+}
+
+_registered: dict[str, dict[str, Callable]] = {kind: {} for kind in DEFAULT_TYPES}
+
+
+@dataclass(frozen=True)
+class Param:
+    """Metadata of a factory parameter, for ``Annotated[float, Param(...)]``: the README's field
+    table, and a check the loader applies (``""`` | ``"positive"`` | ``"nonnegative"`` | ``"integer≥1"``)."""
+
+    doc: str = ""
+    unit: str = ""
+    check: str = ""
+    choices: tuple = ()
+    shape: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Context:
+    """The run's facts, handed to a factory that declares a keyword-only ``context`` parameter.
+
+    num_robots; control_dt (s); max_speed (m/s) and max_turn_rate (rad/s), the robots' limits
+    the testbed saturates to; robot_radius (m, the body's rim); obstacles, a tuple of round
+    obstacles (x_m, y_m, radius_m); rng, the run's one random generator; payload_mode (carry |
+    push | none). For coordinators also: formation (controllers.FormationConstraint), path
+    (controllers.ReferencePath), frame (translating | path), offsets (m, 2) the formation-frame
+    slots, initial_offsets (m, 2) the virtual vehicles at t = 0, start_pose (m, 3) x, y, heading
+    rad of the robots.
+    """
+
+    num_robots: int
+    control_dt: float
+    max_speed: float
+    max_turn_rate: float
+    robot_radius: float
+    obstacles: tuple
+    rng: np.random.Generator
+    payload_mode: str = "none"
+    formation: Any = None
+    path: Any = None
+    frame: str = "translating"
+    offsets: Any = None
+    initial_offsets: Any = None
+    start_pose: Any = None
+
+
+def register(kind: str, name: str):
+    """Decorator: make ``factory`` available as ``type: name`` in the ``kind`` section."""
+    if kind not in DEFAULT_TYPES:
+        raise ValueError(f"kind must be one of {', '.join(DEFAULT_TYPES)}, got {kind!r}")
+
+    def decorate(factory):
+        _registered[kind][name] = factory
+        return factory
+
+    return decorate
+
+
+def builtin_names(kind: str) -> list[str]:
+    return sorted({*BUILTINS[kind], *_registered[kind]})
+
+
+def factory_for(kind: str, type_name: str, field: str | None = None) -> Callable:
+    """The factory ``type_name`` names in a ``kind`` section: a built-in name or "module:attr"."""
+    field = field or f"{kind}.type"
+    if not isinstance(type_name, str) or not type_name:
+        raise ScenarioError(field, f"must be a built-in name or 'package.module:factory', got {type_name!r}")
+    if type_name in _registered[kind]:
+        return _registered[kind][type_name]
+    if ":" not in type_name:
+        if type_name not in BUILTINS[kind]:
+            names = builtin_names(kind)
+            hint = difflib.get_close_matches(type_name, names, n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ScenarioError(field, f"unknown {kind} type {type_name!r}{extra}; built in: {', '.join(names)}, "
+                                "or 'package.module:factory' for your own")
+        return _import(BUILTINS[kind][type_name], field)
+    return _import(type_name, field)
+
+
+def _import(target: str, field: str) -> Callable:
+    module_name, _, attr = target.partition(":")
+    if not module_name or not attr:
+        raise ScenarioError(field, f"{target!r}: expected 'package.module:factory'")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or module_name
+        raise ScenarioError(field, f"cannot import {module_name!r}: no module named {missing!r} (is it on sys.path / "
+                            "PYTHONPATH?)") from None
+    except Exception as exc:  # the user's module raised while importing: their bug, one line
+        raise ScenarioError(field, f"importing {module_name!r} raised {type(exc).__name__}: {exc}") from None
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ScenarioError(field, f"module {module_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise ScenarioError(field, f"{target!r} is not callable (a factory is a function or class)")
+    return obj
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    annotation: Any            # the type to check against (Annotated stripped), or None for any
+    default: Any               # dataclasses.MISSING when required
+    meta: Param
+
+
+@dataclass(frozen=True)
+class Schema:
+    parameters: dict[str, Parameter]
+    takes_context: bool
+
+
+def schema(factory: Callable) -> Schema:
+    """The keyword parameters of ``factory`` (without ``context``) and whether it takes ``context``."""
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return Schema({}, False)
+    try:
+        hints = typing.get_type_hints(factory.__init__ if inspect.isclass(factory) else factory, include_extras=True)
+    except Exception:  # unresolved string annotations: check nothing rather than fail
+        hints = {}
+    params: dict[str, Parameter] = {}
+    takes_context = False
+    for p in signature.parameters.values():
+        if p.name == "context":
+            takes_context = True
+            continue
+        if p.kind not in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
+            continue
+        hint = hints.get(p.name, p.annotation if p.annotation is not p.empty else None)
+        meta = Param()
+        if typing.get_origin(hint) is typing.Annotated:
+            args = typing.get_args(hint)
+            hint = args[0]
+            meta = next((a for a in args[1:] if isinstance(a, Param)), meta)
+        if isinstance(hint, str):
+            hint = None
+        default = dataclasses.MISSING if p.default is p.empty else p.default
+        params[p.name] = Parameter(p.name, hint, default, meta)
+    return Schema(params, takes_context)
+
+
+def build(kind: str, section, context: Context):
+    """The object of a scenario section (``testbed.scenario.Section``): the factory called with the
+    section's parameters (and ``context`` when it asks), checked against what the loop calls."""
+    factory = factory_for(kind, section.type)
+    spec = schema(factory)
+    kwargs = dict(section.params)
+    if spec.takes_context:
+        kwargs["context"] = context
+    try:
+        obj = factory(**kwargs)
+    except ScenarioError:
+        raise
+    except Exception as exc:   # a factory refusing its parameters, or failing: one line naming the field
+        raise _factory_error(kind, section.type, spec, exc) from None
+    missing = [name for name in REQUIRED_METHODS[kind] if not callable(getattr(obj, name, None))]
+    if obj is not None and missing:
+        raise ScenarioError(f"{kind}.type", f"{section.type!r} made a {type(obj).__name__}, which has no "
+                            f"{', '.join(m + '()' for m in missing)}: see controllers.protocols")
+    if obj is None and kind != "safety":
+        raise ScenarioError(f"{kind}.type", f"{section.type!r} returned None")
+    return obj
+
+
+def _factory_error(kind: str, type_name: str, spec: Schema, exc: Exception) -> ScenarioError:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    for name in sorted(spec.parameters, key=len, reverse=True):
+        if text.startswith(name + " ") or text.startswith(name + ":"):
+            return ScenarioError(f"{kind}.{name}", text[len(name):].lstrip(" :"))
+    what = "" if isinstance(exc, (ValueError, TypeError)) else f"{type(exc).__name__}: "
+    return ScenarioError(kind, f"{type_name}: {what}{text}")
