@@ -25,6 +25,9 @@ import numpy as np
 
 from controllers.angles import wrap_angle
 
+# the backends a scenario can name; testbed.build.WORLDS makes each one's plant
+BACKENDS = ("pybullet", "kinematic", "ideal")
+
 
 @dataclass(frozen=True)
 class RobotStates:
@@ -64,7 +67,28 @@ class World(Protocol):
         """(7,) position and quaternion (x, y, z, w) of the payload, or None without one."""
         ...
 
+    def payload_contacts(self) -> np.ndarray | None:
+        """(m,) bool: robot i touched the payload in the last step; None without a payload."""
+        ...
+
+    def payload_dropped(self) -> bool | None:
+        """A carried payload fell off the decks; None without a payload."""
+        ...
+
     def close(self) -> None: ...
+
+
+class _NoPayload:
+    """The payload half of the World interface for plants that simulate none."""
+
+    def payload_pose(self) -> None:
+        return None
+
+    def payload_contacts(self) -> None:
+        return None
+
+    def payload_dropped(self) -> None:
+        return None
 
 
 def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
@@ -85,7 +109,7 @@ def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float)
     return out
 
 
-class KinematicWorld:
+class KinematicWorld(_NoPayload):
     """Unicycles integrated exactly over each control period; no dynamics, no contact."""
 
     def __init__(self, start_pose: np.ndarray, control_dt: float):
@@ -113,14 +137,11 @@ class KinematicWorld:
         """(m,) forward speed the wheels turned at over the last period (no slip here), m/s."""
         return self._v.copy()
 
-    def payload_pose(self) -> None:
-        return None
-
     def close(self) -> None:
         pass
 
 
-class IdealWorld:
+class IdealWorld(_NoPayload):
     """Every robot sits exactly on its reference point (ρ_i = 0, Theorem II.1).
 
     The heading follows the direction the reference moved in; a robot whose reference did
@@ -153,9 +174,6 @@ class IdealWorld:
         """(m,) the speed along the heading over the last period, m/s."""
         heading = self._pose[:, 2]
         return self._velocity[:, 0] * np.cos(heading) + self._velocity[:, 1] * np.sin(heading)
-
-    def payload_pose(self) -> None:
-        return None
 
     def close(self) -> None:
         pass
