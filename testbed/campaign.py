@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -122,14 +123,20 @@ def _with(base: dict, overrides: dict, **changes) -> Scenario:
     return scenario_from_dict(base, overrides={**overrides, "recorder.video": False}, **changes)
 
 
-def _execute_all(tasks: list[Scenario], *, workers: int, ray) -> list[dict]:
-    """Run the scenarios on a pool; replies in order ({status, metrics, error})."""
+def _execute_all(tasks: list[Scenario], *, workers: int, ray, done=None) -> list[dict]:
+    """Run the scenarios on a pool; replies in order ({status, metrics, error}); ``done(i, reply)``
+    is called as each one finishes (progress, partial results)."""
     from testbed.sweep.pools import POLL_S, LocalPool, RayPool, execute
 
+    done = done or (lambda i, reply: None)
     if not tasks:
         return []
     if workers <= 1 and not ray:
-        return [execute({"scenario": s, "plots": False}) for s in tasks]
+        replies = []
+        for i, s in enumerate(tasks):
+            replies.append(execute({"scenario": s, "plots": False}))
+            done(i, replies[-1])
+        return replies
     pool = RayPool(workers, None if ray is True else str(ray)) if ray else LocalPool(min(workers, len(tasks)))
     replies: list[dict | None] = [None] * len(tasks)
     queue = list(range(len(tasks)))
@@ -140,6 +147,7 @@ def _execute_all(tasks: list[Scenario], *, workers: int, ray) -> list[dict]:
                 pool.submit(i, {"scenario": tasks[i], "plots": False})
             for i, reply in pool.wait(POLL_S):
                 replies[i] = reply
+                done(i, reply)
         pool.close()
         pool = None
     finally:
@@ -149,15 +157,44 @@ def _execute_all(tasks: list[Scenario], *, workers: int, ray) -> list[dict]:
 
 
 def run_campaign(scenario: Scenario, *, draws: int, fault_set: str = "standard", extra: dict | None = None,
-                 workers: int = 1, ray=None, blame: bool = True) -> dict:
-    """N trials of ``scenario`` under the fault set; returns the summary (see ``summarize``)."""
+                 workers: int = 1, ray=None, blame: int = 10, progress=None) -> dict:
+    """N trials of ``scenario`` under the fault set; returns the summary (see ``summarize``).
+
+    blame: how many failed trials (the first ones) to rerun with each fault left out; the other
+    failures name their *suspect*, the last fault to start before the run ended.
+    progress: a stream for one line per finished trial (None: quiet).
+    """
     started = time.monotonic()
     trials = plan_trials(scenario, draws, fault_set, dict(extra or {}))
-    for trial, reply in zip(trials, _execute_all([t.scenario for t in trials], workers=workers, ray=ray)):
+
+    def note(i, reply):
+        if progress is not None:
+            t = trials[i]
+            t.metrics = reply.get("metrics")
+            print(f"{scenario.name}{_extra(extra or {})}: trial {t.seed} {'ok' if t.success else 'FAILED'}"
+                  f" ({_why(t) if not t.success else 'success'})", file=progress, flush=True)
+
+    for trial, reply in zip(trials, _execute_all([t.scenario for t in trials], workers=workers, ray=ray, done=note)):
         trial.metrics, trial.error = reply.get("metrics"), reply.get("error")
+    failed = [t for t in trials if not t.success]
     if blame:
-        _blame([t for t in trials if not t.success], workers=workers, ray=ray)
+        _blame(failed[:blame], workers=workers, ray=ray)
+    for trial in failed[blame:]:
+        trial.broken_by = [f"suspect: {_suspect(trial)}"]
     return summarize(scenario, trials, fault_set, extra or {}, time.monotonic() - started)
+
+
+def _suspect(trial: Trial) -> str:
+    """The timed fault that started last before the run ended (a guess, not an ablation)."""
+    from testbed.faults import fault_label
+    from testbed.scenario import Fault
+
+    end = trial.metrics["sim_time"] if trial.metrics else float("inf")
+    timed = [f for f in trial.overrides.get("faults", []) if "at" in f and f["at"] <= end]
+    if not timed:
+        return "none timed"
+    last = max(timed, key=lambda f: f["at"])
+    return fault_label(Fault(**{**last, "force": tuple(last.get("force", (0, 0, 0)))})) + f" at {last['at']:.1f} s"
 
 
 def _fault_parts(overrides: dict) -> list[tuple[str, dict]]:
@@ -256,10 +293,10 @@ def _extra(extra: dict) -> str:
 
 
 def sweep_campaign(scenario: Scenario, key: str, values: list, *, draws: int, fault_set: str, extra: dict,
-                   workers: int, ray, blame: bool) -> list[dict]:
+                   workers: int, ray, blame: int, progress=None) -> list[dict]:
     """The campaign at each value of one field (e.g. communication.delay)."""
     return [run_campaign(scenario, draws=draws, fault_set=fault_set, extra={**extra, key: v}, workers=workers,
-                         ray=ray, blame=blame) for v in values]
+                         ray=ray, blame=blame, progress=progress) for v in values]
 
 
 def plot_sweep(summaries: list[dict], key: str, path: Path) -> Path:
@@ -323,15 +360,18 @@ def main_campaign(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for scenario in scenarios:
+        progress = None if args.quiet else sys.stderr
         if sweep is None:
             rows = [run_campaign(scenario, draws=args.draws, fault_set=args.faults, extra=extra,
-                                 workers=args.workers, ray=args.ray, blame=not args.no_blame)]
+                                 workers=args.workers, ray=args.ray, blame=args.blame, progress=progress)]
         else:
             rows = sweep_campaign(scenario, sweep[0], sweep[1], draws=args.draws, fault_set=args.faults, extra=extra,
-                                  workers=args.workers, ray=args.ray, blame=not args.no_blame)
+                                  workers=args.workers, ray=args.ray, blame=args.blame, progress=progress)
         for row in rows:
             print(table(row) + "\n", flush=True)
         summaries += rows
+        if out is not None:   # after each scenario, so a long campaign leaves what it has
+            (out / "campaign.json").write_text(json.dumps(summaries, indent=2, default=_json_default) + "\n")
     if out is not None:
         (out / "campaign.json").write_text(json.dumps(summaries, indent=2, default=_json_default) + "\n")
         (out / "campaign.md").write_text("\n\n".join(table(s) for s in summaries) + "\n")

@@ -78,7 +78,9 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                           help="override a field in every trial")
     campaign.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
-    campaign.add_argument("--no-blame", action="store_true", help="do not rerun failed trials to find what broke them")
+    campaign.add_argument("--blame", type=int, default=10, metavar="N", help="rerun the first N failed trials with "
+                          "each fault left out to find what broke them (default 10; the others name a suspect)")
+    campaign.add_argument("--quiet", action="store_true", help="no line per finished trial on stderr")
 
     sub.add_parser("list", help="the embedded scenarios, one line each")
     show = sub.add_parser("show", help="print a scenario as resolved YAML (every default filled in)")
