@@ -238,6 +238,20 @@ def controller_cost(quick: bool):
                   f"|E| = {result['edges']}, {result['substeps']:.0f} substeps")
 
 
+# -- batched kinematic backend -----------------------------------------------------------------
+
+
+def batched_throughput(quick: bool):
+    """Robot-steps per second, B = 256 copies of a 10-robot kinematic scenario in one array
+    program against the unbatched loop, in alternating chunks (benchmarks/bench_batched.py)."""
+    from benchmarks.bench_batched import throughput
+
+    for num_envs in (256,) if quick else (16, 256):
+        fast, slow = throughput(num_envs, chunks=3 if quick else 7)
+        yield row(f"batched kinematic, B = {num_envs:3d} envs × 10 robots", fast, "robot-steps/s",
+                  "≥ 1,000,000 at B = 256", f"unbatched loop {slow:,.0f} robot-steps/s: {fast / slow:.0f}×")
+
+
 # -- recorder --------------------------------------------------------------------------------
 
 
@@ -302,6 +316,7 @@ SECTIONS = {
     "pybullet_scaling": pybullet_scaling,
     "kinematic_scaling": kinematic_scaling,
     "controller_cost": controller_cost,
+    "batched": batched_throughput,
     "recorder": recorder,
     "memory": memory,
 }

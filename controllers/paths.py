@@ -101,6 +101,14 @@ class ReferencePath:
         return (np.array([qx + chord * math.cos(mid), qy + chord * math.sin(mid)]),
                 np.array([math.cos(heading), math.sin(heading)]), heading, kappa)
 
+    def frames(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``frame_at`` for an array of s (N,): p0 (N, 2), ∂p0/∂s (N, 2), heading (N,), curvature (N,),
+        from one segment lookup (the batched coordinator's leader frames)."""
+        s, k, local = self._locate(s)
+        kappa = self._kappa[k]
+        point, heading = self._advance(self._q[k], self._theta[k], local, kappa)
+        return point, np.stack([np.cos(heading), np.sin(heading)], axis=-1), heading, kappa
+
     def heading(self, s) -> np.ndarray:
         """Tangent direction atan2(∂p0y/∂s, ∂p0x/∂s), rad (continuous, not wrapped)."""
         if isinstance(s, (float, int)):

@@ -1,0 +1,1 @@
+"""Learning environments over the testbed (placeholder while the package is built)."""
