@@ -37,6 +37,7 @@ def rollout(env, seed, actions):
 @pytest.mark.parametrize("scenario, backend, overrides", [
     ("paper_fig2", "kinematic", {"duration": 2.0}),
     ("carry_triangle", "pybullet", {"duration": 0.5}),
+    ("paper_fig1", "ideal", {"duration": 1.0}),   # perfect tracking: the plant ignores commands, the env still runs
 ])
 def test_gymnasium_env_checker_passes(scenario, backend, overrides):
     env = gymnasium.make(testbed.envs.ENV_ID, scenario=scenario, backend=backend, overrides=overrides)

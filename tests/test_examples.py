@@ -28,3 +28,10 @@ def test_custom_formation_forms_the_v_and_keeps_it(tmp_path):
     assert F[0] > 1.0 and F[-1] <= 1e-8
     assert shape_error < 0.02
     assert cv2.imread(str(tmp_path / "custom_formation.png")) is not None
+
+
+def test_learn_gains_improves_the_return_of_the_paper_tracker_on_paper_fig2():
+    """Cross-entropy search from the scenario's gains: the mean gains' return rises generation by generation."""
+    curve = load("learn_gains").main(["--generations", "2", "--population", "6"])
+    assert len(curve) == 2
+    assert curve[-1] > curve[0]
