@@ -121,3 +121,8 @@ def test_batched_descent_takes_each_env_s_own_substeps():
         assert substeps[b] == n_b
         np.testing.assert_allclose(out[b], x_b, rtol=0, atol=1e-12)
         assert abs(ev.value[b] - ev_b.value) <= 1e-12 * max(1.0, ev_b.value)
+
+
+def test_batched_backend_refuses_controllers_it_does_not_batch():
+    with pytest.raises(ValueError, match="tracker.type: the batched backend runs the paper's"):
+        BatchedKinematic("paper_fig2", 2, overrides={"tracker": {"type": "controllers.kanayama:make_kanayama"}})

@@ -15,9 +15,12 @@ import testbed.envs
 from testbed.envs.formation import FormationEnv
 from testbed.envs.vector import FormationVectorEnv
 from testbed.log import Logger
+from testbed.registry import builtin_names
 from testbed.runner import run
 from testbed.scenario import load_scenario
 
+# the baseline tracker by its built-in name once it is one, else by its factory's path
+KANAYAMA = "kanayama" if "kanayama" in builtin_names("tracker") else "controllers.kanayama:make_kanayama"
 NOISY = {"duration": 3.0, "sensing.position_noise": 0.01, "sensing.heading_noise": 0.01}
 
 
@@ -64,12 +67,16 @@ def test_same_seed_gives_identical_episodes_and_another_seed_another():
     assert not np.array_equal(first[1], other[1])   # the seed drives the run's sensor noise
 
 
-@pytest.mark.parametrize("scenario, backend, overrides, seed", [
-    ("paper_fig2", "kinematic", NOISY, 7),
-    ("carry_triangle", "pybullet", {"duration": 1.0}, 0),
+@pytest.mark.parametrize("scenario, backend, overrides, seed, base", [
+    ("paper_fig2", "kinematic", NOISY, 7, "paper"),
+    ("paper_fig2", "kinematic", NOISY, 7, KANAYAMA),
+    ("carry_triangle", "pybullet", {"duration": 1.0}, 0, "paper"),
 ])
-def test_residual_env_with_zero_actions_reproduces_the_controller_s_run_bit_for_bit(scenario, backend, overrides, seed):
-    env = FormationEnv(scenario, backend, overrides, residual="paper")
+def test_residual_env_with_zero_actions_reproduces_the_controller_s_run_bit_for_bit(scenario, backend, overrides, seed,
+                                                                                   base):
+    """The residual's base is the named tracker; a zero action leaves its (saturated) command as it is."""
+    env = FormationEnv(scenario, backend, overrides, residual=base)
+    assert env.scenario.tracker.type == base
     env.reset(seed=seed)
     logger = Logger(env.setup)
     logger.on_start(env.sim)
@@ -79,7 +86,8 @@ def test_residual_env_with_zero_actions_reproduces_the_controller_s_run_bit_for_
         logger.on_step(env.last_step)
         ended = terminated or truncated
     env.close()
-    expected = run(scenario=load_scenario(scenario, overrides=overrides, backend=backend, seed=seed))
+    with_base = {**overrides, "tracker": {"type": base}} if base != "paper" else overrides
+    expected = run(scenario=load_scenario(scenario, overrides=with_base, backend=backend, seed=seed))
     log = logger.arrays()
     assert info["reason"] == expected.outcome.reason
     assert set(log) == set(expected.log)
@@ -108,7 +116,7 @@ def test_reward_is_the_weighted_sum_of_its_terms_and_episodes_end_as_runs_end():
     ended, steps = False, 0
     while not ended:
         _, reward, terminated, truncated, info = env.step(np.zeros((3, 2)))
-        assert reward == pytest.approx(-env.dt * env.last_step.command.rho.mean(), abs=1e-15)
+        assert reward == pytest.approx(-env.dt * env.last_step.rho.mean(), abs=1e-15)
         ended, steps = terminated or truncated, steps + 1
     expected = run(scenario=load_scenario("paper_fig2", overrides=overrides, backend="kinematic"))
     assert terminated and not truncated and info["reason"] == "completed" == expected.outcome.reason

@@ -7,8 +7,10 @@ the coordinator and the tracker vectorized over a leading axis of B environments
 scenario with seed ``seeds[b]`` (and tracker gains ``gamma[b]``, ``k[b]`` when given), to
 1e-12 (``tests/test_batched.py``).
 
-What is not batched: payloads (the kinematic world carries none, as in the unbatched run)
-and the PyBullet and ideal plants (``testbed.envs.FormationEnv`` runs those, one at a time).
+What is batched: the paper's coordinator and tracker (``type: paper``), no safety filter;
+other plug-in types are refused. Not batched: payloads (the kinematic world carries none, as
+in the unbatched run) and the PyBullet and ideal plants (``testbed.envs.FormationEnv`` runs
+those, one at a time).
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from typing import Callable
 
 import numpy as np
 
-from controllers.batched import BatchedCommand, BatchedCoordinator, BatchedReference, BatchedTracker, unicycle_step
+from controllers.batched import (BatchedCommand, BatchedCoordinator, BatchedReference, BatchedTracker, saturate,
+                                 unicycle_step)
 from testbed import build
 from testbed.scenario import Scenario, load_scenario
 
@@ -28,8 +31,8 @@ class BatchStep:
     """One control step of every environment, at each one's start time ``t`` (B,).
 
     pose, velocity: (B, m, 3) and (B, m, 2) true state at t.  measured_pose: (B, m, 3) what the
-    controllers saw.  reference: the coordinator's output.  nominal: the tracker's command;
-    command: what was applied (the nominal one unless a ``command`` function replaced it).
+    controllers saw.  reference: the coordinator's output.  nominal: the tracker's command
+    saturated to the robot limits, as the loop saturates it; command: what was applied (the nominal one unless a ``command`` function replaced it).
     shape_error: (B,) max pair | ‖x_i − x_j‖ − d_ij | at t, m.  completed: (B,) the run's
     completion check after this step.  truncated: (B,) the scenario's duration is used up
     (and the run did not complete).
@@ -76,6 +79,13 @@ class BatchedKinematic:
             raise ValueError(f"num_envs must be ≥ 1, got {num_envs}")
         self.scenario = load_kinematic(scenario, overrides)
         self.setup = build.prepare(self.scenario)
+        unbatched = {kind: name for kind, name in self.setup.types.items()
+                     if name != {"coordinator": "paper", "tracker": "paper", "safety": "none"}[kind]}
+        if unbatched:
+            kind, name = next(iter(unbatched.items()))
+            raise ValueError(f"{kind}.type: the batched backend runs the paper's coordinator and tracker without a "
+                             f"safety filter, not {name!r}")
+        self.limits = self.setup.limits
         self.num_envs = int(num_envs)
         self.num_robots = self.scenario.robots.count
         self.dt = 1.0 / self.scenario.rates.control_hz
@@ -164,7 +174,9 @@ class BatchedKinematic:
         coordinator = self.coordinator
         rho = coordinator.tracking_errors(measured[..., :2])
         reference = coordinator.reference(rho)
-        nominal = self.tracker.command(measured, velocity, reference.position, reference.velocity)
+        raw = self.tracker.command(measured, velocity, reference.position, reference.velocity)
+        nominal = BatchedCommand(*saturate(raw.v, raw.omega, *self.limits), raw.rho, raw.delta_phi, raw.heading_ref,
+                                 raw.avoidance)
         applied = nominal
         if command is not None:
             v, omega = command(nominal)

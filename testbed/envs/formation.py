@@ -32,13 +32,11 @@ Rendering: ``render_mode="rgb_array"`` draws the last step through the recorder'
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from controllers.tracking import TrackingCommand
+from controllers.tracking import saturate
 from testbed import build
 from testbed.envs import observe as O
 from testbed.log import derived_columns
@@ -46,38 +44,37 @@ from testbed.loop import Sensing, Simulation
 from testbed.runner import CompletionCheck, payload_drop_check
 from testbed.scenario import Scenario, load_scenario, scenario_from_dict
 
-RESIDUAL_BASES = ("paper",)
-
-
-def load(scenario: Scenario | str | None, backend: str | None = None, overrides=None) -> Scenario:
-    """A scenario object, library name or file, with overrides and the backend applied."""
+def load(scenario: Scenario | str | None, backend: str | None = None, overrides=None, residual=None) -> Scenario:
+    """A scenario object, library name or file, with overrides and the backend applied; with a
+    residual base named, its tracker section is that controller (its defaults), unless it
+    already is of that type."""
     if isinstance(scenario, Scenario):
         data = scenario.to_dict()
         if backend is not None:
             data["backend"] = backend
-        return scenario_from_dict(data, overrides=overrides)
-    return load_scenario(scenario, overrides=overrides, backend=backend)
+        scenario = scenario_from_dict(data, overrides=overrides)
+    else:
+        scenario = load_scenario(scenario, overrides=overrides, backend=backend)
+    if isinstance(residual, str) and scenario.tracker.type != residual:
+        scenario = scenario_from_dict(scenario.to_dict(), overrides={"tracker": {"type": residual}})
+    return scenario
 
 
 class ActionTracker:
-    """The tracker the Simulation calls: the base controller's command, replaced or corrected by
-    the action set for this step (``testbed.envs.observe.command_from_action``)."""
+    """The tracker the Simulation calls: the base controller's command saturated to the robot
+    limits (as the loop saturates it), then replaced or corrected by the action set for this
+    step (``testbed.envs.observe.command_from_action``)."""
 
-    def __init__(self, base, max_speed: float, max_turn_rate: float, residual: bool):
+    def __init__(self, base, limits: tuple[float, float], residual: bool):
         self.base = base
-        self.max_speed = max_speed
-        self.max_turn_rate = max_turn_rate
+        self.limits = limits
         self.residual = residual
         self.action = None
 
-    def command(self, pose, velocity, ref_position, ref_velocity) -> TrackingCommand:
-        nominal = self.base.command(pose, velocity, ref_position, ref_velocity)
-        v, omega = O.command_from_action(self.action, nominal.v, nominal.omega, self.max_speed,
-                                         self.max_turn_rate, self.residual)
-        return replace(nominal, v=v, omega=omega)
-
-    def __getattr__(self, name):   # the base's attributes (obstacles, robot_radius) for whoever reads them
-        return getattr(self.base, name)
+    def command(self, pose, velocity, ref_position, ref_velocity):
+        v, omega = self.base.command(pose, velocity, ref_position, ref_velocity)
+        v, omega = saturate(v, omega, *self.limits)
+        return O.command_from_action(self.action, v, omega, *self.limits, self.residual)
 
 
 class FormationEnv(gymnasium.Env):
@@ -87,8 +84,10 @@ class FormationEnv(gymnasium.Env):
         scenario: library name, YAML file or Scenario.
         backend: pybullet | kinematic | ideal (default: the scenario's).
         overrides: scenario overrides ({"tracker.gamma": 4} or --set strings).
-        residual: None (the action is the command) or the name of a built-in controller whose
-            command the action corrects (``"paper"``: the scenario's tracker).
+        residual: None (the action is the command); a tracker type (``"paper"``, another
+            built-in name or "package.module:factory") whose command the action corrects — the
+            scenario's tracker when it is of that type, else that type with its defaults; or
+            True: the scenario's tracker, whatever its type.
         reward: weights of the reward's terms, overriding ``observe.DEFAULT_REWARD``.
         neighbours, obstacles: how many nearest neighbours and obstacles each row observes.
         render_mode: None or "rgb_array".
@@ -101,9 +100,9 @@ class FormationEnv(gymnasium.Env):
                  render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if residual is not None and residual not in RESIDUAL_BASES:
-            raise ValueError(f"residual must be None or one of {RESIDUAL_BASES}, got {residual!r}")
-        self.scenario = load(scenario, backend, overrides)
+        if residual is not None and residual is not True and not isinstance(residual, str):
+            raise ValueError(f"residual must be None, True or a tracker type name, got {residual!r}")
+        self.scenario = load(scenario, backend, overrides, residual)
         self.residual = residual
         self.weights = O.reward_weights(reward)
         self.render_mode = render_mode
@@ -132,10 +131,9 @@ class FormationEnv(gymnasium.Env):
             seed = self.scenario.seed   # a first episode without a seed is the scenario's run
         super().reset(seed=seed)
         self._close_world()
-        setup = self.setup = build.prepare(self.scenario)
-        robots = self.scenario.robots
+        setup = self.setup = build.prepare(self.scenario, self.np_random)   # as runner.run: one generator
         self.world = build.make_world(setup)
-        self.tracker = ActionTracker(setup.tracker, robots.max_speed, robots.max_turn_rate, self.residual is not None)
+        self.tracker = ActionTracker(setup.tracker, setup.limits, self.residual is not None)
         scenario = self.scenario
         self.sim = Simulation(
             world=self.world,
@@ -143,6 +141,8 @@ class FormationEnv(gymnasium.Env):
             tracker=self.tracker,
             rng=self.np_random,
             sensing=Sensing(scenario.sensing.position_noise, scenario.sensing.heading_noise),
+            limits=setup.limits,
+            safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
         )
         self._is_complete = CompletionCheck(setup)
@@ -176,12 +176,9 @@ class FormationEnv(gymnasium.Env):
         payload_error = np.zeros(1)
         if step.payload_pose is not None and setup.goal is not None:
             payload_error = np.array([np.hypot(*(step.payload_pose[:2] - setup.goal))])
-        nominal = getattr(step, "nominal", None)   # the safety filter's input, once the loop has one
-        safety = np.zeros(1)
-        if nominal is not None and nominal is not step.command:
-            safety = np.array([np.hypot(step.command.v - nominal.v, step.command.omega - nominal.omega).sum()])
+        safety = np.array([step.safety.correction if step.safety is not None else 0.0])
         progress = np.array([(setup.coordinator.s0 - s0_before) / setup.path.length])
-        return O.reward_terms(rho=step.command.rho[None], shape_error=derived["shape_error"], progress=progress,
+        return O.reward_terms(rho=step.rho[None], shape_error=derived["shape_error"], progress=progress,
                               payload_error=payload_error, clearance=clearance, separation=shortfall,
                               safety=safety, success=np.array([completed]), dropped=np.array([dropped]), dt=self.dt)
 

@@ -41,7 +41,7 @@ event terms count once:
     payload_error    payload centre's distance to the goal, m (0 without a payload)   (× dt)
     clearance        how far the closest robot rim is inside an obstacle's surface, m   (× dt)
     separation       how far the closest pair of robots is closer than two radii, m    (× dt)
-    safety           ‖(v, ω) applied − (v, ω) nominal‖ summed over robots, the safety filter's correction (× dt)
+    safety           the safety filter's correction ‖u − u_nominal‖ (``SafetyResult.correction``; 0 without one)   (× dt)
     success          1 on the step the run completes
     dropped          1 on the step the payload is dropped
 """

@@ -24,7 +24,7 @@ from gymnasium.vector.utils import batch_space
 
 from testbed.envs import observe as O
 from testbed.envs.batched import BatchedKinematic
-from testbed.envs.formation import RESIDUAL_BASES, load
+from testbed.envs.formation import load
 from testbed.log import derived_columns
 
 
@@ -42,9 +42,10 @@ class FormationVectorEnv(VectorEnv):
                  gamma=None, k=None):
         if backend not in (None, "kinematic"):
             raise ValueError(f"the batched vector environment runs the kinematic backend only, got {backend!r}")
-        if residual is not None and residual not in RESIDUAL_BASES:
-            raise ValueError(f"residual must be None or one of {RESIDUAL_BASES}, got {residual!r}")
-        self.batch = BatchedKinematic(load(scenario, "kinematic", overrides), num_envs, gamma=gamma, k=k)
+        if residual not in (None, True, "paper"):
+            raise ValueError(f"the batched backend runs the paper tracker: residual must be None, True or 'paper', "
+                             f"got {residual!r}")
+        self.batch = BatchedKinematic(load(scenario, "kinematic", overrides, residual), num_envs, gamma=gamma, k=k)
         scenario = self.scenario = self.batch.scenario
         self.num_envs = self.batch.num_envs
         self.residual = residual
