@@ -27,7 +27,7 @@ def unbatched(steps: int):
     scenario = load_scenario(SCENARIO, overrides=OVERRIDES, backend="kinematic")
     setup = build.prepare(scenario)
     sim = Simulation(build.make_world(setup), setup.coordinator, setup.tracker,
-                     np.random.default_rng(scenario.seed), Sensing())
+                     np.random.default_rng(scenario.seed), Sensing(), limits=setup.limits)
 
     def chunk():
         for _ in range(steps):
