@@ -45,20 +45,26 @@ def batched(num_envs: int, steps: int):
 
 
 def throughput(num_envs: int = 256, *, chunks: int = 5, batched_steps: int = 40, unbatched_steps: int = 200):
-    """(batched, unbatched) robot-steps per second, medians over ``chunks`` alternating chunks."""
+    """Robot-steps per second, medians over ``chunks`` alternating chunks: {"batched", "unbatched"}
+    per wall-clock second, and {"batched_cpu", "unbatched_cpu"} per second of this process's CPU
+    time (what a core gives when the machine is shared: the wall clock also counts the time
+    other processes hold the core)."""
     m = OVERRIDES["robots.count"]
     run_batched, run_single = batched(num_envs, batched_steps), unbatched(unbatched_steps)
     run_batched(), run_single()   # warm up (first-call allocations, the path's lookups)
-    rates = {"batched": [], "unbatched": []}
+    rates = {"batched": [], "unbatched": [], "batched_cpu": [], "unbatched_cpu": []}
     for _ in range(chunks):
         for name, fn, work in (("batched", run_batched, num_envs * m * batched_steps),
                                ("unbatched", run_single, m * unbatched_steps)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
             rates[name].append(work / (time.perf_counter() - t0))
-    return float(np.median(rates["batched"])), float(np.median(rates["unbatched"]))
+            rates[name + "_cpu"].append(work / max(time.process_time() - c0, 1e-9))
+    return {name: float(np.median(values)) for name, values in rates.items()}
 
 
 if __name__ == "__main__":
-    b, u = throughput()
-    print(f"batched B = 256, m = 10: {b:,.0f} robot-steps/s; unbatched loop: {u:,.0f} robot-steps/s ({b / u:.0f}×)")
+    r = throughput()
+    print(f"batched B = 256, m = 10: {r['batched']:,.0f} robot-steps/s; unbatched loop: {r['unbatched']:,.0f} "
+          f"robot-steps/s ({r['batched'] / r['unbatched']:.0f}×); per CPU second {r['batched_cpu']:,.0f} and "
+          f"{r['unbatched_cpu']:,.0f}")

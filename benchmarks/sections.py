@@ -247,9 +247,11 @@ def batched_throughput(quick: bool):
     from benchmarks.bench_batched import throughput
 
     for num_envs in (256,) if quick else (16, 256):
-        fast, slow = throughput(num_envs, chunks=3 if quick else 7)
-        yield row(f"batched kinematic, B = {num_envs:3d} envs × 10 robots", fast, "robot-steps/s",
-                  "≥ 1,000,000 at B = 256", f"unbatched loop {slow:,.0f} robot-steps/s: {fast / slow:.0f}×")
+        r = throughput(num_envs, chunks=3 if quick else 7)
+        yield row(f"batched kinematic, B = {num_envs:3d} envs × 10 robots", r["batched"], "robot-steps/s",
+                  "≥ 1,000,000 at B = 256",
+                  f"unbatched loop {r['unbatched']:,.0f}: {r['batched'] / r['unbatched']:.0f}×; per CPU second "
+                  f"{r['batched_cpu']:,.0f} against {r['unbatched_cpu']:,.0f}")
 
 
 # -- recorder --------------------------------------------------------------------------------
