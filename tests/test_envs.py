@@ -120,7 +120,7 @@ def test_reward_is_the_weighted_sum_of_its_terms_and_episodes_end_as_runs_end():
         ended, steps = terminated or truncated, steps + 1
     expected = run(scenario=load_scenario("paper_fig2", overrides=overrides, backend="kinematic"))
     assert terminated and not truncated and info["reason"] == "completed" == expected.outcome.reason
-    assert info["terms"]["success"] == 1.0 and steps == expected.outcome.steps
+    assert info["success"] and info["terms"]["success"] == 1.0 and steps == expected.outcome.steps
     with pytest.raises(ValueError, match="unknown term 'speed'"):
         FormationEnv("paper_fig2", "kinematic", reward={"speed": 1.0})
 

@@ -15,10 +15,11 @@ noise, completion and payload-drop checks are the run's own.
 Spaces: observation Box(−inf, inf, (m, D), float32), rows as ``testbed.envs.observe`` lists;
 action Box(−1, 1, (m, 2), float32), per robot (v, ω) / (v_max, ω_max).
 
-Episode end: ``terminated`` when the run completes (``success`` term) or drops its payload
-(``dropped``); ``truncated`` when the scenario's ``duration`` is used up. ``info["reason"]``
-says which (``completed``, ``payload_dropped``, ``duration``), ``info["terms"]`` holds the
-reward's terms.
+Episode end: ``terminated`` when the run completes or drops its payload (``dropped`` term);
+``truncated`` when the scenario's ``duration`` is used up. ``info["reason"]`` says which
+(``completed``, ``payload_dropped``, ``duration``); ``info["success"]``: completed with the
+payload, where there is one, in its goal region (the ``success`` term); ``info["terms"]``
+holds the reward's terms.
 
 Seeding: ``reset(seed=s)`` seeds the run's one generator (``sim.rng``, the sensor noise) as a
 run with ``seed: s`` is seeded, so the episode equals ``testbed.runner.run`` of the scenario
@@ -162,12 +163,21 @@ class FormationEnv(gymnasium.Env):
         completed = not failure and self._is_complete(step)
         truncated = not failure and not completed and self.sim.steps >= self.max_steps
         reason = failure or ("completed" if completed else "duration" if truncated else None)
-        terms = self._terms(step, s0_before, completed=completed, dropped=failure == "payload_dropped")
+        success = completed and self._in_goal(step)
+        terms = self._terms(step, s0_before, success=success, dropped=failure == "payload_dropped")
         reward = float(O.total_reward(terms, self.weights)[0])
-        info = {"t": self.sim.t, "reason": reason, "terms": {k: float(v[0]) for k, v in terms.items()}}
+        info = {"t": self.sim.t, "reason": reason, "success": success,
+                "terms": {k: float(v[0]) for k, v in terms.items()}}
         return self._observe(), reward, bool(failure or completed), bool(truncated), info
 
-    def _terms(self, step, s0_before, *, completed, dropped):
+    def _in_goal(self, step) -> bool:
+        """The payload, where there is one, ends within ``payload.goal_radius`` of the goal (the metrics' in_goal)."""
+        if step.payload_pose is None or self.setup.goal is None:
+            return True
+        error = float(np.hypot(*(step.payload_pose[:2] - self.setup.goal)))
+        return error <= self.scenario.payload.goal_radius
+
+    def _terms(self, step, s0_before, *, success, dropped):
         setup = self.setup
         positions = step.truth.pose[None, :, :2]
         derived = derived_columns(positions, setup)
@@ -180,7 +190,7 @@ class FormationEnv(gymnasium.Env):
         progress = np.array([(setup.coordinator.s0 - s0_before) / setup.path.length])
         return O.reward_terms(rho=step.rho[None], shape_error=derived["shape_error"], progress=progress,
                               payload_error=payload_error, clearance=clearance, separation=shortfall,
-                              safety=safety, success=np.array([completed]), dropped=np.array([dropped]), dt=self.dt)
+                              safety=safety, success=np.array([success]), dropped=np.array([dropped]), dt=self.dt)
 
     def _observe(self) -> np.ndarray:
         """The observation of the state the next step starts from (true state, no noise drawn)."""

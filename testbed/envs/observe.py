@@ -42,7 +42,7 @@ event terms count once:
     clearance        how far the closest robot rim is inside an obstacle's surface, m   (× dt)
     separation       how far the closest pair of robots is closer than two radii, m    (× dt)
     safety           the safety filter's correction ‖u − u_nominal‖ (``SafetyResult.correction``; 0 without one)   (× dt)
-    success          1 on the step the run completes
+    success          1 on the step the run completes, with the payload (if any) in its goal region
     dropped          1 on the step the payload is dropped
 """
 
