@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import testbed.envs
 from testbed.envs.formation import FormationEnv
@@ -57,6 +57,9 @@ def test_pettingzoo_parallel_api_test_passes():
     env = testbed.envs.parallel_env(scenario="paper_fig2", backend="kinematic", overrides={"duration": 1.0})
     parallel_api_test(env, num_cycles=60)
     assert env.possible_agents == ["robot_0", "robot_1", "robot_2"]
+    noisy = {"duration": 1.0, "sensing.position_noise": 0.01}   # the seed matters: it drives the noise
+    parallel_seed_test(lambda: testbed.envs.parallel_env(scenario="paper_fig2", backend="kinematic", overrides=noisy),
+                       num_cycles=60)
 
 
 def test_same_seed_gives_identical_episodes_and_another_seed_another():
