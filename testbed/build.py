@@ -44,11 +44,30 @@ class Geometry:
     track_width_m: float
 
 
-@functools.cache
-def robot_geometry() -> Geometry:
-    from testbed.worlds.robot import read_geometry, robot_urdf_path
+def robot_model(scenario: Scenario):
+    """The scenario's robot: its URDF and the names of its parts (``testbed.worlds.robot.RobotModel``)."""
+    from pathlib import Path
 
-    g = read_geometry(robot_urdf_path())
+    from testbed.worlds.robot import RobotModel, robot_urdf_path
+
+    robots, joints = scenario.robots, scenario.robots.joints
+    if robots.urdf is not None and not Path(robots.urdf).is_file():
+        raise ScenarioError("robots.urdf", f"no such file: {robots.urdf}")
+    urdf = Path(robots.urdf).resolve() if robots.urdf is not None else robot_urdf_path()
+    return RobotModel(urdf, joints.base_link, joints.left_wheel, joints.right_wheel, joints.deck)
+
+
+@functools.cache
+def robot_geometry(model=None) -> Geometry:
+    """The robot's dimensions read from its URDF (``model`` None: the shipped robot)."""
+    from testbed.worlds.robot import default_model, read_geometry
+
+    model = model or default_model()
+    try:
+        g = read_geometry(model.urdf, model)
+    except (ValueError, OSError, AttributeError, TypeError, SyntaxError) as exc:   # ET.ParseError is a SyntaxError
+        field = "robots.urdf" if "joint" not in str(exc) else "robots.joints"
+        raise ScenarioError(field, f"{model.urdf.name}: {exc}") from None
     return Geometry(g.body_radius_m, g.deck_radius_m, g.deck_height_m, g.wheel_radius_m, g.track_width_m)
 
 
@@ -72,6 +91,7 @@ class Setup:
     goal: np.ndarray | None             # (2,) where the payload centre should end
     geometry: Geometry
     safety: object = None               # controllers.protocols.SafetyFilter, or None
+    robot: object = None                # testbed.worlds.robot.RobotModel (None: the shipped robot)
     types: dict = dataclasses.field(default_factory=dict)   # kind → the type name that made it (metrics.json)
 
     @property
@@ -216,7 +236,10 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
     rng: the run's one generator, handed to the plug-in factories that ask for it (``context.rng``);
     None gives them a generator of their own seeded with the scenario's seed (``validate``).
     """
-    geometry = robot_geometry()
+    robot = robot_model(scenario)
+    geometry = robot_geometry(robot)
+    if scenario.payload.mode == "carry" and robot.deck_joint is None:
+        raise ScenarioError("robots.joints.deck", "payload mode carry needs robots with a deck")
     path = build_path(scenario)
     offsets, edges, distances = formation_offsets(scenario, np.random.default_rng(scenario.seed))
     offsets = np.array(offsets, dtype=float)
@@ -266,7 +289,7 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
         centre = start[:, :2].mean(axis=0) if payload.mode == "carry" else coordinator.leader()
         payload_start = np.array([centre[0], centre[1], heading0])
         goal = np.array(payload.goal if payload.goal is not None else path.position(path.length), dtype=float)
-    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry, safety,
+    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry, safety, robot,
                   {kind: getattr(scenario, kind).type for kind in registry.DEFAULT_TYPES})
     _check_start(setup, start_field)
     return setup
@@ -363,6 +386,7 @@ def _bullet_world(setup: Setup, gui: bool):
         obstacles=[tuple(o) for o in setup.obstacles],
         gui=gui,
         max_wheel_speed_rad_s=max(20.0, 1.2 * wheel),
+        robot=setup.robot,
     )
 
 

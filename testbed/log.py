@@ -19,13 +19,13 @@ pushing payload_contact (T,m) and course_error (T,).
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from testbed.build import Setup, min_separation
+from testbed.files import atomic_file
 from testbed.loop import Outcome, Simulation, Step
 
 
@@ -116,11 +116,8 @@ class Logger:
 
     def save(self, path: Path | None = None) -> None:
         """Write log.npz atomically: a reader never sees a half-written file."""
-        target = Path(path or self.path)
-        tmp = target.with_name(target.name + ".tmp")
-        with open(tmp, "wb") as fh:
+        with atomic_file(path or self.path) as fh:
             np.savez(fh, **self.arrays())
-        os.replace(tmp, target)
         self._last_save = time.monotonic()
 
 

@@ -14,7 +14,6 @@ directory, writes the run's files there:
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -25,6 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from testbed import build
+from testbed.files import atomic_write
 from testbed.log import Logger
 from testbed.loop import Observer, Outcome, Sensing, Simulation, Step
 from testbed.metrics import compute_metrics
@@ -137,9 +137,7 @@ def claim_directory(path: Path, *, unique: bool) -> Path:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    atomic_write(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 def run(

@@ -55,12 +55,24 @@ class Rates:
 
 
 @dataclass(frozen=True)
+class RobotJoints:
+    base_link: str = spec("base_link", doc="the chassis link (its collision is the robot's footprint)")
+    left_wheel: str = spec("left_wheel_joint", doc="the left driven wheel's continuous joint")
+    right_wheel: str = spec("right_wheel_joint", doc="the right driven wheel's continuous joint")
+    deck: Optional[str] = spec("deck_joint", doc="the passive turntable joint a carried plate rests on; null for a "
+                               "robot without a deck (it can push, not carry)")
+
+
+@dataclass(frozen=True)
 class Robots:
     count: int = spec(3, doc="number of robots", check="integer≥1")
     start: Optional[tuple] = spec(None, doc="start pose [x, y, heading] per robot; default: on the formation at "
                                   "the path start, facing along the path", unit="m, m, deg", shape=(None, 3))
     max_speed: float = spec(0.5, doc="v_max, saturation of the forward speed", unit="m/s", check="positive")
     max_turn_rate: float = spec(2.0, doc="ω_max, saturation of the turn rate", unit="rad/s", check="positive")
+    urdf: Optional[str] = spec(None, doc="a differential-drive robot of your own: its URDF file (relative to the "
+                               "working directory); default the shipped robot (urdf/diff_drive.urdf)")
+    joints: RobotJoints = spec(factory=lambda: RobotJoints(), doc="the names of the robot's parts in its URDF")
 
 
 @dataclass(frozen=True)
@@ -210,6 +222,9 @@ class Scenario:
     sensing: Sensing = spec(factory=Sensing, doc="measurement noise")
     recorder: Recorder = spec(factory=Recorder, doc="video, camera, snapshots")
     completion: Completion = spec(factory=Completion, doc="when a run counts as completed")
+    paper_figure: str = spec("none", doc="also draw the paper's figure of this kind: fig1 (the formation at "
+                             "moments along the path) | fig2 (robots splitting round an obstacle) | none",
+                             choices=("none", "fig1", "fig2"))
     safety: Section = spec(factory=_section("safety"), kind="safety", doc="a safety filter after the tracker: type (none | barrier | "
                            "package.module:factory) and its parameters")
 

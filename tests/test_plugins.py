@@ -278,3 +278,34 @@ def test_controllers_import_no_pybullet():
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_users_urdf_is_read_by_the_joint_names_the_scenario_gives(tmp_path):
+    """The shipped robot with every joint renamed is the same robot: the same run, bit for bit."""
+    from testbed.worlds.robot import robot_urdf_path
+
+    text = robot_urdf_path().read_text()
+    names = {"left_wheel_joint": "port_drive", "right_wheel_joint": "starboard_drive", "deck_joint": "turntable"}
+    for old, new in names.items():
+        assert f'"{old}"' in text
+        text = text.replace(f'"{old}"', f'"{new}"')
+    urdf = tmp_path / "my_robot.urdf"
+    urdf.write_text(text)
+    base = {"duration": 1.5, "recorder.video": False}
+    default = run(scenario=load_scenario("carry_triangle", base))
+    mine = run(scenario=load_scenario("carry_triangle", {
+        **base, "robots.urdf": str(urdf),
+        "robots.joints": {"left_wheel": "port_drive", "right_wheel": "starboard_drive", "deck": "turntable"}}))
+    for key in ("pose", "payload_pose", "v", "omega"):
+        assert np.array_equal(default.log[key], mine.log[key]), key
+
+    with pytest.raises(ScenarioError) as info:
+        build.prepare(load_scenario("carry_triangle", {"robots.urdf": str(urdf)}))   # the default names are gone
+    assert info.value.field_path == "robots.joints" and "left_wheel_joint" in info.value.message
+    with pytest.raises(ScenarioError) as info:
+        build.prepare(load_scenario("carry_triangle", {"robots.urdf": str(tmp_path / "missing.urdf")}))
+    assert info.value.field_path == "robots.urdf"
+    with pytest.raises(ScenarioError) as info:
+        build.prepare(load_scenario("carry_triangle", {"robots.urdf": str(urdf), "robots.joints": {
+            "left_wheel": "port_drive", "right_wheel": "starboard_drive", "deck": None}}))
+    assert info.value.field_path == "robots.joints.deck"

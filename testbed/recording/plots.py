@@ -10,7 +10,7 @@
 * ``tracking_error.png``  ρ_i(t) = ‖x_i − x_id‖ per robot (max and mean for large teams);
 * ``s0.png``              the leader's path parameter s0(t) against the path length, and ṡ0(t);
 * ``clearance.png``       (only with obstacles) robot rim to nearest obstacle surface, m;
-* ``paper_fig1.png`` / ``paper_fig2.png`` for the scenarios of those names: the paper's Fig. 1
+* ``paper_fig1.png`` / ``paper_fig2.png`` when the scenario's ``paper_figure`` is fig1 / fig2: the paper's Fig. 1
   (the triangle at regular moments along the mid-point's reference path) and Fig. 2 (robots
   splitting around the obstacle while the virtual leader passes through it).
 
@@ -77,7 +77,8 @@ def write_figure(fig: Figure, path: Path, size_px=(1200, 900)) -> Path:
     w, h = (int(v) for v in size_px)
     dpi = fig.get_dpi()
     fig.set_size_inches((w + 0.5) / dpi, (h + 0.5) / dpi)
-    path = Path(path)
+    if not hasattr(path, "write"):   # a path, or an open binary file (testbed.files.atomic_file)
+        path = Path(path)
     fig.savefig(path, dpi=dpi, format="png")
     return path
 
@@ -103,10 +104,10 @@ def write_plots(log: dict, setup: Setup, directory: Path, *, size_px=(1200, 900)
     ]
     if run.num_obstacles:
         drawers.append(("clearance.png", _clearance))
-    name = setup.scenario.name
-    if name == "paper_fig1":
+    figure = setup.scenario.paper_figure
+    if figure == "fig1":
         drawers.append(("paper_fig1.png", _paper_fig1))
-    elif name == "paper_fig2":
+    elif figure == "fig2":
         drawers.append(("paper_fig2.png", _paper_fig2))
     written = []
     for filename, draw in drawers:

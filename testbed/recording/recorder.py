@@ -129,6 +129,7 @@ class RenderScene:
     deck_height_m: float
     physics_hz: int
     control_hz: int
+    robot: object = None    # testbed.worlds.robot.RobotModel: the URDF drawn for the robots
 
     @classmethod
     def from_setup(cls, setup) -> "RenderScene":
@@ -149,6 +150,7 @@ class RenderScene:
             deck_height_m=float(setup.geometry.deck_height_m),
             physics_hz=int(scenario.rates.physics_hz),
             control_hz=int(scenario.rates.control_hz),
+            robot=setup.robot,
         )
 
     def bbox_xy(self) -> tuple[float, float, float, float]:
@@ -183,7 +185,7 @@ class RenderScene:
         return BulletWorld(start_pose=self.start_pose, physics_hz=self.physics_hz, control_hz=self.control_hz,
                            payload=self.payload, obstacles=[tuple(o) for o in self.obstacles],
                            renderer=lambda client: Renderer(client, renderer),
-                           settle_s=0.0)
+                           settle_s=0.0, robot=self.robot)
 
 
 @dataclass(frozen=True)

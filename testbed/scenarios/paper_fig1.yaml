@@ -1,5 +1,6 @@
 name: paper_fig1
 description: "Example IV.1 / Fig. 1: the unit triangle forms and follows a curved path under perfect tracking"
+paper_figure: fig1
 backend: ideal
 duration: 40.0
 robots:

@@ -1,5 +1,6 @@
 name: paper_fig2
 description: "Fig. 2: an obstacle on the leader's path; the robots pass it on different sides"
+paper_figure: fig2
 backend: kinematic
 duration: 90.0
 robots: {count: 3, max_speed: 0.5, max_turn_rate: 2.0}

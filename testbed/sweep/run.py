@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 
+from testbed.files import atomic_file, atomic_write
 from testbed.scenario import Scenario
 
 from testbed.sweep.planning import FORMAT, Plan, Run, SweepError, _canonical, _format_value, _jsonable, _short_names, plan
@@ -238,7 +239,7 @@ def _finish(run: Run, reply: dict, runs_dir: Path | None) -> dict:
             if name != "metrics.json":
                 (target / name).write_bytes(data)
         if "metrics.json" in files:
-            _atomic_write(target / "metrics.json", files["metrics.json"])
+            atomic_write(target / "metrics.json", files["metrics.json"])
     if reply["status"] != "ok":
         return _row(run, "failed", reply["error"], None)
     metrics = _complete_metrics(runs_dir / run.id) if runs_dir is not None else reply["metrics"]
@@ -270,7 +271,7 @@ def _open_directory(path: Path, definition: dict, *, unique: bool):
         else:
             if any(p.name != ".lock" for p in path.iterdir()):
                 raise SweepError(f"{path} is not empty and is not a sweep directory; results are never overwritten")
-            _atomic_write(spec, (json.dumps(definition, indent=2) + "\n").encode())
+            atomic_write(spec, (json.dumps(definition, indent=2) + "\n").encode())
     except BaseException:
         lock.close()
         raise
@@ -326,12 +327,6 @@ def _clear(runs_dir: Path, run_id: str) -> None:
         target.unlink()
     elif target.is_dir():
         shutil.rmtree(target)
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def _flatten(mapping: Mapping, prefix: str = "") -> dict:
@@ -398,13 +393,13 @@ def _cell(value) -> str:
 
 def _write_table(directory: Path, columns: list[str], rows: list[dict]) -> None:
     full = [{c: row.get(c) for c in columns} for row in rows]
-    _atomic_write(directory / "results.json", (json.dumps(_jsonable(full), indent=1) + "\n").encode())
+    atomic_write(directory / "results.json", (json.dumps(_jsonable(full), indent=1) + "\n").encode())
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow(columns)
     for row in full:
         writer.writerow([_cell(row[c]) for c in columns])
-    _atomic_write(directory / "results.csv", text.getvalue().encode())
+    atomic_write(directory / "results.csv", text.getvalue().encode())
 
 
 def _parse_plot(text: str, grid: dict, metric_names: list[str]) -> tuple[str, str]:
@@ -480,9 +475,8 @@ def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str],
     if others and groups:
         ax.legend(title=", ".join(others) if len(others) > 1 else None, fontsize="small")
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    write_figure(fig, tmp, size_px)
-    os.replace(tmp, path)
+    with atomic_file(path) as fh:
+        write_figure(fig, fh, size_px)
     return path
 
 

@@ -44,7 +44,7 @@ from testbed.quiet import import_pybullet, native_output
 pybullet = import_pybullet()
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402 (after the quiet import)
 
-from testbed.worlds.robot import Fleet, RobotGeometry, read_geometry, robot_urdf_path
+from testbed.worlds.robot import Fleet, RobotGeometry, RobotModel, default_model, read_geometry
 from testbed.worlds.kinematic import RobotStates
 
 GRAVITY_M_S2 = 9.81
@@ -129,6 +129,8 @@ class BulletWorld:
     deck_friction_torque_n_m: bearing friction of the passive turntable under each deck.
     settle_s: simulated time spent at construction letting everything come to rest.
     drop_height_tolerance_m, drop_tilt_rad: when a carried payload counts as dropped.
+    robot: the URDF and the names of its parts (``testbed.worlds.robot.RobotModel``); default
+        the shipped robot.
 
     Body ids: ``plane_id``, ``robot_ids`` (m,), ``payload_id`` (or None), ``obstacle_ids``.
     The ground collides as an infinite plane and is drawn as a 100 m square (a box visual).
@@ -150,6 +152,7 @@ class BulletWorld:
         settle_s: float = 0.5,
         drop_height_tolerance_m: float = 0.02,
         drop_tilt_rad: float = 0.2,
+        robot: RobotModel | None = None,
     ):
         start_pose = np.array(start_pose, dtype=float)
         if start_pose.ndim != 2 or start_pose.shape[1] != 3 or len(start_pose) == 0:
@@ -178,8 +181,9 @@ class BulletWorld:
         client.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, **ENGINE)
         client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
 
-        urdf = robot_urdf_path()
-        self.geometry: RobotGeometry = read_geometry(urdf)
+        self.robot_model = robot or default_model()
+        urdf = self.robot_model.urdf
+        self.geometry: RobotGeometry = read_geometry(urdf, self.robot_model)
         geometry = self.geometry
 
         plane_shape = client.createCollisionShape(client.GEOM_PLANE)
@@ -214,6 +218,7 @@ class BulletWorld:
             max_wheel_speed_rad_s=max_wheel_speed_rad_s,
             motor_torque_n_m=motor_torque_n_m,
             deck_friction_torque_n_m=deck_friction_torque_n_m,
+            model=self.robot_model,
         )
 
         self.payload_id = None if payload is None else self._add_payload(payload)

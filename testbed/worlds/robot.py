@@ -24,9 +24,6 @@ import numpy as np
 from testbed.worlds.kinematic import RobotStates
 
 BASE_LINK = "base_link"
-LEFT_WHEEL_LINK = "left_wheel"
-RIGHT_WHEEL_LINK = "right_wheel"
-DECK_LINK = "deck"
 LEFT_WHEEL_JOINT = "left_wheel_joint"
 RIGHT_WHEEL_JOINT = "right_wheel_joint"
 DECK_JOINT = "deck_joint"
@@ -44,6 +41,27 @@ def robot_urdf_path() -> Path:
 
 
 @dataclass(frozen=True)
+class RobotModel:
+    """Which URDF the robots are, and the names its parts go by.
+
+    The wheel links are the children of the two wheel joints (velocity-controlled, continuous);
+    ``deck_joint`` is the passive turntable a carried plate rests on (None: a robot without a
+    deck, which can push but not carry). Everything else is read off the file by these names.
+    """
+
+    urdf: Path
+    base_link: str = BASE_LINK
+    left_wheel_joint: str = LEFT_WHEEL_JOINT
+    right_wheel_joint: str = RIGHT_WHEEL_JOINT
+    deck_joint: str | None = DECK_JOINT
+
+
+def default_model() -> RobotModel:
+    """The shipped robot (``urdf/diff_drive.urdf``)."""
+    return RobotModel(robot_urdf_path())
+
+
+@dataclass(frozen=True)
 class RobotGeometry:
     """What the testbed needs to know about the robot's shape, in metres.
 
@@ -51,8 +69,9 @@ class RobotGeometry:
     track_width_m: distance between the two driven wheels' contact points.
     body_radius_m: radius of the robot's footprint about its base origin (clearance, separation).
     base_height_m: height of the base link origin above flat ground when standing.
-    deck_height_m: height of the deck's top surface above flat ground.
-    deck_radius_m: radius of the (disc) deck.
+    deck_height_m: height of the deck's top surface above flat ground (without a deck: the top of
+        the chassis collision).
+    deck_radius_m: radius of the (disc) deck (0 without a deck).
     mass_kg: total mass of all links.
     """
 
@@ -76,14 +95,14 @@ def _named(root: ET.Element, tag: str, name: str) -> ET.Element:
     return found[0]
 
 
-def _joint_origin(root: ET.Element, name: str, parent: str, child: str) -> np.ndarray:
-    """Origin of the named joint in its parent's frame, checking what it connects."""
+def _joint(root: ET.Element, name: str, parent: str) -> tuple[str, np.ndarray]:
+    """(child link, origin in the parent's frame) of the named joint, checking its parent."""
     joint = _named(root, "joint", name)
-    connects = (joint.find("parent").get("link"), joint.find("child").get("link"))
-    if connects != (parent, child):
-        raise ValueError(f"joint {name!r} must connect {parent!r} to {child!r}, not {connects}")
+    joint_parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
+    if joint_parent != parent:
+        raise ValueError(f"joint {name!r} must hang from {parent!r}, not {joint_parent!r}")
     origin = joint.find("origin")
-    return _vector(None if origin is None else origin.get("xyz"))
+    return child, _vector(None if origin is None else origin.get("xyz"))
 
 
 def _collision(link: ET.Element) -> tuple[ET.Element, np.ndarray]:
@@ -103,37 +122,54 @@ def _radius(shape: ET.Element, link_name: str) -> float:
     return float(shape.get("radius"))
 
 
-def read_geometry(urdf_path: str | Path) -> RobotGeometry:
-    """Read the robot's geometry from its URDF, by link and joint name.
+def _top(shape: ET.Element, offset: np.ndarray) -> float:
+    """Height of a collision primitive's top above its link's origin."""
+    if shape.tag == "cylinder":
+        return float(offset[2] + 0.5 * float(shape.get("length")))
+    if shape.tag == "sphere":
+        return float(offset[2] + float(shape.get("radius")))
+    if shape.tag == "box":
+        return float(offset[2] + 0.5 * _vector(shape.get("size"))[2])
+    raise ValueError(f"collision {shape.tag!r} has no known height")
+
+
+def read_geometry(urdf_path: str | Path, model: RobotModel | None = None) -> RobotGeometry:
+    """Read the robot's geometry from its URDF, by link and joint name (``model``: the names;
+    default the shipped robot's).
 
     The wheel radius is the radius of the wheel link's collision (a sphere, or a cylinder).
     The ground is where the wheels touch it: one wheel radius below the axle; the base origin
     and the deck are placed relative to that. The footprint radius is the farthest reach, in
     the plane, of the chassis and wheel collisions from the base origin.
     """
+    model = model or RobotModel(Path(urdf_path))
     root = ET.parse(urdf_path).getroot()
+    base = model.base_link
+    left_link, left_axle = _joint(root, model.left_wheel_joint, base)
+    right_link, right_axle = _joint(root, model.right_wheel_joint, base)
     wheel_radius = {}
-    for link_name in (LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK):
+    for link_name in (left_link, right_link):
         shape, _ = _collision(_named(root, "link", link_name))
         wheel_radius[link_name] = _radius(shape, link_name)
-    if not np.isclose(wheel_radius[LEFT_WHEEL_LINK], wheel_radius[RIGHT_WHEEL_LINK]):
+    if not np.isclose(wheel_radius[left_link], wheel_radius[right_link]):
         raise ValueError(f"left and right wheel radii differ: {wheel_radius}")
-    radius = wheel_radius[LEFT_WHEEL_LINK]
-
-    left_axle = _joint_origin(root, LEFT_WHEEL_JOINT, BASE_LINK, LEFT_WHEEL_LINK)
-    right_axle = _joint_origin(root, RIGHT_WHEEL_JOINT, BASE_LINK, RIGHT_WHEEL_LINK)
+    radius = wheel_radius[left_link]
     if not np.isclose(left_axle[2], right_axle[2]):
         raise ValueError("left and right wheel axles are at different heights")
     base_height = radius - left_axle[2]
 
-    deck_mount = _joint_origin(root, DECK_JOINT, BASE_LINK, DECK_LINK)
-    deck_disc, deck_offset = _collision(_named(root, "link", DECK_LINK))
-    if deck_disc.tag != "cylinder":
-        raise ValueError(f"link {DECK_LINK!r} collision must be a cylinder, is {deck_disc.tag}")
-    deck_top = deck_mount[2] + deck_offset[2] + 0.5 * float(deck_disc.get("length"))
+    chassis, chassis_offset = _collision(_named(root, "link", base))
+    if model.deck_joint is not None:
+        deck_link, deck_mount = _joint(root, model.deck_joint, base)
+        deck_disc, deck_offset = _collision(_named(root, "link", deck_link))
+        if deck_disc.tag != "cylinder":
+            raise ValueError(f"link {deck_link!r} collision must be a cylinder, is {deck_disc.tag}")
+        deck_top = deck_mount[2] + _top(deck_disc, deck_offset)
+        deck_radius = float(deck_disc.get("radius"))
+    else:
+        deck_top, deck_radius = _top(chassis, chassis_offset), 0.0
 
-    chassis, chassis_offset = _collision(_named(root, "link", BASE_LINK))
-    reach = [_radius(chassis, BASE_LINK) + float(np.hypot(*chassis_offset[:2]))]
+    reach = [_radius(chassis, base) + float(np.hypot(*chassis_offset[:2]))]
     reach += [radius + float(np.hypot(*axle[:2])) for axle in (left_axle, right_axle)]
 
     mass = sum(float(m.get("value")) for m in root.findall("link/inertial/mass"))
@@ -143,7 +179,7 @@ def read_geometry(urdf_path: str | Path) -> RobotGeometry:
         body_radius_m=max(reach),
         base_height_m=float(base_height),
         deck_height_m=float(base_height + deck_top),
-        deck_radius_m=float(deck_disc.get("radius")),
+        deck_radius_m=deck_radius,
         mass_kg=mass,
     )
 
@@ -202,15 +238,17 @@ class Fleet:
         max_wheel_speed_rad_s: float,
         motor_torque_n_m: float,
         deck_friction_torque_n_m: float,
+        model: RobotModel | None = None,
     ):
         self._client = client
         self.body_ids = list(body_ids)
         self.geometry = geometry
         self.max_wheel_speed_rad_s = float(max_wheel_speed_rad_s)
         self.motor_torque_n_m = float(motor_torque_n_m)
+        model = model or RobotModel(Path())
         joints = self._joint_indices(self.body_ids[0])
-        self._wheel_joints = [joints[LEFT_WHEEL_JOINT], joints[RIGHT_WHEEL_JOINT]]
-        self._deck_joint = joints[DECK_JOINT]
+        self._wheel_joints = [joints[model.left_wheel_joint], joints[model.right_wheel_joint]]
+        self._deck_joint = None if model.deck_joint is None else joints[model.deck_joint]
         self._wheel_forces = [self.motor_torque_n_m] * 2
         self._to_wheels = _unicycle_to_wheels(geometry)
         self.wheel_speeds_rad_s = np.zeros((len(self.body_ids), 2))
@@ -219,7 +257,7 @@ class Fleet:
         self._get_velocity = client.getBaseVelocity
         self._set_motors = client.setJointMotorControlArray
         self._velocity_control = client.VELOCITY_CONTROL
-        for body in self.body_ids:
+        for body in self.body_ids if self._deck_joint is not None else ():
             # The turntable is passive: a velocity motor towards zero with a small torque
             # limit stands in for its bearing friction.
             client.setJointMotorControl2(
