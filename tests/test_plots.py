@@ -92,8 +92,8 @@ def test_plots_do_not_modify_the_log(tmp_path):
         assert log[key].dtype == before[key].dtype and log[key].shape == before[key].shape
 
 
-def test_paper_figures_appear_for_their_scenario_names(tmp_path):
-    fig1 = {"name": "paper_fig1", "backend": "ideal", "robots": {"count": 3},
+def test_paper_figures_appear_when_the_scenario_asks_for_them(tmp_path):
+    fig1 = {"name": "any_name", "paper_figure": "fig1", "backend": "ideal", "robots": {"count": 3},
             "formation": {"shape": "polygon", "side": 1.0},
             "path": {"type": "arc", "center": [0, 2], "radius": 2.0, "start_angle": -90, "sweep": 120}}
     log, setup = simulate(fig1, 96)
@@ -101,19 +101,19 @@ def test_paper_figures_appear_for_their_scenario_names(tmp_path):
     assert {p.name for p in files} == RUN_PLOTS | {"paper_fig1.png"}
     assert_images(files, (640, 480))
 
-    log, setup = simulate({**WITH_OBSTACLE, "name": "paper_fig2"}, 96)
+    log, setup = simulate({**WITH_OBSTACLE, "paper_figure": "fig2"}, 96)
     files = write_plots(log, setup, tmp_path / "fig2", size_px=(640, 480))
     assert {p.name for p in files} == RUN_PLOTS | {"clearance.png", "paper_fig2.png"}
     assert_images(files, (640, 480))
 
-    log, setup = simulate(WITH_OBSTACLE, 20)
+    log, setup = simulate({**WITH_OBSTACLE, "name": "paper_fig2"}, 20)   # the name alone chooses nothing
     names = {p.name for p in write_plots(log, setup, tmp_path / "other", size_px=(320, 240))}
     assert not names & {"paper_fig1.png", "paper_fig2.png"}
 
 
 @pytest.mark.parametrize("rows", [1, 0])
 def test_a_run_stopped_after_one_step_or_none_still_plots(tmp_path, rows):
-    log, setup = simulate({**WITH_OBSTACLE, "name": "paper_fig2"}, 3)
+    log, setup = simulate({**WITH_OBSTACLE, "paper_figure": "fig2"}, 3)
     short = {key: value[:rows] for key, value in log.items()}
     files = write_plots(short, setup, tmp_path, size_px=(480, 360))
     assert {p.name for p in files} == RUN_PLOTS | {"clearance.png", "paper_fig2.png"}

@@ -68,8 +68,6 @@ import math
 import multiprocessing
 import os
 import queue
-import signal
-import sys
 import time
 import traceback
 import warnings
@@ -82,7 +80,7 @@ import numpy as np
 from testbed.build import payload_spec
 from testbed.worlds.bullet import BulletWorld, PayloadSpec
 from testbed.recording.camera import Camera, FollowSmoother, Renderer
-from testbed.quiet import native_output
+from testbed.processes import become_worker, spawn_context, start_workers
 from testbed.recording.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
 from testbed.recording.video import VideoWriter
 
@@ -399,8 +397,7 @@ class _InlinePool:
 
 def _worker_main(scene, options, tasks, results, threads):
     """A render process: build the world once, then render (index, sample, camera) tasks."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    become_worker(exit_with_parent=False)   # the loop below drains the queue first, then leaves
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))  # llvmpipe: one frame per core
     parent = multiprocessing.parent_process()
@@ -427,53 +424,18 @@ def _worker_main(scene, options, tasks, results, threads):
         results.put(("error", os.getpid(), traceback.format_exc()))
 
 
-@contextlib.contextmanager
-def _main_module_hidden():
-    """Start spawn workers without the user's main module.
-
-    A spawned process normally re-runs the parent's ``__main__`` (by path, or by name under
-    ``-m``) before its target, so an unguarded script would run again in every render worker
-    and a script fed on stdin could not start one. The workers need nothing from it — their
-    target and arguments all live in ``testbed`` — so while they start, the main module's file
-    and spec are hidden from multiprocessing's preparation step. (Forking instead would avoid
-    the re-run but hands the workers the parent's OpenGL/EGL state, which crashes llvmpipe.)
-    """
-    main = sys.modules.get("__main__")
-    saved = {}
-    if main is not None:
-        for name in ("__file__", "__spec__"):
-            if name in vars(main):
-                saved[name] = vars(main)[name]
-        main.__dict__.pop("__file__", None)
-        main.__spec__ = None
-    try:
-        yield
-    finally:
-        if main is not None:
-            main.__dict__.pop("__spec__", None)
-            main.__dict__.update(saved)
-
-
 class _ProcessPool:
     """``workers`` processes fed by one task queue; results come back in any order."""
 
     def __init__(self, scene, options, workers: int):
-        context = multiprocessing.get_context("spawn")
+        context = spawn_context()
         self.tasks = context.Queue()
         self.results = context.Queue()
         threads = max(1, (os.cpu_count() or 1) // workers) if "LP_NUM_THREADS" not in os.environ else 0
         self.processes = [context.Process(target=_worker_main, args=(scene, options, self.tasks, self.results, threads),
                                           name=f"render-worker-{i}", daemon=True) for i in range(workers)]
         self.kind = self.note = None
-        # Children start with SIGINT blocked (inherited through exec) until they ignore it, so a
-        # Ctrl-C during their start-up cannot kill them; their stdout is silenced (banners).
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            with native_output(None, fds=(1,)), _main_module_hidden():
-                for process in self.processes:
-                    process.start()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        start_workers(self.processes)
 
     def wait_ready(self, timeout_s: float) -> None:
         """Wait until every worker has built its world; RecorderError if one failed or died."""

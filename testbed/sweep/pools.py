@@ -7,14 +7,13 @@ import multiprocessing.connection
 import os
 import shutil
 import signal
-import sys
 import tempfile
-import threading
 from pathlib import Path
 from typing import Any, Callable
 
 
 
+from testbed.processes import become_worker, spawn_context, start_workers
 from testbed.sweep.planning import SweepError, _failed, _one_line
 
 
@@ -60,7 +59,7 @@ class LocalPool:
     """
 
     def __init__(self, workers: int, target: Callable[[Any], dict] = execute):
-        self._ctx = multiprocessing.get_context("spawn")
+        self._ctx = spawn_context()
         self._target = target
         self._slots: list[list] = []   # [process, connection, key of the task it holds or None]
         for _ in range(workers):
@@ -77,7 +76,7 @@ class LocalPool:
     def _start(self) -> list:
         here, there = self._ctx.Pipe()
         process = self._ctx.Process(target=_worker_main, args=(there, self._target), name="sweep-worker")
-        process.start()
+        start_workers([process])
         there.close()
         return [process, here, None]
 
@@ -158,20 +157,7 @@ def _death(exitcode) -> str:
 
 
 def _worker_main(conn, target) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = multiprocessing.parent_process()
-    if parent is not None:
-        def orphaned():
-            multiprocessing.connection.wait([parent.sentinel])
-            os._exit(1)
-        threading.Thread(target=orphaned, daemon=True).start()
-    try:   # PyBullet's C printf lines would land in the sweep's terminal
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        sys.stdout.flush()
-        os.dup2(devnull, 1)
-        os.close(devnull)
-    except OSError:
-        pass
+    become_worker(exit_with_parent=True, quiet_stdout=True)
     while True:
         try:
             payload = conn.recv()
