@@ -23,13 +23,13 @@ the decks); with imperfect links reference_received
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from testbed.build import Setup, min_separation
+from testbed.files import atomic_file
 from testbed.loop import Outcome, Simulation, Step
 
 
@@ -148,11 +148,8 @@ class Logger:
 
     def save(self, path: Path | None = None) -> None:
         """Write log.npz atomically: a reader never sees a half-written file."""
-        target = Path(path or self.path)
-        tmp = target.with_name(target.name + ".tmp")
-        with open(tmp, "wb") as fh:
+        with atomic_file(path or self.path) as fh:
             np.savez(fh, **self.arrays())
-        os.replace(tmp, target)
         self._last_save = time.monotonic()
 
 
