@@ -296,6 +296,29 @@ def memory(quick: bool):
               "constant", " / ".join(f"{b:.0f}" for b in per_step))
 
 
+# -- safety filter ---------------------------------------------------------------------------
+
+
+def safety(quick: bool):
+    """The barrier-certificate filter alone on the swap task (every plus sign crosses at once), CPU ms
+    per control step, best of a few deterministic repeats per step; then the solvers side by side."""
+    from benchmarks.bench_safety import crossing
+
+    repeats = 1 if quick else 3
+    seconds = 4.0 if quick else 8.0
+    targets = {50: "≤ 2 ms", 1000: "≤ 50 ms"}
+    for m in (10, 50, 100, 1000):
+        f = crossing(m, seconds, "auto", repeats=repeats)
+        yield row(f"safety filter per control step, swap task, m = {m:4d}", f["mean"] * 1e3, "ms CPU", targets.get(m),
+                  f"acting on {f['active']:.0%} of steps: {f['active_mean'] * 1e3:.2f} ms then (p95 of all steps "
+                  f"{f['p95'] * 1e3:.2f}); closest pair {f['closest']:.3f} m")
+    for m, solvers in ((100, ("daqp", "osqp", "clarabel")), (1000, ("osqp", "clarabel"))):
+        for solver in solvers:
+            f = crossing(m, 4.0, solver, repeats=1 if quick or m == 1000 else 2)
+            yield row(f"safety filter when acting, m = {m:4d}, solver {solver}", f["active_mean"] * 1e3, "ms CPU",
+                      note=f"mean over all steps {f['mean'] * 1e3:.2f} ms")
+
+
 SECTIONS = {
     "loop_overhead": loop_overhead,
     "real_time_factor": real_time_factor,
@@ -304,4 +327,5 @@ SECTIONS = {
     "controller_cost": controller_cost,
     "recorder": recorder,
     "memory": memory,
+    "safety": safety,
 }

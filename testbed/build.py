@@ -127,6 +127,29 @@ def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None
         raise ScenarioError("formation", str(exc)) from None
 
 
+def swap_layout(count: int, spacing: float, arm: float = 1.0, lateral: float = 0.1, stagger: float = 0.2):
+    """Slots (count, 2) and start poses (count, 3; heading in rad) of the swap task, centred on the origin.
+
+    Robots come in groups of four at the ends of a plus sign of half-length ``arm`` (m), the
+    plus signs on a square grid ``spacing`` apart (m): each robot starts at the far end of its
+    arm's line and faces its slot, so the four meet in the middle. The east–west pair runs
+    ``2 lateral`` apart side by side and so does the north–south pair (closer than two robot
+    radii: without a safety filter they collide), and the north–south pair starts ``stagger``
+    further out, so the two pairs do not reach the middle at the same instant.
+    """
+    per_row = int(np.ceil(np.sqrt(np.ceil(count / 4))))
+    cx, cy = np.meshgrid(np.arange(per_row) * spacing, np.arange(per_row) * spacing)
+    centres = np.column_stack([cx.ravel(), cy.ravel()])
+    centres -= centres[: int(np.ceil(count / 4))].mean(axis=0)
+    # east, west, north, south: a group cut short by the count keeps the east–west pair whole
+    slot = np.array([[-arm, lateral], [arm, -lateral], [-lateral, -arm], [lateral, arm]])
+    start = np.array([[arm, lateral], [-arm, -lateral], [-lateral, arm + stagger], [lateral, -arm - stagger]])
+    heading = np.array([np.pi, 0.0, -0.5 * np.pi, 0.5 * np.pi])
+    slots = (centres[:, None, :] + slot[None]).reshape(-1, 2)[:count]
+    starts = (centres[:, None, :] + start[None]).reshape(-1, 2)[:count]
+    return slots, np.column_stack([starts, np.tile(heading, len(centres))[:count]])
+
+
 def _distance_graph(scenario: Scenario):
     f, m = scenario.formation, scenario.robots.count
     if f.distances is None or not len(f.distances):

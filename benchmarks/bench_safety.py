@@ -1,0 +1,84 @@
+"""The barrier-certificate safety filter's cost per control step on the crossing (swap) task.
+
+``python -m benchmarks.bench_safety [m ...] [--solver NAME ...]`` prints the cost of the filter alone
+at each m: robots at the ends of plus signs swap to the opposite ends (``testbed.build.swap_layout``),
+driven by the paper's tracker straight at their slots on the kinematic plant, the filter between
+tracker and plant. Without the filter the pairs collide; with it no pair comes closer than
+2 r + margin (the run checks this and raises if not, so a cheap-but-wrong filter cannot pass).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from controllers.barrier import SOLVERS, BarrierFilter
+from controllers.tracking import Tracker, saturate
+from testbed.build import min_separation, swap_layout
+from testbed.worlds.kinematic import unicycle_step
+
+RADIUS_M, MAX_SPEED, MAX_TURN = 0.15, 0.5, 2.0
+
+
+def crossing(m: int, seconds: float = 10.0, solver: str = "auto", control_hz: int = 30, repeats: int = 1) -> dict:
+    """CPU seconds of the filter per control step over a swap run of m robots, and what the run did.
+
+    CPU time (``time.process_time``), not wall time: the machines are shared, and a neighbour's
+    burst stretches wall time but not this process's CPU time. The run is deterministic, so with
+    ``repeats`` > 1 step k does the same work every time and its least time is kept.
+    """
+    runs = [_crossing_once(m, seconds, solver, control_hz) for _ in range(repeats)]
+    f = runs[0]
+    t = np.min([r.pop("per_step") for r in runs], axis=0)
+    f.update(mean=t.mean(), median=np.median(t), p95=np.percentile(t, 95), max=t.max(),
+             active_mean=t[f["active_steps"]].mean() if f["active_steps"].any() else 0.0)
+    return f
+
+
+def _crossing_once(m, seconds, solver, control_hz):
+    slots, pose = swap_layout(m, spacing=3.0)
+    dt = 1.0 / control_hz
+    tracker = Tracker(gamma=1.0, k=2.0, epsilon=0.1, max_speed=MAX_SPEED, max_turn_rate=MAX_TURN,
+                      obstacle_distance=0.0, obstacles=np.zeros((0, 2)), obstacle_radius=np.zeros(0),
+                      robot_radius=RADIUS_M)
+    barrier = BarrierFilter(robot_radius=RADIUS_M, max_speed=MAX_SPEED, max_turn_rate=MAX_TURN, control_dt=dt,
+                            solver=solver)
+    still = np.zeros((m, 2))
+    seconds_per_step, active, closest = [], [], np.inf
+    for k in range(int(round(seconds * control_hz))):
+        command = tracker.command(pose, still, slots, still)
+        v, omega = saturate(command.v, command.omega, MAX_SPEED, MAX_TURN)
+        t0 = time.process_time()
+        result = barrier.filter(pose, still, v, omega)
+        seconds_per_step.append(time.process_time() - t0)
+        active.append(result.active)
+        pose = unicycle_step(pose, result.v, result.omega, dt)
+        if k % 3 == 0:
+            closest = min(closest, min_separation(pose[:, :2])[0])
+    if closest < 2 * RADIUS_M + barrier.margin - 1e-6:
+        raise RuntimeError(f"robots came {closest:.4f} m close: the filter failed, its timing means nothing")
+    active = np.array(active)
+    return {"per_step": np.array(seconds_per_step), "active_steps": active, "active": active.mean(),
+            "closest": closest, "settled": float(np.abs(pose[:, :2] - slots).max())}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("m", nargs="*", type=int, default=[10, 50, 100, 1000])
+    parser.add_argument("--solver", nargs="+", choices=SOLVERS, default=["auto"])
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--repeats", type=int, default=1)
+    args = parser.parse_args(argv)
+    print("filter CPU time per control step (all steps; 'when acting' over the steps it changed a command)")
+    for m in args.m:
+        for solver in args.solver:
+            f = crossing(m, args.seconds, solver, repeats=args.repeats)
+            print(f"m = {m:5d} {solver:9s} mean {f['mean'] * 1e3:7.3f} ms  when acting {f['active_mean'] * 1e3:7.3f}  median {f['median'] * 1e3:7.3f}  "
+                  f"p95 {f['p95'] * 1e3:7.3f}  max {f['max'] * 1e3:7.2f}  active {f['active']:.0%}  "
+                  f"closest {f['closest']:.3f} m  slot error {f['settled']:.3f} m", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,182 @@
+"""The barrier-certificate safety filter (controllers.barrier): its one-step guarantee, its no-op and its brake."""
+
+import numpy as np
+import pytest
+
+from controllers.barrier import BarrierFilter, arena_clearance, disc_clearance, neighbour_pairs
+from controllers.protocols import SafetyFilter
+from testbed.worlds.kinematic import unicycle_step
+
+R, V_MAX, W_MAX, DT = 0.15, 0.5, 2.0, 1 / 30
+OBSTACLES = np.array([[0.0, 0.0, 0.3], [2.0, 1.0, 0.2]])
+BOUNDARY = (-3.0, -3.0, 3.0, 3.0)
+
+
+def make(**kw):
+    kw = {"robot_radius": R, "max_speed": V_MAX, "max_turn_rate": W_MAX, "control_dt": DT, **kw}
+    return BarrierFilter(**kw)
+
+
+def look_ahead_points(f, pose):
+    return pose[:, :2] + f.look_ahead * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
+
+
+def safe_configuration(f, rng, m, box=2.6):
+    """Random poses with every barrier h ≥ 0 (pairs, both discs, the arena), crowded enough to bind."""
+    pose = np.empty((0, 3))
+    while len(pose) < m:
+        candidate = np.array([*rng.uniform(-box, box, 2), rng.uniform(-np.pi, np.pi)])
+        p = look_ahead_points(f, candidate[None])[0]
+        others = look_ahead_points(f, pose)
+        if len(pose) and np.min(np.hypot(*(others - p).T)) < f.pair_distance:
+            continue
+        if np.min(np.hypot(*(OBSTACLES[:, :2] - p).T) - OBSTACLES[:, 2]) < f.obstacle_distance:
+            continue
+        if min(p[0] - BOUNDARY[0], p[1] - BOUNDARY[1], BOUNDARY[2] - p[0], BOUNDARY[3] - p[1]) < f.obstacle_distance:
+            continue
+        pose = np.vstack([pose, candidate])
+    return pose
+
+
+def random_commands(rng, m):
+    return rng.uniform(-V_MAX, V_MAX, m), rng.uniform(-W_MAX, W_MAX, m)
+
+
+def test_meets_the_safety_filter_protocol():
+    assert isinstance(make(), SafetyFilter)
+
+
+@pytest.mark.parametrize("n", [30, 400])
+def test_neighbour_pairs_are_exactly_the_pairs_closer_than_the_radius(n):
+    rng = np.random.default_rng(n)
+    points = rng.uniform(0, 12, size=(n, 2))
+    points[: n // 4] = np.round(points[: n // 4])   # points on cell edges, and duplicates
+    for radius in (0.5, 1.0, 3.7):
+        i, j = neighbour_pairs(points, radius)
+        d = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+        bi, bj = np.nonzero(np.triu(d < radius, 1))
+        assert sorted(zip(i.tolist(), j.tolist())) == sorted(zip(bi.tolist(), bj.tolist()))
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp", "clarabel"])
+def test_after_one_step_every_barrier_still_holds(solver):
+    """From any configuration with h ≥ 0, one exactly integrated step under the filtered commands keeps
+    h ≥ 0 (look-ahead points D − 2ε apart), hence centres 2r + margin apart and margin off obstacles."""
+    f = make(obstacles=OBSTACLES, boundary=BOUNDARY, solver=solver)
+    rng = np.random.default_rng(7)
+    acted = 0
+    for trial in range(40):
+        m = int(rng.integers(2, 25))
+        pose = safe_configuration(f, rng, m)
+        v, omega = random_commands(rng, m)
+        result = f.filter(pose, np.zeros((m, 2)), v, omega)
+        acted += result.active
+        assert not result.infeasible     # standing still meets every row when every h ≥ 0
+        assert np.all(np.abs(result.v) <= V_MAX + 1e-9) and np.all(np.abs(result.omega) <= W_MAX + 1e-9)
+        after = unicycle_step(pose, result.v, result.omega, DT)
+        p = look_ahead_points(f, after)
+        i, j = np.triu_indices(m, 1)
+        assert np.hypot(*(p[i] - p[j]).T).min() >= f.pair_distance - 2 * f.arc_error - 1e-7
+        centres = np.hypot(*(after[i, :2] - after[j, :2]).T)
+        assert centres.min() >= 2 * R + f.margin - 1e-7
+        to_obstacle = np.hypot(*(after[:, None, :2] - OBSTACLES[None, :, :2]).transpose(2, 0, 1)) - OBSTACLES[:, 2]
+        assert to_obstacle.min() >= R + f.margin - 1e-7
+        assert np.all(after[:, :2] >= np.array(BOUNDARY[:2]) + R + f.margin - 1e-7)
+        assert np.all(after[:, :2] <= np.array(BOUNDARY[2:]) - R - f.margin + 1e-7)
+    assert acted >= 10, "the random configurations hardly ever needed the filter: they test nothing"
+
+
+def test_the_three_solvers_find_the_same_minimally_invasive_command():
+    rng = np.random.default_rng(3)
+    filters = {s: make(obstacles=OBSTACLES, solver=s) for s in ("daqp", "osqp", "clarabel")}
+    compared = 0
+    for trial in range(20):
+        pose = safe_configuration(filters["daqp"], rng, 12, box=2.0)
+        v, omega = random_commands(rng, 12)
+        results = {s: f.filter(pose, None, v, omega) for s, f in filters.items()}
+        if not results["daqp"].active:
+            continue
+        compared += 1
+        for s in ("osqp", "clarabel"):
+            np.testing.assert_allclose(results[s].v, results["daqp"].v, atol=2e-4)
+            np.testing.assert_allclose(results[s].omega, results["daqp"].omega, atol=2e-4 / filters["daqp"].look_ahead)
+            assert results[s].correction == pytest.approx(results["daqp"].correction, abs=2e-4)
+    assert compared >= 5
+
+
+def test_all_slack_returns_the_nominal_arrays_themselves():
+    """Inactive ⇒ bitwise the nominal: the very input arrays, with neighbours in range but moving apart."""
+    f = make(obstacles=OBSTACLES, boundary=BOUNDARY)
+    rng = np.random.default_rng(11)
+    for trial in range(20):
+        m = 8
+        pose = safe_configuration(f, rng, m)
+        pose[:, 2] = np.arctan2(pose[:, 1], pose[:, 0])   # facing out from the middle
+        v = np.full(m, 1e-3)     # creeping: every row slack
+        omega = rng.uniform(-1e-3, 1e-3, m)
+        result = f.filter(pose, None, v, omega)
+        assert not result.active and not result.infeasible and result.correction == 0.0
+        assert result.v is v and result.omega is omega
+
+
+def test_components_far_apart_are_filtered_independently():
+    """The QP is separable over groups of robots in each other's range: adding a far group changes
+    nothing for the first (and robots in no group with a violated row keep their commands bitwise)."""
+    f = make()
+    head_on = np.array([[0.0, 0.05, 0.0], [0.6, 0.0, np.pi]])
+    v = np.full(2, V_MAX)
+    omega = np.zeros(2)
+    alone = f.filter(head_on, None, v, omega)
+    assert alone.active
+    far = np.array([[20.0, 0.0, 0.0], [25.0, 0.0, 0.0]])
+    both = make().filter(np.vstack([head_on, far]), None, np.full(4, V_MAX), np.array([0.0, 0.0, 0.3, -0.3]))
+    np.testing.assert_allclose(both.v[:2], alone.v, atol=1e-6)
+    np.testing.assert_allclose(both.omega[:2], alone.omega, atol=1e-6 / f.look_ahead)
+    assert both.v[2:].tolist() == [V_MAX, V_MAX] and both.omega[2:].tolist() == [0.3, -0.3]
+
+
+def test_infeasible_brakes_the_robots_of_that_qp_and_says_so():
+    """Two robots already overlapping deep inside D cannot open the gap at γ·|h| within the limits:
+    the filter stops them both (v = ω = 0) and reports infeasible; a far robot keeps its command."""
+    f = make(gamma=30.0)
+    pose = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, np.pi / 2], [10.0, 0.0, 0.0]])
+    v, omega = np.array([0.3, 0.2, 0.4]), np.array([0.5, -0.5, 0.1])
+    result = f.filter(pose, None, v, omega)
+    assert result.infeasible and result.active
+    assert result.v[:2].tolist() == [0.0, 0.0] and result.omega[:2].tolist() == [0.0, 0.0]
+    assert result.v[2] == 0.4 and result.omega[2] == 0.1
+    assert result.correction > 0
+
+
+def test_exempt_pairs_are_left_alone():
+    """A pair held by the formation at less than D is not pushed apart; the same pair not exempt is."""
+    pose = np.array([[0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])    # side by side, 0.4 m < D
+    v, omega = np.full(2, 0.3), np.array([0.2, -0.2])        # turning towards each other
+    assert make().filter(pose, None, v, omega).active
+    result = make(exempt_pairs=[(1, 0)]).filter(pose, None, v, omega)
+    assert not result.active and result.v is v
+
+
+def test_clearance_functions_give_distance_to_the_surface_and_its_outward_normal():
+    points = np.array([[1.0, 0.0], [0.0, -2.0]])
+    distance, normal = disc_clearance(np.array([[0.0, 0.0, 0.5]]))(points)
+    np.testing.assert_allclose(distance[:, 0], [0.5, 1.5])
+    np.testing.assert_allclose(normal[:, 0], [[1, 0], [0, -1]])
+    distance, normal = arena_clearance((-1, -3, 2, 1))(points)
+    np.testing.assert_allclose(distance, [[2, 3, 1, 1], [1, 1, 2, 3]])
+    # the normal is the gradient of the distance, by finite differences
+    eps = 1e-6
+    for clearance in (disc_clearance(np.array([[0.3, 0.1, 0.5]])), arena_clearance((-1, -3, 2, 1))):
+        d0, n0 = clearance(points)
+        for axis in range(2):
+            step = np.zeros(2)
+            step[axis] = eps
+            np.testing.assert_allclose((clearance(points + step)[0] - d0) / eps, n0[..., axis], atol=1e-5)
+
+
+@pytest.mark.parametrize("kw, word", [({"sensing_radius": 0.3}, "sensing_radius"), ({"gamma": 0.0}, "gamma"),
+                                      ({"margin": -0.1}, "margin"), ({"solver": "cvxopt"}, "solver"),
+                                      ({"boundary": (1, 0, 0, 1)}, "boundary"), ({"max_speed": np.inf}, "max_speed")])
+def test_bad_parameters_name_themselves(kw, word):
+    with pytest.raises(ValueError, match=f"^{word} "):
+        make(**kw)
