@@ -309,9 +309,24 @@ def safety(quick: bool):
     targets = {50: "≤ 2 ms", 1000: "≤ 50 ms"}
     for m in (10, 50, 100, 1000):
         f = crossing(m, seconds, "auto", repeats=repeats)
-        yield row(f"safety filter per control step, swap task, m = {m:4d}", f["mean"] * 1e3, "ms CPU", targets.get(m),
-                  f"acting on {f['active']:.0%} of steps: {f['active_mean'] * 1e3:.2f} ms then (p95 of all steps "
-                  f"{f['p95'] * 1e3:.2f}); closest pair {f['closest']:.3f} m")
+        # the steps it acts on are the figure: the mean over a run falls with the run's length
+        yield row(f"safety filter per control step while acting, swap task, m = {m:4d}", f["active_mean"] * 1e3,
+                  "ms CPU", targets.get(m), f"acting on {f['active']:.0%} of {seconds:.0f} s; mean over all steps "
+                  f"{f['mean'] * 1e3:.2f} ms, p95 {f['p95'] * 1e3:.2f}; closest pair {f['closest']:.3f} m")
+    seconds = 8.0 if quick else 20.0
+    rtf, cpu_rtf = {}, {}
+    for kind in ("barrier", "none"):
+        scenario = load_scenario("swap", {"robots.count": 1000, "duration": seconds, "safety.type": kind,
+                                          "recorder.video": False})
+        t0 = time.process_time()
+        rtf[kind] = run(scenario=scenario, plots=False).metrics
+        cpu_rtf[kind] = seconds / (time.process_time() - t0)   # the whole run, set-up and log included
+    with_filter = rtf["barrier"]
+    yield row("kinematic loop with the barrier filter, swap task, m = 1000, 30 Hz", with_filter["real_time_factor"],
+              "× real time", "≥ 10", f"{cpu_rtf['barrier']:.1f}× on CPU time; without the filter "
+              f"{rtf['none']['real_time_factor']:.1f}× ({cpu_rtf['none']:.1f}× CPU); {seconds:.0f} s simulated, filter "
+              f"acting on {with_filter['safety_active_fraction']:.0%} of steps, closest pair "
+              f"{with_filter['min_robot_separation']:.3f} m ({rtf['none']['min_robot_separation']:.3f} m without)")
     for m, solvers in ((100, ("daqp", "osqp", "clarabel")), (1000, ("osqp", "clarabel"))):
         for solver in solvers:
             f = crossing(m, 4.0, solver, repeats=1 if quick or m == 1000 else 2)

@@ -78,10 +78,11 @@ SOLVERS = ("auto", "osqp", "clarabel", "daqp")
 # took minutes).
 AUTO_DENSE_VARIABLES = 120
 
-# rows are tightened by this much (m/s) so a solver's tolerance-sized violation stays on the safe side
-_TIGHTEN = 1e-7
-# a solution violating a row by more than this (m/s) is not accepted
-_ACCEPT = 1e-5
+# the QP's rows are tightened by this much (m/s, twice OSQP's tolerance) so that a solution within the
+# solver's tolerance still meets the rows themselves
+_TIGHTEN = 2e-5
+# a solution violating a row itself (not tightened) by more than this (m/s) is not accepted
+_ACCEPT = 1e-6
 
 
 def disc_clearance(discs: np.ndarray) -> Clearance:
@@ -199,9 +200,12 @@ class BarrierFilter:
         self.look_ahead = float(look_ahead)
         self.solver = solver
         # import the solvers now: a missing package fails here, and no control step pays for the import
-        import scipy.sparse.csgraph  # noqa: F401
-        for name in (("daqp", "osqp") if solver == "auto" else (solver,)):
-            __import__(name)
+        try:
+            import scipy.sparse.csgraph  # noqa: F401
+            for name in (("daqp", "osqp") if solver == "auto" else (solver,)):
+                __import__(name)
+        except ImportError as exc:
+            raise ImportError(f"the barrier filter needs {exc.name}: pip install 'formation-testbed[safety]'") from None
         speed = np.hypot(self.max_speed, self.look_ahead * self.max_turn_rate)
         self.arc_error = 0.5 * speed * self.max_turn_rate * self.dt ** 2   # ε, m
         self.pair_distance = 2 * self.robot_radius + self.margin + 2 * self.look_ahead + 2 * self.arc_error  # D
@@ -228,13 +232,18 @@ class BarrierFilter:
         if boundary is not None:
             self.clearances.append(arena_clearance(boundary))
         self.clearances.extend(clearances)
-        pairs = np.asarray(list(exempt_pairs), dtype=np.int64).reshape(-1, 2)
-        self._exempt = np.unique(np.sort(pairs, axis=1) @ np.array([1 << 32, 1], dtype=np.int64))
+        self.exempt(exempt_pairs)
         # warm start: the previous QP's solution per robot and its multipliers per barrier key
         self._last_u: np.ndarray | None = None
         self._last_keys = np.empty(0, np.int64)
         self._last_duals = np.empty(0)
         self.last_solve_s = 0.0   # CPU seconds of the last QP solve (for benchmarks)
+
+    def exempt(self, pairs: Iterable[Sequence[int]]) -> None:
+        """Leave these (i, j) pairs alone from now on (pairs the formation holds, see the module notes)."""
+        pairs = np.asarray(list(pairs), dtype=np.int64).reshape(-1, 2)
+        self.exempt_pairs = [tuple(map(int, p)) for p in np.sort(pairs, axis=1)]
+        self._exempt = np.unique(np.sort(pairs, axis=1) @ np.array([1 << 32, 1], dtype=np.int64))
 
     # -- the rows ------------------------------------------------------------------------------
 
@@ -390,7 +399,7 @@ class BarrierFilter:
         P = csc_matrix((weight, (np.arange(n), np.arange(n))), shape=(n, n))
         solver = osqp.OSQP()
         solver.setup(P, q, A, np.concatenate([b, -upper]), np.concatenate([np.full(nrows, np.inf), upper]),
-                     verbose=False, eps_abs=1e-7, eps_rel=1e-7, polishing=True, max_iter=20000,
+                     verbose=False, eps_abs=1e-5, eps_rel=1e-5, polishing=True, max_iter=20000,
                      warm_starting=True)
         # OSQP's multipliers of active lower bounds are negative
         solver.warm_start(x=x0, y=np.concatenate([-y0, np.zeros(n)]))

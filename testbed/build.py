@@ -133,6 +133,8 @@ def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None
             if m % rows:
                 raise ScenarioError("formation.rows", f"{m} robots do not fill {rows} rows")
             return grid_offsets(rows, m // rows, f.spacing), grid_edges(rows, m // rows), None
+        if f.shape == "swap":
+            return swap_layout(m, f.spacing)[0], None, None
         if f.shape == "offsets":
             if f.offsets is None:
                 raise ScenarioError("formation.offsets", "shape: offsets needs the offsets")
@@ -218,6 +220,9 @@ def build_formation(scenario: Scenario, offsets, edges=None, distances=None) -> 
     m = len(offsets)
     kwargs = dict(pair_weight=f.pair_weight, leader_weight=f.leader_weight, normalize_weights=f.normalize_weights)
     try:
+        if f.shape == "swap":
+            # distances alone are blind to reflections, which would let the start stand as it is: pin every slot
+            return C.absolute_position(offsets)
         if distances is not None:
             _, _, d_leader = _distance_graph(scenario)
             return C.rigid_body(edges, distances, d_leader, num_robots=m, offsets=offsets, **kwargs)
@@ -256,11 +261,17 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
 
     heading0 = float(path.heading(0.0))
     frame = scenario.formation.frame
-    if scenario.robots.start is not None:
+    if scenario.robots.start is not None or scenario.formation.shape == "swap":
         # virtual vehicles start where the robots are (ρ_i(0) = 0); F then descends from there
-        start = np.array(scenario.robots.start, dtype=float)
-        start[:, 2] = np.radians(start[:, 2])
-        start_field = "robots.start"
+        if scenario.robots.start is not None:
+            start = np.array(scenario.robots.start, dtype=float)
+            start[:, 2] = np.radians(start[:, 2])
+            start_field = "robots.start"
+        else:   # swap: each robot at the far end of its arm, facing its slot
+            start = swap_layout(scenario.robots.count, scenario.formation.spacing)[1]
+            start[:, :2] = path.position(0.0) + start[:, :2] @ _rotation(heading0).T
+            start[:, 2] += heading0
+            start_field = "formation"
         initial = start[:, :2] - path.position(0.0)
         if frame == "path":
             initial = initial @ _rotation(heading0)

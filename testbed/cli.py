@@ -144,6 +144,9 @@ def cmd_run(args) -> int:
         ]
         if m["min_obstacle_clearance"] is not None:
             lines.append(f"  min obstacle clearance {_fmt(m['min_obstacle_clearance'])} m")
+        if m.get("safety_active_fraction") is not None:
+            lines.append(f"  safety filter acting on {m['safety_active_fraction']:.0%} of steps, braking on "
+                         f"{m['safety_infeasible_steps']}; min robot separation {_fmt(m['min_robot_separation'])} m")
         if payload["final_position_error"] is not None:
             lines.append(f"  payload ({payload['mode']}): {'DROPPED, ' if payload['dropped'] else ''}"
                          f"{_fmt(payload['final_position_error'])} m from goal, max tilt {payload['max_tilt_deg']:.1f}°")

@@ -14,7 +14,8 @@ Arrays (T rows): t, s0, leader (T,2), pose (T,m,3: x, y, heading rad), reference
 rho (T,m), v (T,m), omega (T,m), formation_value (T,) = F(x̃_d), shape_error (T,),
 separation (T,) (smallest robot centre distance); with obstacles clearance (T,m) (robot rim to
 the nearest obstacle surface); with a payload payload_pose (T,7: xyz + quaternion xyzw); when
-pushing payload_contact (T,m) and course_error (T,).
+pushing payload_contact (T,m) and course_error (T,); with a safety filter safety_correction (T,)
+(‖u − u_nominal‖ in the filter's metric), safety_active (T,) and safety_infeasible (T,) bools.
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ import numpy as np
 
 from testbed.build import Setup, min_separation
 from testbed.loop import Outcome, Simulation, Step
+
+
+# columns of one bool per step (or per robot and step)
+BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible"})
 
 
 class Logger:
@@ -60,6 +65,8 @@ class Logger:
         if has_payload and mode == "push":
             spec["payload_contact"] = (m,)
             spec["course_error"] = ()
+        if self.setup.safety is not None:   # without a filter the log keeps exactly its columns
+            spec.update(safety_correction=(), safety_active=(), safety_infeasible=())
         self._spec = spec
         row_bytes = 8 * sum(int(np.prod(shape)) for shape in spec.values())
         self._block_rows = int(np.clip(8_000_000 // row_bytes, 16, 4096))
@@ -67,7 +74,7 @@ class Logger:
         self._filled = self._block_rows    # the first step opens a block
 
     def _new_block(self) -> None:
-        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key == "payload_contact" else float)
+        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key in BOOL_COLUMNS else float)
                              for key, shape in self._spec.items()})
         self._filled = 0
 
@@ -90,6 +97,11 @@ class Logger:
         if "payload_contact" in d:
             d["payload_contact"][n] = self._world.payload_contacts()
             d["course_error"][n] = step.extra_error
+        if "safety_correction" in d:
+            report = step.safety
+            d["safety_correction"][n] = report.correction
+            d["safety_active"][n] = report.active
+            d["safety_infeasible"][n] = report.infeasible
         self._filled += 1
         self._rows += 1
         if self.path is not None and time.monotonic() - self._last_save >= self.checkpoint_s:
@@ -108,7 +120,7 @@ class Logger:
         parts = [block for block in self._blocks[:-1]] + ([{k: v[: self._filled] for k, v in self._blocks[-1].items()}]
                                                           if self._blocks else [])
         log = {key: (np.concatenate([part[key] for part in parts]) if parts
-                     else np.empty((0, *shape), dtype=bool if key == "payload_contact" else float))
+                     else np.empty((0, *shape), dtype=bool if key in BOOL_COLUMNS else float))
                for key, shape in self._spec.items()}
         if "pose" in log:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))

@@ -73,6 +73,9 @@ def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: flo
         "min_obstacle_clearance": _num(log["clearance"].min()) if "clearance" in log and rows else None,
         "min_robot_separation": _num(log["separation"].min()) if rows and scenario.robots.count > 1 else None,
         "payload": _payload_metrics(log, setup, payload_dropped, dt),
+        # the safety filter (None without one): share of steps it changed a command, steps it braked
+        "safety_active_fraction": float(log["safety_active"].mean()) if "safety_active" in log and rows else None,
+        "safety_infeasible_steps": int(log["safety_infeasible"].sum()) if "safety_infeasible" in log else None,
     }
     return metrics
 

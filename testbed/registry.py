@@ -43,6 +43,7 @@ BUILTINS: dict[str, dict[str, str]] = {
     },
     "safety": {
         "none": "testbed.plugins:no_safety",
+        "barrier": "testbed.safety:barrier",
     },
 }
 

@@ -65,10 +65,12 @@ class Robots:
 
 @dataclass(frozen=True)
 class Formation:
-    shape: str = spec("polygon", doc="polygon | line | grid | offsets | distances",
-                      choices=("polygon", "line", "grid", "offsets", "distances"))
+    shape: str = spec("polygon", doc="polygon | line | grid | offsets | distances | swap (plus signs `spacing` apart "
+                      "whose four robots start at the far ends and swap: every slot pinned, F = Σ‖x̃_i − a_i‖²)",
+                      choices=("polygon", "line", "grid", "offsets", "distances", "swap"))
     side: float = spec(1.0, doc="side length of the regular polygon", unit="m", check="positive")
-    spacing: float = spec(0.8, doc="neighbour spacing of line and grid", unit="m", check="positive")
+    spacing: float = spec(0.8, doc="neighbour spacing of line and grid; distance between the plus signs of swap",
+                          unit="m", check="positive")
     axis: str = spec("lateral", doc="line across (lateral) or along the path", choices=("lateral", "along"))
     rows: Optional[int] = spec(None, doc="grid rows (default: as square as count allows)", check="integer≥1")
     offsets: Optional[tuple] = spec(None, doc="shape offsets: [x, y] of each robot about the virtual leader "
