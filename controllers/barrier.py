@@ -21,7 +21,8 @@ of stopping. The price: ‖x_i − x_j‖ ≥ ‖p_i − p_j‖ − 2l, so the l
 **Barriers** (all in metres; ``gap`` = distance − required distance):
 
 * pairs: h_ij = ‖p_i − p_j‖ − D,  D = 2 r + margin + 2 l + 2 ε, only for pairs whose look-ahead
-  points are within ``sensing_radius`` (found by a cell grid, so the work is O(m) + pairs);
+  points are within ``sensing_radius`` (found by a cell grid kept as a Verlet list, so the work is
+  O(m) + pairs, and the grid search runs only every few steps);
 * obstacles and the arena: h_ik = s_k(p_i) − (r + margin + l + ε), s_k the distance from p_i
   to obstacle k's surface, through ``clearance`` functions that return (distance, outward unit
   normal at the nearest point) — a disc's is here, any convex shape's fits (issue 15's boxes);
@@ -77,6 +78,9 @@ SOLVERS = ("auto", "osqp", "clarabel", "daqp")
 # Clarabel 1.54; 100 robots 3.62 / 2.54 / 2.31; 1000 robots OSQP 15.7, Clarabel 17.4 (DAQP, dense,
 # took minutes).
 AUTO_DENSE_VARIABLES = 120
+
+# extra radius of the neighbour (Verlet) list, m: the cell-grid search reruns once a point moved half of it
+VERLET_SKIN = 0.2
 
 # the QP's rows are tightened by this much (m/s, twice OSQP's tolerance) so that a solution within the
 # solver's tolerance still meets the rows themselves
@@ -237,6 +241,8 @@ class BarrierFilter:
         self._last_u: np.ndarray | None = None
         self._last_keys = np.empty(0, np.int64)
         self._last_duals = np.empty(0)
+        self._verlet_points: np.ndarray | None = None
+        self._verlet_pairs = None
         self.last_solve_s = 0.0   # CPU seconds of the last QP solve (for benchmarks)
 
     def exempt(self, pairs: Iterable[Sequence[int]]) -> None:
@@ -253,7 +259,7 @@ class BarrierFilter:
         l = self.look_ahead
         c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
         p = np.column_stack([pose[:, 0] + l * c, pose[:, 1] + l * s])
-        ii, jj = neighbour_pairs(p, self.sensing_radius)
+        ii, jj = self._pairs_within_sensing_radius(p)
         keys = (ii.astype(np.int64) << 32) + jj
         if len(self._exempt) and len(ii):
             keep = ~np.isin(keys, self._exempt)
@@ -284,6 +290,23 @@ class BarrierFilter:
             offset += distance.shape[1]
         return (np.concatenate(robot_i), np.concatenate(robot_j), np.concatenate(coefs_i), np.concatenate(coefs_j),
                 np.concatenate(rhss), np.concatenate(all_keys))
+
+    def _pairs_within_sensing_radius(self, p: np.ndarray):
+        """The pairs i < j of look-ahead points closer than the sensing radius, through a Verlet list.
+
+        The cell-grid search runs with the radius plus ``VERLET_SKIN`` and its pairs are kept until
+        some point has moved half the skin: until then every pair now within the radius is among
+        them (neither end moved more than half the skin), so a distance check of those few is the
+        whole search. About one search every VERLET_SKIN / (2 v_max) seconds instead of each step.
+        """
+        if (self._verlet_points is None or len(self._verlet_points) != len(p)
+                or np.max(np.abs(p - self._verlet_points).sum(axis=1)) > 0.5 * VERLET_SKIN):   # |dx|+|dy| ≥ distance
+            self._verlet_points = p.copy()
+            self._verlet_pairs = neighbour_pairs(p, self.sensing_radius + VERLET_SKIN)
+        i, j = self._verlet_pairs
+        d = p[i] - p[j]
+        near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] < self.sensing_radius ** 2
+        return i[near], j[near]
 
     # -- the filter ----------------------------------------------------------------------------
 

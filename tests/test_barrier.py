@@ -58,6 +58,24 @@ def test_neighbour_pairs_are_exactly_the_pairs_closer_than_the_radius(n):
         assert sorted(zip(i.tolist(), j.tolist())) == sorted(zip(bi.tolist(), bj.tolist()))
 
 
+def test_the_verlet_list_finds_exactly_the_pairs_a_fresh_search_finds():
+    """Along a run the filter's kept list (rebuilt only after half the skin of motion) always yields
+    the pairs a cell-grid search from scratch yields."""
+    f = make()
+    rng = np.random.default_rng(5)
+    pose = np.column_stack([rng.uniform(0, 8, (120, 2)), rng.uniform(-np.pi, np.pi, 120)])
+    v, omega = rng.uniform(-V_MAX, V_MAX, 120), rng.uniform(-W_MAX, W_MAX, 120)
+    rebuilt = 0
+    for step in range(90):
+        before = f._verlet_points
+        found = f._pairs_within_sensing_radius(look_ahead_points(f, pose))
+        rebuilt += f._verlet_points is not before
+        fresh = neighbour_pairs(look_ahead_points(f, pose), f.sensing_radius)
+        assert sorted(zip(*map(np.ndarray.tolist, found))) == sorted(zip(*map(np.ndarray.tolist, fresh)))
+        pose = unicycle_step(pose, v, omega, DT)
+    assert 3 <= rebuilt < 45
+
+
 @pytest.mark.parametrize("solver", ["daqp", "osqp", "clarabel"])
 def test_after_one_step_every_barrier_still_holds(solver):
     """From any configuration with h ≥ 0, one exactly integrated step under the filtered commands keeps
