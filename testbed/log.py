@@ -14,7 +14,8 @@ Arrays (T rows): t, s0, leader (T,2), pose (T,m,3: x, y, heading rad), reference
 rho (T,m), v (T,m), omega (T,m), formation_value (T,) = F(x̃_d), shape_error (T,),
 separation (T,) (smallest robot centre distance); with obstacles clearance (T,m) (robot rim to
 the nearest obstacle surface); with a payload payload_pose (T,7: xyz + quaternion xyzw); when
-pushing payload_contact (T,m) and course_error (T,); with faults fault_active (T, n_faults) (bool,
+pushing payload_contact (T,m) and course_error (T,); with a safety filter safety_correction (T,)
+(‖u − u_nominal‖ in the filter's metric), safety_active (T,) and safety_infeasible (T,) bools; with faults fault_active (T, n_faults) (bool,
 the scenario's ``faults`` in order); when the controllers do not see the truth estimate (T,m,3)
 (the pose they were given; ``pose`` is the truth); carrying payload_offset (T,2) (plate centre − the robots' centroid, world frame: its offset on
 the decks); with imperfect links reference_received
@@ -33,7 +34,8 @@ from testbed.files import atomic_file
 from testbed.loop import Outcome, Simulation, Step
 
 
-BOOL_KEYS = ("payload_contact", "fault_active")
+# columns of one bool per step (or per robot and step)
+BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible", "fault_active"})
 
 
 def estimate_logged(scenario) -> bool:
@@ -82,6 +84,8 @@ class Logger:
         if sim.links is not None:
             spec["reference_received"] = (m, 2)
             spec["reference_age"] = (m,)
+        if self.setup.safety is not None:   # without a filter the log keeps exactly its columns
+            spec.update(safety_correction=(), safety_active=(), safety_infeasible=())
         self._spec = spec
         row_bytes = 8 * sum(int(np.prod(shape)) for shape in spec.values())
         self._block_rows = int(np.clip(8_000_000 // row_bytes, 16, 4096))
@@ -89,7 +93,7 @@ class Logger:
         self._filled = self._block_rows    # the first step opens a block
 
     def _new_block(self) -> None:
-        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key in BOOL_KEYS else float)
+        self._blocks.append({key: np.empty((self._block_rows, *shape), dtype=bool if key in BOOL_COLUMNS else float)
                              for key, shape in self._spec.items()})
         self._filled = 0
 
@@ -119,6 +123,11 @@ class Logger:
         if "reference_age" in d:
             d["reference_received"][n] = step.reference_received
             d["reference_age"][n] = step.reference_age
+        if "safety_correction" in d:
+            report = step.safety
+            d["safety_correction"][n] = report.correction
+            d["safety_active"][n] = report.active
+            d["safety_infeasible"][n] = report.infeasible
         self._filled += 1
         self._rows += 1
         if self.path is not None and time.monotonic() - self._last_save >= self.checkpoint_s:
@@ -137,7 +146,7 @@ class Logger:
         parts = [block for block in self._blocks[:-1]] + ([{k: v[: self._filled] for k, v in self._blocks[-1].items()}]
                                                           if self._blocks else [])
         log = {key: (np.concatenate([part[key] for part in parts]) if parts
-                     else np.empty((0, *shape), dtype=bool if key in BOOL_KEYS else float))
+                     else np.empty((0, *shape), dtype=bool if key in BOOL_COLUMNS else float))
                for key, shape in self._spec.items()}
         if "pose" in log:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))
