@@ -15,7 +15,7 @@ def test_box_distance_hand_cases():
     box = [[1.0, 0.0, 2.0, 1.0, np.pi / 2]]
     points = [[0.0, 0.0],      # 0.5 left of the face x = 0.5
               [2.5, 2.0],      # off the corner (1.5, 1): √(1² + 1²)
-              [1.0, 0.9],      # inside, 0.1 below the face y = 1... but 0.5 from the x faces: depth 0.1
+              [1.0, 0.9],      # inside: 0.1 below the face y = 1, 0.5 from the x faces
               [1.2, 0.0]]      # inside, nearest face x = 1.5 at depth 0.3
     near = box_distance(points, box)
     np.testing.assert_allclose(near.distance[:, 0], [0.5, np.sqrt(2.0), -0.1, -0.3], atol=1e-12)
