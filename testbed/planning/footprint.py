@@ -16,9 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from shapely import affinity, prepared
-from shapely.geometry import Point, Polygon, box as shapely_box
-from shapely.ops import unary_union
 
 from controllers.geometry import box_box_distance, box_corners, disc_box_distance, disc_disc_distance
 
@@ -85,7 +82,10 @@ def clearance(footprint: Footprint, poses, obstacle_discs, obstacle_boxes) -> np
     return np.concatenate(parts, axis=1).min(axis=1) - footprint.margin
 
 
-def _box_polygon(b) -> Polygon:
+def _box_polygon(b):
+    from shapely import affinity
+    from shapely.geometry import box as shapely_box
+
     x, y, lx, ly, yaw = (float(v) for v in b)
     return affinity.translate(affinity.rotate(shapely_box(-0.5 * lx, -0.5 * ly, 0.5 * lx, 0.5 * ly), yaw,
                                               use_radians=True, origin=(0, 0)), x, y)
@@ -96,6 +96,9 @@ CIRCUMSCRIBE = 1.0 / np.cos(np.pi / (4 * QUAD_SEGMENTS))   # radius factor: the 
 
 def obstacles_geometry(obstacle_discs, obstacle_boxes):
     """One shapely geometry: every obstacle as a polygon, circles by polygons that contain them."""
+    from shapely.geometry import Point
+    from shapely.ops import unary_union
+
     shapes = [Point(x, y).buffer(r * CIRCUMSCRIBE, quad_segs=QUAD_SEGMENTS)
               for x, y, r in np.reshape(obstacle_discs, (-1, 3))]
     shapes += [_box_polygon(b) for b in np.reshape(obstacle_boxes, (-1, 5))]
@@ -107,6 +110,12 @@ class ShapelyChecker:
     every obstacle? Circles are polygons that contain the true circles, so the test errs on the safe side."""
 
     def __init__(self, footprint: Footprint, obstacle_discs, obstacle_boxes, slack_m: float):
+        from shapely import prepared
+        from shapely.affinity import affine_transform
+        from shapely.geometry import Point
+        from shapely.ops import unary_union
+
+        self._affine = affine_transform
         grow = footprint.margin + slack_m
         parts = [Point(x, y).buffer((r + grow) * CIRCUMSCRIBE, quad_segs=QUAD_SEGMENTS)
                  for x, y, r in footprint.discs]
@@ -120,5 +129,5 @@ class ShapelyChecker:
         if self.empty:
             return True
         c, s = np.cos(heading_rad), np.sin(heading_rad)
-        placed = affinity.affine_transform(self.body, (c, -s, s, c, x, y))
+        placed = self._affine(self.body, (c, -s, s, c, x, y))
         return not self.obstacles.intersects(placed)
