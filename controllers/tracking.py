@@ -22,7 +22,10 @@ forward (it needs the reference acceleration) and is left to the k Δφ term.
 Obstacle avoidance (eq. 1): w_OA(d) = 1/d² for d < d_OA and 0 otherwise,
 φ_OA = π + atan2(y_ob − y, x_ob − x). Here d is measured from the robot's rim to the surface
 of a round obstacle (both radii 0 give the paper's point robot and point obstacle), and is
-floored at ``min_obstacle_distance`` so the weight stays finite on contact.
+floored at ``min_obstacle_distance`` so the weight stays finite on contact. For a box
+obstacle (walls, doorways) (x_ob, y_ob) is the box's point nearest the robot's centre — for a
+disc that point lies on the line to the centre, so both bearings agree — and d is the rim's
+distance to it.
 
 One addition to the paper, on by default (``obstacle_brake``): eq. (1) only steers, and
 v = γρ cos Δφ turns negative when the robot faces away from a reference that lies behind an
@@ -42,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.angles import wrap_angle
+from controllers.geometry import box_distance
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,9 @@ class Tracker:
         robot_radius: robot rim radius, m.
         min_obstacle_distance: floor on d in w_OA = 1/d², m.
         obstacle_brake: slow approach to obstacles closer than d_OA (see the module notes).
+        boxes: (B, 5) box obstacles x, y, length_x, length_y (m), yaw (rad); their d and bearing
+            are to the box's nearest point (``controllers.geometry.box_distance``), columns after
+            the discs' in ``clearance``.
     """
 
     def __init__(
@@ -91,6 +98,7 @@ class Tracker:
         robot_radius: float = 0.0,
         min_obstacle_distance: float = 0.02,
         obstacle_brake: bool = True,
+        boxes=None,
     ):
         for name, value in (("gamma", gamma), ("k", k), ("epsilon", epsilon),
                             ("max_speed", max_speed), ("max_turn_rate", max_turn_rate),
@@ -110,6 +118,7 @@ class Tracker:
         self.obstacle_brake = bool(obstacle_brake)
         self.obstacles = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float).reshape(-1, 2)
         self.obstacle_radius = np.broadcast_to(np.asarray(obstacle_radius, dtype=float), (len(self.obstacles),)).copy()
+        self.boxes = np.zeros((0, 5)) if boxes is None else np.asarray(boxes, dtype=float).reshape(-1, 5)
 
     def command(self, pose, velocity, ref_position, ref_velocity) -> TrackingCommand:
         """(v, ω) for robots at ``pose`` (m, 3) moving with ``velocity`` (m, 2), tracking
@@ -159,7 +168,7 @@ class Tracker:
 
     @property
     def _avoiding(self) -> bool:
-        return bool(len(self.obstacles)) and self.obstacle_distance > 0
+        return bool(len(self.obstacles) or len(self.boxes)) and self.obstacle_distance > 0
 
     def avoidance(self, pose) -> np.ndarray:
         """Σ_ob w_OA(d) · wrap(φ_OA − φ) per robot (eq. 1), rad/s."""
@@ -170,12 +179,9 @@ class Tracker:
         m = len(pose)
         if not self._avoiding:
             return np.zeros(m), np.ones(m)
-        to_ob = self.obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
-        centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
-        d = centre - self.robot_radius - self.obstacle_radius[None, :]
+        d, bearing = self._distance_bearing(pose)
         active = d < self.obstacle_distance
         weight = np.where(active, 1.0 / np.maximum(d, self.min_obstacle_distance) ** 2, 0.0)
-        bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
         phi_oa = np.pi + bearing
         steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
         if not self.obstacle_brake:
@@ -188,10 +194,30 @@ class Tracker:
         factor = np.where(active & approach, room, 1.0)
         return steer, np.min(factor, axis=1)
 
+    def _distance_bearing(self, pose):
+        """(m, K + B) rim-to-surface distance d, m, and bearing to the obstacle's nearest point, rad."""
+        to_ob = self.obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
+        centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
+        d = centre - self.robot_radius - self.obstacle_radius[None, :]
+        bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
+        if not len(self.boxes):
+            return d, bearing
+        near = box_distance(pose[:, :2], self.boxes)
+        # towards the box is against its outward normal (also from inside, where the nearest
+        # point lies ahead of the robot's way out)
+        box_bearing = np.arctan2(-near.normal[..., 1], -near.normal[..., 0])
+        return (np.concatenate([d, near.distance - self.robot_radius], axis=1),
+                np.concatenate([bearing, box_bearing], axis=1))
+
     def clearance(self, positions) -> np.ndarray:
-        """(m, K) rim-to-surface distance of each robot to each obstacle, m."""
-        to_ob = self.obstacles[None, :, :] - np.asarray(positions, dtype=float)[:, None, :2]
-        return np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
+        """(m, K + B) rim-to-surface distance of each robot to each disc, then each box, m."""
+        positions = np.asarray(positions, dtype=float)
+        to_ob = self.obstacles[None, :, :] - positions[:, None, :2]
+        discs = np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
+        if not len(self.boxes):
+            return discs
+        boxes = box_distance(positions[:, :2], self.boxes).distance - self.robot_radius
+        return np.concatenate([discs, boxes], axis=1)
 
 
 def saturate(v, omega, max_speed: float, max_turn_rate: float):

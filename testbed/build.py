@@ -66,15 +66,38 @@ class Setup:
     payload_start: np.ndarray | None    # (3,) x, y, yaw of the payload's centre
     goal: np.ndarray | None             # (2,) where the payload centre should end
     geometry: Geometry
+    plan: object | None = None          # testbed.planning.Plan of a planned path (written as plan.json)
 
     @property
     def obstacles(self) -> np.ndarray:
-        """(K, 3) x, y, radius."""
-        return np.array([[*o.at, o.radius] for o in self.scenario.obstacles]).reshape(-1, 3)
+        """(K, 3) x, y, radius of the round obstacles."""
+        return np.array([[*o.at, o.radius] for o in self.scenario.obstacles if o.box is None]).reshape(-1, 3)
+
+    @property
+    def boxes(self) -> np.ndarray:
+        """(B, 5) x, y, length_x, length_y (m), yaw (rad) of the box obstacles."""
+        return scenario_boxes(self.scenario)
+
+    @property
+    def obstacle_fields(self) -> list[int]:
+        """Scenario index of each column of ``tracker.clearance``: the round obstacles, then the boxes."""
+        obstacles = self.scenario.obstacles
+        return [k for k, o in enumerate(obstacles) if o.box is None] + [k for k, o in enumerate(obstacles) if o.box]
 
 
-def build_path(scenario: Scenario) -> C.ReferencePath:
+def scenario_boxes(scenario: Scenario) -> np.ndarray:
+    """(B, 5) box obstacles of a scenario: x, y, length_x, length_y (m), yaw (rad)."""
+    return np.array([[*o.box.center, *o.box.size, np.radians(o.box.yaw)] for o in scenario.obstacles
+                     if o.box is not None], dtype=float).reshape(-1, 5)
+
+
+def build_path(scenario: Scenario, footprint=None) -> C.ReferencePath:
+    """p0(s) of the scenario; a planned path needs the formation's footprint (``plan_for``)."""
     p = scenario.path
+    if p.type == "planned":
+        if footprint is None:
+            raise ValueError("a planned path needs the formation's footprint: use build.plan_for")
+        return plan_for(scenario, footprint).path
     try:
         if p.type == "polyline":
             return C.polyline(p.points, p.corner_radius)
@@ -99,6 +122,48 @@ def _path_field(kind: str, message: str) -> str:
     if "sweep" in message:
         return "path.sweep"
     return "path.points" if kind in ("polyline", "line") else "path.center"
+
+
+def footprint_of(scenario: Scenario, offsets: np.ndarray, geometry: Geometry):
+    """The formation and its payload as one body in the formation frame (testbed.planning.Footprint):
+    the robots' discs at their slots, the plate over their centroid (carry) or the crate about the
+    leader (push), inflated by path.margin."""
+    from testbed.planning import Footprint
+
+    payload = scenario.payload
+    discs = np.column_stack([offsets, np.full(len(offsets), geometry.body_radius_m)])
+    boxes = np.zeros((0, 5))
+    if payload.mode != "none":
+        centre = offsets.mean(axis=0) if payload.mode == "carry" else np.zeros(2)
+        boxes = np.array([[centre[0], centre[1], payload.size[0], payload.size[1], 0.0]])
+    return Footprint(discs, boxes, float(scenario.path.margin))
+
+
+def plan_for(scenario: Scenario, footprint):
+    """The planned path of a ``path: {type: planned}`` scenario (testbed.planning.Plan), cached: the
+    same scenario and footprint plan once per process (validation and the run both ask)."""
+    p = scenario.path
+    discs = np.array([[*o.at, o.radius] for o in scenario.obstacles if o.box is None]).reshape(-1, 3)
+    key = (p, scenario.formation.frame, scenario.seed, footprint.discs.tobytes(), footprint.boxes.tobytes(),
+           footprint.margin, discs.tobytes(), scenario_boxes(scenario).tobytes())
+    if key not in _PLANS:
+        try:
+            from testbed.planning import plan_path
+        except ImportError as exc:
+            raise ScenarioError("path.type", f"planned paths need OMPL and shapely (pip install "
+                                f"'formation-testbed[planning]'): {exc}") from None
+        deg = np.radians
+        _PLANS[key] = plan_path(
+            footprint=footprint, obstacle_discs=discs, obstacle_boxes=scenario_boxes(scenario),
+            start=(p.start[0], p.start[1], deg(p.start[2])), goal=(p.goal[0], p.goal[1], deg(p.goal[2])),
+            frame=scenario.formation.frame, planner=p.planner, time_limit_s=p.time_limit,
+            seed=scenario.seed if p.seed is None else p.seed, turn_radius_m=p.corner_radius, bounds=p.bounds)
+        while len(_PLANS) > 16:
+            _PLANS.pop(next(iter(_PLANS)))
+    return _PLANS[key]
+
+
+_PLANS: dict = {}
 
 
 def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None):
@@ -196,7 +261,6 @@ def _rotation(theta: float) -> np.ndarray:
 def prepare(scenario: Scenario) -> Setup:
     """Formation, path, coordinator, tracker and start poses; every check that needs no simulator."""
     geometry = robot_geometry()
-    path = build_path(scenario)
     rng = np.random.default_rng(scenario.seed)
     offsets, edges, distances = formation_offsets(scenario, rng)
     offsets = np.array(offsets, dtype=float)
@@ -211,7 +275,14 @@ def prepare(scenario: Scenario) -> Setup:
         distances = None  # leader distances changed with the shift: derive everything from the offsets
     formation = build_formation(scenario, offsets, edges, distances)
 
-    heading0 = float(path.heading(0.0))
+    plan = None
+    if scenario.path.type == "planned":
+        plan = plan_for(scenario, footprint_of(scenario, offsets, geometry))
+        path = plan.path
+    else:
+        path = build_path(scenario)
+    # translating: a planned path's first leg need not point the formation's way, the start heading does
+    heading0 = float(plan.formation_heading_rad if plan is not None else path.heading(0.0))
     frame = scenario.formation.frame
     if scenario.robots.start is not None:
         # virtual vehicles start where the robots are (ρ_i(0) = 0); F then descends from there
@@ -233,19 +304,19 @@ def prepare(scenario: Scenario) -> Setup:
         start = np.column_stack([refs, np.full(len(refs), heading0)])
 
     t = scenario.tracker
-    obstacles = np.array([o.at for o in scenario.obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([o.radius for o in scenario.obstacles], dtype=float)
+    obstacles = np.array([o.at for o in scenario.obstacles if o.box is None], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in scenario.obstacles if o.box is None], dtype=float)
     tracker = C.Tracker(gamma=t.gamma, k=t.k, epsilon=t.epsilon, max_speed=scenario.robots.max_speed,
                         max_turn_rate=scenario.robots.max_turn_rate, obstacle_distance=t.obstacle_distance,
                         obstacles=obstacles, obstacle_radius=radii, robot_radius=geometry.body_radius_m,
-                        obstacle_brake=t.obstacle_brake)
+                        obstacle_brake=t.obstacle_brake, boxes=scenario_boxes(scenario))
 
     payload_start = goal = None
     if payload.mode != "none":
         centre = start[:, :2].mean(axis=0) if payload.mode == "carry" else coordinator.leader()
         payload_start = np.array([centre[0], centre[1], heading0])
         goal = np.array(payload.goal if payload.goal is not None else path.position(path.length), dtype=float)
-    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry)
+    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry, plan)
     _check_start(setup, start_field)
     return setup
 
@@ -262,7 +333,7 @@ def _check_start(setup: Setup, start_field: str) -> None:
         clearance = setup.tracker.clearance(start[:, :2])
         i, k = np.unravel_index(np.argmin(clearance), clearance.shape)
         if clearance[i, k] < 0:
-            raise ScenarioError(f"obstacles.{k}", f"overlaps robot {i} at its start pose "
+            raise ScenarioError(f"obstacles.{setup.obstacle_fields[k]}", f"overlaps robot {i} at its start pose "
                                 f"({start[i, 0]:.3g}, {start[i, 1]:.3g})")
     payload = scenario.payload
     if payload.mode == "carry":
@@ -336,6 +407,7 @@ def make_world(setup: Setup, *, gui: bool = False):
         control_hz=scenario.rates.control_hz,
         payload=payload_spec(setup),
         obstacles=[tuple(o) for o in setup.obstacles],
+        boxes=[tuple(b) for b in setup.boxes],
         gui=gui,
         max_wheel_speed_rad_s=max(20.0, 1.2 * wheel),
     )

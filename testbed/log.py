@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.geometry import box_distance
 from testbed.build import Setup, min_separation
 from testbed.loop import Outcome, Simulation, Step
 
@@ -125,7 +126,8 @@ class Logger:
 
 
 def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int = 4_000_000) -> dict:
-    """shape_error (T,), separation (T,) and, with obstacles, clearance (T, m) for (T, m, 2) positions.
+    """shape_error (T,), separation (T,) and, with obstacles, clearance (T, m) for (T, m, 2) positions
+    (robot rim to the nearest surface of any disc or box obstacle, m).
 
     Computed in blocks of rows so the temporaries stay near ``block_elements`` numbers.
     """
@@ -133,8 +135,9 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
     edges = setup.formation.live_edges
     target = np.sqrt(setup.formation.edge_sq_length[setup.formation.edge_weight > 0])
     tracker = setup.tracker
+    boxes = setup.boxes
     out = {"shape_error": np.zeros(T), "separation": np.full(T, np.inf)}
-    if len(tracker.obstacles):
+    if len(tracker.obstacles) or len(boxes):
         out["clearance"] = np.zeros((T, m))
     rows = max(1, block_elements // max(len(edges), m * m if m <= 64 else m, 1))
     for start in range(0, T, rows):
@@ -152,6 +155,9 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
         if "clearance" in out:
             to_ob = block[:, :, None, :] - tracker.obstacles[None, None, :, :]
             gap = np.hypot(to_ob[..., 0], to_ob[..., 1]) - tracker.robot_radius - tracker.obstacle_radius
+            if len(boxes):   # rim to the box's nearest point
+                to_box = box_distance(block.reshape(-1, 2), boxes).distance - setup.geometry.body_radius_m
+                gap = np.concatenate([gap, to_box.reshape(len(block), m, -1)], axis=2)
             out["clearance"][start:start + rows] = gap.min(axis=2)
     return out
 

@@ -5,6 +5,7 @@ observers (logger, recorder, progress) around ``testbed.loop.Simulation`` and, w
 directory, writes the run's files there:
 
     scenario.yaml   the resolved scenario, every default filled in (written first)
+    plan.json       a planned path (path: {type: planned}): waypoints, segments, footprint, timing
     log.npz         one row per control step (checkpointed during the run)
     metrics.json    the end-of-run report (testbed.metrics)
     video.<fmt>, snapshot_*.png, formation_composite.png   (recorder, when video is on)
@@ -174,6 +175,8 @@ def run(
         directory = claim_directory(Path(out), unique=unique_dir) if out is not None else None
         if directory is not None:
             (directory / "scenario.yaml").write_text(scenario.to_yaml())
+            if setup.plan is not None:
+                _write_json(directory / "plan.json", setup.plan.to_json())
         rng = np.random.default_rng(scenario.seed)
         sim = Simulation(
             world=world,

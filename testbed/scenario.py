@@ -113,16 +113,35 @@ class CoordinatorGains:
                          check="positive")
 
 
+PLANNERS = ("rrtconnect", "rrtstar", "bitstar", "prm")
+
+
 @dataclass(frozen=True)
 class PathSpec:
-    type: str = spec("polyline", doc="line | arc | circle | polyline", choices=("line", "arc", "circle", "polyline"))
+    type: str = spec("polyline", doc="line | arc | circle | polyline | planned (OMPL, through the obstacles)",
+                     choices=("line", "arc", "circle", "polyline", "planned"))
     points: tuple = spec(factory=lambda: ((0.0, 0.0), (4.0, 0.0)), doc="polyline waypoints; line: [start, end]",
                          unit="m", shape=(None, 2))
-    corner_radius: float = spec(0.8, doc="polyline corner arc radius", unit="m", check="positive")
+    corner_radius: float = spec(0.8, doc="polyline corner arc radius; planned: the arcs' radius (frame path: the "
+                                "turning radius of its Dubins curves; translating: the largest corner radius)",
+                                unit="m", check="positive")
     center: tuple = spec((0.0, 0.0), doc="arc/circle centre", unit="m", shape=(2,))
     radius: float = spec(2.0, doc="arc/circle radius", unit="m", check="positive")
     start_angle: float = spec(-90.0, doc="arc/circle: angle of the start point about the centre", unit="deg")
     sweep: float = spec(180.0, doc="arc: swept angle, positive turns left; circle: ±360", unit="deg")
+    start: Optional[tuple] = spec(None, doc="planned: the virtual leader's start [x, y, heading]", unit="m, m, deg",
+                                  shape=(3,))
+    goal: Optional[tuple] = spec(None, doc="planned: the leader's goal [x, y, heading] (translating: heading "
+                                 "unused, the formation keeps the start heading)", unit="m, m, deg", shape=(3,))
+    planner: str = spec("rrtstar", doc="planned: rrtconnect | rrtstar | bitstar | prm (frame path: rrtstar or "
+                        "bitstar, forward Dubins curves)", choices=PLANNERS)
+    time_limit: float = spec(10.0, doc="planned: search time at most; no path by then is an error", unit="s",
+                             check="positive")
+    margin: float = spec(0.05, doc="planned: clearance kept between the footprint (robots and payload) and "
+                         "every obstacle", unit="m", check="nonnegative")
+    seed: Optional[int] = spec(None, doc="planned: OMPL's seed (default: the scenario's seed)", check="nonnegative")
+    bounds: Optional[tuple] = spec(None, doc="planned: where the leader may go [x_min, y_min, x_max, y_max] "
+                                   "(default: around the obstacles, start and goal)", unit="m", shape=(4,))
 
 
 @dataclass(frozen=True)
@@ -136,9 +155,17 @@ class TrackerGains:
 
 
 @dataclass(frozen=True)
+class Box:
+    center: tuple = spec(doc="centre [x, y]", unit="m", shape=(2,))
+    size: tuple = spec(doc="side lengths [along its own x, along its own y]", unit="m", shape=(2,))
+    yaw: float = spec(0.0, doc="turn of its x axis from the world's x axis", unit="deg")
+
+
+@dataclass(frozen=True)
 class Obstacle:
-    at: tuple = spec(doc="centre [x, y]", unit="m", shape=(2,))
+    at: Optional[tuple] = spec(None, doc="round obstacle: centre [x, y]", unit="m", shape=(2,))
     radius: float = spec(0.25, doc="radius of the round obstacle", unit="m", check="positive")
+    box: Optional[Box] = spec(None, doc="or a box obstacle (walls, doorways): {center, size, yaw}, 0.5 m tall")
 
 
 @dataclass(frozen=True)
@@ -204,7 +231,7 @@ class Scenario:
     coordinator: CoordinatorGains = spec(factory=CoordinatorGains, doc="§II gains")
     path: PathSpec = spec(factory=PathSpec, doc="the virtual leader's path p0(s)")
     tracker: TrackerGains = spec(factory=TrackerGains, doc="Algorithm III.1 and §IV.A gains")
-    obstacles: tuple = spec((), doc="round obstacles [{at, radius}]")
+    obstacles: tuple = spec((), doc="obstacles: round [{at, radius}] or boxes [{box: {center, size, yaw}}]")
     payload: Payload = spec(factory=Payload, doc="the shared box")
     sensing: Sensing = spec(factory=Sensing, doc="measurement noise")
     recorder: Recorder = spec(factory=Recorder, doc="video, camera, snapshots")
@@ -541,6 +568,19 @@ def validate(scenario: Scenario) -> None:
             raise ScenarioError(f"recorder.{name}", f"must be even for video (4:2:0 codecs), got {getattr(recorder, name)}")
     if any(t < 0 for t in recorder.snapshots):
         raise ScenarioError("recorder.snapshots", "times must be ≥ 0")
+    for k, obstacle in enumerate(scenario.obstacles):
+        if (obstacle.at is None) == (obstacle.box is None):
+            raise ScenarioError(f"obstacles.{k}.at" if obstacle.at is None else f"obstacles.{k}.box",
+                                "an obstacle is round (at, radius) or a box (box), one of the two")
+        if obstacle.box is not None and min(obstacle.box.size) <= 0:
+            raise ScenarioError(f"obstacles.{k}.box.size", f"side lengths must be > 0, got {list(obstacle.box.size)}")
+    path = scenario.path
+    if path.type == "planned":
+        for name in ("start", "goal"):
+            if getattr(path, name) is None:
+                raise ScenarioError(f"path.{name}", "type: planned needs the leader's start and goal [x, y, heading]")
+        if path.bounds is not None and not (path.bounds[0] < path.bounds[2] and path.bounds[1] < path.bounds[3]):
+            raise ScenarioError("path.bounds", "must be [x_min, y_min, x_max, y_max] with min < max")
     build.check(scenario)
 
 
@@ -554,6 +594,11 @@ def field_reference() -> str:
             name = _join(prefix, f.name)
             if dataclasses.is_dataclass(hints[f.name]):
                 walk(hints[f.name], name)
+                continue
+            inner = [a for a in typing.get_args(hints[f.name]) if dataclasses.is_dataclass(a)]
+            if inner:   # an optional section: its own row, then its fields
+                rows.append(f"| `{name}` | | `null` | {f.metadata['doc'].replace('|', '/')} |")
+                walk(inner[0], name)
                 continue
             element = ELEMENT_TYPES.get((cls, f.name))
             if element is not None:

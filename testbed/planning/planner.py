@@ -41,7 +41,7 @@ PLANNERS = ("rrtconnect", "rrtstar", "bitstar", "prm")
 # forward Dubins curves are not symmetric: RRT-Connect's goal tree and PRM's undirected roadmap
 # join states backwards (in tests their paths failed verification or never connected)
 DUBINS_PLANNERS = ("rrtstar", "bitstar")
-CHECK_STEP_M = 0.01          # planner's motion-check spacing along the path
+CHECK_STEP_M = 0.02          # planner: motion-check spacing along the path, m
 VERIFY_STEP_M = 0.01         # the verifier's largest footprint-point motion between checked poses
 CHUNK_CHECKS = 2000          # validity checks per call of the planner's solve
 REFINE_CHUNKS = 2            # optimizing planners: chunks after the one that found a solution

@@ -29,8 +29,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
+from matplotlib.patches import Circle, Polygon
 
+from controllers.geometry import box_corners
 from testbed.build import Setup
 
 PAPER_FIGURES = ("paper_fig1", "paper_fig2")
@@ -100,7 +101,7 @@ def write_plots(log: dict, setup: Setup, directory: Path, *, size_px=(1200, 900)
         ("tracking_error.png", _tracking_error),
         ("s0.png", _s0),
     ]
-    if run.num_obstacles:
+    if run.num_obstacles or len(run.boxes):
         drawers.append(("clearance.png", _clearance))
     name = setup.scenario.name
     if name == "paper_fig1":
@@ -140,10 +141,11 @@ class _Run:
         self.obstacles = np.asarray(tracker.obstacles, dtype=float).reshape(-1, 2)
         self.obstacle_radius = np.asarray(tracker.obstacle_radius, dtype=float).reshape(-1)
         self.num_obstacles = len(self.obstacles)
+        self.boxes = setup.boxes                  # (B, 5) walls and other box obstacles
         self.robot_radius = float(tracker.robot_radius)
         self.d_oa = float(tracker.obstacle_distance)
         self.edges = np.asarray(setup.formation.live_edges, dtype=np.intp).reshape(-1, 2)
-        if self.num_obstacles:
+        if self.num_obstacles or len(self.boxes):
             if "clearance" in log:
                 self.clearance = np.asarray(log["clearance"], dtype=float).reshape(T, self.m)
             else:  # same definition as the log's: rim to the nearest obstacle surface
@@ -180,12 +182,16 @@ class _Run:
 def _draw_path(ax, setup: Setup, **style):
     path = setup.path
     points = path.sample(max(path.length / 1000.0, 1e-3))
-    kw = dict(color="0.55", lw=1.5, ls="--", label="reference path $p_0(s)$", zorder=1)
+    label = "planned path $p_0(s)$" if setup.plan is not None else "reference path $p_0(s)$"
+    kw = dict(color="0.55", lw=1.5, ls="--", label=label, zorder=1)
     kw.update(style)
     ax.plot(points[:, 0], points[:, 1], **kw)
 
 
 def _draw_obstacles(ax, run: _Run, *, label=True):
+    for k, corners in enumerate(box_corners(run.boxes)):
+        ax.add_patch(Polygon(corners, closed=True, facecolor="0.55", edgecolor="black", zorder=2,
+                             label="wall" if label and k == 0 else None))
     for k, (centre, radius) in enumerate(zip(run.obstacles, run.obstacle_radius)):
         first = label and k == 0
         ax.add_patch(Circle(centre, radius, facecolor="0.35", edgecolor="black", zorder=2,

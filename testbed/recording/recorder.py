@@ -73,12 +73,13 @@ import sys
 import time
 import traceback
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from controllers.geometry import box_corners
 from testbed.build import payload_spec
 from testbed.worlds.bullet import BulletWorld, PayloadSpec
 from testbed.recording.camera import Camera, FollowSmoother, Renderer
@@ -129,6 +130,7 @@ class RenderScene:
     deck_height_m: float
     physics_hz: int
     control_hz: int
+    boxes: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))   # (B, 5) walls: x, y, lx, ly, yaw rad
 
     @classmethod
     def from_setup(cls, setup) -> "RenderScene":
@@ -148,6 +150,7 @@ class RenderScene:
             deck_height_m=float(setup.geometry.deck_height_m),
             physics_hz=int(scenario.rates.physics_hz),
             control_hz=int(scenario.rates.control_hz),
+            boxes=np.asarray(setup.boxes, dtype=float).reshape(-1, 5),
         )
 
     def bbox_xy(self) -> tuple[float, float, float, float]:
@@ -165,6 +168,8 @@ class RenderScene:
         if len(self.obstacles):
             reach = np.maximum(self.activation_radius_m, self.obstacles[:, 2])[:, None]
             points += [self.obstacles[:, :2] - reach, self.obstacles[:, :2] + reach]
+        if len(self.boxes):
+            points.append(box_corners(self.boxes).reshape(-1, 2))
         allxy = np.vstack(points)
         return (*allxy.min(axis=0), *allxy.max(axis=0))
 
@@ -181,6 +186,7 @@ class RenderScene:
         """A DIRECT BulletWorld with these bodies and a renderer, not settled (it is only drawn)."""
         return BulletWorld(start_pose=self.start_pose, physics_hz=self.physics_hz, control_hz=self.control_hz,
                            payload=self.payload, obstacles=[tuple(o) for o in self.obstacles],
+                           boxes=[tuple(b) for b in self.boxes],
                            renderer=lambda client: Renderer(client, renderer),
                            settle_s=0.0)
 

@@ -120,6 +120,7 @@ class BulletWorld:
     payload: the shared box, or None. When carrying, it starts resting on the decks centred at
         (x_m, y_m); the robots must be under it.
     obstacles: static cylinders (x_m, y_m, radius_m), 0.5 m tall.
+    boxes: static boxes (x_m, y_m, length_x_m, length_y_m, yaw_rad), 0.5 m tall (walls, doorways).
     gui: open PyBullet's window (needs DISPLAY; else ``DisplayUnavailableError``).
     renderer: None (no off-screen camera), or a callable taking the new client and returning its
         renderer (``testbed.recording.camera.Renderer``: the recorder passes it, so the plant
@@ -133,7 +134,7 @@ class BulletWorld:
     settle_s: simulated time spent at construction letting everything come to rest.
     drop_height_tolerance_m, drop_tilt_rad: when a carried payload counts as dropped.
 
-    Body ids: ``plane_id``, ``robot_ids`` (m,), ``payload_id`` (or None), ``obstacle_ids``.
+    Body ids: ``plane_id``, ``robot_ids`` (m,), ``payload_id`` (or None), ``obstacle_ids``, ``box_ids``.
     The ground collides as an infinite plane and is drawn as a 100 m square (a box visual).
     """
 
@@ -145,6 +146,7 @@ class BulletWorld:
         control_hz: int = 48,
         payload: PayloadSpec | None = None,
         obstacles: list[tuple[float, float, float]] = (),
+        boxes: list[tuple[float, float, float, float, float]] = (),
         gui: bool = False,
         renderer: Callable[[BulletClient], object] | None = None,
         max_wheel_speed_rad_s: float = 20.0,
@@ -221,6 +223,7 @@ class BulletWorld:
 
         self.payload_id = None if payload is None else self._add_payload(payload)
         self.obstacle_ids = [self._add_obstacle(*o) for o in obstacles]
+        self.box_ids = [self._add_box(*b) for b in boxes]
 
         for body in self._dynamic_bodies():
             client.changeDynamics(body, -1, **BODY_DYNAMICS)
@@ -268,6 +271,14 @@ class BulletWorld:
         return client.createMultiBody(
             0.0, shape, visual, basePosition=[x_m, y_m, 0.5 * OBSTACLE_HEIGHT_M]
         )
+
+    def _add_box(self, x_m: float, y_m: float, length_x_m: float, length_y_m: float, yaw_rad: float) -> int:
+        client = self.client
+        half = [0.5 * length_x_m, 0.5 * length_y_m, 0.5 * OBSTACLE_HEIGHT_M]
+        shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
+        visual = client.createVisualShape(client.GEOM_BOX, halfExtents=half, rgbaColor=[0.55, 0.5, 0.45, 1.0])
+        return client.createMultiBody(0.0, shape, visual, basePosition=[x_m, y_m, 0.5 * OBSTACLE_HEIGHT_M],
+                                      baseOrientation=_yaw_quaternion(yaw_rad).tolist())
 
     def _dynamic_bodies(self) -> list[int]:
         return self.robot_ids + ([] if self.payload_id is None else [self.payload_id])
