@@ -22,10 +22,9 @@ forward (it needs the reference acceleration) and is left to the k Δφ term.
 Obstacle avoidance (eq. 1): w_OA(d) = 1/d² for d < d_OA and 0 otherwise,
 φ_OA = π + atan2(y_ob − y, x_ob − x). Here d is measured from the robot's rim to the surface
 of a round obstacle (both radii 0 give the paper's point robot and point obstacle), and is
-floored at ``min_obstacle_distance`` so the weight stays finite on contact. For a box
-obstacle (walls, doorways) (x_ob, y_ob) is the box's point nearest the robot's centre — for a
-disc that point lies on the line to the centre, so both bearings agree — and d is the rim's
-distance to it.
+floored at ``min_obstacle_distance`` so the weight stays finite on contact. For a box obstacle
+(walls, doorways) (x_ob, y_ob) is the box's point nearest the robot's centre — for a disc that
+point lies on the line to the centre, so the two bearings agree — and d is the rim's distance to it.
 
 One addition to the paper, on by default (``obstacle_brake``): eq. (1) only steers, and
 v = γρ cos Δφ turns negative when the robot faces away from a reference that lies behind an
@@ -63,6 +62,10 @@ class TrackingCommand:
     heading_ref: np.ndarray
     avoidance: np.ndarray
 
+    def __iter__(self):
+        """``v, omega = tracker.command(...)``: the tracker contract (controllers.protocols)."""
+        return iter((self.v, self.omega))
+
 
 class Tracker:
     """Algorithm III.1 with the ε-smoothed heading and reactive obstacle avoidance, vectorized.
@@ -80,8 +83,7 @@ class Tracker:
         min_obstacle_distance: floor on d in w_OA = 1/d², m.
         obstacle_brake: slow approach to obstacles closer than d_OA (see the module notes).
         boxes: (B, 5) box obstacles x, y, length_x, length_y (m), yaw (rad); their d and bearing
-            are to the box's nearest point (``controllers.geometry.box_distance``), columns after
-            the discs' in ``clearance``.
+            are to the box's nearest point, their columns after the discs' in ``clearance``.
     """
 
     def __init__(
@@ -176,48 +178,78 @@ class Tracker:
 
     def _obstacles(self, pose, v):
         """The eq. (1) steering term and the approach brake factor on v, per robot."""
-        m = len(pose)
         if not self._avoiding:
+            m = len(pose)
             return np.zeros(m), np.ones(m)
-        d, bearing = self._distance_bearing(pose)
-        active = d < self.obstacle_distance
-        weight = np.where(active, 1.0 / np.maximum(d, self.min_obstacle_distance) ** 2, 0.0)
-        phi_oa = np.pi + bearing
-        steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
-        if not self.obstacle_brake:
-            return steer, np.ones(m)
-        # moving towards obstacle k: the motion direction sign(v)·(cos φ, sin φ) has a positive
-        # component along the bearing to it
-        approach = v[:, None] * np.cos(bearing - pose[:, 2:3]) > 0
-        d_min = min(self.min_obstacle_distance, 0.5 * self.obstacle_distance)
-        room = np.clip((d - d_min) / (self.obstacle_distance - d_min), 0.0, 1.0)
-        factor = np.where(active & approach, room, 1.0)
-        return steer, np.min(factor, axis=1)
-
-    def _distance_bearing(self, pose):
-        """(m, K + B) rim-to-surface distance d, m, and bearing to the obstacle's nearest point, rad."""
-        to_ob = self.obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
-        centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
-        d = centre - self.robot_radius - self.obstacle_radius[None, :]
-        bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
-        if not len(self.boxes):
-            return d, bearing
-        near = box_distance(pose[:, :2], self.boxes)
-        # towards the box is against its outward normal (also from inside, where the nearest
-        # point lies ahead of the robot's way out)
-        box_bearing = np.arctan2(-near.normal[..., 1], -near.normal[..., 0])
-        return (np.concatenate([d, near.distance - self.robot_radius], axis=1),
-                np.concatenate([bearing, box_bearing], axis=1))
+        return obstacle_avoidance(pose, v, self.obstacles, self.obstacle_radius, robot_radius=self.robot_radius,
+                                  obstacle_distance=self.obstacle_distance,
+                                  min_obstacle_distance=self.min_obstacle_distance, brake=self.obstacle_brake,
+                                  boxes=self.boxes)
 
     def clearance(self, positions) -> np.ndarray:
         """(m, K + B) rim-to-surface distance of each robot to each disc, then each box, m."""
-        positions = np.asarray(positions, dtype=float)
-        to_ob = self.obstacles[None, :, :] - positions[:, None, :2]
+        to_ob = self.obstacles[None, :, :] - np.asarray(positions, dtype=float)[:, None, :2]
         discs = np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
         if not len(self.boxes):
             return discs
-        boxes = box_distance(positions[:, :2], self.boxes).distance - self.robot_radius
+        boxes = box_distance(np.asarray(positions, dtype=float)[:, :2], self.boxes).distance - self.robot_radius
         return np.concatenate([discs, boxes], axis=1)
+
+
+def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: float, obstacle_distance: float,
+                       min_obstacle_distance: float = 0.02, brake: bool = True, boxes=None):
+    """Eq. (1)'s obstacle term for any tracker: (steer (m,) rad/s to add to ω, factor (m,) on v).
+
+    steer = Σ_ob w_OA(d) · wrap(φ_OA − φ), w_OA(d) = 1/max(d, d_min)² for d < d_OA, else 0, with
+    d the robot's rim to the obstacle's surface and φ_OA = π + bearing to the obstacle (the
+    paper's term). ``brake``: the testbed's addition (module notes): while the motion sign(v)
+    points towards an obstacle within d_OA, v is scaled by (d − d_min)/(d_OA − d_min) ∈ [0, 1].
+
+    pose (m, 3); v (m,) the command the brake applies to; obstacles (K, 2) centres, m;
+    obstacle_radius (K,), m; boxes (B, 5) x, y, length_x, length_y (m), yaw (rad) or None: for a
+    box, d is the rim's distance to the box's point nearest the robot's centre and the bearing is
+    to that point (for a disc that point lies on the line to the centre: the same bearing).
+    """
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    obstacle_radius = np.asarray(obstacle_radius, dtype=float)
+    m = len(pose)
+    to_ob = obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
+    centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
+    d = centre - robot_radius - obstacle_radius[None, :]
+    bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
+    if boxes is not None and len(boxes):
+        near = box_distance(pose[:, :2], boxes)
+        # towards a box is against its outward normal (from inside too, where the way out is ahead)
+        d = np.concatenate([d, near.distance - robot_radius], axis=1)
+        bearing = np.concatenate([bearing, np.arctan2(-near.normal[..., 1], -near.normal[..., 0])], axis=1)
+    active = d < obstacle_distance
+    weight = np.where(active, 1.0 / np.maximum(d, min_obstacle_distance) ** 2, 0.0)
+    phi_oa = np.pi + bearing
+    steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
+    if not brake:
+        return steer, np.ones(m)
+    # moving towards obstacle k: the motion direction sign(v)·(cos φ, sin φ) has a positive
+    # component along the bearing to it
+    approach = v[:, None] * np.cos(bearing - pose[:, 2:3]) > 0
+    d_min = min(min_obstacle_distance, 0.5 * obstacle_distance)
+    room = np.clip((d - d_min) / (obstacle_distance - d_min), 0.0, 1.0)
+    factor = np.where(active & approach, room, 1.0)
+    return steer, np.min(factor, axis=1)
+
+
+def clearance(positions, obstacles, robot_radius: float, boxes=None) -> np.ndarray:
+    """(m, K + B) distance from each robot's rim to each round obstacle's surface, then to each box, m.
+
+    positions (m, 2); obstacles (K, 3) x, y, radius (the scene's, ``testbed.build.Setup.obstacles``);
+    boxes (B, 5) x, y, length_x, length_y, yaw rad (``Setup.boxes``) or None.
+    """
+    positions = np.asarray(positions, dtype=float)
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    to_ob = obstacles[None, :, :2] - positions[:, None, :2]
+    discs = np.hypot(to_ob[..., 0], to_ob[..., 1]) - robot_radius - obstacles[None, :, 2]
+    if boxes is None or not len(boxes):
+        return discs
+    return np.concatenate([discs, box_distance(positions[:, :2], boxes).distance - robot_radius], axis=1)
 
 
 def saturate(v, omega, max_speed: float, max_turn_rate: float):

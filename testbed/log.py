@@ -82,7 +82,7 @@ class Logger:
         d["leader"][n] = step.reference.leader
         d["pose"][n] = step.truth.pose
         d["reference"][n] = step.reference.position
-        d["rho"][n] = step.command.rho
+        d["rho"][n] = step.rho
         d["v"][n] = step.command.v
         d["omega"][n] = step.command.omega
         d["formation_value"][n] = step.reference.formation_value
@@ -134,10 +134,10 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
     T, m, _ = positions.shape
     edges = setup.formation.live_edges
     target = np.sqrt(setup.formation.edge_sq_length[setup.formation.edge_weight > 0])
-    tracker = setup.tracker
+    obstacles = setup.obstacles
     boxes = setup.boxes
     out = {"shape_error": np.zeros(T), "separation": np.full(T, np.inf)}
-    if len(tracker.obstacles) or len(boxes):
+    if len(obstacles) or len(boxes):
         out["clearance"] = np.zeros((T, m))
     rows = max(1, block_elements // max(len(edges), m * m if m <= 64 else m, 1))
     for start in range(0, T, rows):
@@ -153,10 +153,10 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
         elif m > 64:
             out["separation"][start:start + rows] = [min_separation(p)[0] for p in block]
         if "clearance" in out:
-            to_ob = block[:, :, None, :] - tracker.obstacles[None, None, :, :]
-            gap = np.hypot(to_ob[..., 0], to_ob[..., 1]) - tracker.robot_radius - tracker.obstacle_radius
+            to_ob = block[:, :, None, :] - obstacles[None, None, :, :2]
+            gap = np.hypot(to_ob[..., 0], to_ob[..., 1]) - setup.robot_radius - obstacles[:, 2]
             if len(boxes):   # rim to the box's nearest point
-                to_box = box_distance(block.reshape(-1, 2), boxes).distance - setup.geometry.body_radius_m
+                to_box = box_distance(block.reshape(-1, 2), boxes).distance - setup.robot_radius
                 gap = np.concatenate([gap, to_box.reshape(len(block), m, -1)], axis=2)
             out["clearance"][start:start + rows] = gap.min(axis=2)
     return out

@@ -35,7 +35,7 @@ import numpy as np
 from controllers.paths import PathError, ReferencePath, polyline
 from testbed.planning.dubins import dubins_segments
 from testbed.planning.footprint import Footprint, ShapelyChecker, clearance
-from testbed.scenario import ScenarioError
+from testbed.errors import ScenarioError
 
 PLANNERS = ("rrtconnect", "rrtstar", "bitstar", "prm")
 # forward Dubins curves are not symmetric: RRT-Connect's goal tree and PRM's undirected roadmap
