@@ -296,6 +296,27 @@ def memory(quick: bool):
               "constant", " / ".join(f"{b:.0f}" for b in per_step))
 
 
+# -- planning --------------------------------------------------------------------------------
+
+
+def planning(quick: bool):
+    """OMPL planning for the two planned scenarios over seeds: the median time (search, shortcuts,
+    rounding and the 1 cm verification) and the path length against the straight-line lower bound."""
+    seeds = range(3 if quick else 10)
+    for name in ("carry_doorway", "push_corridor"):
+        times, ratios = [], []
+        for seed in seeds:
+            build._PLANS.clear()   # plan afresh, not from the per-process cache
+            plan = build.prepare(load_scenario(name, overrides={"path.seed": seed})).plan
+            times.append(plan.planning_time_s)
+            ratios.append(plan.length_m / plan.straight_line_m)
+        planner = load_scenario(name).path.planner
+        yield row(f"planning time, {name} ({planner}, median of {len(times)} seeds)", np.median(times), "s", None,
+                  f"min {min(times):.2f} s, max {max(times):.2f} s")
+        yield row(f"planned length / straight line, {name} (median)", np.median(ratios), "ratio", None,
+                  f"min {min(ratios):.3f}, max {max(ratios):.3f}; straight line {plan.straight_line_m:.2f} m")
+
+
 SECTIONS = {
     "loop_overhead": loop_overhead,
     "real_time_factor": real_time_factor,
@@ -304,4 +325,5 @@ SECTIONS = {
     "controller_cost": controller_cost,
     "recorder": recorder,
     "memory": memory,
+    "planning": planning,
 }

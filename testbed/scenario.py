@@ -88,7 +88,6 @@ class Formation:
                       "path tangent)", choices=("translating", "path"))
 
 
-@dataclass(frozen=True)
 PLANNERS = ("rrtconnect", "rrtstar", "bitstar", "prm")
 
 

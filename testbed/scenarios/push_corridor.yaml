@@ -13,7 +13,7 @@ path:
   goal: [3.0, 3.0, 90]
   planner: bitstar
   time_limit: 20
-  margin: 0.08
+  margin: 0.15
   corner_radius: 1.2
 tracker: {obstacle_distance: 0.25}
 obstacles:
