@@ -112,11 +112,10 @@ class WallContacts:
         pass
 
 
-@pytest.mark.parametrize("name,start,goal", [("carry_doorway", [2.2, 0.6, 0], [5.8, 3.4, 0]),
-                                             ("push_corridor", [1.0, 0.0, 0], [3.0, 2.6, 90])])
-def test_planned_scenarios_complete_on_pybullet_without_touching_a_wall(name, start, goal, tmp_path):
-    # the shipped rooms and formations, from a start nearer the doorway / corner to keep the run short
-    scenario = load_scenario(name, overrides={"path.start": start, "path.goal": goal, "recorder.video": False})
+@pytest.mark.parametrize("name", ["carry_doorway", "push_corridor"])
+def test_planned_scenarios_complete_on_pybullet_without_touching_a_wall(name, tmp_path):
+    scenario = load_scenario(name, overrides={"recorder.video": False})
+    start, goal = scenario.path.start, scenario.path.goal
     contacts = WallContacts()
     result = run(scenario=scenario, out=tmp_path / "r", observers=[contacts], plots=False)
     assert contacts.touching == []

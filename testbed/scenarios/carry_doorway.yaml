@@ -1,7 +1,7 @@
 name: carry_doorway
 description: three robots in a column carry a 1.5 m plate through a 1 m doorway, turning to pass it (planned)
 backend: pybullet
-duration: 90.0
+duration: 60.0
 robots: {count: 3}
 formation: {shape: line, spacing: 0.6, axis: along, frame: path}
 coordinator: {c0: 0.15}
@@ -10,8 +10,8 @@ coordinator: {c0: 0.15}
 # door and back (the Dubins turning radius is corner_radius)
 path:
   type: planned
-  start: [1.0, 0.6, 0]
-  goal: [6.5, 3.4, 0]
+  start: [2.2, 0.6, 0]
+  goal: [5.8, 3.4, 0]
   planner: bitstar
   time_limit: 20
   margin: 0.12

@@ -1,7 +1,7 @@
 name: push_corridor
 description: two robots push a crate along an L-shaped corridor round its corner (planned)
 backend: pybullet
-duration: 80.0
+duration: 60.0
 robots: {count: 2}
 formation: {shape: line, spacing: 0.45, axis: lateral, frame: path}
 coordinator: {c0: 0.15}
@@ -9,8 +9,8 @@ coordinator: {c0: 0.15}
 # the crate's centre) is planned for the crate and the two robots behind it as one body
 path:
   type: planned
-  start: [0.3, 0.0, 0]
-  goal: [3.0, 3.0, 90]
+  start: [1.0, 0.0, 0]
+  goal: [3.0, 2.6, 90]
   planner: bitstar
   time_limit: 20
   margin: 0.15
