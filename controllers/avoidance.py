@@ -49,4 +49,4 @@ def from_context(context, obstacle_distance: float, brake: bool) -> ObstacleTerm
     if context is None:
         return ObstacleTerm((), obstacle_distance=obstacle_distance, brake=brake)
     return ObstacleTerm(context.obstacles, obstacle_distance=obstacle_distance, robot_radius=context.robot_radius,
-                        brake=brake, boxes=context.boxes)
+                        brake=brake, boxes=getattr(context, "boxes", ()))   # contexts made by hand may have none

@@ -45,7 +45,7 @@ def paper_tracker(
     radii = [r for _, _, r in context.obstacles]
     return C.Tracker(gamma=gamma, k=k, epsilon=epsilon, obstacle_distance=obstacle_distance, obstacles=obstacles,
                      obstacle_radius=radii, robot_radius=context.robot_radius, obstacle_brake=obstacle_brake,
-                     boxes=np.array(context.boxes, dtype=float).reshape(-1, 5))
+                     boxes=np.array(getattr(context, "boxes", ()), dtype=float).reshape(-1, 5))
 
 
 def no_safety() -> None:
