@@ -122,5 +122,5 @@ def test_planned_scenarios_complete_on_pybullet_without_touching_a_wall(name, tm
     assert result.metrics["completed"], result.metrics["end_reason"]
     assert result.metrics["payload"]["in_goal"] and not result.metrics["payload"]["dropped"]
     plan = json.loads((tmp_path / "r" / "plan.json").read_text())
-    assert plan["start"][:2] == start[:2] and plan["goal"][:2] == goal[:2]
+    assert plan["start"][:2] == list(start[:2]) and plan["goal"][:2] == list(goal[:2])
     assert plan["length_m"] >= plan["straight_line_m"] > 0
