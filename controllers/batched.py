@@ -315,6 +315,8 @@ class BatchedTracker:
     """
 
     def __init__(self, tracker: Tracker, num_envs: int, *, gamma=None, k=None):
+        if len(getattr(tracker, "boxes", ())):   # its avoidance term is the discs' alone: say so, not ignore walls
+            raise ValueError("box obstacles are not supported by the batched tracker (round obstacles only)")
         self.template = tracker
         self.num_envs = int(num_envs)
         self.gamma = self._per_env("gamma", tracker.gamma if gamma is None else gamma)
