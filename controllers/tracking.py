@@ -127,7 +127,7 @@ class Tracker:
 
         # Outside the ε-ball φ̂_d = φ_d and φ̇_d = ρ²φ̇_d / ρ² (there ρ² > ε², so the floor on
         # the divisor changes nothing); the robots inside are overwritten.
-        eps = self.epsilon
+        eps = np.float64(self.epsilon)   # a numpy scalar: ε so small that ε³ underflows gives inf, not ZeroDivisionError
         heading_ref = phi_d
         phi_d_dot = cross / np.maximum(sq, eps * eps)
         if len(rho) and not rho.min() > eps:   # (a NaN ρ does not hide the others)

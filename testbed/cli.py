@@ -127,8 +127,9 @@ def cmd_run(args) -> int:
     if not args.quiet:
         payload = m["payload"]
         lines = [
-            f"{scenario.name}: {m['end_reason']} after {m['sim_time']:.1f} s simulated "
-            f"({m['real_time_factor']:.1f}× real time, {scenario.backend})",
+            f"{scenario.name}: {m['end_reason']}{' (' + m['end_detail'] + ')' if m['end_detail'] else ''}, "
+            f"{'success' if m['success'] else 'no success'}, after {m['sim_time']:.1f} s simulated "
+            f"({_fmt(m['real_time_factor'], '.1f')}× real time, {scenario.backend})",
             f"  leader progress {m['leader_progress']:.0%}, shape error final {_fmt(m['shape_error_final'])} m, "
             f"max after settling {_fmt(m['shape_error_max_settled'])} m, tracking error max {_fmt(m['tracking_error_max'])} m",
         ]
@@ -164,8 +165,8 @@ def cmd_sweep(args) -> int:
         return _fail(str(exc))
     if not args.quiet:
         ran = len(result.rows) - result.skipped
-        lines = [f"{args.scenario} sweep: {len(result.rows)}/{len(result.runs)} runs, {len(result.ok)} ok, "
-                 f"{len(result.failed)} failed ({result.skipped} already complete, {ran} run now) in "
+        lines = [f"{args.scenario} sweep: {len(result.rows)}/{len(result.runs)} runs, {len(result.ok)} ok "
+                 f"({len(result.succeeded)} succeeded), {len(result.failed)} failed ({result.skipped} already complete, {ran} run now) in "
                  f"{result.elapsed_s:.1f} s"]
         for row in result.failed[:10]:
             lines.append(f"  failed {row['id']}: {row['error']}")
@@ -181,8 +182,8 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def _fmt(value) -> str:
-    return "n/a" if value is None else f"{value:.3f}"
+def _fmt(value, spec: str = ".3f") -> str:
+    return "n/a" if value is None else format(value, spec)
 
 
 COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}

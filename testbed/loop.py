@@ -11,6 +11,7 @@ change what the loop computes: a run with or without a recorder gives the same l
 
 from __future__ import annotations
 
+import math
 import signal
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
@@ -52,12 +53,17 @@ class Observer(Protocol):
 
 @dataclass
 class Outcome:
-    """How a run ended. ``reason``: completed | payload_dropped | duration | interrupted."""
+    """How a run ended. ``reason``: completed | payload_dropped | duration | interrupted | diverged | error.
+
+    ``detail``: for ``diverged`` the first non-finite quantity (e.g. ``rho``); for ``error``
+    the one-line reason the run was stopped (e.g. a failed log write).
+    """
 
     reason: str
     sim_time: float
     steps: int
     signal_number: int | None = None
+    detail: str | None = None
 
     @property
     def completed(self) -> bool:
@@ -66,6 +72,27 @@ class Outcome:
     @property
     def interrupted(self) -> bool:
         return self.reason == "interrupted"
+
+
+class Diverged(Exception):
+    """A control step met a non-finite number; ``quantity`` names the first one (see ``first_non_finite``)."""
+
+    def __init__(self, quantity: str):
+        super().__init__(f"{quantity} is not finite")
+        self.quantity = quantity
+
+
+class StopRun(Exception):
+    """Raised by an observer that cannot go on (e.g. its file could not be written): the loop
+    stops in order, as after an interruption, and ends with reason ``error`` and this message."""
+
+
+def first_non_finite(named) -> str | None:
+    """The name of the first array in ``named`` ((name, array or None) pairs) holding a NaN or ±inf."""
+    for name, value in named:
+        if value is not None and not np.isfinite(value).all():
+            return name
+    return None
 
 
 @dataclass(frozen=True)
@@ -127,6 +154,7 @@ class Simulation:
         rho = self.coordinator.tracking_errors(measured.position)
         reference = self.coordinator.reference(rho, extra)
         command = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
+        self._check_finite(truth, measured, rho, reference, command, payload_pose)
 
         self.coordinator.advance(rho, self.dt, extra, reference=reference)
         self.world.actuate(command.v, command.omega, self.coordinator.positions())
@@ -136,6 +164,28 @@ class Simulation:
         self.steps += 1
         self.t = self.steps * self.dt
         return step
+
+    @staticmethod
+    def _check_finite(truth, measured, rho, reference, command, payload_pose) -> None:
+        """Raise ``Diverged`` before a non-finite command reaches the plant.
+
+        One sum of everything the step computed is finite unless some entry is NaN or ±inf
+        (or the sum overflows, then the exact test below finds nothing); only then is each
+        quantity tested, in the order the step computed them, to name the first.
+        """
+        total = (truth.pose.sum() + truth.velocity.sum() + measured.pose.sum() + rho.sum() + reference.position.sum()
+                 + reference.velocity.sum() + command.v.sum() + command.omega.sum())
+        if payload_pose is not None:
+            total += payload_pose.sum()
+        if math.isfinite(total):
+            return
+        name = first_non_finite((("truth.pose", truth.pose), ("truth.velocity", truth.velocity),
+                                 ("payload_pose", payload_pose), ("measured.pose", measured.pose), ("rho", rho),
+                                 ("reference.position", reference.position),
+                                 ("reference.velocity", reference.velocity),
+                                 ("command.v", command.v), ("command.omega", command.omega)))
+        if name is not None:
+            raise Diverged(name)
 
     def run(self, duration: float, observers: Sequence[Observer] = (), *, handle_signals: bool = True) -> Outcome:
         """Step until completed, failed, ``duration`` s of simulated time, or a signal.
@@ -161,9 +211,17 @@ class Simulation:
             for obs in observers:
                 obs.on_start(self)
             while self.steps < max_steps and not caught:
-                step = self.step()
-                for obs in observers:
-                    obs.on_step(step)
+                try:
+                    step = self.step()
+                except Diverged as exc:
+                    outcome = Outcome("diverged", self.t, self.steps, detail=exc.quantity)
+                    break
+                try:
+                    for obs in observers:
+                        obs.on_step(step)
+                except StopRun as exc:
+                    outcome = Outcome("error", self.t, self.steps, detail=str(exc))
+                    break
                 failure = self.is_failed(step) if self.is_failed else None
                 if failure:
                     outcome = Outcome(failure, self.t, self.steps)

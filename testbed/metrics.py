@@ -5,8 +5,18 @@ Definitions (also in the README):
   ``completion.tolerance``; ``shape_error_max_settled`` is the largest shape error from then on
   (null if the formation never settled).
 * shape error — max over the formation's pairs of | ‖x_i − x_j‖ − d_ij |, actual robot positions.
-* completed — the leader reached the path end, every ρ_i and the shape error are within the
-  tolerance, and the payload (if any) is at rest.
+* completed — after a control step, the leader is at the path end, every ρ_i and the shape
+  error are within the tolerance, and the payload (if any) is at rest.
+* success — completed, the payload (if any) not dropped and its centre within
+  ``payload.goal_radius`` of its goal: what a campaign counts.
+* end_reason — completed | payload_dropped | duration | interrupted | diverged | error;
+  ``end_detail`` names the first non-finite quantity of a diverged run (``rho``,
+  ``command.v``, …) or says what stopped a run with ``error`` (a failed log write).
+* payload.moved — the payload's centre got farther than ``completion.tolerance`` from where it
+  started (false for a crate the robots cannot move); ``payload.distance_moved`` is that
+  largest distance, m. Pushing: ``payload.contact_fraction`` is the fraction of the steps
+  since the first contact in which every robot touched the crate (near 1 with ``moved: false``:
+  the push cannot work, not the controller).
 * payload.dropped — a carried payload fell off or tilted past the world's limit.
 * payload.max_contact_loss_s — pushing: the longest time any one robot was out of contact
   with the crate (after its first contact).
@@ -41,6 +51,17 @@ def _num(value):
     return None if value is None or not np.isfinite(value) else float(value)
 
 
+def finite_json(value):
+    """``value`` with every NaN or ±inf float replaced by None, so it is valid JSON (a diverged run's report)."""
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
 def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: float, payload_dropped: bool | None,
                     formation_value_final: float, s0_final: float) -> dict:
     scenario = setup.scenario
@@ -56,6 +77,8 @@ def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: flo
         "backend": scenario.backend,
         "num_robots": scenario.robots.count,
         "end_reason": outcome.reason,
+        "end_detail": outcome.detail,
+        "success": False,
         "steps": rows,
         "sim_time": outcome.sim_time,
         "wall_time": wall_time,
@@ -73,22 +96,28 @@ def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: flo
         "min_robot_separation": _num(log["separation"].min()) if rows and scenario.robots.count > 1 else None,
         "payload": _payload_metrics(log, setup, payload_dropped, dt),
     }
-    return metrics
+    payload = metrics["payload"]
+    metrics["success"] = bool(outcome.completed and not payload["dropped"] and payload["in_goal"] is not False)
+    return finite_json(metrics)
 
 
 def _payload_metrics(log: dict, setup: Setup, dropped: bool | None, dt: float) -> dict:
     payload = setup.scenario.payload
     out = {"mode": payload.mode, "dropped": None, "final_position_error": None, "in_goal": None,
-           "max_tilt_deg": None, "max_contact_loss_s": None}
+           "max_tilt_deg": None, "max_contact_loss_s": None, "moved": None, "distance_moved": None,
+           "contact_fraction": None}
     pose = log.get("payload_pose")
     if payload.mode == "none" or pose is None or not len(pose):
         return out
     error = float(np.hypot(*(pose[-1, :2] - setup.goal)))
+    distance_moved = float(np.hypot(*(pose[:, :2] - pose[0, :2]).T).max())
     out.update(
         dropped=bool(dropped) if dropped is not None else None,
         final_position_error=error,
-        in_goal=error <= payload.goal_radius,
+        in_goal=bool(error <= payload.goal_radius),
         max_tilt_deg=float(np.degrees(quaternion_tilt_rad(pose[:, 3:]).max())),
+        moved=bool(distance_moved > setup.scenario.completion.tolerance),
+        distance_moved=distance_moved,
     )
     contact = log.get("payload_contact")
     if contact is not None and len(contact):
@@ -97,4 +126,7 @@ def _payload_metrics(log: dict, setup: Setup, dropped: bool | None, dt: float) -
             touched = np.flatnonzero(contact[:, i])
             losses.append(longest_run(~contact[touched[0]:, i]) if len(touched) else len(contact))
         out["max_contact_loss_s"] = float(max(losses) * dt)
+        everyone = contact.all(axis=1)
+        touched = np.flatnonzero(contact.any(axis=1))
+        out["contact_fraction"] = float(everyone[touched[0]:].mean()) if len(touched) else 0.0
     return out

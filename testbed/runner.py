@@ -48,30 +48,34 @@ class RunResult:
 
 
 class CompletionCheck:
-    """Completed: leader at the path end, every ρ_i and the shape error within tolerance, payload at rest."""
+    """Completed: leader at the path end, every ρ_i and the shape error within tolerance, payload at rest.
 
-    def __init__(self, setup: build.Setup):
+    Judged on the state *after* the step — the robots where the plant left them, measured
+    against the references the coordinator advanced to — since a step's own ρ was measured
+    before the leader moved (with a fast leader the path end is reached in one step, while
+    the robots are still at its start). Uses the true poses (no noise draws: the run's
+    random stream is untouched), read only once the leader is at the end.
+    """
+
+    def __init__(self, setup: build.Setup, world):
         self.setup = setup
+        self.world = world
         self.tolerance = setup.scenario.completion.tolerance
         self.payload_speed = setup.scenario.completion.payload_speed
         self.dt = 1.0 / setup.scenario.rates.control_hz
-        self._last_payload = None
 
     def __call__(self, step: Step) -> bool:
-        payload = step.payload_pose
-        moving = False
-        if payload is not None:
-            if self._last_payload is not None:
-                moving = np.hypot(*(payload[:2] - self._last_payload[:2])) / self.dt > self.payload_speed
-            else:
-                moving = True
-            self._last_payload = payload.copy()
-        return (
-            self.setup.coordinator.at_end
-            and not moving
-            and float(step.command.rho.max()) <= self.tolerance
-            and self.setup.formation.shape_error(step.truth.position) <= self.tolerance
-        )
+        coordinator = self.setup.coordinator
+        if not coordinator.at_end:
+            return False
+        payload_before = step.payload_pose
+        if payload_before is not None:
+            payload_after = self.world.payload_pose()
+            if np.hypot(*(payload_after[:2] - payload_before[:2])) / self.dt > self.payload_speed:
+                return False
+        position = self.world.sense().position
+        return (float(coordinator.tracking_errors(position).max()) <= self.tolerance
+                and self.setup.formation.shape_error(position) <= self.tolerance)
 
 
 def payload_drop_check(world):
@@ -182,7 +186,7 @@ def run(
             rng=rng,
             sensing=Sensing(scenario.sensing.position_noise, scenario.sensing.heading_noise),
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
-            is_complete=CompletionCheck(setup),
+            is_complete=CompletionCheck(setup, world),
             is_failed=payload_drop_check(world),
         )
         logger = Logger(setup, directory / "log.npz" if directory is not None else None)

@@ -70,6 +70,11 @@ class SweepResult:
         return [r for r in self.rows if r["status"] == "ok"]
 
     @property
+    def succeeded(self) -> list[dict]:
+        """Runs that ran and report ``success`` (completed, payload not dropped and in its goal)."""
+        return [r for r in self.ok if r.get("success") is True]
+
+    @property
     def failed(self) -> list[dict]:
         return [r for r in self.rows if r["status"] == "failed"]
 
