@@ -172,10 +172,29 @@ def _realize_distances(scenario: Scenario, rng):
     return coords, edges, d
 
 
+# memory of F on the complete graph, per pair: about 190 B to build it (measured with
+# tracemalloc at m = 500 and 1000) and as much again in a control step's temporaries
+COMPLETE_GRAPH_BYTES_PER_PAIR = 400
+MAX_FORMATION_BYTES = 4 * 2**30
+
+
+def check_pair_count(m: int) -> None:
+    """Refuse a complete pair graph whose F would not fit in MAX_FORMATION_BYTES, before building it."""
+    pairs = m * (m - 1) // 2
+    need = pairs * COMPLETE_GRAPH_BYTES_PER_PAIR
+    if need > MAX_FORMATION_BYTES:
+        largest = int((1 + (1 + 8 * MAX_FORMATION_BYTES / COMPLETE_GRAPH_BYTES_PER_PAIR) ** 0.5) / 2)
+        raise ScenarioError("robots.count", f"{m} robots on formation.graph: complete are {pairs:,} pairs, about "
+                            f"{need / 2**30:,.1f} GiB of memory (at most {MAX_FORMATION_BYTES / 2**30:g} GiB: "
+                            f"{largest} robots); use formation.graph: neighbours")
+
+
 def build_formation(scenario: Scenario, offsets, edges=None, distances=None) -> C.FormationConstraint:
     """F over the formation's pair graph: from explicit distances when given, else read off the offsets."""
     f = scenario.formation
     m = len(offsets)
+    if distances is None and edges is None and f.graph == "complete":
+        check_pair_count(m)
     kwargs = dict(pair_weight=f.pair_weight, leader_weight=f.leader_weight, normalize_weights=f.normalize_weights)
     try:
         if distances is not None:

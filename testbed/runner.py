@@ -118,27 +118,70 @@ def default_results_dir(scenario: Scenario, root: str | Path = "results") -> Pat
     return Path(root) / f"{scenario.name}-{stamp}"
 
 
-def claim_directory(path: Path, *, unique: bool) -> Path:
+CLAIM_FILE = "scenario.yaml"   # the first file of a run; created exclusively, it claims the directory
+
+
+def claim_directory(path: Path, *, unique: bool, claim: str | None = None) -> Path:
     """Create the results directory, never reusing one with files in it.
 
     unique: add -2, -3, … when the name is taken (default directories); otherwise an existing
     non-empty directory is an error (an explicit --out).
+    claim: text of ``scenario.yaml``, created with O_EXCL so that of two runs given one
+    directory at once exactly one gets it (an empty existing directory too); the other is
+    refused. Without it (a sweep, which holds its own lock) only the directory is made.
+    Any OSError (a parent that is a file or not writable, a name too long) becomes a
+    ResultsDirectoryError naming the path.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ResultsDirectoryError(f"{_shown(path.parent)}: cannot create the parent directory: "
+                                    f"{exc.strerror or exc}") from None
     candidate, n = path, 1
     while True:
         try:
             candidate.mkdir()
+            created = True
+        except FileExistsError:
+            created = False
+            if unique:
+                n += 1
+                candidate = path.with_name(f"{path.name}-{n}")
+                continue
+            if not candidate.is_dir() or any(candidate.iterdir()):
+                what = "is a file" if not candidate.is_dir() else "already exists and is not empty"
+                raise ResultsDirectoryError(f"{_shown(candidate)} {what}; results are never overwritten") from None
+        except OSError as exc:
+            raise ResultsDirectoryError(f"{_shown(candidate)}: cannot create: {exc.strerror or exc}") from None
+        if claim is None:
+            return candidate
+        try:
+            with open(candidate / CLAIM_FILE, "x") as fh:
+                fh.write(claim)
             return candidate
         except FileExistsError:
-            if not unique:
-                if candidate.is_dir() and not any(candidate.iterdir()):
-                    return candidate
-                what = "is a file" if not candidate.is_dir() else "already exists and is not empty"
-                raise ResultsDirectoryError(f"{candidate} {what}; results are never overwritten")
-            n += 1
-            candidate = path.with_name(f"{path.name}-{n}")
+            if unique and created is False:
+                n += 1
+                candidate = path.with_name(f"{path.name}-{n}")
+                continue
+            raise ResultsDirectoryError(f"{_shown(candidate)} is being used by another run; results are never "
+                                        "overwritten") from None
+
+
+def release_directory(directory: Path) -> None:
+    """Undo ``claim_directory`` for a run that could not start: remove its scenario.yaml, and the
+    directory if nothing else is in it."""
+    try:
+        (directory / CLAIM_FILE).unlink()
+        directory.rmdir()
+    except OSError:
+        pass
+
+
+def _shown(path: Path) -> str:
+    text = str(path)
+    return text if len(text) <= 100 else f"{text[:79]}…({len(text)} characters)"
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -173,11 +216,16 @@ def run(
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     setup = build.prepare(scenario)
-    world = build.make_world(setup, gui=gui)   # before the directory: a world that cannot be made leaves nothing
+    # the directory first, atomically (a second run on it is refused before it builds anything);
+    # a world that cannot be made then leaves nothing behind
+    directory = claim_directory(Path(out), unique=unique_dir, claim=scenario.to_yaml()) if out is not None else None
     try:
-        directory = claim_directory(Path(out), unique=unique_dir) if out is not None else None
+        world = build.make_world(setup, gui=gui)
+    except BaseException:
         if directory is not None:
-            (directory / "scenario.yaml").write_text(scenario.to_yaml())
+            release_directory(directory)
+        raise
+    try:
         rng = np.random.default_rng(scenario.seed)
         sim = Simulation(
             world=world,

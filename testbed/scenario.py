@@ -14,7 +14,9 @@ import dataclasses
 import difflib
 import importlib.resources
 import math
+import os
 import re
+import stat
 import types
 import typing
 from dataclasses import dataclass, field
@@ -27,6 +29,11 @@ BACKENDS = ("pybullet", "kinematic", "ideal")
 _PLAIN_NAME = re.compile(r"[A-Za-z0-9._-]{1,100}")
 _SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 DEFAULT_SCENARIO = "carry_triangle"
+# YAML documents are refused past these (a scenario is a few levels deep and needs no large
+# aliases): a "billion laughs" alias bomb of a few hundred bytes expands to gigabytes when the
+# loaded data is copied, and a document nested thousands deep overflows the recursive parser
+MAX_YAML_ALIAS_NODES = 10_000   # nodes that aliases may add to a document, expanded
+MAX_YAML_DEPTH = 32
 
 
 class ScenarioError(ValueError):
@@ -237,6 +244,67 @@ def _plain(value):
 # -- loading -------------------------------------------------------------------------------------
 
 
+class YAMLLimitError(yaml.YAMLError):
+    """A YAML document refused before it is built: aliases that expand too far, or nesting too deep."""
+
+
+def safe_load_yaml(text: str):
+    """``yaml.safe_load`` that first refuses alias bombs and deep nesting (``YAMLLimitError``).
+
+    The document is composed into its node graph (aliases are shared nodes there, nothing is
+    expanded yet), the graph's expanded size and depth are counted without recursion, and
+    only then are the Python objects constructed.
+    """
+    # libyaml's parser (when PyYAML has it) is fast and refuses nesting past 1000 levels itself;
+    # the pure-Python scanner takes seconds on a few thousand open brackets
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(text)
+    try:
+        try:
+            node = loader.get_single_node()
+        except RecursionError:
+            raise YAMLLimitError(f"nested too deeply (a scenario is at most {MAX_YAML_DEPTH} levels deep)") from None
+        if node is None:
+            return None
+        _check_node_graph(node)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def _check_node_graph(root) -> None:
+    """Refuse a composed YAML node graph whose expansion adds more than MAX_YAML_ALIAS_NODES
+    nodes, that is deeper than MAX_YAML_DEPTH, or that refers to itself."""
+    size: dict[int, int] = {}    # id(node) → nodes in its expansion
+    depth: dict[int, int] = {}
+    stack = [(root, False)]
+    active: set[int] = set()
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        children = ([c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode)
+                    else node.value if isinstance(node, yaml.SequenceNode) else [])
+        if done:
+            active.discard(key)
+            size[key] = 1 + sum(size[id(c)] for c in children)
+            depth[key] = 1 + max((depth[id(c)] for c in children), default=0)
+            if depth[key] > MAX_YAML_DEPTH:
+                raise YAMLLimitError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+            continue
+        if key in size:
+            continue
+        if key in active:
+            raise YAMLLimitError("an alias refers to the node that contains it (a recursive structure)")
+        active.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in size)
+        if len(active) > MAX_YAML_DEPTH:
+            raise YAMLLimitError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+    added = size[id(root)] - len(size)
+    if added > MAX_YAML_ALIAS_NODES:
+        raise YAMLLimitError(f"aliases expand to {size[id(root)]:,} nodes from {len(size):,} written (at most "
+                             f"{MAX_YAML_ALIAS_NODES:,} more allowed); write the values out instead")
+
+
 def scenario_library() -> dict[str, Path]:
     """The embedded scenarios: name → file (package data ``testbed/scenarios/*.yaml``)."""
     root = importlib.resources.files("testbed.scenarios")
@@ -244,20 +312,44 @@ def scenario_library() -> dict[str, Path]:
 
 
 def resolve_source(name_or_path: str | Path | None) -> Path:
-    """A scenario name from the library, or a path to a YAML file."""
+    """A scenario name from the library, or a path to a YAML file (a regular file: not a
+    directory, FIFO or device, which are named as such)."""
     if name_or_path is None:
         name_or_path = DEFAULT_SCENARIO
     candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
-        if not candidate.is_file():
-            raise ScenarioError("(file)", "no such file", str(candidate))
+    label = _short(str(candidate))
+    try:
+        info = candidate.stat()
+    except (FileNotFoundError, NotADirectoryError):
+        info = None
+    except OSError as exc:   # a name too long for the file system, a loop of links, ...
+        raise ScenarioError("(file)", f"cannot use this path: {exc.strerror}", label) from None
+    if info is not None:
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError("(file)", f"is {_file_kind(info.st_mode)}, not a scenario file", label)
         return candidate
+    if candidate.suffix in (".yaml", ".yml") or os.sep in str(name_or_path):
+        raise ScenarioError("(file)", "no such file", label)
     library = scenario_library()
     if str(name_or_path) in library:
         return library[str(name_or_path)]
     hint = difflib.get_close_matches(str(name_or_path), library, n=1)
     suffix = f" (did you mean {hint[0]!r}?)" if hint else f"; known: {', '.join(sorted(library))}"
-    raise ScenarioError("(scenario)", f"no scenario or file named {str(name_or_path)!r}{suffix}", str(name_or_path))
+    raise ScenarioError("(scenario)", f"no scenario or file named {_short(str(name_or_path))!r}{suffix}", label)
+
+
+def _file_kind(mode: int) -> str:
+    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
+def _short(text: str, limit: int = 80) -> str:
+    """A user's text shortened for an error line (a 300-character name stays one readable line)."""
+    return text if len(text) <= limit else f"{text[:limit - 21]}…({len(text)} characters)"
 
 
 def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list | None = None, **changes) -> Scenario:
@@ -274,14 +366,15 @@ def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError("(file)", f"cannot read: {exc}", label) from None
     try:
-        data = yaml.safe_load(text)
+        data = safe_load_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ScenarioError("(yaml)", f"{where}{problem}", label) from None
     if data is None:
-        data = {}
+        raise ScenarioError("(file)", f"is empty (no fields); to run the defaults give no scenario, or name one "
+                            f"like {DEFAULT_SCENARIO}", label)
     try:
         return scenario_from_dict(data, overrides=overrides, **changes)
     except ScenarioError as exc:
@@ -315,7 +408,9 @@ def parse_overrides(overrides) -> dict:
             raise ScenarioError(f"--set {item}", "expected key.path=value")
         key, text = item.split("=", 1)
         try:
-            parsed[key.strip()] = yaml.safe_load(text)
+            parsed[key.strip()] = safe_load_yaml(text)
+        except YAMLLimitError as exc:
+            raise ScenarioError(key.strip(), f"value refused: {exc}") from None
         except yaml.YAMLError:
             raise ScenarioError(key.strip(), f"cannot parse value {text!r} (--set takes YAML values)") from None
     return parsed

@@ -12,7 +12,8 @@ from typing import Mapping, Sequence
 
 import yaml
 
-from testbed.scenario import Scenario, ScenarioError, apply_override, load_scenario, parse_overrides, scenario_from_dict
+from testbed.scenario import (Scenario, ScenarioError, YAMLLimitError, apply_override, load_scenario, parse_overrides,
+                              safe_load_yaml, scenario_from_dict)
 
 
 
@@ -64,7 +65,9 @@ def parse_grid(items: Sequence[str]) -> dict[str, list]:
             if not piece:
                 raise SweepError(f"--grid {key}: empty value in {text!r}")
             try:
-                values.append(yaml.safe_load(piece))
+                values.append(safe_load_yaml(piece))
+            except YAMLLimitError as exc:
+                raise SweepError(f"--grid {key}: value refused: {exc}") from None
             except yaml.YAMLError:
                 raise SweepError(f"--grid {key}: cannot parse value {piece!r} (values are YAML)") from None
         grid[key] = values

@@ -257,9 +257,13 @@ def _open_directory(path: Path, definition: dict, *, unique: bool):
         from testbed.runner import claim_directory
 
         path = claim_directory(path, unique=True)
-    if path.exists() and not path.is_dir():
-        raise SweepError(f"{path}: exists and is not a directory")
-    path.mkdir(parents=True, exist_ok=True)
+    shown = str(path) if len(str(path)) <= 100 else f"{str(path)[:79]}…({len(str(path))} characters)"
+    try:
+        if path.exists() and not path.is_dir():
+            raise SweepError(f"{shown}: exists and is not a directory")
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:   # a parent that is a file or not writable, a name too long
+        raise SweepError(f"--out {shown}: cannot create the sweep directory: {exc.strerror or exc}") from None
     lock = _lock(path)
     try:
         spec = path / "sweep.json"
