@@ -80,10 +80,9 @@ class CompletionCheck:
 
 def payload_drop_check(world):
     """Ends a carry run once the world says the payload is dropped (only worlds with a payload)."""
-    dropped = getattr(world, "payload_dropped", None)
-    if dropped is None or world.payload_pose() is None:
+    if world.payload_pose() is None:
         return None
-    return lambda step: "payload_dropped" if dropped() else None
+    return lambda step: "payload_dropped" if world.payload_dropped() else None
 
 
 class Progress:
@@ -135,6 +134,8 @@ def claim_directory(path: Path, *, unique: bool, claim: str | None = None) -> Pa
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise ResultsDirectoryError(f"{_shown(path.parent)}: a file is in the way of the parent directory") from None
     except OSError as exc:
         raise ResultsDirectoryError(f"{_shown(path.parent)}: cannot create the parent directory: "
                                     f"{exc.strerror or exc}") from None
@@ -200,6 +201,8 @@ def run(
     plots: bool = True,
     observers: Sequence[Observer] = (),
     handle_signals: bool = True,
+    tracker=None,
+    coordinator=None,
 ) -> RunResult:
     """Run one scenario.
 
@@ -212,10 +215,17 @@ def run(
         progress: a progress bar on stdout (the CLI turns it on for terminals).
         plots: write the plots (with ``out``).
         observers: extra observers, called after the built-in ones.
+        tracker, coordinator: ready objects (``controllers.protocols``) to use instead of what
+            the scenario's sections make; ``metrics.json`` then names their classes.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    setup = build.prepare(scenario)
+    rng = np.random.default_rng(scenario.seed)   # the run's one generator
+    setup = build.prepare(scenario, rng)
+    for kind, obj in (("tracker", tracker), ("coordinator", coordinator)):
+        if obj is not None:   # a ready object: metrics.json names its class
+            setattr(setup, kind, obj)
+            setup.types[kind] = f"{type(obj).__module__}:{type(obj).__qualname__} (object)"
     # the directory first, atomically (a second run on it is refused before it builds anything);
     # a world that cannot be made then leaves nothing behind
     directory = claim_directory(Path(out), unique=unique_dir, claim=scenario.to_yaml()) if out is not None else None
@@ -226,13 +236,14 @@ def run(
             release_directory(directory)
         raise
     try:
-        rng = np.random.default_rng(scenario.seed)
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,
             tracker=setup.tracker,
             rng=rng,
             sensing=Sensing(scenario.sensing.position_noise, scenario.sensing.heading_noise),
+            limits=setup.limits,
+            safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
             is_complete=CompletionCheck(setup, world),
             is_failed=payload_drop_check(world),
@@ -250,7 +261,7 @@ def run(
         start = time.monotonic()
         outcome = sim.run(scenario.duration, chain, handle_signals=handle_signals)
         wall = time.monotonic() - start
-        dropped = world.payload_dropped() if hasattr(world, "payload_dropped") and world.payload_pose() is not None else None
+        dropped = world.payload_dropped()
     finally:
         world.close()
 

@@ -12,6 +12,7 @@ from typing import Mapping, Sequence
 
 import yaml
 
+from testbed.build import prepare
 from testbed.scenario import (Scenario, ScenarioError, YAMLLimitError, apply_override, load_scenario, parse_overrides,
                               safe_load_yaml, scenario_from_dict)
 
@@ -176,6 +177,10 @@ def plan(scenario, *, grid=None, seeds=None, overrides=None, backend: str | None
     else:
         label = str(scenario)
         base = load_scenario(scenario, user, backend=backend)
+    try:   # the base's checks across fields and its plug-ins, once (each run prepares its own again)
+        prepare(base)
+    except ScenarioError as exc:
+        raise exc.with_source(label) from None
     base_dict = base.to_dict()
     for key, values in grid.items():
         try:
