@@ -19,7 +19,7 @@ def _strict_json(path):
 
 @pytest.mark.parametrize("override, quantity", [
     ("sensing.position_noise=1e200", "rho"),          # ρ overflows to inf from finite (huge) measurements
-    ("tracker.epsilon=1e-300", "tracker.v"),          # ε² underflows: the smoothed heading's rate is inf − inf
+    ("tracker.epsilon=1e-300", "tracker.omega"),      # ε² underflows: the smoothed heading's rate ω is inf − inf
 ])
 def test_a_run_that_turns_non_finite_ends_diverged_with_valid_json(tmp_path, override, quantity):
     scenario = load_scenario("carry_triangle", [override, "duration=2"], backend="kinematic")
