@@ -1,4 +1,4 @@
-"""The benchmark suite: ``python -m benchmarks [--quick]`` prints a table and writes benchmarks/results.json.
+"""The benchmark suite: ``python -m benchmarks [--quick]`` prints a table; a full run writes benchmarks/results.json.
 
 Figures are ratios or rates measured side by side in one run, because the machines are shared
 and noisy: loop overhead is the full control loop against bare ``stepSimulation`` of an
@@ -37,7 +37,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (under a minute)")
     parser.add_argument("--only", nargs="+", choices=list(sections.SECTIONS), help="run only these sections")
-    parser.add_argument("--out", type=Path, default=HERE / "results.json")
+    parser.add_argument("--out", type=Path, help="where to write the results (default: benchmarks/results.json for "
+                        "a full run; a --quick run writes only to a path given here)")
     args = parser.parse_args(argv)
 
     rows = []
@@ -52,11 +53,15 @@ def main(argv=None) -> int:
             print(sections.format_row(row), flush=True)
         print(f"  ({name}: {time.monotonic() - t0:.1f} s)", flush=True)
     report = {"machine": machine(), "quick": args.quick, "seconds": time.monotonic() - started, "rows": rows}
-    tmp = args.out.with_name(args.out.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    os.replace(tmp, args.out)
+    # the tracked results.json holds full runs only: a quick (or partial) run writes where it is told
+    out = args.out if args.out is not None else (None if args.quick or args.only else HERE / "results.json")
+    if out is not None:
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(report, indent=2) + "\n")
+        os.replace(tmp, out)
     print(f"\n{len(rows)} figures in {report['seconds']:.0f} s on {report['machine']['cpu']} "
-          f"({report['machine']['cores']} cores); written to {args.out}")
+          f"({report['machine']['cores']} cores); " + (f"written to {out}" if out is not None else
+                                                     "not written (a quick or partial run; --out PATH to keep it)"))
     return 0
 
 

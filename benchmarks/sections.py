@@ -124,18 +124,21 @@ def loop_overhead(quick: bool):
     rest (coordinator, tracker, wheel speeds, log)."""
     trials = 5 if quick else 9
     carry = load_scenario("carry_triangle")
-    cases = [("carry_triangle", carry, 6 if quick else 20),
-             ("30-robot grid", scenario_from_dict(_grid_scenario(30, "pybullet", 48)), 2 if quick else 6),
+    # targets (issue 16, no compiled kernel): the 3-robot carry world within 20 % of bare
+    # Bullet, 30 robots within 10 %; the floor, what the World interface's reads and writes
+    # alone cost, is printed first in the note
+    cases = [("carry_triangle", carry, 6 if quick else 20, "≤ 1.20"),
+             ("30-robot grid", scenario_from_dict(_grid_scenario(30, "pybullet", 48)), 2 if quick else 6, "≤ 1.10"),
              ("carry_triangle at 24 Hz control", carry.replace(rates=dataclasses.replace(carry.rates, control_hz=24)),
-              2 if quick else 10)]
-    for label, scenario, chunks in cases:
+              2 if quick else 10, "≤ 1.20")]
+    for label, scenario, chunks, target in cases:
         f = _overhead(scenario, trials, chunks)
         median = {key: float(np.median(values)) for key, values in f.items()}
         physics_steps = scenario.rates.physics_hz // scenario.rates.control_hz
-        yield row(f"loop overhead: full loop / bare stepSimulation ({label})", median["ratio"], "ratio", "≤ 1.05",
-                  f"median of {len(f['ratio'])} chunks in {trials} trials, quartiles "
-                  f"{np.percentile(f['ratio'], 25):.3f}–{np.percentile(f['ratio'], 75):.3f}; reads and writes alone "
-                  f"{median['floor']:.3f}; per control step: Bullet {median['bare_us']:.0f} µs ({physics_steps} steps), "
+        yield row(f"loop overhead: full loop / bare stepSimulation ({label})", median["ratio"], "ratio", target,
+                  f"floor (reads and writes alone) {median['floor']:.3f}; median of {len(f['ratio'])} chunks in "
+                  f"{trials} trials, quartiles {np.percentile(f['ratio'], 25):.3f}–"
+                  f"{np.percentile(f['ratio'], 75):.3f}; per control step: Bullet {median['bare_us']:.0f} µs ({physics_steps} steps), "
                   f"reads/writes {median['io_us']:.0f} µs, coordinator + tracker + log {median['control_us']:.0f} µs; "
                   f"loop at {median['rtf']:.1f}× real time")
 
@@ -296,6 +299,44 @@ def memory(quick: bool):
               "constant", " / ".join(f"{b:.0f}" for b in per_step))
 
 
+# -- log checkpoints ---------------------------------------------------------------------------
+
+
+def log_checkpoint(quick: bool):
+    """Cost of one log checkpoint (the rows of 5 s at 48 Hz, 240, written as a new chunk) when the
+    log holds 3,000 rows and when it holds 30,000, 30 robots; beside it the cost of rewriting the
+    whole log (what a checkpoint cost before chunks)."""
+    setup = build.prepare(scenario_from_dict(_grid_scenario(30, "kinematic", 48)))
+    world = build.make_world(setup)
+    sim, _ = simulation(setup, world, logger=False)
+    step = sim.step()
+    repeats = 3 if quick else 7
+    new_rows = 240
+    with tempfile.TemporaryDirectory() as tmp:
+        logger = Logger(setup, Path(tmp) / "log.npz", checkpoint_s=1e9)
+        logger.on_start(sim)
+        cost, rewrite = {}, {}
+        for size in (3_000, 30_000):
+            while logger._rows < size:
+                logger.on_step(step)
+            logger.checkpoint()
+            seconds = []
+            for _ in range(repeats):
+                for _ in range(new_rows):
+                    logger.on_step(step)
+                t0 = time.perf_counter()
+                logger.checkpoint()
+                seconds.append(time.perf_counter() - t0)
+            cost[size] = float(np.median(seconds))
+            t0 = time.perf_counter()
+            logger.save(Path(tmp) / "whole.npz")
+            rewrite[size] = time.perf_counter() - t0
+    yield row("log checkpoint at 30,000 rows / at 3,000 (30 robots)", cost[30_000] / cost[3_000], "ratio", "≤ 2",
+              f"{new_rows} new rows: {1e3 * cost[3_000]:.1f} ms at 3,000 rows, {1e3 * cost[30_000]:.1f} ms at 30,000 "
+              f"(median of {repeats}); rewriting the whole log: {1e3 * rewrite[3_000]:.0f} ms and "
+              f"{1e3 * rewrite[30_000]:.0f} ms")
+
+
 SECTIONS = {
     "loop_overhead": loop_overhead,
     "real_time_factor": real_time_factor,
@@ -304,4 +345,5 @@ SECTIONS = {
     "controller_cost": controller_cost,
     "recorder": recorder,
     "memory": memory,
+    "log_checkpoint": log_checkpoint,
 }

@@ -1,7 +1,9 @@
 """Command line: ``formation-testbed`` / ``python -m testbed``, a thin layer over ``testbed.runner.run``.
 
 Exit codes: 0 run finished (completed or not — see metrics.json), 2 bad input (one line on
-stderr: ``error: FILE: field.path: what is wrong``), 130 / 143 interrupted by SIGINT / SIGTERM.
+stderr: ``error: FILE: field.path: what is wrong``), 3 a results file could not be written (a full
+disk, a file-size limit: one line on stderr; the run stopped in order and kept what it wrote),
+130 / 143 interrupted by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from testbed.scenario import (
 )
 
 EXIT_BAD_INPUT = 2
+EXIT_WRITE_FAILED = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", choices=BACKENDS)
     run.add_argument("--no-video", action="store_true", help="do not record video")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
+    run.add_argument("--checkpoint", type=float, default=5.0, metavar="S", help="wall seconds between log "
+                     "checkpoints (default 5)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
     sweep = sub.add_parser("sweep", help="run a scenario over a grid of overrides and seeds, in parallel; resumable")
@@ -123,10 +128,12 @@ def cmd_run(args) -> int:
     scenario = load_scenario(args.scenario, overrides, seed=args.seed, backend=args.backend)
     if args.gui and scenario.backend != "pybullet":
         return _fail(f"--gui: the {scenario.backend} backend has no window; use --backend pybullet")
+    if not args.checkpoint >= 0:
+        return _fail(f"--checkpoint: must be ≥ 0 seconds, got {args.checkpoint:g}")
     out, unique = (args.out, False) if args.out is not None else (default_results_dir(scenario), True)
     try:
         result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
-                     progress=not args.quiet and sys.stdout.isatty())
+                     progress=not args.quiet and sys.stdout.isatty(), checkpoint_s=args.checkpoint)
     except ScenarioError as exc:   # the checks across fields run when the run prepares
         return _fail(str(exc.with_source(source_label(args.scenario))))
     except ResultsDirectoryError as exc:
@@ -150,6 +157,9 @@ def cmd_run(args) -> int:
                          f"{_fmt(payload['final_position_error'])} m from goal, max tilt {payload['max_tilt_deg']:.1f}°")
         lines.append(f"  results: {result.directory}")
         print("\n".join(lines))
+    if result.outcome.reason == "error":
+        print(f"error: {result.outcome.detail}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
     if result.outcome.interrupted:
         return 128 + (result.outcome.signal_number or signal.SIGINT)
     return 0

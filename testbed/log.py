@@ -6,9 +6,12 @@ joined when the log is read. A step
 only copies what the loop computed; the derived columns (shape error, separation, clearance)
 are computed afterwards for all rows at once, in blocks, so logging costs the loop almost
 nothing. With a
-directory, the log is also written to ``log.npz`` every ``checkpoint_s`` of wall time (and at
-the end), atomically (a temporary file renamed over the old one), so an interrupted or killed
-run still leaves the log up to its last checkpoint.
+path, the log is written while the run goes on: every ``checkpoint_s`` of wall time the rows
+since the last checkpoint (with their derived columns) are written as one new chunk,
+``log.parts/00000.npz``, ``00001.npz``, … (each atomically: a temporary file renamed), so a
+checkpoint costs only its new rows however long the log is; at the end the chunks are joined
+into ``log.npz`` and removed. A run killed or stopped by a failed write keeps its chunks, and
+``load_log("…/log.npz")`` reads them when there is no ``log.npz``: the same arrays.
 
 Arrays (T rows): t, s0, leader (T,2), pose (T,m,3: x, y, heading rad), reference (T,m,2),
 rho (T,m), v (T,m), omega (T,m), formation_value (T,) = F(x̃_d), shape_error (T,),
@@ -26,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from testbed.build import Setup, min_separation
-from testbed.loop import Outcome, Simulation, Step
+from testbed.loop import Outcome, Simulation, Step, StopRun
 
 
 class Logger:
@@ -43,6 +46,9 @@ class Logger:
         self._block_rows = 1
         self._last_save = time.monotonic()
         self._world = None
+        self._saved = 0         # rows in the chunks written so far
+        self._chunks = 0
+        self.error: str | None = None   # the first failed write, one line
 
     # -- observer hooks ---------------------------------------------------------------------
 
@@ -93,20 +99,45 @@ class Logger:
         self._filled += 1
         self._rows += 1
         if self.path is not None and time.monotonic() - self._last_save >= self.checkpoint_s:
-            self.save()
+            try:
+                self.checkpoint()
+            except OSError as exc:
+                raise StopRun(self._failed("cannot write a checkpoint of the log", exc)) from None
 
     def on_end(self, sim: Simulation, outcome: Outcome) -> None:
-        if self.path is not None:
-            self.save()
+        if self.path is None:
+            return
+        try:
+            if self.error is None:
+                self.save()
+        except OSError as exc:   # the chunks written so far stay: they are the last good log
+            self._failed("cannot write the log", exc)
+
+    def _failed(self, what: str, exc: OSError) -> str:
+        if self.error is None:
+            kept = f"the log up to {self._saved} rows is kept in {self.parts_dir.name}/" if self._saved else "no log kept"
+            self.error = f"{self.path}: {what}: {exc.strerror or exc} ({kept})"
+        return self.error
 
     # -- access -----------------------------------------------------------------------------
 
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The log so far, trimmed to the rows written (copies), with the derived columns."""
+    @property
+    def parts_dir(self) -> Path:
+        """Where the chunks go while the run lasts: ``log.parts`` beside ``log.npz``."""
+        return parts_dir(self.path)
+
+    def arrays(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
+        """The rows [start, stop) of the log so far (default all: copies), with the derived columns."""
         if not self._spec:
             return {}
-        parts = [block for block in self._blocks[:-1]] + ([{k: v[: self._filled] for k, v in self._blocks[-1].items()}]
-                                                          if self._blocks else [])
+        stop = self._rows if stop is None else stop
+        parts, offset = [], 0
+        for block in self._blocks:
+            n = len(next(iter(block.values()))) if block is not self._blocks[-1] else self._filled
+            lo, hi = max(start - offset, 0), min(stop - offset, n)
+            if lo < hi:
+                parts.append({k: v[lo:hi] for k, v in block.items()})
+            offset += n
         log = {key: (np.concatenate([part[key] for part in parts]) if parts
                      else np.empty((0, *shape), dtype=bool if key == "payload_contact" else float))
                for key, shape in self._spec.items()}
@@ -114,14 +145,54 @@ class Logger:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))
         return log
 
-    def save(self, path: Path | None = None) -> None:
-        """Write log.npz atomically: a reader never sees a half-written file."""
-        target = Path(path or self.path)
-        tmp = target.with_name(target.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **self.arrays())
-        os.replace(tmp, target)
+    def checkpoint(self) -> None:
+        """Write the rows since the last checkpoint as the next chunk (atomically); O(new rows)."""
         self._last_save = time.monotonic()
+        if self._rows == self._saved and self._chunks:
+            return
+        directory = self.parts_dir
+        directory.mkdir(exist_ok=True)
+        _atomic_savez(directory / f"{self._chunks:05d}.npz", self.arrays(self._saved, self._rows))
+        self._chunks += 1
+        self._saved = self._rows
+
+    def save(self, path: Path | None = None) -> None:
+        """Write the whole log as one ``log.npz``, atomically; then the chunks go.
+
+        To its own path, the last rows are first checkpointed, so a failure of the join still
+        leaves every row in the chunks.
+        """
+        target = Path(path or self.path)
+        if target == self.path:
+            self.checkpoint()
+        _atomic_savez(target, self.arrays())
+        self._last_save = time.monotonic()
+        if target == self.path:
+            _remove_parts(self.parts_dir)
+
+
+def parts_dir(path: Path) -> Path:
+    path = Path(path)
+    return path.with_name(path.stem + ".parts")
+
+
+def _atomic_savez(target: Path, arrays: dict) -> None:
+    """np.savez to ``target`` via a temporary file renamed over it; a failed write leaves no temporary."""
+    tmp = target.with_name(target.name + ".tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _remove_parts(directory: Path) -> None:
+    if directory.is_dir():
+        for part in directory.glob("*.npz"):
+            part.unlink()
+        directory.rmdir()
 
 
 def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int = 4_000_000) -> dict:
@@ -157,5 +228,15 @@ def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int 
 
 
 def load_log(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of ``log.npz``; without it (a killed run, or one stopped by a failed write),
+    those of its chunks in ``log.parts/``, joined: the same arrays up to the last checkpoint."""
+    path = Path(path)
+    if not path.exists() and parts_dir(path).is_dir():
+        chunks = []
+        for part in sorted(parts_dir(path).glob("*.npz")):
+            with np.load(part) as data:
+                chunks.append({key: data[key] for key in data.files})
+        if chunks:
+            return {key: np.concatenate([c[key] for c in chunks]) for key in chunks[0]}
     with np.load(path) as data:
         return {key: data[key] for key in data.files}

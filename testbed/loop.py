@@ -271,8 +271,14 @@ class Simulation:
                 outcome = Outcome("error", self.t, self.steps)
             # further signals while the observers finish their files are noted, not acted on
             try:
-                for obs in observers:
-                    obs.on_end(self, outcome)
+                failure = None
+                for obs in observers:   # each one, even after another failed: the video still closes
+                    try:
+                        obs.on_end(self, outcome)
+                    except Exception as exc:
+                        failure = failure or exc
+                if failure is not None:
+                    raise failure
             finally:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)

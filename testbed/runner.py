@@ -5,7 +5,7 @@ observers (logger, recorder, progress) around ``testbed.loop.Simulation`` and, w
 directory, writes the run's files there:
 
     scenario.yaml   the resolved scenario, every default filled in (written first)
-    log.npz         one row per control step (checkpointed during the run)
+    log.npz         one row per control step (while the run lasts: chunks in log.parts/, see testbed.log)
     metrics.json    the end-of-run report (testbed.metrics)
     video.<fmt>, snapshot_*.png, formation_composite.png   (recorder, when video is on)
     *.png plots     (testbed.recording.plots)
@@ -187,8 +187,12 @@ def _shown(path: Path) -> str:
 
 def _write_json(path: Path, data: dict) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def run(
@@ -203,6 +207,7 @@ def run(
     handle_signals: bool = True,
     tracker=None,
     coordinator=None,
+    checkpoint_s: float = 5.0,
 ) -> RunResult:
     """Run one scenario.
 
@@ -217,6 +222,12 @@ def run(
         observers: extra observers, called after the built-in ones.
         tracker, coordinator: ready objects (``controllers.protocols``) to use instead of what
             the scenario's sections make; ``metrics.json`` then names their classes.
+        checkpoint_s: wall seconds between log checkpoints (chunks of the new rows).
+
+    A write that fails during the run (a full disk, a file-size limit) stops it in order, as
+    an interruption does: the observers finish (the video is closed), the last good log is
+    kept, metrics.json is written if it can be, and the outcome is ``error`` with the one-line
+    reason in ``outcome.detail``.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -248,7 +259,7 @@ def run(
             is_complete=CompletionCheck(setup, world),
             is_failed=payload_drop_check(world),
         )
-        logger = Logger(setup, directory / "log.npz" if directory is not None else None)
+        logger = Logger(setup, directory / "log.npz" if directory is not None else None, checkpoint_s=checkpoint_s)
         chain: list[Observer] = [logger]
         recorder = _recorder(setup, directory) if directory is not None and scenario.recorder.video else None
         if recorder is not None:
@@ -265,6 +276,8 @@ def run(
     finally:
         world.close()
 
+    if logger.error is not None and outcome.reason != "error":   # the final write of the log failed
+        outcome = Outcome("error", outcome.sim_time, outcome.steps, outcome.signal_number, logger.error)
     log = logger.arrays()
     metrics = compute_metrics(log, setup, outcome, wall_time=wall, payload_dropped=dropped,
                               formation_value_final=setup.coordinator.formation_value, s0_final=setup.coordinator.s0)
@@ -276,9 +289,14 @@ def run(
             "renderer": recorder.renderer_kind, "error": recorder.error,
         }
     if directory is not None:
-        _write_json(directory / "metrics.json", metrics)
-        if plots and not outcome.interrupted:
-            files += _plots(log, setup, directory)
+        try:
+            _write_json(directory / "metrics.json", metrics)
+            if plots and outcome.reason not in ("interrupted", "error"):
+                files += _plots(log, setup, directory)
+        except OSError as exc:   # a full disk: say so in one line, like a failed log write
+            what = f"{directory}: cannot write the results: {exc.strerror or exc}"
+            outcome = Outcome("error", outcome.sim_time, outcome.steps, outcome.signal_number,
+                              f"{outcome.detail}; {what}" if outcome.reason == "error" else what)
         files = sorted(p for p in directory.iterdir() if p.is_file())
     return RunResult(scenario, metrics, log, outcome, directory, files)
 

@@ -22,7 +22,7 @@ def _strict_json(path):
     ("tracker.epsilon=1e-300", "tracker.omega"),      # ε² underflows: the smoothed heading's rate ω is inf − inf
 ])
 def test_a_run_that_turns_non_finite_ends_diverged_with_valid_json(tmp_path, override, quantity):
-    scenario = load_scenario("carry_triangle", [override, "duration=2"], backend="kinematic")
+    scenario = load_scenario("carry_triangle", [override, "duration=2", "recorder.video=false"], backend="kinematic")
     with np.errstate(all="ignore"):
         result = run(scenario=scenario, out=tmp_path / "run", plots=False, handle_signals=False)
     metrics = _strict_json(tmp_path / "run" / "metrics.json")

@@ -40,3 +40,32 @@ def test_an_empty_log_has_every_column_with_zero_rows():
     logger.on_start(sim)
     log = logger.arrays()
     assert log["pose"].shape == (0, 3, 3) and log["t"].shape == (0,) and log["shape_error"].shape == (0,)
+
+
+def test_a_checkpoint_appends_only_the_new_rows_and_load_log_joins_the_chunks(tmp_path):
+    setup = build.prepare(load_scenario("paper_fig2"))
+    sim = Simulation(build.make_world(setup), setup.coordinator, setup.tracker, np.random.default_rng(0))
+    logger = Logger(setup, tmp_path / "log.npz", checkpoint_s=1e9)   # checkpoints only when asked
+    logger.on_start(sim)
+    for _ in range(30):
+        logger.on_step(sim.step())
+    logger.checkpoint()
+    first = (tmp_path / "log.parts" / "00000.npz").read_bytes()
+    for _ in range(12):
+        logger.on_step(sim.step())
+    logger.checkpoint()
+    chunks = sorted((tmp_path / "log.parts").iterdir())
+    assert [p.name for p in chunks] == ["00000.npz", "00001.npz"]
+    assert chunks[0].read_bytes() == first                      # the old chunk was not rewritten
+    with np.load(chunks[1]) as second:
+        assert len(second["t"]) == 12                           # only the new rows
+    # a killed run leaves only the chunks: load_log reads them as the log so far
+    assert not (tmp_path / "log.npz").exists()
+    joined, whole = load_log(tmp_path / "log.npz"), logger.arrays()
+    assert joined.keys() == whole.keys()
+    assert all(np.array_equal(joined[k], whole[k]) for k in whole)
+    # the end of the run joins them into log.npz and removes them
+    logger.on_end(sim, None)
+    assert not (tmp_path / "log.parts").exists()
+    final = load_log(tmp_path / "log.npz")
+    assert all(np.array_equal(final[k], whole[k]) for k in whole)

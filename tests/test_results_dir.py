@@ -13,7 +13,7 @@ from testbed.log import load_log
 
 def _run(out, seed, *extra):
     return subprocess.Popen([sys.executable, "-m", "testbed", "run", "carry_triangle", "--backend", "kinematic",
-                             "--set", "duration=4", "--seed", str(seed), "--out", str(out), "--quiet", *extra],
+                             "--set", "duration=4", "--seed", str(seed), "--out", str(out), "--quiet", "--no-video", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -32,3 +32,74 @@ def test_two_runs_on_one_out_one_is_refused_and_the_other_is_consistent(tmp_path
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["seed"] == winner
     assert len(load_log(out / "log.npz")["t"]) == metrics["steps"]
+
+
+def _limit_file_size(limit_bytes):
+    def preexec():
+        import resource
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    return preexec
+
+
+def test_a_log_write_over_the_file_size_limit_stops_in_order_with_one_line(tmp_path):
+    # every step a checkpoint chunk (a few kB each, under the limit); joining the 384 rows
+    # into log.npz at the end (about 95 kB) exceeds it: EFBIG
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "testbed", "run", "carry_triangle", "--backend", "kinematic",
+                           "--set", "duration=8", "--checkpoint", "0", "--out", str(out), "--quiet", "--no-video"],
+                          capture_output=True, text=True, timeout=300, preexec_fn=_limit_file_size(50_000))
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 3, proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "log" in lines[0], lines
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end_reason"] == "error" and "File too large" in metrics["end_detail"]
+    log = load_log(out / "log.npz")   # no log.npz: the chunks, every row up to the end
+    assert len(log["t"]) == metrics["steps"] == 384
+    assert np.array_equal(log["t"], np.arange(384) * (1.0 / 48))
+    assert not list(out.rglob("*.tmp"))
+
+
+class _Ends:
+    """An observer that notes on_end (stands for the video recorder: it must still be closed)."""
+
+    def __init__(self):
+        self.ended = None
+
+    def on_start(self, sim):
+        pass
+
+    def on_step(self, step):
+        pass
+
+    def on_end(self, sim, outcome):
+        self.ended = outcome.reason
+
+
+def test_a_full_disk_at_a_checkpoint_stops_the_run_keeping_the_last_good_log(tmp_path, monkeypatch):
+    import errno
+
+    from testbed import log as log_module
+    from testbed.runner import run
+    from testbed.scenario import load_scenario
+
+    real_savez, calls = np.savez, []
+
+    def savez(file, **arrays):   # the fourth chunk meets a full disk
+        calls.append(len(arrays["t"]))
+        if len(calls) == 4:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real_savez(file, **arrays)
+
+    monkeypatch.setattr(log_module.np, "savez", savez)
+    ends = _Ends()
+    scenario = load_scenario("carry_triangle", ["duration=5", "recorder.video=false"], backend="kinematic")
+    result = run(scenario=scenario, out=tmp_path / "run", plots=False, handle_signals=False, checkpoint_s=0,
+                 observers=[ends])
+    assert result.outcome.reason == "error" and "No space left" in result.outcome.detail
+    assert result.outcome.steps == 4          # stopped after the step whose checkpoint failed
+    assert ends.ended == "error"              # the other observers were still finished
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["end_reason"] == "error"
+    log = load_log(tmp_path / "run" / "log.npz")
+    assert len(log["t"]) == 3                 # the three good checkpoints
+    assert not list((tmp_path / "run").rglob("*.tmp"))

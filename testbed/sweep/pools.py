@@ -38,7 +38,10 @@ def execute(task: dict) -> dict:
     out = Path(tmp) / "run" if tmp else task.get("out")
     try:
         result = run(scenario=task["scenario"], out=out, plots=task.get("plots", False), handle_signals=False)
-        reply = {"status": "ok", "metrics": result.metrics, "error": None}
+        if result.outcome.reason == "error":   # stopped by a failed write: a failed row, run again on resume
+            reply = {"status": "failed", "metrics": None, "error": result.outcome.detail}
+        else:
+            reply = {"status": "ok", "metrics": result.metrics, "error": None}
     except Exception as exc:  # the run's failure is the row's, not the sweep's
         reply = {"status": "failed", "metrics": None, "error": _one_line(exc)}
     if tmp:

@@ -321,7 +321,7 @@ def _complete_metrics(run_dir: Path) -> dict | None:
         metrics = json.loads((run_dir / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+    if not isinstance(metrics, dict) or metrics.get("interrupted") or metrics.get("end_reason") == "error":
         return None
     return metrics
 
