@@ -231,6 +231,15 @@ class Coordinator:
             extra_error=float(extra_error),
         )
 
+    def descent_substeps(self, dt: float) -> int:
+        """About how many substeps ``descend`` takes per control step of ``dt`` s now.
+
+        Each substep is at most 1.5 / max_i(ṡ_i L_i) long and ṡ_i ≤ c, so a step needs about
+        c · max_i L_i · dt / 1.5 of them (L_i the curvature bound of F at the current x̃_d): the
+        work grows with the gain c, the formation's size and weights, and the control period.
+        """
+        return int(math.ceil(self.c * float(np.max(self._eval.curvature)) * dt / 1.5))
+
     # -- integration ----------------------------------------------------------------------
 
     def advance(self, rho, dt: float, extra_error: float = 0.0, *, reference: Reference | None = None) -> None:

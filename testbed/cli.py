@@ -68,6 +68,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="override a field in every run (video is off unless --set recorder.video=true)")
     sweep.add_argument("--backend", choices=BACKENDS)
     sweep.add_argument("--run-plots", action="store_true", help="write each run's plots too (off by default)")
+    sweep.add_argument("--run-timeout", type=float, metavar="S", help="wall seconds one run may take; a slower "
+                       "run is ended and its row marked failed (default: no limit)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
     sub.add_parser("list", help="the embedded scenarios, one line each")
@@ -174,13 +176,15 @@ def cmd_sweep(args) -> int:
         seeds = parse_seeds(args.seeds) if args.seeds is not None else None
         if args.workers is not None and args.workers < 1:
             raise SweepError(f"--workers: must be at least 1, got {args.workers}")
+        if args.run_timeout is not None and not args.run_timeout > 0:
+            raise SweepError(f"--run-timeout: must be > 0 seconds, got {args.run_timeout:g}")
         if args.out is not None:
             out, unique = args.out, False
         else:
             out, unique = default_sweep_dir(load_scenario(args.scenario, args.overrides, backend=args.backend).name), True
         result = sweep(args.scenario, grid=grid, seeds=seeds, out=out, unique_dir=unique, workers=args.workers,
                        ray=args.ray, overrides=args.overrides, backend=args.backend, run_plots=args.run_plots,
-                       plot=args.plot, progress=not args.quiet and sys.stdout.isatty())
+                       plot=args.plot, progress=not args.quiet and sys.stdout.isatty(), run_timeout=args.run_timeout)
     except (SweepError, ResultsDirectoryError) as exc:
         return _fail(str(exc))
     if not args.quiet:

@@ -106,6 +106,11 @@ class StopRun(Exception):
     stops in order, as after an interruption, and ends with reason ``error`` and this message."""
 
 
+class _StepAbandoned(BaseException):
+    """Raised by the signal handler inside a control step (BaseException: no ``except
+    Exception`` in a plug-in swallows it)."""
+
+
 def first_non_finite(named) -> str | None:
     """The name of the first array in ``named`` ((name, array or None) pairs) holding a NaN or ±inf."""
     for name, value in named:
@@ -224,17 +229,23 @@ class Simulation:
     def run(self, duration: float, observers: Sequence[Observer] = (), *, handle_signals: bool = True) -> Outcome:
         """Step until completed, failed, ``duration`` s of simulated time, or a signal.
 
-        SIGINT and SIGTERM are turned into an orderly stop: the handler only notes the signal,
-        and the loop stops after the control step in progress (so no observer is cut off
-        half-way through, say, reading a frame from a render worker), then calls ``on_end``
-        so the video and log are finalized; the caller decides the exit code.
+        SIGINT and SIGTERM are turned into an orderly stop: while observers run, the handler
+        only notes the signal and the loop stops after them (so no observer is cut off half-way
+        through, say, reading a frame from a render worker); inside the control step's own
+        computation (a stiff descent, a slow plug-in) it abandons that step at once, which is
+        never logged. Then ``on_end`` finalizes the video and log; the caller decides the exit
+        code.
         """
         max_steps = int(round(duration / self.dt))
         previous = {}
         caught: list[int] = []
+        stepping = [False]   # inside self.step(): a signal may abandon it
         if handle_signals:
             def _note(signum, frame):
                 caught.append(signum)
+                if stepping[0]:
+                    stepping[0] = False
+                    raise _StepAbandoned()
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:
                     previous[sig] = signal.signal(sig, _note)
@@ -246,9 +257,16 @@ class Simulation:
                 obs.on_start(self)
             while self.steps < max_steps and not caught:
                 try:
-                    step = self.step()
+                    stepping[0] = True
+                    try:
+                        step = self.step()
+                    finally:
+                        stepping[0] = False
                 except Diverged as exc:
                     outcome = Outcome("diverged", self.t, self.steps, detail=exc.quantity)
+                    break
+                except _StepAbandoned:
+                    outcome = Outcome("interrupted", self.t, self.steps, caught[0])
                     break
                 try:
                     for obs in observers:

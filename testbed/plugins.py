@@ -19,9 +19,27 @@ def paper_coordinator(
     alpha0: Annotated[float, Param("α0, how much the summed error ρ_a slows the leader", "1/m", "positive")] = 1.0,
     context: Context,
 ) -> C.Coordinator:
-    """§II of the paper: a virtual leader on p0(s0) and virtual vehicles descending F."""
-    return C.Coordinator(context.formation, context.path, c=c, alpha=alpha, c0=c0, alpha0=alpha0, frame=context.frame,
-                         initial_offsets=context.initial_offsets)
+    """§II of the paper: a virtual leader on p0(s0) and virtual vehicles descending F.
+
+    Refuses (naming ``c``) a gain so stiff for this formation and control rate that a control
+    step would need more than MAX_DESCENT_SUBSTEPS substeps of the descent on F: the work of
+    a step grows without bound with c × curvature × dt (at c = 1e9 a step never ends).
+    """
+    coordinator = C.Coordinator(context.formation, context.path, c=c, alpha=alpha, c0=c0, alpha0=alpha0,
+                                frame=context.frame, initial_offsets=context.initial_offsets)
+    need = coordinator.descent_substeps(context.control_dt)
+    if need > MAX_DESCENT_SUBSTEPS:
+        largest = c * MAX_DESCENT_SUBSTEPS / need
+        raise ValueError(f"c: {c:g} needs about {need:,} descent substeps per control step (at most "
+                         f"{MAX_DESCENT_SUBSTEPS:,}): lower coordinator.c (below about {largest:.3g} here), the "
+                         "formation's size (formation.side, spacing) or weights (formation.pair_weight, "
+                         "leader_weight), or raise rates.control_hz")
+    return coordinator
+
+
+# work of one control step's descent on F, bounded at validation (that many substeps of a 3-robot
+# formation take about 0.1 s)
+MAX_DESCENT_SUBSTEPS = 1000
 
 
 def paper_tracker(

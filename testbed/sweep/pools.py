@@ -10,6 +10,7 @@ import signal
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -62,10 +63,11 @@ class LocalPool:
     the sweep's process dies, so a killed sweep leaves no runs going on behind it.
     """
 
-    def __init__(self, workers: int, target: Callable[[Any], dict] = execute):
+    def __init__(self, workers: int, target: Callable[[Any], dict] = execute, *, run_timeout: float | None = None):
         self._ctx = multiprocessing.get_context("spawn")
         self._target = target
-        self._slots: list[list] = []   # [process, connection, key of the task it holds or None]
+        self.run_timeout = run_timeout   # wall seconds a task may take; then its worker is killed
+        self._slots: list[list] = []   # [process, connection, key of the task it holds or None, start time]
         for _ in range(workers):
             self._slots.append(self._start())
 
@@ -82,7 +84,7 @@ class LocalPool:
         process = self._ctx.Process(target=_worker_main, args=(there, self._target), name="sweep-worker")
         process.start()
         there.close()
-        return [process, here, None]
+        return [process, here, None, None]
 
     def submit(self, key, payload) -> None:
         for i, slot in enumerate(self._slots):
@@ -94,6 +96,7 @@ class LocalPool:
                     slot = self._slots[i]
                     slot[1].send(payload)
                 slot[2] = key
+                slot[3] = time.monotonic()
                 return
         raise RuntimeError("no idle worker")
 
@@ -103,8 +106,14 @@ class LocalPool:
             return []
         ready = set(multiprocessing.connection.wait([s[1] for s in busy] + [s[0].sentinel for s in busy], timeout))
         done = []
+        now = time.monotonic()
         for i, slot in enumerate(self._slots):
-            process, conn, key = slot
+            process, conn, key, started = slot
+            if (key is not None and self.run_timeout is not None and conn not in ready
+                    and now - started > self.run_timeout):
+                done.append((key, _failed(f"took longer than the run timeout ({self.run_timeout:g} s); ended")))
+                self._replace(i)
+                continue
             if key is None or (conn not in ready and process.sentinel not in ready):
                 continue
             reply = None
@@ -123,7 +132,7 @@ class LocalPool:
         return done
 
     def _replace(self, i: int) -> None:
-        process, conn, _ = self._slots[i]
+        process, conn, _, _ = self._slots[i]
         conn.close()
         if process.is_alive():
             process.kill()
@@ -132,7 +141,7 @@ class LocalPool:
 
     def close(self, *, abandon: bool = False) -> None:
         """Stop the workers: let idle ones exit, or (abandon) end them at once, tasks and all."""
-        for process, conn, _ in self._slots:
+        for process, conn, _, _ in self._slots:
             try:
                 if abandon:
                     process.terminate()
@@ -140,7 +149,7 @@ class LocalPool:
                     conn.send(None)
             except (BrokenPipeError, OSError):
                 pass
-        for process, conn, _ in self._slots:
+        for process, conn, _, _ in self._slots:
             process.join(10)
             if process.is_alive():
                 process.kill()
@@ -204,7 +213,8 @@ class RayPool:
     has to exist where the sweep runs. A task whose worker dies fails (no retries).
     """
 
-    def __init__(self, workers: int | None, address: str | None = None):
+    def __init__(self, workers: int | None, address: str | None = None, *, run_timeout: float | None = None):
+        self.run_timeout = run_timeout
         try:
             import ray
         except ImportError:
@@ -226,13 +236,16 @@ class RayPool:
         self.capacity = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         self._remote = ray.remote(num_cpus=1, max_retries=0)(_ray_execute)
         self._refs: dict = {}
+        self._started: dict = {}
 
     @property
     def busy(self) -> int:
         return len(self._refs)
 
     def submit(self, key, payload) -> None:
-        self._refs[self._remote.remote(payload)] = key
+        ref = self._remote.remote(payload)
+        self._refs[ref] = key
+        self._started[ref] = time.monotonic()
 
     def wait(self, timeout: float) -> list[tuple[Any, dict]]:
         if not self._refs:
@@ -241,7 +254,18 @@ class RayPool:
         if ready:
             ready, _ = self._ray.wait(list(self._refs), num_returns=len(self._refs), timeout=0)
         done = []
+        if self.run_timeout is not None:
+            now = time.monotonic()
+            for ref in [r for r in self._refs if r not in ready and now - self._started[r] > self.run_timeout]:
+                try:
+                    self._ray.cancel(ref, force=True)
+                except Exception:
+                    pass
+                self._started.pop(ref, None)
+                done.append((self._refs.pop(ref),
+                             _failed(f"took longer than the run timeout ({self.run_timeout:g} s); cancelled")))
         for ref in ready:
+            self._started.pop(ref, None)
             key = self._refs.pop(ref)
             try:
                 done.append((key, self._ray.get(ref)))

@@ -114,6 +114,7 @@ def sweep(
     run_plots: bool = False,
     plot: Sequence[str] = (),
     progress: bool = False,
+    run_timeout: float | None = None,
 ) -> SweepResult:
     """Run ``scenario`` once per grid point and seed; return (and with ``out`` write) the table.
 
@@ -133,10 +134,14 @@ def sweep(
         plot: "METRIC:PARAM" figures of the metric against a grid parameter, mean and min–max
             over seeds, one line per combination of the other parameters (needs ``out``).
         progress: a tqdm bar over runs on stdout (the CLI turns it on for terminals).
+        run_timeout: wall seconds one run may take (None: no limit); a run that takes longer
+            is ended (its worker killed, or its Ray task cancelled) and its row is failed.
     """
     started = time.monotonic()
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise SweepError(f"workers: must be an integer of at least 1, got {workers!r}")
+    if run_timeout is not None and not (isinstance(run_timeout, (int, float)) and run_timeout > 0):
+        raise SweepError(f"run_timeout: must be a number of seconds > 0, got {run_timeout!r}")
     if ray and importlib.util.find_spec("ray") is None:
         raise SweepError(RAY_MISSING)
     the_plan = plan(scenario, grid=grid, seeds=seeds, overrides=overrides, backend=backend)
@@ -154,13 +159,14 @@ def sweep(
         directory, lock = _open_directory(Path(out), definition, unique=unique_dir)
     try:
         return _sweep_in(directory, the_plan, columns, figures, workers=workers, ray=ray, run_plots=run_plots,
-                         progress=progress, started=started)
+                         progress=progress, started=started, run_timeout=run_timeout)
     finally:
         if lock is not None:
             lock.close()
 
 
-def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started):
+def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started,
+              run_timeout=None):
     runs = the_plan.runs
     runs_dir = directory / "runs" if directory is not None else None
     rows: dict[str, dict] = {}
@@ -189,7 +195,8 @@ def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_
     n_workers = min(workers or os.cpu_count() or 1, len(todo))
     bar = None
     # started before the signals are taken over: Ctrl-C stops a start-up that hangs (a wrong Ray address)
-    pool = (RayPool(workers, None if ray is True else str(ray)) if ray else LocalPool(n_workers)) if todo else None
+    pool = ((RayPool(workers, None if ray is True else str(ray), run_timeout=run_timeout) if ray
+             else LocalPool(n_workers, run_timeout=run_timeout)) if todo else None)
     with _Signals() as signals:
         try:
             if progress:
