@@ -145,7 +145,7 @@ class FormationEnv(gymnasium.Env):
             safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
         )
-        self._is_complete = CompletionCheck(setup)
+        self._is_complete = CompletionCheck(setup, self.world)
         self._is_failed = payload_drop_check(self.world)
         self.last_step = None
         self._rig = None
