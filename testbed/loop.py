@@ -190,7 +190,8 @@ class Simulation:
         if self.safety is not None:
             report = self.safety.filter(measured.pose, measured.velocity, nominal.v, nominal.omega)
             command = Command(report.v, report.omega)
-        self._check_finite(truth, measured, rho, reference, v, omega, command, payload_pose)
+        self._check_finite(truth, measured, rho, reference, v, omega, command if report is not None else None,
+                           payload_pose)
 
         self.coordinator.advance(rho, self.dt, extra, reference=reference)
         self.world.actuate(command.v, command.omega, self.coordinator.positions())
@@ -203,16 +204,20 @@ class Simulation:
 
     @staticmethod
     def _check_finite(truth, measured, rho, reference, v, omega, command, payload_pose) -> None:
-        """Raise ``Diverged`` before a non-finite command reaches the plant.
+        """Raise ``Diverged`` before a non-finite command reaches the plant (``command``: the
+        safety filter's, or None without one).
 
-        One sum of everything the step computed is finite unless some entry is NaN or ±inf
-        (or the sum overflows, then the exact test below finds nothing); only then is each
-        quantity tested, in the order the step computed them, to name the first. The
-        tracker's own (v, ω) are tested before saturation, which would clip an inf away.
+        The common case costs a few sums: of the true poses, ρ, the tracker's own (v, ω) (before
+        saturation, which would clip an inf away), the applied command when a safety filter
+        changed it, and the payload pose; a NaN or inf anywhere upstream (references, their
+        velocities) reaches the tracker's command. Such a sum is finite unless some entry is
+        NaN or ±inf (or it overflows; then the exact test below finds nothing); only then is
+        each quantity tested, in the order the step computed them, to name the first.
         """
-        total = (truth.pose.sum() + truth.velocity.sum() + measured.pose.sum() + rho.sum()
-                 + reference.position.sum() + reference.velocity.sum() + np.sum(v) + np.sum(omega)
-                 + command.v.sum() + command.omega.sum())
+        v, omega = np.asarray(v), np.asarray(omega)
+        total = truth.pose.sum() + rho.sum() + v.sum() + omega.sum()
+        if command is not None:   # what the safety filter made of the command
+            total += command.v.sum() + command.omega.sum()
         if payload_pose is not None:
             total += payload_pose.sum()
         if math.isfinite(total):
@@ -221,8 +226,9 @@ class Simulation:
                                  ("payload_pose", payload_pose), ("measured.pose", measured.pose), ("rho", rho),
                                  ("reference.position", reference.position),
                                  ("reference.velocity", reference.velocity), ("tracker.v", v),
-                                 ("tracker.omega", omega), ("command.v", command.v),
-                                 ("command.omega", command.omega)))
+                                 ("tracker.omega", omega),
+                                 ("command.v", None if command is None else command.v),
+                                 ("command.omega", None if command is None else command.omega)))
         if name is not None:
             raise Diverged(name)
 
