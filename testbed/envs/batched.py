@@ -34,7 +34,7 @@ class BatchStep:
     controllers saw.  reference: the coordinator's output.  nominal: the tracker's command
     saturated to the robot limits, as the loop saturates it; command: what was applied (the nominal one unless a ``command`` function replaced it).
     shape_error: (B,) max pair | ‖x_i − x_j‖ − d_ij | at t, m.  completed: (B,) the run's
-    completion check after this step.  truncated: (B,) the scenario's duration is used up
+    completion check, on the state after this step.  truncated: (B,) the scenario's duration is used up
     (and the run did not complete).
     """
 
@@ -190,9 +190,13 @@ class BatchedKinematic:
         t = self.steps * self.dt
         self.steps += 1
         shape_error = self.shape_error(pose[..., :2])
-        completed = coordinator.at_end & (nominal.rho.max(axis=1) <= self.tolerance)
-        if completed.any():   # the completion check's own shape error, only where it can decide
+        # the run's completion check, on the state after the step: the robots where they now are
+        # against the references the coordinator advanced to
+        completed = coordinator.at_end.copy()
+        if completed.any():   # only where it can decide
+            after = self.pose[..., :2]
             which = np.flatnonzero(completed)
-            completed[which] = self.shape_error(pose[which, :, :2], exact=True) <= self.tolerance
+            completed[which] = ((coordinator.tracking_errors(after)[which].max(axis=1) <= self.tolerance)
+                                & (self.shape_error(after[which], exact=True) <= self.tolerance))
         truncated = ~completed & (self.steps >= self.max_steps)
         return BatchStep(t, pose, velocity, measured, reference, nominal, applied, shape_error, completed, truncated)
