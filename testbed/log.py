@@ -22,13 +22,13 @@ pushing payload_contact (T,m) and course_error (T,).
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from testbed.build import Setup, min_separation
+from testbed.files import atomic_file
 from testbed.loop import Outcome, Simulation, Step, StopRun
 
 
@@ -178,14 +178,8 @@ def parts_dir(path: Path) -> Path:
 
 def _atomic_savez(target: Path, arrays: dict) -> None:
     """np.savez to ``target`` via a temporary file renamed over it; a failed write leaves no temporary."""
-    tmp = target.with_name(target.name + ".tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_file(target) as fh:
+        np.savez(fh, **arrays)
 
 
 def _remove_parts(directory: Path) -> None:

@@ -1,7 +1,6 @@
 """The results directory: claimed atomically, and a failed write stops the run in order (issue 16, items 1 and 3)."""
 
 import json
-import os
 import subprocess
 import sys
 
