@@ -158,16 +158,21 @@ def claim_directory(path: Path, *, unique: bool, claim: str | None = None) -> Pa
         if claim is None:
             return candidate
         try:
-            with open(candidate / CLAIM_FILE, "x") as fh:
-                fh.write(claim)
-            return candidate
+            fh = open(candidate / CLAIM_FILE, "x")
         except FileExistsError:
-            if unique and created is False:
-                n += 1
-                candidate = path.with_name(f"{path.name}-{n}")
-                continue
             raise ResultsDirectoryError(f"{_shown(candidate)} is being used by another run; results are never "
                                         "overwritten") from None
+        try:
+            with fh:
+                fh.write(claim)
+        except OSError as exc:   # a full disk already: leave nothing
+            if created:
+                release_directory(candidate)
+            else:
+                (candidate / CLAIM_FILE).unlink(missing_ok=True)
+            raise ResultsDirectoryError(f"{_shown(candidate)}: cannot write {CLAIM_FILE}: "
+                                        f"{exc.strerror or exc}") from None
+        return candidate
 
 
 def release_directory(directory: Path) -> None:
