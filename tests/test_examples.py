@@ -1,6 +1,7 @@
 """The example scripts do what they say: they are what researchers copy."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 import cv2
@@ -28,3 +29,17 @@ def test_custom_formation_forms_the_v_and_keeps_it(tmp_path):
     assert F[0] > 1.0 and F[-1] <= 1e-8
     assert shape_error < 0.02
     assert cv2.imread(str(tmp_path / "custom_formation.png")) is not None
+
+
+def test_own_tracker_from_its_own_module_runs_from_yaml_with_video_and_a_sweep_against_paper(tmp_path):
+    result, table = load("own_tracker").main(["--duration", "10", "--set", "recorder.speed=4", "--out", str(tmp_path)])
+    own = "my_lab.trackers:make"
+    saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert saved["controllers"]["tracker"] == own
+    capture = cv2.VideoCapture(str(tmp_path / "run" / "video.mp4"))
+    assert capture.read()[0]
+    rows = {row["tracker.type"]: row for row in table.rows}
+    assert sorted(rows) == sorted(["paper", own]) and all(r["status"] == "ok" for r in rows.values())
+    # the paper's v = γ ρ cos Δφ needs ρ = v/γ = 0.1 m to move at the leader's 0.2 m/s (it lags its
+    # reference); the own tracker commands the reference velocity itself, so it has no such lag
+    assert rows[own]["tracking_error_mean"] < 0.1 * rows["paper"]["tracking_error_mean"]
