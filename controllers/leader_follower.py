@@ -88,6 +88,11 @@ class LeaderFollower:
         """The lead robot's reference has reached the end of its path."""
         return self.s0 >= self.path.length
 
+    def leader(self) -> np.ndarray:
+        """x0 = p0(s0), the path point the lead robot's slot is placed from (what a pushed crate's
+        course error is measured against, as for the paper's virtual leader)."""
+        return self.path.frame_at(self.s0)[0]
+
     def _frame(self):
         point, tangent, heading, curvature = self.path.frame_at(self.s0)
         rotation = _rotation(heading if self.frame == "path" else self._heading0)

@@ -73,7 +73,7 @@ def main(argv=None):
         result = sweep(name, grid={"coordinator.type": args.coordinators, "tracker.type": args.trackers},
                        overrides={"duration": args.duration} if args.duration else None, backend=args.backend,
                        out=args.out / name, workers=args.workers)
-        rows += [{"scenario": name, **row} for row in result.rows]
+        rows += [{**row, "scenario": name} for row in result.rows]
     text = table(rows)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "compare.md").write_text(text)
