@@ -1,4 +1,4 @@
-"""Kanayama's unicycle reference-tracking law: ``tracker: {type: kanayama}``.
+"""Kanayama's unicycle reference-tracking law: ``tracker: {type: kanayama}`` (defaults: ``testbed.baselines``).
 
 Source: Y. Kanayama, Y. Kimura, F. Miyazaki, T. Noguchi, "A stable tracking control method for
 an autonomous mobile robot", Proc. IEEE ICRA 1990, pp. 384–389. With the reference posture
@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.angles import wrap_angle
-from controllers.avoidance import ObstacleTerm, from_context
+from controllers.avoidance import ObstacleTerm
 
 V_STILL = 1e-3  # m/s: below this the reference's velocity gives no heading
 
@@ -81,20 +81,3 @@ class Kanayama:
         if self.obstacle_term is not None:
             v, omega = self.obstacle_term.apply(pose, v, omega)
         return v, omega
-
-
-def make_kanayama(*, k_x: float = 2.0, k_y: float = 400.0, k_theta: float = 40.0, obstacle_distance: float = 0.6,
-                  obstacle_brake: bool = True, context) -> Kanayama:
-    """``tracker: {type: kanayama}``: K_x (1/s), K_y (1/m²), K_θ (1/m); d_OA (m) and the brake of eq. (1).
-
-    Defaults: linearized about a straight reference at speed v_r, e_y and e_θ obey
-    s² + v_r K_θ s + v_r² K_y = 0; K_θ = 2√K_y makes it critically damped, and K_y = 400 puts the
-    double pole at −4 /s for the testbed's 0.2 m/s leader (−10 /s at 0.5 m/s, still a fifth of the
-    48 Hz control rate). That is stiffer than tracking alone needs, on purpose: the heading feedback
-    v_r K_θ sin e_θ must hold its own against eq. (1)'s obstacle term, or the obstacle on
-    paper_fig2's path turns robot 0 round (where sin e_θ = 0 gives no feedback), its reference is
-    then behind it, and it stalls reversing against the brake — what K_y = 25, K_θ = 10 do.
-    ``context`` (a run's facts) gives the control period (ω_r's difference) and the obstacles.
-    """
-    return Kanayama(k_x=k_x, k_y=k_y, k_theta=k_theta, control_dt=context.control_dt,
-                    obstacle_term=from_context(context, obstacle_distance, obstacle_brake))

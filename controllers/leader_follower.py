@@ -1,5 +1,7 @@
 """Leader–follower formation control: ``coordinator: {type: leader_follower}``, a coordinator not the paper's.
 
+(Defaults and the section's fields: ``testbed.baselines``.)
+
 Source: J. P. Desai, J. P. Ostrowski, V. Kumar, "Modeling and control of formations of
 nonholonomic mobile robots", IEEE Trans. Robotics and Automation 17(6), 2001, pp. 905–908: each
 follower j keeps a distance l_ij and a bearing ψ_ij to its leader i (their l–ψ control).
@@ -153,12 +155,3 @@ class LeaderFollower:
             raise ValueError(f"dt must be > 0, got {dt}")
         if not self.at_end:
             self.s0 = min(self.s0 + self.c0 * dt, self.path.length)
-
-
-def make_leader_follower(*, c0: float = 0.2, leader: int = 0, chain: bool = False, context) -> LeaderFollower:
-    """``coordinator: {type: leader_follower}``: lead-robot speed c0 (m/s), lead robot index, chain or star.
-
-    ``context`` gives the formation, path, frame and formation-frame slots of the run.
-    """
-    return LeaderFollower(context.formation, context.path, context.offsets, frame=context.frame, c0=c0,
-                          leader=leader, chain=chain)

@@ -1,5 +1,7 @@
 """Proportional + feed-forward tracking: ``tracker: {type: proportional}``, the law a user writes first.
 
+(Defaults and the section's fields: ``testbed.baselines``.)
+
 The wanted velocity of each robot is its reference's velocity plus a gain times the position
 error, and a unicycle is steered to it through a point a look-ahead distance b ahead of its
 centre (the input–output linearization of the unicycle; B. Siciliano, L. Sciavicco, L. Villani,
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.avoidance import ObstacleTerm, from_context
+from controllers.avoidance import ObstacleTerm
 
 
 class Proportional:
@@ -50,15 +52,3 @@ class Proportional:
         if self.obstacle_term is not None:
             v, omega = self.obstacle_term.apply(pose, v, omega)
         return v, omega
-
-
-def make_proportional(*, gain: float = 2.0, lookahead: float = 0.01, obstacle_distance: float = 0.6,
-                      obstacle_brake: bool = True, context=None) -> Proportional:
-    """``tracker: {type: proportional}``: K (1/s), look-ahead b (m); d_OA (m) and the brake of eq. (1).
-
-    b = 1 cm: a fifth of the default completion tolerance (5 cm), for the residual the module
-    notes describe; ω = ‖u‖/b stays within the robots' turn-rate limit for errors up to a few cm
-    (the testbed saturates the rest).
-    """
-    return Proportional(gain=gain, lookahead=lookahead,
-                        obstacle_term=from_context(context, obstacle_distance, obstacle_brake))

@@ -37,9 +37,12 @@ DEFAULT_TYPES = {"coordinator": "paper", "tracker": "paper", "safety": "none"}
 BUILTINS: dict[str, dict[str, str]] = {
     "coordinator": {
         "paper": "testbed.plugins:paper_coordinator",
+        "leader_follower": "testbed.baselines:leader_follower_coordinator",
     },
     "tracker": {
         "paper": "testbed.plugins:paper_tracker",
+        "kanayama": "testbed.baselines:kanayama_tracker",
+        "proportional": "testbed.baselines:proportional_tracker",
     },
     "safety": {
         "none": "testbed.plugins:no_safety",

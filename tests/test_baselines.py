@@ -1,5 +1,6 @@
 """The baseline controllers (Kanayama, proportional + feed-forward, leader–follower) do what their
-sources say, on simulator-free unicycles (testbed.worlds.unicycle_step), before any scenario."""
+sources say, on simulator-free unicycles (testbed.worlds.unicycle_step), before any scenario.
+They are made by their registered factories (testbed.baselines), at the defaults a scenario gets."""
 
 from types import SimpleNamespace
 
@@ -7,10 +8,9 @@ import numpy as np
 import pytest
 
 import controllers as C
-from controllers.kanayama import make_kanayama
-from controllers.leader_follower import LeaderFollower, make_leader_follower
-from controllers.proportional import make_proportional
+from controllers.leader_follower import LeaderFollower
 from controllers.protocols import CoordinatorLaw, TrackerLaw
+from testbed.baselines import kanayama_tracker, leader_follower_coordinator, proportional_tracker
 from testbed.worlds import unicycle_step
 
 DT = 1.0 / 48.0          # the testbed's default control period, s
@@ -48,14 +48,14 @@ def track(tracker, reference, seconds, pose=(-0.3, 0.3, 0.5)):
 def test_kanayama_converges_onto_a_moving_reference(reference):
     # from 0.42 m and 0.5 rad off: the default gains put the linearized lateral poles at −4/s
     # (critically damped at 0.2 m/s), so 20 s leave e^(−80)-small errors; 1 mm is generous
-    errors = track(make_kanayama(context=CONTEXT), reference, 20.0)
+    errors = track(kanayama_tracker(context=CONTEXT), reference, 20.0)
     assert errors[0] > 0.3
     assert errors[-int(5 / DT):].max() < 1e-3
 
 
 @pytest.mark.parametrize("reference", [straight, circle])
 def test_proportional_converges_onto_a_moving_reference(reference):
-    tracker = make_proportional()
+    tracker = proportional_tracker(context=CONTEXT)
     errors = track(tracker, reference, 20.0)
     # the centre moves with u = ẋ_r + K e once the heading is on u, so e decays as e^(−K t);
     # on the circle the heading lags u by asin(b κ), leaving a residual below the look-ahead b
@@ -68,7 +68,7 @@ def test_kanayama_on_its_reference_commands_the_reference_velocity_and_turn_rate
     """e = 0 ⇒ v = v_r cos 0 + 0 = v_r and ω = ω_r + v_r·0 = ω_r, ω_r the reference's heading rate."""
     rng = np.random.default_rng(3)
     m = 6
-    tracker = make_kanayama(context=CONTEXT)
+    tracker = kanayama_tracker(context=CONTEXT)
     speed = rng.uniform(0.05, 0.5, m)
     heading = rng.uniform(-np.pi, np.pi, m)
     turn = rng.uniform(-1.0, 1.0, m)                     # rad/s
@@ -82,7 +82,7 @@ def test_kanayama_on_its_reference_commands_the_reference_velocity_and_turn_rate
 
 
 def test_kanayama_feed_forward_starts_at_zero_and_ignores_a_reference_that_stands_still():
-    tracker = make_kanayama(context=CONTEXT)
+    tracker = kanayama_tracker(context=CONTEXT)
     pose = np.array([[0.0, 0.0, 0.3]])
     _, omega = tracker.command(pose, None, pose[:, :2], np.array([[0.2, 0.0]]))
     assert omega[0] == pytest.approx(0.2 * tracker.k_theta * np.sin(-0.3))   # no ω_r on the first call: no previous θ_r
@@ -91,7 +91,7 @@ def test_kanayama_feed_forward_starts_at_zero_and_ignores_a_reference_that_stand
 
 
 def test_proportional_on_its_reference_and_heading_commands_the_reference_velocity():
-    tracker = make_proportional()
+    tracker = proportional_tracker(context=CONTEXT)
     pose = np.array([[1.0, 2.0, 0.7]])
     v, omega = tracker.command(pose, None, pose[:, :2], 0.3 * np.array([[np.cos(0.7), np.sin(0.7)]]))
     assert v[0] == pytest.approx(0.3) and omega[0] == pytest.approx(0.0, abs=1e-12)
@@ -103,7 +103,7 @@ def test_baselines_avoid_obstacles_with_the_papers_term():
     context = SimpleNamespace(**{**vars(CONTEXT), "obstacles": ((1.0, 0.05, 0.2),)})
     pose = np.array([[0.5, 0.0, 0.0]])
     reference, velocity = np.array([[0.6, 0.0]]), np.array([[0.2, 0.0]])
-    for make in (make_kanayama, make_proportional):
+    for make in (kanayama_tracker, proportional_tracker):
         free_v, free_omega = make(context=CONTEXT).command(pose, None, reference, velocity)
         v, omega = make(context=context).command(pose, None, reference, velocity)
         assert omega[0] < free_omega[0]   # obstacle to the left: steer right
@@ -112,8 +112,8 @@ def test_baselines_avoid_obstacles_with_the_papers_term():
         assert (off_v[0], off_omega[0]) == (free_v[0], free_omega[0])
 
 
-@pytest.mark.parametrize("make, name", [(make_kanayama, "k_x"), (make_kanayama, "k_theta"),
-                                        (make_proportional, "gain"), (make_proportional, "lookahead")])
+@pytest.mark.parametrize("make, name", [(kanayama_tracker, "k_x"), (kanayama_tracker, "k_theta"),
+                                        (proportional_tracker, "gain"), (proportional_tracker, "lookahead")])
 def test_a_non_positive_gain_is_refused_naming_it(make, name):
     # the registry maps a ValueError that starts with a parameter's name to that field
     with pytest.raises(ValueError, match=f"^{name} must be"):
@@ -121,8 +121,8 @@ def test_a_non_positive_gain_is_refused_naming_it(make, name):
 
 
 def test_baselines_meet_the_contracts():
-    assert isinstance(make_kanayama(context=CONTEXT), TrackerLaw)
-    assert isinstance(make_proportional(), TrackerLaw)
+    assert isinstance(kanayama_tracker(context=CONTEXT), TrackerLaw)
+    assert isinstance(proportional_tracker(context=CONTEXT), TrackerLaw)
     assert isinstance(_leader_follower(C.straight([0, 0], [4, 0]), "path"), CoordinatorLaw)
 
 
@@ -133,7 +133,7 @@ SLOTS = C.formation.polygon_offsets(3, 1.0)   # vertex 0 ahead: the lead robot
 
 def _leader_follower(path, frame, **kw):
     context = SimpleNamespace(formation=C.from_offsets(SLOTS), path=path, frame=frame, offsets=SLOTS)
-    return make_leader_follower(context=context, **kw)
+    return leader_follower_coordinator(context=context, **kw)
 
 
 def _rotation(theta):
@@ -142,7 +142,7 @@ def _rotation(theta):
 
 def drive(coordinator, seconds, start):
     """The testbed's step order on unicycles: ρ → reference → Kanayama → saturate → advance → move."""
-    tracker = make_kanayama(context=CONTEXT)
+    tracker = kanayama_tracker(context=CONTEXT)
     pose = np.array(start, dtype=float)
     for _ in range(int(round(seconds / DT))):
         rho = coordinator.tracking_errors(pose[:, :2])
