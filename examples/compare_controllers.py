@@ -28,8 +28,8 @@ COLUMNS = [
     ("mean ρ (m)", "tracking_error_mean", "{:.4f}"),
     ("max ρ (m)", "tracking_error_max", "{:.3f}"),
     ("max settled shape error (m)", "shape_error_max_settled", "{:.3f}"),
-    ("min clearance (m)", "min_obstacle_clearance", "{:.3f}"),
-    ("min separation (m)", "min_robot_separation", "{:.3f}"),
+    ("min clearance (m, rim to obstacle)", "min_obstacle_clearance", "{:.3f}"),
+    ("min separation (m, centres)", "min_robot_separation", "{:.3f}"),
     ("payload error (m)", "payload.final_position_error", "{:.3f}"),
 ]
 
@@ -42,6 +42,8 @@ def cell(row: dict, key: str, fmt: str | None) -> str:
         return "yes" if value else f"no ({row.get('end_reason')})"
     if value is None or value == "":
         return "—"
+    if key == "payload.final_position_error" and row.get("payload.in_goal") is False:
+        return fmt.format(float(value)) + " (outside the goal)"
     return fmt.format(float(value))
 
 
