@@ -43,3 +43,10 @@ def test_own_tracker_from_its_own_module_runs_from_yaml_with_video_and_a_sweep_a
     # the paper's v = γ ρ cos Δφ needs ρ = v/γ = 0.1 m to move at the leader's 0.2 m/s (it lags its
     # reference); the own tracker commands the reference velocity itself, so it has no such lag
     assert rows[own]["tracking_error_mean"] < 0.1 * rows["paper"]["tracking_error_mean"]
+
+
+def test_learn_gains_improves_the_return_of_the_paper_tracker_on_paper_fig2():
+    """Cross-entropy search from the scenario's gains: the mean gains' return rises generation by generation."""
+    curve = load("learn_gains").main(["--generations", "2", "--population", "6"])
+    assert len(curve) == 2
+    assert curve[-1] > curve[0]
