@@ -125,4 +125,4 @@ def test_batched_descent_takes_each_env_s_own_substeps():
 
 def test_batched_backend_refuses_controllers_it_does_not_batch():
     with pytest.raises(ValueError, match="tracker.type: the batched backend runs the paper's"):
-        BatchedKinematic("paper_fig2", 2, overrides={"tracker": {"type": "controllers.kanayama:make_kanayama"}})
+        BatchedKinematic("paper_fig2", 2, overrides={"tracker": {"type": "kanayama"}})
