@@ -1,7 +1,9 @@
 """Command line: ``formation-testbed`` / ``python -m testbed``, a thin layer over ``testbed.runner.run``.
 
 Exit codes: 0 run finished (completed or not — see metrics.json), 2 bad input (one line on
-stderr: ``error: FILE: field.path: what is wrong``), 130 / 143 interrupted by SIGINT / SIGTERM.
+stderr: ``error: FILE: field.path: what is wrong``), 3 a results file could not be written (a full
+disk, a file-size limit: one line on stderr; the run stopped in order and kept what it wrote),
+130 / 143 interrupted by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from testbed.scenario import (
 )
 
 EXIT_BAD_INPUT = 2
+EXIT_WRITE_FAILED = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", choices=BACKENDS)
     run.add_argument("--no-video", action="store_true", help="do not record video")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
+    run.add_argument("--checkpoint", type=float, default=5.0, metavar="S", help="wall seconds between log "
+                     "checkpoints (default 5)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
     sweep = sub.add_parser("sweep", help="run a scenario over a grid of overrides and seeds, in parallel; resumable")
@@ -63,6 +68,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="override a field in every run (video is off unless --set recorder.video=true)")
     sweep.add_argument("--backend", choices=BACKENDS)
     sweep.add_argument("--run-plots", action="store_true", help="write each run's plots too (off by default)")
+    sweep.add_argument("--run-timeout", type=float, metavar="S", help="wall seconds one run may take; a slower "
+                       "run is ended and its row marked failed (default: no limit)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
     sub.add_parser("list", help="the embedded scenarios, one line each")
@@ -123,10 +130,12 @@ def cmd_run(args) -> int:
     scenario = load_scenario(args.scenario, overrides, seed=args.seed, backend=args.backend)
     if args.gui and scenario.backend != "pybullet":
         return _fail(f"--gui: the {scenario.backend} backend has no window; use --backend pybullet")
+    if not args.checkpoint >= 0:
+        return _fail(f"--checkpoint: must be ≥ 0 seconds, got {args.checkpoint:g}")
     out, unique = (args.out, False) if args.out is not None else (default_results_dir(scenario), True)
     try:
         result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
-                     progress=not args.quiet and sys.stdout.isatty())
+                     progress=not args.quiet and sys.stdout.isatty(), checkpoint_s=args.checkpoint)
     except ScenarioError as exc:   # the checks across fields run when the run prepares
         return _fail(str(exc.with_source(source_label(args.scenario))))
     except ResultsDirectoryError as exc:
@@ -137,8 +146,9 @@ def cmd_run(args) -> int:
     if not args.quiet:
         payload = m["payload"]
         lines = [
-            f"{scenario.name}: {m['end_reason']} after {m['sim_time']:.1f} s simulated "
-            f"({m['real_time_factor']:.1f}× real time, {scenario.backend})",
+            f"{scenario.name}: {m['end_reason']}{' (' + m['end_detail'] + ')' if m['end_detail'] else ''}, "
+            f"{'success' if m['success'] else 'no success'}, after {m['sim_time']:.1f} s simulated "
+            f"({_fmt(m['real_time_factor'], '.1f')}× real time, {scenario.backend})",
             f"  leader progress {m['leader_progress']:.0%}, shape error final {_fmt(m['shape_error_final'])} m, "
             f"max after settling {_fmt(m['shape_error_max_settled'])} m, tracking error max {_fmt(m['tracking_error_max'])} m",
         ]
@@ -152,6 +162,9 @@ def cmd_run(args) -> int:
                          f"{_fmt(payload['final_position_error'])} m from goal, max tilt {payload['max_tilt_deg']:.1f}°")
         lines.append(f"  results: {result.directory}")
         print("\n".join(lines))
+    if result.outcome.reason == "error":
+        print(f"error: {result.outcome.detail}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
     if result.outcome.interrupted:
         return 128 + (result.outcome.signal_number or signal.SIGINT)
     return 0
@@ -166,19 +179,21 @@ def cmd_sweep(args) -> int:
         seeds = parse_seeds(args.seeds) if args.seeds is not None else None
         if args.workers is not None and args.workers < 1:
             raise SweepError(f"--workers: must be at least 1, got {args.workers}")
+        if args.run_timeout is not None and not args.run_timeout > 0:
+            raise SweepError(f"--run-timeout: must be > 0 seconds, got {args.run_timeout:g}")
         if args.out is not None:
             out, unique = args.out, False
         else:
             out, unique = default_sweep_dir(load_scenario(args.scenario, args.overrides, backend=args.backend).name), True
         result = sweep(args.scenario, grid=grid, seeds=seeds, out=out, unique_dir=unique, workers=args.workers,
                        ray=args.ray, overrides=args.overrides, backend=args.backend, run_plots=args.run_plots,
-                       plot=args.plot, progress=not args.quiet and sys.stdout.isatty())
+                       plot=args.plot, progress=not args.quiet and sys.stdout.isatty(), run_timeout=args.run_timeout)
     except (SweepError, ResultsDirectoryError) as exc:
         return _fail(str(exc))
     if not args.quiet:
         ran = len(result.rows) - result.skipped
-        lines = [f"{args.scenario} sweep: {len(result.rows)}/{len(result.runs)} runs, {len(result.ok)} ok, "
-                 f"{len(result.failed)} failed ({result.skipped} already complete, {ran} run now) in "
+        lines = [f"{args.scenario} sweep: {len(result.rows)}/{len(result.runs)} runs, {len(result.ok)} ok "
+                 f"({len(result.succeeded)} succeeded), {len(result.failed)} failed ({result.skipped} already complete, {ran} run now) in "
                  f"{result.elapsed_s:.1f} s"]
         for row in result.failed[:10]:
             lines.append(f"  failed {row['id']}: {row['error']}")
@@ -194,8 +209,8 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def _fmt(value) -> str:
-    return "n/a" if value is None else f"{value:.3f}"
+def _fmt(value, spec: str = ".3f") -> str:
+    return "n/a" if value is None else format(value, spec)
 
 
 COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}

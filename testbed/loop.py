@@ -15,6 +15,7 @@ change what the loop computes: a run with or without a recorder gives the same l
 
 from __future__ import annotations
 
+import math
 import signal
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
@@ -71,12 +72,17 @@ class Observer(Protocol):
 
 @dataclass
 class Outcome:
-    """How a run ended. ``reason``: completed | payload_dropped | duration | interrupted."""
+    """How a run ended. ``reason``: completed | payload_dropped | duration | interrupted | diverged | error.
+
+    ``detail``: for ``diverged`` the first non-finite quantity (e.g. ``rho``); for ``error``
+    the one-line reason the run was stopped (e.g. a failed log write).
+    """
 
     reason: str
     sim_time: float
     steps: int
     signal_number: int | None = None
+    detail: str | None = None
 
     @property
     def completed(self) -> bool:
@@ -85,6 +91,32 @@ class Outcome:
     @property
     def interrupted(self) -> bool:
         return self.reason == "interrupted"
+
+
+class Diverged(Exception):
+    """A control step met a non-finite number; ``quantity`` names the first one (see ``first_non_finite``)."""
+
+    def __init__(self, quantity: str):
+        super().__init__(f"{quantity} is not finite")
+        self.quantity = quantity
+
+
+class StopRun(Exception):
+    """Raised by an observer that cannot go on (e.g. its file could not be written): the loop
+    stops in order, as after an interruption, and ends with reason ``error`` and this message."""
+
+
+class _StepAbandoned(BaseException):
+    """Raised by the signal handler inside a control step (BaseException: no ``except
+    Exception`` in a plug-in swallows it)."""
+
+
+def first_non_finite(named) -> str | None:
+    """The name of the first array in ``named`` ((name, array or None) pairs) holding a NaN or ±inf."""
+    for name, value in named:
+        if value is not None and not np.isfinite(value).all():
+            return name
+    return None
 
 
 @dataclass(frozen=True)
@@ -158,6 +190,8 @@ class Simulation:
         if self.safety is not None:
             report = self.safety.filter(measured.pose, measured.velocity, nominal.v, nominal.omega)
             command = Command(report.v, report.omega)
+        self._check_finite(truth, measured, rho, reference, v, omega, command if report is not None else None,
+                           payload_pose)
 
         self.coordinator.advance(rho, self.dt, extra, reference=reference)
         self.world.actuate(command.v, command.omega, self.coordinator.positions())
@@ -168,20 +202,56 @@ class Simulation:
         self.t = self.steps * self.dt
         return step
 
+    @staticmethod
+    def _check_finite(truth, measured, rho, reference, v, omega, command, payload_pose) -> None:
+        """Raise ``Diverged`` before a non-finite command reaches the plant (``command``: the
+        safety filter's, or None without one).
+
+        The common case costs a few sums: of the true poses, ρ, the tracker's own (v, ω) (before
+        saturation, which would clip an inf away), the applied command when a safety filter
+        changed it, and the payload pose; a NaN or inf anywhere upstream (references, their
+        velocities) reaches the tracker's command. Such a sum is finite unless some entry is
+        NaN or ±inf (or it overflows; then the exact test below finds nothing); only then is
+        each quantity tested, in the order the step computed them, to name the first.
+        """
+        v, omega = np.asarray(v), np.asarray(omega)
+        total = truth.pose.sum() + rho.sum() + v.sum() + omega.sum()
+        if command is not None:   # what the safety filter made of the command
+            total += command.v.sum() + command.omega.sum()
+        if payload_pose is not None:
+            total += payload_pose.sum()
+        if math.isfinite(total):
+            return
+        name = first_non_finite((("truth.pose", truth.pose), ("truth.velocity", truth.velocity),
+                                 ("payload_pose", payload_pose), ("measured.pose", measured.pose), ("rho", rho),
+                                 ("reference.position", reference.position),
+                                 ("reference.velocity", reference.velocity), ("tracker.v", v),
+                                 ("tracker.omega", omega),
+                                 ("command.v", None if command is None else command.v),
+                                 ("command.omega", None if command is None else command.omega)))
+        if name is not None:
+            raise Diverged(name)
+
     def run(self, duration: float, observers: Sequence[Observer] = (), *, handle_signals: bool = True) -> Outcome:
         """Step until completed, failed, ``duration`` s of simulated time, or a signal.
 
-        SIGINT and SIGTERM are turned into an orderly stop: the handler only notes the signal,
-        and the loop stops after the control step in progress (so no observer is cut off
-        half-way through, say, reading a frame from a render worker), then calls ``on_end``
-        so the video and log are finalized; the caller decides the exit code.
+        SIGINT and SIGTERM are turned into an orderly stop: while observers run, the handler
+        only notes the signal and the loop stops after them (so no observer is cut off half-way
+        through, say, reading a frame from a render worker); inside the control step's own
+        computation (a stiff descent, a slow plug-in) it abandons that step at once, which is
+        never logged. Then ``on_end`` finalizes the video and log; the caller decides the exit
+        code.
         """
         max_steps = int(round(duration / self.dt))
         previous = {}
         caught: list[int] = []
+        stepping = [False]   # inside self.step(): a signal may abandon it
         if handle_signals:
             def _note(signum, frame):
                 caught.append(signum)
+                if stepping[0]:
+                    stepping[0] = False
+                    raise _StepAbandoned()
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:
                     previous[sig] = signal.signal(sig, _note)
@@ -192,9 +262,24 @@ class Simulation:
             for obs in observers:
                 obs.on_start(self)
             while self.steps < max_steps and not caught:
-                step = self.step()
-                for obs in observers:
-                    obs.on_step(step)
+                try:
+                    stepping[0] = True
+                    try:
+                        step = self.step()
+                    finally:
+                        stepping[0] = False
+                except Diverged as exc:
+                    outcome = Outcome("diverged", self.t, self.steps, detail=exc.quantity)
+                    break
+                except _StepAbandoned:
+                    outcome = Outcome("interrupted", self.t, self.steps, caught[0])
+                    break
+                try:
+                    for obs in observers:
+                        obs.on_step(step)
+                except StopRun as exc:
+                    outcome = Outcome("error", self.t, self.steps, detail=str(exc))
+                    break
                 failure = self.is_failed(step) if self.is_failed else None
                 if failure:
                     outcome = Outcome(failure, self.t, self.steps)
@@ -210,8 +295,14 @@ class Simulation:
                 outcome = Outcome("error", self.t, self.steps)
             # further signals while the observers finish their files are noted, not acted on
             try:
-                for obs in observers:
-                    obs.on_end(self, outcome)
+                failure = None
+                for obs in observers:   # each one, even after another failed: the video still closes
+                    try:
+                        obs.on_end(self, outcome)
+                    except Exception as exc:
+                        failure = failure or exc
+                if failure is not None:
+                    raise failure
             finally:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
