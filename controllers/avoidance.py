@@ -2,7 +2,8 @@
 
 A baseline tracker adds the same steering term and approach brake the paper's tracker uses, so
 a comparison on a scenario with obstacles compares the tracking laws, not "avoids obstacles"
-against "does not". The term is ``controllers.tracking.Tracker``'s own (one implementation):
+against "does not". The term is ``controllers.tracking.obstacle_avoidance``, the one the paper's
+tracker uses (one implementation):
 
     ω += Σ_ob w_OA(d) (φ_OA − φ),  w_OA = 1/d² for d < d_OA,  v *= approach brake.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.tracking import Tracker
+from controllers.tracking import obstacle_avoidance
 
 
 class ObstacleTerm:
@@ -25,19 +26,23 @@ class ObstacleTerm:
     def __init__(self, obstacles=(), *, obstacle_distance: float = 0.6, robot_radius: float = 0.0,
                  brake: bool = True):
         rows = np.asarray(list(obstacles), dtype=float).reshape(-1, 3)
-        self._paper = Tracker(obstacle_distance=obstacle_distance, obstacles=rows[:, :2], obstacle_radius=rows[:, 2],
-                              robot_radius=robot_radius, obstacle_brake=brake)
+        self.obstacles, self.obstacle_radius = rows[:, :2], rows[:, 2]
+        self.obstacle_distance = float(obstacle_distance)
+        self.robot_radius = float(robot_radius)
+        self.brake = bool(brake)
 
     @property
     def active(self) -> bool:
-        return self._paper._avoiding
+        return bool(len(self.obstacles)) and self.obstacle_distance > 0
 
     def apply(self, pose: np.ndarray, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(v · brake, ω + steering) for robots at ``pose`` (m, 3) commanded (v, ω)."""
         if not self.active:
             return v, omega
-        steer, brake = self._paper._obstacles(np.asarray(pose, dtype=float), v)
-        return v * brake, omega + steer
+        steer, factor = obstacle_avoidance(np.asarray(pose, dtype=float), np.asarray(v, dtype=float), self.obstacles,
+                                           self.obstacle_radius, robot_radius=self.robot_radius,
+                                           obstacle_distance=self.obstacle_distance, brake=self.brake)
+        return v * factor, omega + steer
 
 
 def from_context(context, obstacle_distance: float, brake: bool) -> ObstacleTerm:

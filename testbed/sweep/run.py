@@ -71,6 +71,11 @@ class SweepResult:
         return [r for r in self.rows if r["status"] == "ok"]
 
     @property
+    def succeeded(self) -> list[dict]:
+        """Runs that ran and report ``success`` (completed, payload not dropped and in its goal)."""
+        return [r for r in self.ok if r.get("success") is True]
+
+    @property
     def failed(self) -> list[dict]:
         return [r for r in self.rows if r["status"] == "failed"]
 
@@ -110,6 +115,7 @@ def sweep(
     run_plots: bool = False,
     plot: Sequence[str] = (),
     progress: bool = False,
+    run_timeout: float | None = None,
 ) -> SweepResult:
     """Run ``scenario`` once per grid point and seed; return (and with ``out`` write) the table.
 
@@ -129,10 +135,14 @@ def sweep(
         plot: "METRIC:PARAM" figures of the metric against a grid parameter, mean and min–max
             over seeds, one line per combination of the other parameters (needs ``out``).
         progress: a tqdm bar over runs on stdout (the CLI turns it on for terminals).
+        run_timeout: wall seconds one run may take (None: no limit); a run that takes longer
+            is ended (its worker killed, or its Ray task cancelled) and its row is failed.
     """
     started = time.monotonic()
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise SweepError(f"workers: must be an integer of at least 1, got {workers!r}")
+    if run_timeout is not None and not (isinstance(run_timeout, (int, float)) and run_timeout > 0):
+        raise SweepError(f"run_timeout: must be a number of seconds > 0, got {run_timeout!r}")
     if ray and importlib.util.find_spec("ray") is None:
         raise SweepError(RAY_MISSING)
     the_plan = plan(scenario, grid=grid, seeds=seeds, overrides=overrides, backend=backend)
@@ -150,13 +160,14 @@ def sweep(
         directory, lock = _open_directory(Path(out), definition, unique=unique_dir)
     try:
         return _sweep_in(directory, the_plan, columns, figures, workers=workers, ray=ray, run_plots=run_plots,
-                         progress=progress, started=started)
+                         progress=progress, started=started, run_timeout=run_timeout)
     finally:
         if lock is not None:
             lock.close()
 
 
-def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started):
+def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started,
+              run_timeout=None):
     runs = the_plan.runs
     runs_dir = directory / "runs" if directory is not None else None
     rows: dict[str, dict] = {}
@@ -185,7 +196,8 @@ def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_
     n_workers = min(workers or os.cpu_count() or 1, len(todo))
     bar = None
     # started before the signals are taken over: Ctrl-C stops a start-up that hangs (a wrong Ray address)
-    pool = (RayPool(workers, None if ray is True else str(ray)) if ray else LocalPool(n_workers)) if todo else None
+    pool = ((RayPool(workers, None if ray is True else str(ray), run_timeout=run_timeout) if ray
+             else LocalPool(n_workers, run_timeout=run_timeout)) if todo else None)
     with _Signals() as signals:
         try:
             if progress:
@@ -253,9 +265,13 @@ def _open_directory(path: Path, definition: dict, *, unique: bool):
         from testbed.runner import claim_directory
 
         path = claim_directory(path, unique=True)
-    if path.exists() and not path.is_dir():
-        raise SweepError(f"{path}: exists and is not a directory")
-    path.mkdir(parents=True, exist_ok=True)
+    shown = str(path) if len(str(path)) <= 100 else f"{str(path)[:79]}…({len(str(path))} characters)"
+    try:
+        if path.exists() and not path.is_dir():
+            raise SweepError(f"{shown}: exists and is not a directory")
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:   # a parent that is a file or not writable, a name too long
+        raise SweepError(f"--out {shown}: cannot create the sweep directory: {exc.strerror or exc}") from None
     lock = _lock(path)
     try:
         spec = path / "sweep.json"
@@ -313,7 +329,7 @@ def _complete_metrics(run_dir: Path) -> dict | None:
         metrics = json.loads((run_dir / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+    if not isinstance(metrics, dict) or metrics.get("interrupted") or metrics.get("end_reason") == "error":
         return None
     return metrics
 
