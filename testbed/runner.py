@@ -58,9 +58,10 @@ class CompletionCheck:
     random stream is untouched), read only once the leader is at the end.
     """
 
-    def __init__(self, setup: build.Setup, world):
+    def __init__(self, setup: build.Setup, world, goal_shift=None):
         self.setup = setup
         self.world = world
+        self.goal_shift = goal_shift   # a slid plate's goal shift (testbed.payload): ρ is measured against it
         self.tolerance = setup.scenario.completion.tolerance
         self.payload_speed = setup.scenario.completion.payload_speed
         self.dt = 1.0 / setup.scenario.rates.control_hz
@@ -75,7 +76,8 @@ class CompletionCheck:
             if np.hypot(*(payload_after[:2] - payload_before[:2])) / self.dt > self.payload_speed:
                 return False
         position = self.world.sense().position
-        return (float(coordinator.tracking_errors(position).max()) <= self.tolerance
+        shift = None if self.goal_shift is None else self.goal_shift(self.world.payload_pose(), position, coordinator.s0)
+        return (float(coordinator.tracking_errors(position if shift is None else position - shift).max()) <= self.tolerance
                 and self.setup.formation.shape_error(position) <= self.tolerance)
 
 
@@ -249,6 +251,8 @@ def run(
     try:
         if directory is not None and setup.plan is not None:
             _write_json(directory / "plan.json", setup.plan.to_json())
+        stages = realism(setup, rng)
+        stages["is_complete"] = CompletionCheck(setup, world, stages.get("goal_shift"))
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,
@@ -258,9 +262,8 @@ def run(
             limits=setup.limits,
             safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
-            is_complete=CompletionCheck(setup, world),
             is_failed=payload_drop_check(world),
-            **realism(setup, rng),
+            **stages,
         )
         logger = Logger(setup, directory / "log.npz" if directory is not None else None, checkpoint_s=checkpoint_s)
         chain: list[Observer] = [logger]
