@@ -47,7 +47,9 @@ class CoordinatorLaw(Protocol):
     Besides the four calls, the loop and the completion check read ``num_robots``,
     ``at_end`` (the leader, or whatever the coordinator steers by, has finished its path),
     ``s0`` and ``path`` (for leader progress, m along ``path.length``) and
-    ``formation_value`` (F of the current references, or 0 where a law has no F).
+    ``formation_value`` (F of the current references, or 0 where a law has no F); pushing also
+    calls ``leader()`` (the virtual leader's position p0(s0), (2,) m) for the crate's course
+    error, which is computed before ``reference``.
     """
 
     num_robots: int
@@ -60,6 +62,8 @@ class CoordinatorLaw(Protocol):
                 reference: Reference | None = None) -> None: ...
 
     def positions(self) -> np.ndarray: ...
+
+    def leader(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
