@@ -22,7 +22,9 @@ forward (it needs the reference acceleration) and is left to the k Δφ term.
 Obstacle avoidance (eq. 1): w_OA(d) = 1/d² for d < d_OA and 0 otherwise,
 φ_OA = π + atan2(y_ob − y, x_ob − x). Here d is measured from the robot's rim to the surface
 of a round obstacle (both radii 0 give the paper's point robot and point obstacle), and is
-floored at ``min_obstacle_distance`` so the weight stays finite on contact.
+floored at ``min_obstacle_distance`` so the weight stays finite on contact. For a box obstacle
+(walls, doorways) (x_ob, y_ob) is the box's point nearest the robot's centre — for a disc that
+point lies on the line to the centre, so the two bearings agree — and d is the rim's distance to it.
 
 One addition to the paper, on by default (``obstacle_brake``): eq. (1) only steers, and
 v = γρ cos Δφ turns negative when the robot faces away from a reference that lies behind an
@@ -42,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.angles import wrap_angle
+from controllers.geometry import box_distance
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,8 @@ class Tracker:
         robot_radius: robot rim radius, m.
         min_obstacle_distance: floor on d in w_OA = 1/d², m.
         obstacle_brake: slow approach to obstacles closer than d_OA (see the module notes).
+        boxes: (B, 5) box obstacles x, y, length_x, length_y (m), yaw (rad); their d and bearing
+            are to the box's nearest point, their columns after the discs' in ``clearance``.
     """
 
     def __init__(
@@ -95,6 +100,7 @@ class Tracker:
         robot_radius: float = 0.0,
         min_obstacle_distance: float = 0.02,
         obstacle_brake: bool = True,
+        boxes=None,
     ):
         for name, value in (("gamma", gamma), ("k", k), ("epsilon", epsilon),
                             ("max_speed", max_speed), ("max_turn_rate", max_turn_rate),
@@ -114,6 +120,7 @@ class Tracker:
         self.obstacle_brake = bool(obstacle_brake)
         self.obstacles = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float).reshape(-1, 2)
         self.obstacle_radius = np.broadcast_to(np.asarray(obstacle_radius, dtype=float), (len(self.obstacles),)).copy()
+        self.boxes = np.zeros((0, 5)) if boxes is None else np.asarray(boxes, dtype=float).reshape(-1, 5)
 
     def command(self, pose, velocity, ref_position, ref_velocity) -> TrackingCommand:
         """(v, ω) for robots at ``pose`` (m, 3) moving with ``velocity`` (m, 2), tracking
@@ -163,7 +170,7 @@ class Tracker:
 
     @property
     def _avoiding(self) -> bool:
-        return bool(len(self.obstacles)) and self.obstacle_distance > 0
+        return bool(len(self.obstacles) or len(self.boxes)) and self.obstacle_distance > 0
 
     def avoidance(self, pose) -> np.ndarray:
         """Σ_ob w_OA(d) · wrap(φ_OA − φ) per robot (eq. 1), rad/s."""
@@ -176,16 +183,21 @@ class Tracker:
             return np.zeros(m), np.ones(m)
         return obstacle_avoidance(pose, v, self.obstacles, self.obstacle_radius, robot_radius=self.robot_radius,
                                   obstacle_distance=self.obstacle_distance,
-                                  min_obstacle_distance=self.min_obstacle_distance, brake=self.obstacle_brake)
+                                  min_obstacle_distance=self.min_obstacle_distance, brake=self.obstacle_brake,
+                                  boxes=self.boxes)
 
     def clearance(self, positions) -> np.ndarray:
-        """(m, K) rim-to-surface distance of each robot to each obstacle, m."""
+        """(m, K + B) rim-to-surface distance of each robot to each disc, then each box, m."""
         to_ob = self.obstacles[None, :, :] - np.asarray(positions, dtype=float)[:, None, :2]
-        return np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
+        discs = np.hypot(to_ob[..., 0], to_ob[..., 1]) - self.robot_radius - self.obstacle_radius[None, :]
+        if not len(self.boxes):
+            return discs
+        boxes = box_distance(np.asarray(positions, dtype=float)[:, :2], self.boxes).distance - self.robot_radius
+        return np.concatenate([discs, boxes], axis=1)
 
 
 def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: float, obstacle_distance: float,
-                       min_obstacle_distance: float = 0.02, brake: bool = True):
+                       min_obstacle_distance: float = 0.02, brake: bool = True, boxes=None):
     """Eq. (1)'s obstacle term for any tracker: (steer (m,) rad/s to add to ω, factor (m,) on v).
 
     steer = Σ_ob w_OA(d) · wrap(φ_OA − φ), w_OA(d) = 1/max(d, d_min)² for d < d_OA, else 0, with
@@ -194,7 +206,9 @@ def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: flo
     points towards an obstacle within d_OA, v is scaled by (d − d_min)/(d_OA − d_min) ∈ [0, 1].
 
     pose (m, 3); v (m,) the command the brake applies to; obstacles (K, 2) centres, m;
-    obstacle_radius (K,), m.
+    obstacle_radius (K,), m; boxes (B, 5) x, y, length_x, length_y (m), yaw (rad) or None: for a
+    box, d is the rim's distance to the box's point nearest the robot's centre and the bearing is
+    to that point (for a disc that point lies on the line to the centre: the same bearing).
     """
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
     obstacle_radius = np.asarray(obstacle_radius, dtype=float)
@@ -202,9 +216,14 @@ def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: flo
     to_ob = obstacles[None, :, :] - pose[:, None, :2]          # (m, K, 2)
     centre = np.hypot(to_ob[..., 0], to_ob[..., 1])
     d = centre - robot_radius - obstacle_radius[None, :]
+    bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
+    if boxes is not None and len(boxes):
+        near = box_distance(pose[:, :2], boxes)
+        # towards a box is against its outward normal (from inside too, where the way out is ahead)
+        d = np.concatenate([d, near.distance - robot_radius], axis=1)
+        bearing = np.concatenate([bearing, np.arctan2(-near.normal[..., 1], -near.normal[..., 0])], axis=1)
     active = d < obstacle_distance
     weight = np.where(active, 1.0 / np.maximum(d, min_obstacle_distance) ** 2, 0.0)
-    bearing = np.arctan2(to_ob[..., 1], to_ob[..., 0])
     phi_oa = np.pi + bearing
     steer = np.sum(weight * wrap_angle(phi_oa - pose[:, 2:3]), axis=1)
     if not brake:
@@ -218,15 +237,19 @@ def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: flo
     return steer, np.min(factor, axis=1)
 
 
-def clearance(positions, obstacles, robot_radius: float) -> np.ndarray:
-    """(m, K) distance from each robot's rim to each round obstacle's surface, m.
+def clearance(positions, obstacles, robot_radius: float, boxes=None) -> np.ndarray:
+    """(m, K + B) distance from each robot's rim to each round obstacle's surface, then to each box, m.
 
-    positions (m, 2); obstacles (K, 3) x, y, radius (the scene's, ``testbed.build.Setup.obstacles``).
+    positions (m, 2); obstacles (K, 3) x, y, radius (the scene's, ``testbed.build.Setup.obstacles``);
+    boxes (B, 5) x, y, length_x, length_y, yaw rad (``Setup.boxes``) or None.
     """
     positions = np.asarray(positions, dtype=float)
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     to_ob = obstacles[None, :, :2] - positions[:, None, :2]
-    return np.hypot(to_ob[..., 0], to_ob[..., 1]) - robot_radius - obstacles[None, :, 2]
+    discs = np.hypot(to_ob[..., 0], to_ob[..., 1]) - robot_radius - obstacles[None, :, 2]
+    if boxes is None or not len(boxes):
+        return discs
+    return np.concatenate([discs, box_distance(positions[:, :2], boxes).distance - robot_radius], axis=1)
 
 
 def saturate(v, omega, max_speed: float, max_turn_rate: float):

@@ -78,7 +78,8 @@ class Context:
 
     num_robots; control_dt (s); max_speed (m/s) and max_turn_rate (rad/s), the robots' limits
     the testbed saturates to; robot_radius (m, the body's rim); obstacles, a tuple of round
-    obstacles (x_m, y_m, radius_m); rng, the run's one random generator; payload_mode (carry |
+    obstacles (x_m, y_m, radius_m); boxes, a tuple of box obstacles (x_m, y_m, length_x_m, length_y_m,
+    yaw_rad); rng, the run's one random generator; payload_mode (carry |
     push | none). For coordinators also: formation (controllers.FormationConstraint), path
     (controllers.ReferencePath), frame (translating | path), offsets (m, 2) the formation-frame
     slots, initial_offsets (m, 2) the virtual vehicles at t = 0, start_pose (m, 3) x, y, heading
@@ -99,6 +100,7 @@ class Context:
     offsets: Any = None
     initial_offsets: Any = None
     start_pose: Any = None
+    boxes: tuple = ()
 
 
 def register(kind: str, name: str):
