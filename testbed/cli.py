@@ -1,6 +1,7 @@
 """Command line: ``formation-testbed`` / ``python -m testbed``, a thin layer over ``testbed.runner.run``.
 
-Exit codes: 0 run finished (completed or not — see metrics.json), 2 bad input (one line on
+Exit codes: 0 run finished (completed or not — see metrics.json), 1 a result could not be
+written (the video: one line on stderr, ``video.error`` in metrics.json), 2 bad input (one line on
 stderr: ``error: FILE: field.path: what is wrong``), 130 / 143 interrupted by SIGINT / SIGTERM.
 """
 
@@ -10,6 +11,7 @@ import argparse
 import os
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 from testbed.scenario import (
@@ -20,6 +22,7 @@ from testbed.scenario import (
 )
 
 EXIT_BAD_INPUT = 2
+EXIT_WRITE_FAILED = 1   # a result file could not be written (video: file-size limit, full disk)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -117,8 +120,11 @@ def cmd_run(args) -> int:
         return _fail(f"--gui: the {scenario.backend} backend has no window; use --backend pybullet")
     out, unique = (args.out, False) if args.out is not None else (default_results_dir(scenario), True)
     try:
-        result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
-                     progress=not args.quiet and sys.stdout.isatty())
+        with warnings.catch_warnings():
+            # a recording that stops early is reported below, in one line
+            warnings.filterwarnings("ignore", category=RuntimeWarning, message="video recording stopped")
+            result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
+                         progress=not args.quiet and sys.stdout.isatty())
     except ResultsDirectoryError as exc:
         return _fail(f"--out: {exc}")
     except DisplayUnavailableError as exc:
@@ -139,9 +145,13 @@ def cmd_run(args) -> int:
                          f"{_fmt(payload['final_position_error'])} m from goal, max tilt {payload['max_tilt_deg']:.1f}°")
         lines.append(f"  results: {result.directory}")
         print("\n".join(lines))
+    video_error = (m.get("video") or {}).get("error")
+    if video_error:   # the run went on, its log and metrics are written; the video is incomplete
+        last = video_error.strip().splitlines()[-1]
+        print(f"error: video: {last} (video.frames in {result.directory / 'metrics.json'})", file=sys.stderr)
     if result.outcome.interrupted:
         return 128 + (result.outcome.signal_number or signal.SIGINT)
-    return 0
+    return EXIT_WRITE_FAILED if video_error else 0
 
 
 def cmd_sweep(args) -> int:

@@ -171,7 +171,7 @@ class Recorder:
     width: int = spec(640, doc="frame width", unit="px", check="integer≥1")
     height: int = spec(480, doc="frame height", unit="px", check="integer≥1")
     fps: float = spec(30.0, doc="video frame rate", unit="1/s", check="positive")
-    format: str = spec("mp4", doc="mp4 (mp4v) | webm (VP9, plays in browsers)", choices=("mp4", "webm"))
+    format: str = spec("mp4", doc="mp4 (H.264, fragmented while written) | webm (VP9)", choices=("mp4", "webm"))
     renderer: str = spec("tiny", doc="tiny (TinyRenderer, ~150 MB a process) | egl (faster at large sizes; Mesa "
                          "llvmpipe costs ~450 MB a process) | auto (egl where it loads, else tiny)",
                          choices=("auto", "tiny", "egl"))

@@ -123,7 +123,10 @@ def test_two_workers_render_the_same_frames_as_the_main_process(tmp_path):
     parallel, _, _ = _run(parallel_scenario, tmp_path / "parallel", stills=False)
     a, b = _frames(inline.path), _frames(parallel.path)
     assert len(a) == len(b) == inline.frames_written == parallel.frames_written == 45
-    assert np.array_equal(a, b)  # same renders in the same order; the encoder is deterministic
+    # same renders in the same order; the encoded bytes may differ (the writer forces keyframes by
+    # wall time too, see testbed.recording.video), so compare the decoded pictures
+    difference = np.abs(a.astype(int) - b).mean(axis=(1, 2, 3))
+    assert difference.max() < 3.0, difference   # of 255: encoder noise, not another picture
 
 
 def test_the_run_is_bitwise_the_same_with_and_without_the_recorder(tmp_path):

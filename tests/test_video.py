@@ -82,24 +82,21 @@ CHILD = textwrap.dedent("""
     from testbed.recording.video import VideoWriter
 
     writer = VideoWriter({path!r}, fps=15, size=(320, 240))
-
-    def stop(signum, frame):
-        writer.close()
-        print(writer.frames_written, flush=True)
-        sys.exit(0)
-
-    signal.signal(signal.SIGTERM, stop)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda signum, frame: stop.append(signum))  # as the runner's: note it
     i = 0
-    while True:
+    while not stop:
         writer.write(_frame(i % 35))
         i += 1
         if i == 20:
             print("ready", flush=True)
+    writer.close()
+    print(writer.frames_written, flush=True)
 """)
 
 
 @pytest.mark.parametrize("suffix", [".mp4", ".webm"])
-def test_a_sigterm_handler_that_closes_leaves_every_written_frame_playable(tmp_path, suffix):
+def test_a_sigterm_noted_then_closed_leaves_every_written_frame_playable(tmp_path, suffix):
     path = tmp_path / f"stopped{suffix}"
     child = subprocess.Popen(
         [sys.executable, "-c", CHILD.format(tests=str(Path(__file__).parent), path=str(path))],
@@ -119,5 +116,109 @@ def test_a_sigterm_handler_that_closes_leaves_every_written_frame_playable(tmp_p
 
 def test_a_writer_that_does_not_open_says_so(tmp_path):
     (tmp_path / "taken.mp4").mkdir()  # a directory where the file should go
-    with pytest.raises(RuntimeError, match="could not open a mp4v writer"):
+    with pytest.raises(RuntimeError, match="could not open a libx264 writer"):
         VideoWriter(tmp_path / "taken.mp4", fps=10, size=SIZE)
+
+
+def _top_level_boxes(path):
+    """The mp4's top-level box types, in file order."""
+    data, boxes, at = Path(path).read_bytes(), [], 0
+    while at + 8 <= len(data):
+        size = int.from_bytes(data[at:at + 4], "big")
+        boxes.append(data[at + 4:at + 8].decode("latin-1"))
+        if size == 1:
+            size = int.from_bytes(data[at + 8:at + 16], "big")
+        if size < 8:
+            break
+        at += size
+    return boxes
+
+
+def test_mp4_is_h264_yuv420p_with_its_index_in_front(tmp_path):
+    import av
+
+    path = tmp_path / "clip.mp4"
+    with VideoWriter(path, fps=30, size=SIZE) as writer:
+        for i in range(40):
+            writer.write(_frame(i))
+    info = probe_video(path)
+    assert (info.codec, info.frame_count) == ("h264", 40)
+    with av.open(str(path)) as container:
+        assert container.streams.video[0].codec_context.pix_fmt == "yuv420p"
+    boxes = _top_level_boxes(path)
+    assert boxes.index("moov") < boxes.index("mdat") and "moof" not in boxes  # faststart, not fragments
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+KILLED_CHILD = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from test_video import _frame
+    from testbed.recording.video import VideoWriter
+
+    writer = VideoWriter({path!r}, fps=30, size=(320, 240))
+    i = 0
+    while True:
+        writer.write(_frame(i % 35))
+        i += 1
+        print(i, time.monotonic(), flush=True)
+        time.sleep(0.01)
+""")
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".webm"])
+def test_sigkill_leaves_every_frame_written_a_second_before_playable(tmp_path, suffix):
+    """The fragmented mp4 (and webm's clusters) reach the disk as they are written: a process
+    killed outright leaves a file that opens and decodes, in order, at least the frames the
+    writer had been given one second before the kill."""
+    import time
+
+    path = tmp_path / f"killed{suffix}"
+    child = subprocess.Popen([sys.executable, "-c", KILLED_CHILD.format(tests=str(Path(__file__).parent),
+                                                                         path=str(path))],
+                             stdout=subprocess.PIPE, text=True)
+    written = []   # (frames written, monotonic time)
+    try:
+        while True:
+            count, at = child.stdout.readline().split()
+            written.append((int(count), float(at)))
+            if written[-1][1] - written[0][1] > 3.0:
+                break
+        child.kill()
+        killed_at = time.monotonic()
+        child.wait(timeout=10)
+    finally:
+        child.kill()
+    before = max(count for count, at in written if at <= killed_at - 1.0)
+    info = probe_video(path)
+    assert info.frame_count >= before > 0
+    columns = [_disc_column(frame) for frame in iter_frames(path)]
+    np.testing.assert_allclose(columns, [20 + 8 * (i % 35) for i in range(len(columns))], atol=2.0)
+
+
+FSIZE_CHILD = textwrap.dedent("""
+    import resource, sys
+    sys.path.insert(0, {tests!r})
+    from test_video import _frame
+    from testbed.recording.video import VideoWriteError, VideoWriter
+
+    resource.setrlimit(resource.RLIMIT_FSIZE, (30_000, 30_000))
+    writer = VideoWriter({path!r}, fps=30, size=(320, 240))
+    try:
+        for i in range(2000):
+            writer.write(_frame(i % 35) + (i % 7))
+    except VideoWriteError as exc:
+        print(exc.errno, writer.frames_written, writer.closed, str(exc), sep="|")
+""")
+
+
+def test_a_file_size_limit_is_an_error_not_a_silent_stop(tmp_path):
+    import errno
+
+    path = tmp_path / "limited.mp4"
+    out = subprocess.run([sys.executable, "-c", FSIZE_CHILD.format(tests=str(Path(__file__).parent), path=str(path))],
+                         capture_output=True, text=True, timeout=120)
+    code, frames, closed, message = out.stdout.strip().split("|")
+    assert int(code) == errno.EFBIG and closed == "True" and 0 < int(frames) < 2000
+    assert message.startswith(str(path)) and "File too large" in message
+    assert not list(tmp_path.glob("*.tmp"))

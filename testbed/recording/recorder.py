@@ -49,7 +49,7 @@ writes those it can in order and drops the rest, closes the video (so it decodes
 frame) and shuts the workers down (terminating any that do not exit).
 
 Files, in ``directory``:
-    video.<mp4|webm>            ``VideoRecorder`` (mp4v or VP9, see ``testbed.recording.video``)
+    video.<mp4|webm>            ``VideoRecorder`` (H.264 or VP9, see ``testbed.recording.video``)
     snapshot_<t>s.png           ``StillsRecorder``: at each time of ``snapshots`` reached by the
                                 run, the frame the video shows then (name: ``snapshot_name``;
                                 a time in the run's last control period shows the last step)
@@ -84,7 +84,7 @@ from testbed.worlds.bullet import BulletWorld, PayloadSpec
 from testbed.recording.camera import Camera, FollowSmoother, Renderer
 from testbed.quiet import native_output
 from testbed.recording.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
-from testbed.recording.video import VideoWriter
+from testbed.recording.video import VideoWriteError, VideoWriter
 
 FOLLOW_TIME_CONSTANT_S = 0.5      # video seconds: the follow camera's lag behind the centroid
 FOLLOW_ELEVATION_DEG = 40.0
@@ -96,7 +96,11 @@ _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (com
 
 
 class RecorderError(RuntimeError):
-    """The recorder cannot go on (a render worker failed or died)."""
+    """The recorder cannot go on (a render worker failed or died, the video cannot be written)."""
+
+
+class RecorderWarning(RuntimeWarning):
+    """Recording stopped early; the run went on (``VideoRecorder.error`` says why)."""
 
 
 def snapshot_name(t_s: float) -> str:
@@ -638,14 +642,17 @@ class VideoRecorder(_Sampler):
             self.frames_dropped = self._submitted - self.frames_written
             self.close()
             if self.stills is not None:
-                self.stills.on_end(sim, outcome)
+                try:
+                    self.stills.on_end(sim, outcome)
+                except OSError as exc:   # a still that cannot be written (full disk): say so, end in order
+                    self.error = self.error or str(exc)
 
     def _give_up(self, exc: RecorderError) -> None:
         """A worker failed: keep the video written so far, stop recording, let the run go on
         (a recorder must not change how a run ends)."""
         self.error = str(exc)
         self.close()
-        warnings.warn(f"video recording stopped after {self.frames_written} frames: {exc}", RuntimeWarning,
+        warnings.warn(f"video recording stopped after {self.frames_written} frames: {exc}", RecorderWarning,
                       stacklevel=3)
 
     def close(self) -> None:
@@ -655,7 +662,10 @@ class VideoRecorder(_Sampler):
         pool, self._pool = self._pool, None
         try:
             if writer is not None:
-                writer.close()
+                try:
+                    writer.close()
+                except VideoWriteError as exc:   # the file stays as far as it reached the disk
+                    self.error = self.error or str(exc)
                 if self.frames_written == 0:  # an empty container does not open: leave none
                     self.path.unlink(missing_ok=True)
         finally:
@@ -686,7 +696,10 @@ class VideoRecorder(_Sampler):
                 self._ready[got[0]] = got[1]
                 got = pool.get(0.0)
             while self.frames_written in self._ready:
-                self._writer.write(self._ready.pop(self.frames_written))
+                try:
+                    self._writer.write(self._ready.pop(self.frames_written))
+                except VideoWriteError as exc:
+                    raise RecorderError(str(exc)) from exc
                 self.frames_written += 1
             if self._submitted - self.frames_written <= until:
                 return

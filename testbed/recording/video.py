@@ -1,52 +1,74 @@
-"""Video files with OpenCV alone (its bundled FFmpeg; no ffmpeg binary, no H.264 here).
+"""Video files with PyAV (FFmpeg's libraries, with libx264 and libvpx in its wheels).
 
 Formats, chosen by the file's extension:
 
-- ``.mp4``: MPEG-4 Part 2 (fourcc ``mp4v``), about 1 ms a 640×480 frame to encode. Plays in
-  desktop players and VLC; browsers do not play MPEG-4 Part 2.
-- ``.webm``: VP9 (fourcc ``VP90``), plays in browsers. About 15 ms a 640×480 frame, and
-  ``close()`` takes a further ~0.6 s while the encoder drains its look-ahead.
+- ``.mp4`` (the default): H.264 (libx264), yuv420p — what browsers, slide software and
+  players play. Written as a *fragmented* mp4 (``movflags=frag_keyframe+empty_moov+
+  default_base_moof``): the header (``moov``, with no sample table) comes first, then one
+  ``moof`` + ``mdat`` fragment per keyframe, each flushed to the file as it is finished. So
+  the file is playable at every moment of the run, and a process killed outright (SIGKILL,
+  out of memory) leaves every frame up to the last keyframe: the writer forces a keyframe
+  every second of video or ``max_fragment_wall_s`` of wall time, whichever comes first, and
+  the encoder holds no frames back (``tune=zerolatency``: no look-ahead, no B-frames), so
+  at most about half a second of wall time is lost.
+  ``close()`` then rewrites it as an ordinary mp4 with ``faststart`` (the full index in
+  front, what a browser needs to start at once and seek): a copy of the encoded packets, no
+  re-encode, through ``video.mp4.tmp`` renamed over the original. Should that copy fail (full
+  disk), the fragmented file stays: it plays too (browsers, VLC, FFmpeg-based players),
+  seeking through its fragments.
+- ``.webm``: VP9 (libvpx-vp9, real-time settings). Matroska clusters are flushed as they are
+  written, so a killed process leaves a webm that plays up to its last cluster; its index
+  (cues) and duration are written only by ``close()``.
 
-A file is complete once ``close()`` returns, which a Ctrl-C or SIGTERM handler can call. A
-process killed outright (SIGKILL, out of memory) never gets there:
+Write failures (a file-size limit, a full disk) raise ``VideoWriteError`` from ``write`` or
+``close`` with the file and the system's reason; they are never ignored.
 
-- ``.mp4`` is then unreadable: its index (``moov``) is written only at close, and OpenCV gives
-  no way to ask for a fragmented mp4;
-- ``.webm`` keeps what reached the disk: everything but the last ~256 KiB of encoded data and
-  the encoder's look-ahead. That is most of a long video but, for easily compressed renders,
-  possibly all of a short one. Its frame count header is never written, so count frames by
-  decoding (``probe_video``) rather than with ``CAP_PROP_FRAME_COUNT``.
+Decoding (``iter_frames``, ``probe_video``) is PyAV too; frames are counted by decoding,
+which works for a fragmented or unfinished file whose header has no frame count.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import time
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
-import cv2
+import av
 import numpy as np
 
-from testbed.quiet import native_output
+CODEC_BY_SUFFIX = {".mp4": "libx264", ".webm": "libvpx-vp9"}
+FRAGMENTED_MP4 = "frag_keyframe+empty_moov+default_base_moof"
+# x264: zerolatency so that a frame given is a frame out (a crash loses no look-ahead);
+# veryfast is ~3 ms a 640×480 frame here, crf 23 is x264's own default quality.
+X264_OPTIONS = {"preset": "veryfast", "tune": "zerolatency", "crf": "23"}
+VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "crf": "32", "b": "0"}
 
-FOURCC_BY_SUFFIX = {".mp4": "mp4v", ".webm": "VP90"}
+
+class VideoWriteError(OSError):
+    """The video file could not be written (file-size limit, full disk, ...)."""
 
 
 class VideoWriter:
     """Write BGR uint8 frames of one size to ``path`` (.mp4 or .webm) at ``fps``.
 
-    ``size`` is (width_px, height_px), both even (the codecs store 4:2:0 chroma; OpenCV would
-    otherwise silently crop). Frames of any other shape or dtype are refused, where OpenCV
-    would silently drop them. ``close()`` is idempotent and may be called from a signal handler
-    (which Python runs in the main thread: write from that thread too); ``write`` after it
-    raises ValueError, like a closed file.
+    ``size`` is (width_px, height_px), both even (yuv420p stores chroma at half resolution).
+    Frames of any other shape or dtype are refused. ``close()`` is idempotent; ``write`` after
+    it raises ValueError, like a closed file. Do not close from a signal handler: it may run
+    between the encoder's output and the muxer's input, and that frame is lost (the runner's
+    handlers only note the request; the loop then stops and closes). ``frames_written`` counts the
+    frames handed to the encoder; after a ``VideoWriteError`` the file holds those up to the
+    last fragment that reached the disk, and the writer is closed.
     """
 
-    def __init__(self, path, fps: float, size: tuple[int, int]):
+    def __init__(self, path, fps: float, size: tuple[int, int], *, max_fragment_wall_s: float = 0.5,
+                 faststart: bool = True):
         self.path = Path(path)
-        fourcc = FOURCC_BY_SUFFIX.get(self.path.suffix.lower())
-        if fourcc is None:
-            raise ValueError(f"video path must end in {' or '.join(FOURCC_BY_SUFFIX)}, "
-                             f"got {str(path)!r}")
+        codec = CODEC_BY_SUFFIX.get(self.path.suffix.lower())
+        if codec is None:
+            raise ValueError(f"video path must end in {' or '.join(CODEC_BY_SUFFIX)}, got {str(path)!r}")
         width, height = (int(v) for v in size)
         if width <= 0 or height <= 0 or width % 2 or height % 2:
             raise ValueError(f"video size must be positive even (width, height), got {size!r}")
@@ -56,44 +78,103 @@ class VideoWriter:
             raise FileNotFoundError(f"no directory {str(self.path.parent)!r} for video {str(path)!r}")
         self.fps = float(fps)
         self.size = (width, height)
+        self.codec = codec
         self.frames_written = 0
-        printed: list[str] = []
-        with native_output(printed, fds=(2,)):
-            writer = cv2.VideoWriter(str(self.path), cv2.CAP_FFMPEG,
-                                     cv2.VideoWriter_fourcc(*fourcc), self.fps, self.size)
-        if not writer.isOpened():
-            writer.release()
-            detail = " ".join(printed[0].split())[-400:] if printed else ""
-            raise RuntimeError(f"OpenCV could not open a {fourcc} writer for {str(path)!r}"
-                               + (f": {detail}" if detail else ""))
-        self._writer: cv2.VideoWriter | None = writer
+        self.max_fragment_wall_s = float(max_fragment_wall_s)
+        self.faststart = faststart and codec == "libx264"
+        self._keyframe_every = max(1, round(self.fps))
+        self._last_keyframe_wall = -float("inf")
+        rate = Fraction(self.fps).limit_denominator(1001)
+        options = {"flush_packets": "1"}   # every muxed packet handed to the OS: a kill loses no buffer
+        if codec == "libx264":
+            options["movflags"] = FRAGMENTED_MP4
+        try:
+            self._container = av.open(str(self.path), "w", format="mp4" if codec == "libx264" else "webm",
+                                      options=options)
+        except (av.FFmpegError, OSError) as exc:
+            raise RuntimeError(f"could not open a {codec} writer for {str(path)!r}: {exc}") from exc
+        try:
+            stream = self._container.add_stream(codec, rate=rate,
+                                                options=dict(X264_OPTIONS if codec == "libx264" else VP9_OPTIONS))
+            stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
+            stream.codec_context.gop_size = self._keyframe_every
+            stream.codec_context.time_base = 1 / rate
+            self._container.start_encoding()   # opens the file and writes the header: fail here, not later
+        except (av.FFmpegError, OSError) as exc:
+            with contextlib.suppress(Exception):
+                self._container.close()
+            raise RuntimeError(f"could not open a {codec} writer for {str(path)!r}: {exc}") from exc
+        except BaseException:
+            with contextlib.suppress(Exception):
+                self._container.close()
+            raise
+        self._stream = stream
 
     @property
     def closed(self) -> bool:
-        return self._writer is None
+        return self._container is None
 
     def write(self, frame_bgr: np.ndarray) -> None:
-        writer = self._writer
-        if writer is None:
+        container = self._container
+        if container is None:
             raise ValueError(f"write to closed video {str(self.path)!r}")
         width, height = self.size
         if frame_bgr.shape != (height, width, 3) or frame_bgr.dtype != np.uint8:
             raise ValueError(f"video frames must be uint8 of shape {(height, width, 3)}, "
                              f"got {frame_bgr.dtype} {frame_bgr.shape}")
-        # Counted before the encoder call: Python runs signal handlers when a call returns, not
-        # between these two statements, so a handler that closes the video sees the exact count.
-        self.frames_written += 1
+        frame = av.VideoFrame.from_ndarray(frame_bgr, format="bgr24")
+        frame.pts = self.frames_written
+        now = time.monotonic()
+        if self.frames_written % self._keyframe_every == 0 or now - self._last_keyframe_wall >= self.max_fragment_wall_s:
+            # a keyframe starts a fragment, which writes out the one before (see module docstring)
+            frame.pict_type = av.video.frame.PictureType.I
+            self._last_keyframe_wall = now
         try:
-            writer.write(frame_bgr)
-        except BaseException:
-            self.frames_written -= 1
-            raise
+            container.mux(self._stream.encode(frame))
+        except av.FFmpegError as exc:
+            self._abandon()
+            raise VideoWriteError(exc.errno, f"{self.path}: write failed after {self.frames_written} frames: "
+                                  f"{exc.strerror}") from exc
+        self.frames_written += 1
 
     def close(self) -> None:
-        """Finish the file (flush the encoder, write the index). Idempotent."""
-        writer, self._writer = self._writer, None
-        if writer is not None:
-            writer.release()
+        """Finish the file (flush the encoder, write the trailer; mp4: rewrite with faststart).
+        Idempotent. Raises VideoWriteError if the file could not be finished."""
+        container, self._container = self._container, None
+        if container is None:
+            return
+        try:
+            container.mux(self._stream.encode(None))
+            container.close()
+        except av.FFmpegError as exc:
+            with contextlib.suppress(Exception):
+                container.close()
+            raise VideoWriteError(exc.errno, f"{self.path}: finishing the file failed: {exc.strerror}") from exc
+        if self.faststart and self.frames_written:
+            self._rewrite_faststart()
+
+    def _abandon(self) -> None:
+        container, self._container = self._container, None
+        with contextlib.suppress(Exception):
+            container.close()
+
+    def _rewrite_faststart(self) -> None:
+        """Copy the fragmented file's packets into an ordinary mp4 with its index in front; keep
+        the fragmented file if that fails (it plays too), never leave the temporary file."""
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        try:
+            with av.open(str(self.path)) as source, \
+                    av.open(str(tmp), "w", format="mp4", options={"movflags": "faststart"}) as target:
+                inp = source.streams.video[0]
+                out = target.add_stream_from_template(inp)
+                for packet in source.demux(inp):
+                    if packet.dts is None:
+                        continue
+                    packet.stream = out
+                    target.mux(packet)
+            os.replace(tmp, self.path)
+        except (av.FFmpegError, OSError):
+            tmp.unlink(missing_ok=True)
 
     def __enter__(self) -> VideoWriter:
         return self
@@ -108,35 +189,39 @@ class VideoInfo:
     width_px: int
     height_px: int
     fps: float
+    codec: str = ""
 
 
 def iter_frames(path):
-    """Decode ``path`` with cv2.VideoCapture, yielding BGR uint8 frames."""
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        raise RuntimeError(f"OpenCV could not open video {str(path)!r}")
+    """Decode ``path`` (mp4 or webm), yielding BGR uint8 frames; a truncated tail ends the
+    iteration instead of raising."""
     try:
-        while True:
-            ok, frame = capture.read()
-            if not ok:
-                return
-            yield frame
-    finally:
-        capture.release()
+        container = av.open(str(path))
+    except (av.FFmpegError, OSError) as exc:
+        raise RuntimeError(f"could not open video {str(path)!r}: {exc}") from exc
+    with container:
+        try:
+            for frame in container.decode(video=0):
+                yield frame.to_ndarray(format="bgr24")
+        except av.FFmpegError:
+            return
 
 
 def probe_video(path) -> VideoInfo:
-    """Frame count (by decoding every frame, which also works for an unfinished .webm) and
-    frame size of a video; fps as the container states it."""
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        raise RuntimeError(f"OpenCV could not open video {str(path)!r}")
+    """Frame count (by decoding every frame), frame size, fps as the container states it, and
+    the codec's name ("h264", "vp9")."""
     try:
-        fps = capture.get(cv2.CAP_PROP_FPS)
-        ok, first = capture.read()
-        count, shape = (1, first.shape[:2]) if ok else (0, (0, 0))
-        while ok and capture.grab():
-            count += 1
-    finally:
-        capture.release()
-    return VideoInfo(count, shape[1], shape[0], fps)
+        container = av.open(str(path))
+    except (av.FFmpegError, OSError) as exc:
+        raise RuntimeError(f"could not open video {str(path)!r}: {exc}") from exc
+    with container:
+        stream = container.streams.video[0]
+        count = 0
+        try:
+            for _ in container.decode(stream):
+                count += 1
+        except av.FFmpegError:
+            pass
+        rate = stream.average_rate or stream.base_rate or stream.guessed_rate
+        return VideoInfo(count, stream.codec_context.width, stream.codec_context.height,
+                         float(rate) if rate else 0.0, stream.codec_context.name)
