@@ -48,7 +48,12 @@ VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "crf": "3
 
 
 class VideoWriteError(OSError):
-    """The video file could not be written (file-size limit, full disk, ...)."""
+    """The video file could not be written (file-size limit, full disk, ...): ``errno`` the
+    system's error number, ``str()`` the file, how far it got and the system's reason."""
+
+    def __init__(self, errno: int | None, message: str):
+        super().__init__(message)
+        self.errno = errno
 
 
 class VideoWriter:
