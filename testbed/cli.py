@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", choices=BACKENDS)
     run.add_argument("--no-video", action="store_true", help="do not record video")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    run.add_argument("--quiet", action="store_true", help="no progress bar, progress lines or summary")
 
     sweep = sub.add_parser("sweep", help="run a scenario over a grid of overrides and seeds, in parallel; resumable")
     sweep.add_argument("scenario", help="library name or YAML file")
@@ -132,7 +132,8 @@ def cmd_run(args) -> int:
             # a recording that stops early is reported below, in one line
             warnings.filterwarnings("ignore", category=RuntimeWarning, message="video recording stopped")
             result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
-                         progress=not args.quiet and sys.stdout.isatty())
+                         progress=not args.quiet and sys.stdout.isatty(),
+                         progress_lines=not args.quiet and not sys.stderr.isatty())
     except ScenarioError as exc:   # the checks across fields run when the run prepares
         return _fail(str(exc.with_source(source_label(args.scenario))))
     except ResultsDirectoryError as exc:

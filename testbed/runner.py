@@ -108,6 +108,43 @@ class Progress:
             self._bar.close()
 
 
+class ProgressLines:
+    """One line on ``stream`` (stderr) at the first step and then every ``interval_s`` of wall
+    time, for logs and pipes where a bar would be noise: ``t 20.0/90.0 s, 22 %, path 32 %, video
+    600 frames``. ``frames`` is a callable giving the frames written so far (the video
+    recorder's count), or None."""
+
+    def __init__(self, duration: float, path_length_m: float, *, stream=None, interval_s: float = 10.0,
+                 frames=None):
+        self.duration = float(duration)
+        self.path_length_m = float(path_length_m)
+        self.stream = stream or sys.stderr
+        self.interval_s = float(interval_s)
+        self.frames = frames
+        self._next = None
+
+    def on_start(self, sim: Simulation) -> None:
+        self._next = time.monotonic()
+
+    def on_step(self, step: Step) -> None:
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + self.interval_s
+        parts = [f"t {step.t:.1f}/{self.duration:.1f} s", f"{100.0 * step.t / self.duration:.0f} %"]
+        if self.path_length_m > 0:
+            parts.append(f"path {100.0 * min(step.reference.s0 / self.path_length_m, 1.0):.0f} %")
+        if self.frames is not None:
+            parts.append(f"video {self.frames()} frames")
+        try:
+            print(", ".join(parts), file=self.stream, flush=True)
+        except (OSError, ValueError):   # a closed or full log must not stop the run
+            pass
+
+    def on_end(self, sim: Simulation, outcome: Outcome) -> None:
+        pass
+
+
 def default_results_dir(scenario: Scenario, root: str | Path = "results") -> Path:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path(root) / f"{scenario.name}-{stamp}"
@@ -149,6 +186,7 @@ def run(
     unique_dir: bool = False,
     gui: bool = False,
     progress: bool = False,
+    progress_lines: bool = False,
     plots: bool = True,
     observers: Sequence[Observer] = (),
     handle_signals: bool = True,
@@ -164,6 +202,8 @@ def run(
             refusing an existing non-empty directory.
         gui: PyBullet window (pybullet backend only; needs a display).
         progress: a progress bar on stdout (the CLI turns it on for terminals).
+        progress_lines: a line on stderr every ~10 s (the CLI turns it on when stderr is not a
+            terminal).
         plots: write the plots (with ``out``).
         observers: extra observers, called after the built-in ones.
         tracker, coordinator: ready objects (``controllers.protocols``) to use instead of what
@@ -203,6 +243,9 @@ def run(
             chain.append(_stills(setup, directory))   # snapshots asked for without video
         if progress:
             chain.append(Progress(scenario.duration))
+        if progress_lines:
+            frames = None if recorder is None else (lambda: recorder.frames_written)
+            chain.append(ProgressLines(scenario.duration, setup.path.length, frames=frames))
         chain.extend(observers)
         start = time.monotonic()
         outcome = sim.run(scenario.duration, chain, handle_signals=handle_signals)
@@ -220,6 +263,7 @@ def run(
             "file": recorder.path.name if recorder.path is not None and recorder.path.exists() else None,
             "frames": recorder.frames_written, "frames_dropped": recorder.frames_dropped,
             "renderer": recorder.renderer_kind, "error": recorder.error,
+            "robots_visible": recorder.robots_visible,
         }
     if directory is not None:
         _write_json(directory / "metrics.json", metrics)

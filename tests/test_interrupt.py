@@ -99,3 +99,18 @@ def test_progress_bar_is_silent_with_quiet_and_off_a_terminal(tmp_path):
                            capture_output=True, text=True, timeout=120)
     assert piped.returncode == 0
     assert "sim s" not in piped.stdout + piped.stderr and "results:" in piped.stdout
+
+
+def test_off_a_terminal_progress_comes_as_lines_on_stderr_and_quiet_silences_them(tmp_path):
+    """A first line at the start, then one every ~10 s of wall time (the 2 s run here gives the first)."""
+    import re
+
+    piped = subprocess.run([sys.executable, "-m", "testbed", *RUN, "--out", str(tmp_path / "a")],
+                           capture_output=True, text=True, timeout=120)
+    assert piped.returncode == 0, piped.stderr
+    lines = [line for line in piped.stderr.splitlines() if line.startswith("t ")]
+    assert lines and all(re.fullmatch(r"t \d+\.\d/\d+\.\d s, \d+ %, path \d+ %(, video \d+ frames)?", line)
+                         for line in lines), piped.stderr
+    quiet = subprocess.run([sys.executable, "-m", "testbed", *RUN, "--quiet", "--out", str(tmp_path / "b")],
+                           capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == 0 and quiet.stderr.strip() == "" and quiet.stdout.strip() == ""

@@ -317,15 +317,27 @@ class Renderer:
 
     def render(self, camera: Camera) -> np.ndarray:
         """The camera's image as BGR uint8, shape (height_px, width_px, 3), ready for OpenCV."""
+        return self._render(camera, segmentation=False)[0]
+
+    def render_layers(self, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+        """The BGR image and the segmentation mask: (height_px, width_px) int32, each pixel the
+        unique id of the body drawn there, −1 where no body is (PyBullet's object ids)."""
+        return self._render(camera, segmentation=True)
+
+    def _render(self, camera: Camera, *, segmentation: bool):
         flag = (pybullet.ER_BULLET_HARDWARE_OPENGL if self.kind == "egl"
                 else pybullet.ER_TINY_RENDERER)
         quiet = native_output(None, fds=(1,)) if self.kind == "egl" else contextlib.nullcontext()
         with quiet:  # the plugin prints its GL vendor on the first frames
-            _, _, rgba, _, _ = self.client.getCameraImage(
+            _, _, rgba, _, seg = self.client.getCameraImage(
                 camera.width_px, camera.height_px, camera.view_matrix, camera.projection_matrix,
-                renderer=flag, shadow=int(self.shadows), flags=pybullet.ER_NO_SEGMENTATION_MASK)
+                renderer=flag, shadow=int(self.shadows),
+                flags=0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK)
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(camera.height_px, camera.width_px, 4)
-        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR)
+        image = cv2.cvtColor(rgba, cv2.COLOR_RGBA2BGR)
+        if not segmentation:
+            return image, None
+        return image, np.asarray(seg, dtype=np.int32).reshape(camera.height_px, camera.width_px)
 
     def close(self) -> None:
         """Unload the EGL plugin (if loaded); the client stays connected. Idempotent."""

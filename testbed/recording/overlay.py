@@ -98,9 +98,16 @@ def draw_segments(image, camera, starts, ends, color, thickness=1):
 
 def draw_tracking(image, camera, robot_points, reference_points, robot_color, reference_color,
                   line_color=None, radius_px=4):
-    """Each robot, its reference point, and the line between them (the tracking error)."""
+    """Each robot, its reference point, and the line between them (the tracking error).
+    ``robot_color`` is one colour, or a list of one per robot."""
     draw_segments(image, camera, robot_points, reference_points, line_color or reference_color)
     draw_points(image, camera, reference_points, reference_color, radius_px, thickness=1)
+    if isinstance(robot_color, list):
+        pixels, in_front = camera.project(_as_xyz(robot_points))
+        for pixel, ok, colour in zip(_fixed(np.nan_to_num(pixels)), in_front, robot_color):
+            if ok:
+                cv2.circle(image, tuple(pixel.tolist()), radius_px * _SCALE, colour, -1, cv2.LINE_AA, _SHIFT)
+        return image
     return draw_points(image, camera, robot_points, robot_color, radius_px)
 
 
@@ -167,6 +174,7 @@ class OverlayStyle:
     edge_color: tuple = (255, 255, 255)
     circle_color: tuple = (0, 165, 255)
     text_color: tuple = (255, 255, 255)
+    goal_color: tuple = (60, 200, 60)
 
 
 def draw_overlays(image, camera, *, reference_path=None, virtual_leader=None, robot_xy=None,
@@ -189,3 +197,144 @@ def draw_overlays(image, camera, *, reference_path=None, virtual_leader=None, ro
     if style.text and text is not None:
         draw_text(image, text, color=style.text_color)
     return image
+
+
+def draw_goal_region(image, camera, center_xy, radius_m, color, alpha=0.35):
+    """The payload's goal region: a disc of ``radius_m`` on the ground, filled translucent, with
+    a solid rim."""
+    pixels, in_front = camera.project(ground_circle(center_xy, radius_m, 72))
+    if not in_front.all():
+        return image
+    polygon = _fixed(pixels).reshape(-1, 1, 2)
+    fill = image.copy()
+    cv2.fillPoly(fill, [polygon], color, cv2.LINE_AA, _SHIFT)
+    cv2.addWeighted(fill, alpha, image, 1.0 - alpha, 0.0, dst=image)
+    cv2.polylines(image, [polygon], True, color, 2, cv2.LINE_AA, _SHIFT)
+    return image
+
+
+def _rotation(quaternion) -> np.ndarray:
+    x, y, z, w = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+PAYLOAD_BGR = (90, 160, 215)
+_BOX_EDGES = [(0, 1), (1, 3), (3, 2), (2, 0), (4, 5), (5, 7), (7, 6), (6, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
+
+
+def draw_payload(image, camera, pose, size_m, keep=None, color=PAYLOAD_BGR, alpha=0.3):
+    """A box (pose (7,) position and quaternion x, y, z, w; full extents ``size_m``) drawn
+    translucent — its silhouette filled with ``alpha`` — with its top edges solid and the others
+    thin, so what is under it shows through. ``keep``: a (H, W) bool mask of pixels left as they
+    are (bodies in front of the box). Returns the (H, W) bool mask of the silhouette."""
+    half = 0.5 * np.asarray(size_m, dtype=float)
+    signs = np.array([[sx, sy, sz] for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)], dtype=float)
+    corners = np.asarray(pose[:3], dtype=float) + (signs * half) @ _rotation(pose[3:]).T
+    pixels, in_front = camera.project(corners)
+    mask = np.zeros(image.shape[:2], np.uint8)
+    if not in_front.all():
+        return mask.astype(bool)
+    hull = cv2.convexHull(_fixed(pixels).astype(np.int32).reshape(-1, 1, 2))
+    cv2.fillConvexPoly(mask, hull, 1, cv2.LINE_8, _SHIFT)
+    silhouette = mask.astype(bool)
+    if keep is not None:
+        silhouette &= ~keep
+    tinted = (alpha * np.asarray(color, np.float32) + (1.0 - alpha) * image[silhouette]).astype(np.uint8)
+    image[silhouette] = tinted
+    top = corners[:, 2] > np.asarray(pose[2])
+    fixed = _fixed(pixels)
+    for a, b in _BOX_EDGES:
+        solid = top[a] and top[b]
+        cv2.line(image, tuple(fixed[a].tolist()), tuple(fixed[b].tolist()),
+                 tuple(int(0.6 * c) for c in color) if solid else color, 2 if solid else 1, cv2.LINE_AA, _SHIFT)
+    return silhouette
+
+
+def draw_robot_ids(image, camera, robot_xy, radius_m, colors, scale=0.5):
+    """Each robot's index beside it (up and right of its rim, in the image), on a dark box in
+    the robot's colour."""
+    points = _as_xyz(robot_xy)
+    pixels, in_front = camera.project(points)
+    rim, _ = camera.project(points + [radius_m, 0.0, 0.0])
+    for i, (pixel, edge, ok) in enumerate(zip(pixels, rim, in_front)):
+        if not ok:
+            continue
+        reach = max(abs(edge[0] - pixel[0]), 6.0)
+        x, y = int(pixel[0] + 0.8 * reach), int(pixel[1] - 0.8 * reach)
+        draw_text(image, str(i), (x, y), color=colors[i], scale=scale)
+    return image
+
+
+LEGEND_CORNERS = ("bottom-left", "bottom-right", "top-right", "top-left")
+
+
+def legend_box(image_shape, items, scale=0.5, corner="bottom-left", top_margin=34):
+    """(x0, y0, width, height) in pixels of the legend ``draw_legend`` draws in ``corner``
+    (the top corners start below a status line ``top_margin`` px high)."""
+    line_h = int(round(22 * scale / 0.5))
+    widths = [cv2.getTextSize(item[1], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] for item in items]
+    box_w, box_h = max(widths) + 3 * line_h, line_h * len(items) + line_h // 2
+    height, width = image_shape[:2]
+    x0 = 6 if corner.endswith("left") else width - box_w - 6
+    y0 = height - box_h - 6 if corner.startswith("bottom") else top_margin
+    return x0, y0, box_w, box_h
+
+
+def draw_legend(image, items, scale=0.5, corner="bottom-left"):
+    """A key to the overlays: ``items`` are (symbol, label, colour) with symbol one of
+    "leader", "ring", "dot", "disc", "line", "grid", or ("bar", label, colour, length_px) a
+    scale bar; drawn in a dark box in ``corner`` (one of ``LEGEND_CORNERS``)."""
+    if not items:
+        return image
+    line_h = int(round(22 * scale / 0.5))
+    x0, y0, box_w, box_h = legend_box(image.shape, items, scale, corner)
+    box_w = max(box_w, max((item[3] + 2 * line_h + 60 for item in items if item[0] == "bar"), default=0))
+    region = image[max(y0, 0):y0 + box_h, x0:x0 + box_w]
+    region[:] = region // 3
+    for k, (symbol, label, color, *more) in enumerate(items):
+        cy = y0 + line_h // 2 + k * line_h + line_h // 4
+        cx = x0 + line_h
+        r = max(3, line_h // 4)
+        if symbol == "bar":
+            left, right = x0 + line_h // 2, x0 + line_h // 2 + int(more[0])
+            cv2.line(image, (left, cy), (right, cy), color, 3)
+            for x in (left, right):
+                cv2.line(image, (x, cy - 5), (x, cy + 3), color, 2)
+            cv2.putText(image, label, (right + 8, cy + line_h // 4), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                        (255, 255, 255), 1, cv2.LINE_AA)
+            continue
+        if symbol == "leader":
+            cv2.drawMarker(image, (cx, cy), color, cv2.MARKER_TILTED_CROSS, 2 * r + 4, 2, cv2.LINE_AA)
+        elif symbol == "ring":
+            cv2.circle(image, (cx, cy), r, color, 1, cv2.LINE_AA)
+        elif symbol == "dot":
+            cv2.circle(image, (cx, cy), r, color, -1, cv2.LINE_AA)
+        elif symbol == "disc":
+            cv2.circle(image, (cx, cy), r + 1, color, -1, cv2.LINE_AA)
+        elif symbol == "grid":
+            for d in (-r, 0, r):
+                cv2.line(image, (cx + d, cy - r), (cx + d, cy + r), color, 1, cv2.LINE_AA)
+                cv2.line(image, (cx - r, cy + d), (cx + r, cy + d), color, 1, cv2.LINE_AA)
+        else:
+            cv2.line(image, (cx - r - 4, cy), (cx + r + 4, cy), color, 2, cv2.LINE_AA)
+        cv2.putText(image, label, (cx + 2 * r + 8, cy + line_h // 4), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+    return image
+
+
+def scale_bar(camera, width_px) -> tuple[float, int] | None:
+    """A round length (0.5, 1, 2, 5 m ...) about a fifth of the image wide and its length in
+    pixels, measured on the ground at the image centre (exact for a camera looking straight
+    down); None if the centre is not in view."""
+    centre = np.asarray(camera.target, dtype=float)
+    pixels, ok = camera.project(np.array([centre, centre + [1.0, 0.0, 0.0]]))
+    if not ok.all():
+        return None
+    px_per_m = float(np.hypot(*(pixels[1] - pixels[0])))
+    if px_per_m <= 0:
+        return None
+    want = width_px / 5.0 / px_per_m
+    length = min((c * 10.0 ** e for e in range(-2, 4) for c in (1, 2, 5)), key=lambda v: abs(np.log(v / want)))
+    return length, int(round(length * px_per_m))

@@ -80,19 +80,29 @@ import cv2
 import numpy as np
 
 from testbed.build import payload_spec
-from testbed.worlds.bullet import BulletWorld, PayloadSpec
+from testbed.worlds.bullet import OBSTACLE_HEIGHT_M, BulletWorld, PayloadSpec
 from testbed.recording.camera import Camera, FollowSmoother, Renderer
 from testbed.quiet import native_output
-from testbed.recording.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
+from testbed.recording.ground import GRID_M, GroundPainter
+from testbed.recording.overlay import (OverlayStyle, draw_edges, draw_goal_region, draw_legend, draw_marker,
+                                       LEGEND_CORNERS, draw_overlays, draw_payload, draw_points, draw_robot_ids, draw_segments,
+                                       draw_text, draw_tracking, legend_box, scale_bar)
 from testbed.recording.video import VideoWriteError, VideoWriter
 
 FOLLOW_TIME_CONSTANT_S = 0.5      # video seconds: the follow camera's lag behind the centroid
 FOLLOW_ELEVATION_DEG = 40.0
+FOLLOW_REACH = 1.5                # the follow camera's half-height of view, in formation radii
 FOLLOW_AZIMUTH_DEG = -90.0        # seen from −y, so a path along +x runs left to right
 COMPOSITE_MOMENTS = 6
 HISTORY = 1000                    # composite candidates kept over a run (see StillsRecorder)
 _TIME_EPS_S = 1e-9
 _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (composite background)
+OBSTACLE_RGBA = (0.32, 0.33, 0.38, 1.0)
+CLOSE_GAP_M = 0.10                # robots whose rims come this close are marked in the frame
+VISIBLE_PIXELS = 100              # a robot counts as visible in a frame with this many pixels
+# robot colours, BGR: saturated, told apart from each other and from the grey ground and tan plate
+ROBOT_BGR = ((200, 110, 30), (40, 40, 210), (60, 160, 40), (160, 50, 160), (20, 140, 230), (170, 160, 20),
+             (90, 90, 90), (120, 60, 200))
 
 
 class RecorderError(RuntimeError):
@@ -133,6 +143,9 @@ class RenderScene:
     deck_height_m: float
     physics_hz: int
     control_hz: int
+    path_length_m: float = 0.0
+    goal_xy: np.ndarray | None = None     # (2,) where the payload should end, or None
+    goal_radius_m: float = 0.0
 
     @classmethod
     def from_setup(cls, setup) -> "RenderScene":
@@ -153,6 +166,9 @@ class RenderScene:
             deck_height_m=float(setup.geometry.deck_height_m),
             physics_hz=int(scenario.rates.physics_hz),
             control_hz=int(scenario.rates.control_hz),
+            path_length_m=float(setup.path.length),
+            goal_xy=None if setup.goal is None else np.array(setup.goal, dtype=float),
+            goal_radius_m=float(scenario.payload.goal_radius),
         )
 
     def bbox_xy(self) -> tuple[float, float, float, float]:
@@ -201,14 +217,21 @@ class Sample:
     leader_xy: np.ndarray             # (2,) virtual leader x0
     s0: float
     formation_value: float
+    shape_error_m: float = float("nan")   # the formation's shape error of the true positions
+    rho_max_m: float = float("nan")       # the largest tracking error ρ_i
+    event: str = ""                       # the active fault or safety event, for the status line
 
     @classmethod
-    def from_step(cls, step) -> "Sample":
+    def from_step(cls, step, formation=None) -> "Sample":
         payload = None if step.payload_pose is None else np.array(step.payload_pose, dtype=float)
         ref = step.reference
+        rho = getattr(step, "rho", None)
+        rho = getattr(ref, "rho", None) if rho is None else rho
+        shape = float("nan") if formation is None else float(formation.shape_error(step.truth.position))
         return cls(float(step.t), np.array(step.truth.pose, dtype=float), payload,
                    np.array(ref.position, dtype=float), np.array(ref.leader, dtype=float),
-                   float(ref.s0), float(ref.formation_value))
+                   float(ref.s0), float(ref.formation_value), shape,
+                   float(np.max(rho)) if rho is not None and np.size(rho) else float("nan"), step_event(step))
 
     @property
     def centroid_xy(self) -> np.ndarray:
@@ -236,11 +259,45 @@ class Sample:
             payload = np.r_[lerp(self.payload_pose[:3], later.payload_pose[:3]), q / np.linalg.norm(q)]
         return Sample(t, pose, payload, lerp(self.reference_xy, later.reference_xy),
                       lerp(self.leader_xy, later.leader_xy), lerp(self.s0, later.s0),
-                      lerp(self.formation_value, later.formation_value))
+                      lerp(self.formation_value, later.formation_value),
+                      lerp(self.shape_error_m, later.shape_error_m), lerp(self.rho_max_m, later.rho_max_m),
+                      self.event)
+
+
+def step_event(step) -> str:
+    """The status line's event: a safety filter's intervention (``step.safety``, a
+    ``controllers.protocols.SafetyResult``) and any active faults (``step.faults``: names, or
+    objects with a ``name``), read with defaults so a Step without them gives ""."""
+    parts = []
+    faults = getattr(step, "faults", None) or ()
+    if isinstance(faults, dict):
+        faults = [name for name, on in faults.items() if on]
+    names = [str(getattr(f, "name", f)) for f in faults]
+    if names:
+        parts.append("fault " + ", ".join(names))
+    safety = getattr(step, "safety", None)
+    if safety is not None:
+        if getattr(safety, "infeasible", False):
+            parts.append("safety: infeasible, braking")
+        elif getattr(safety, "active", False):
+            parts.append(f"safety active ({float(getattr(safety, 'correction', 0.0)):.2f})")
+    return "   ".join(parts)
 
 
 class FrameRenderer:
-    """One render world and the drawing of a frame: ``render(sample, camera)`` → BGR image."""
+    """One render world and the drawing of a frame: ``render(sample, camera)`` → BGR image.
+
+    What makes every robot readable (``robots_visible``): the world's ground body is moved out
+    of view and the ground painted under the bodies (``testbed.recording.ground``); each robot's
+    chassis gets its own colour (``ROBOT_BGR``, the colour of its id label); a carried plate is
+    not rendered but drawn over the render translucent with a solid outline
+    (``draw_payload``), so the robots under it show through. Overlays on the ground plane are
+    drawn translucent where a body covers them (the segmentation mask says where), not painted
+    over it. Only this render world changes: the simulation's world is untouched.
+
+    After ``render``: ``last_visible`` is the fraction of robots with at least
+    ``VISIBLE_PIXELS`` pixels in the segmentation mask of that frame.
+    """
 
     def __init__(self, scene: RenderScene, renderer: str = "auto", overlays: bool = True, speed: float = 1.0):
         self.scene = scene
@@ -249,10 +306,30 @@ class FrameRenderer:
         self.note = self.world.renderer.note
         self.overlays = overlays
         self.speed = float(speed)
+        self.ground = GroundPainter()
+        self.last_visible = float("nan")
+        world = self.world
+        client = world.client
+        client.resetBasePositionAndOrientation(world.plane_id, [0.0, 0.0, -_HIDDEN_XY], [0.0, 0.0, 0.0, 1.0])
+        deck = next((j for j in range(client.getNumJoints(world.robot_ids[0]))
+                     if client.getJointInfo(world.robot_ids[0], j)[12] == b"deck"), None)
+        for i, body in enumerate(world.robot_ids):
+            rgb = np.array(robot_bgr(i)[::-1]) / 255.0
+            client.changeVisualShape(body, -1, shapeIndex=0, rgbaColor=[*rgb, 1.0])   # the chassis, not the nose
+            if deck is not None:
+                client.changeVisualShape(body, deck, rgbaColor=[*(0.8 * rgb + 0.2), 1.0])
+        for body in world.obstacle_ids:   # slate, so that no robot colour is mistaken for one
+            client.changeVisualShape(body, -1, rgbaColor=list(OBSTACLE_RGBA))
+        self.plate = scene.payload is not None and scene.payload.mode == "carry"
+        self._robot_ids = np.array(world.robot_ids, dtype=np.int64)
+        self._id_limit = int(max(world.robot_ids + world.obstacle_ids + [world.payload_id or 0])) + 1
+        if self.plate:   # drawn, not rendered (see draw_payload)
+            client.resetBasePositionAndOrientation(world.payload_id, [-_HIDDEN_XY, -_HIDDEN_XY, 1.0], [0, 0, 0, 1])
 
     def place(self, robot_pose, payload_pose=None) -> None:
         world = self.world
-        world.set_state(robot_pose, payload_pose if world.payload_id is not None else None)
+        payload = payload_pose if world.payload_id is not None and not self.plate else None
+        world.set_state(robot_pose, payload)
 
     def hide(self) -> None:
         """Move the robots and payload out of every view."""
@@ -265,32 +342,154 @@ class FrameRenderer:
             payload = np.array([-_HIDDEN_XY, -_HIDDEN_XY, 1.0, 0.0, 0.0, 0.0, 1.0])
         world.set_state(far, payload)
 
-    def render_bodies(self, camera: Camera) -> np.ndarray:
-        return self.world.renderer.render(camera)
+    def render_layers(self, camera: Camera, payload_pose=None) -> tuple[np.ndarray, np.ndarray]:
+        """The bodies on the painted ground, the carried plate drawn in, and the mask of pixels
+        covered by a body (the plate included)."""
+        image, seg = self.world.renderer.render_layers(camera)
+        empty = seg < 0
+        np.copyto(image, self.ground.paint(camera), where=empty[..., None])
+        counts = np.bincount(seg.ravel() + 1, minlength=self._id_limit + 2)[1:]
+        self.last_visible = float(np.mean(counts[self._robot_ids] >= VISIBLE_PIXELS))
+        covered = ~empty
+        if self.plate and payload_pose is not None:
+            covered |= draw_payload(image, camera, payload_pose, self.scene.payload.size_m,
+                                    self._obstacles_in_front(camera, payload_pose, seg))
+        return image, covered
+
+    def _obstacles_in_front(self, camera, payload_pose, seg):
+        """Pixels of obstacles nearer the camera than the plate's centre: drawn over the plate."""
+        ids = self.world.obstacle_ids
+        if not ids:
+            return None
+        eye = np.asarray(camera.eye)
+        plate = np.linalg.norm(np.asarray(payload_pose[:3]) - eye)
+        near = [body for body, o in zip(ids, self.scene.obstacles)
+                if np.linalg.norm(np.r_[o[:2], 0.5 * OBSTACLE_HEIGHT_M] - eye) < plate]
+        return np.isin(seg, near) if near else None
+
+    def render_bodies(self, camera: Camera, payload_pose=None) -> np.ndarray:
+        return self.render_layers(camera, payload_pose)[0]
 
     def render(self, sample: Sample, camera: Camera) -> np.ndarray:
         self.place(sample.robot_pose, sample.payload_pose)
-        image = self.render_bodies(camera)
+        image, covered = self.render_layers(camera, sample.payload_pose)
         if self.overlays:
-            self.draw(image, camera, sample)
+            self.draw(image, camera, sample, covered)
         return image
 
-    def draw(self, image, camera, sample: Sample):
+    def draw(self, image, camera, sample: Sample, covered=None):
         scene = self.scene
+        layer = image.copy()
+        style = OverlayStyle()
+        if scene.goal_xy is not None and scene.goal_radius_m > 0:
+            draw_goal_region(layer, camera, scene.goal_xy, scene.goal_radius_m, style.goal_color)
         draw_overlays(
-            image, camera,
+            layer, camera,
             reference_path=scene.path_xy, virtual_leader=sample.leader_xy,
-            robot_xy=sample.robot_pose[:, :2], reference_xy=sample.reference_xy,
+            robot_xy=None, reference_xy=sample.reference_xy,
             formation_edges=scene.edges if len(scene.edges) else None,
             obstacle_xy=scene.obstacles[:, :2] if len(scene.obstacles) else None,
-            obstacle_radius_m=scene.activation_radius_m if len(scene.obstacles) else None)
-        speed = "" if self.speed == 1.0 else f"   x{self.speed:g}"
+            obstacle_radius_m=scene.activation_radius_m if len(scene.obstacles) else None, style=style)
+        many = len(sample.robot_pose) > 40
+        colours = [robot_bgr(i) for i in range(len(sample.robot_pose))]
+        draw_tracking(layer, camera, sample.robot_pose[:, :2], sample.reference_xy, colours, style.reference_color,
+                      radius_px=2 if many else 4)
+        if covered is not None:   # behind a body: translucent, not painted over it
+            blend = cv2.addWeighted(layer, 0.35, image, 0.65, 0.0)
+            np.copyto(layer, blend, where=covered[..., None])
+        image[:] = layer
         scale = _text_scale(image)
-        text = f"t {sample.t:6.2f} s   s0 {sample.s0:5.2f} m   F {sample.formation_value:.2e}{speed}"
-        return draw_text(image, text, (int(8 * scale / 0.5), int(20 * scale / 0.5)), scale=scale)
+        if not many:
+            self._draw_close_pairs(image, camera, sample.robot_pose[:, :2], scale)
+            draw_robot_ids(image, camera, sample.robot_pose[:, :2], scene.robot_radius_m, colours, scale)
+        draw_text(image, self.status(sample), (int(8 * scale / 0.5), int(20 * scale / 0.5)), scale=scale)
+        items = self.legend_items(style)
+        if camera.up != (0.0, 0.0, 1.0):   # straight down: a scale bar holds everywhere in the frame
+            bar = scale_bar(camera, image.shape[1])
+            if bar is not None:
+                items.append(("bar", f"{bar[0]:g} m", (255, 255, 255), bar[1]))
+        self._corner = self._legend_corner(image.shape, items, camera, sample, 0.8 * scale)
+        draw_legend(image, items, scale=0.8 * scale, corner=self._corner)
+        return image
+
+    def _legend_corner(self, shape, items, camera, sample, scale) -> str:
+        """The legend's corner: the last one used while no robot, the leader or the goal is
+        under it, else the first free one (the one covering fewest of them)."""
+        points = [sample.robot_pose[:, :2], sample.leader_xy[None, :]]
+        if self.scene.goal_xy is not None:
+            points.append(self.scene.goal_xy[None, :])
+        pixels, ok = camera.project(np.c_[np.vstack(points), np.zeros(sum(len(p) for p in points))])
+        pixels = pixels[ok]
+        reach = 4.0 + 30.0 * scale
+
+        def covered(corner):
+            x0, y0, w, h = legend_box(shape, items, scale, corner)
+            inside = ((pixels[:, 0] > x0 - reach) & (pixels[:, 0] < x0 + w + reach)
+                      & (pixels[:, 1] > y0 - reach) & (pixels[:, 1] < y0 + h + reach))
+            return int(inside.sum())
+
+        current = getattr(self, "_corner", LEGEND_CORNERS[0])
+        if covered(current) == 0:
+            return current
+        return min(LEGEND_CORNERS, key=lambda c: (covered(c), LEGEND_CORNERS.index(c)))
+
+    def _draw_close_pairs(self, image, camera, xy, scale) -> None:
+        """A red line and the centre distance between robots whose rims are within
+        ``CLOSE_GAP_M`` (or overlap: the kinematic worlds do not collide)."""
+        r = self.scene.robot_radius_m
+        for i in range(len(xy)):
+            for j in range(i + 1, len(xy)):
+                d = float(np.hypot(*(xy[i] - xy[j])))
+                if d - 2.0 * r > CLOSE_GAP_M:
+                    continue
+                draw_segments(image, camera, xy[i][None], xy[j][None], (0, 0, 255), thickness=2)
+                mid, ok = camera.project(np.r_[0.5 * (xy[i] + xy[j]), 0.0][None])
+                if ok[0]:
+                    label = f"{i}-{j} {100 * d:.1f} cm apart" + (" (overlap)" if d < 2 * r else "")
+                    draw_text(image, label, (int(mid[0, 0]) + 8, int(mid[0, 1]) + 24), color=(80, 80, 255),
+                              scale=scale)
+
+    def status(self, sample: Sample) -> str:
+        """The status line, in units a person reads."""
+        scene = self.scene
+        parts = [f"t {sample.t:5.1f} s"]
+        if scene.path_length_m > 0:
+            parts.append(f"path {100.0 * min(sample.s0 / scene.path_length_m, 1.0):3.0f} %")
+        if np.isfinite(sample.shape_error_m):
+            parts.append(f"shape err {100.0 * sample.shape_error_m:.1f} cm")
+        if np.isfinite(sample.rho_max_m):
+            parts.append(f"max rho {100.0 * sample.rho_max_m:.1f} cm")
+        if scene.goal_xy is not None and sample.payload_pose is not None:
+            parts.append(f"payload {np.hypot(*(sample.payload_pose[:2] - scene.goal_xy)):.2f} m to goal")
+        if self.speed != 1.0:
+            parts.append(f"x{self.speed:g}")
+        if sample.event:
+            parts.append(sample.event)
+        return "   ".join(parts)
+
+    def legend_items(self, style) -> list:
+        scene = self.scene
+        items = [("leader", "virtual leader x0", style.leader_color),
+                 ("ring", "reference x_id", style.reference_color),
+                 ("dot", "robot i (its colour)", robot_bgr(0)),
+                 ("line", "tracking error", style.reference_color)]
+        if len(scene.edges):
+            items.append(("line", "formation edge", style.edge_color))
+        items.append(("line", "path p0(s)", style.path_color))
+        if len(scene.obstacles):
+            items.append(("ring", "obstacle d_OA", style.circle_color))
+        if scene.goal_xy is not None and scene.goal_radius_m > 0:
+            items.append(("disc", "goal region", style.goal_color))
+        items.append(("grid", f"grid {GRID_M:g} m", (110, 116, 118)))
+        return items
 
     def close(self) -> None:
         self.world.close()
+
+
+def robot_bgr(i: int) -> tuple[int, int, int]:
+    """Robot i's colour (BGR), on its chassis and its id label."""
+    return ROBOT_BGR[i % len(ROBOT_BGR)]
 
 
 def _text_scale(image) -> float:
@@ -320,7 +519,7 @@ class CameraRig:
         elif self.mode == "fixed":
             self._camera = Camera.fixed(options.eye, options.target, **size)
         elif self.mode == "follow":
-            distance = max(2.0, 1.8 * scene.formation_radius_m() / math.tan(math.radians(30.0)) + 0.5)
+            distance = max(2.0, FOLLOW_REACH * scene.formation_radius_m() / math.tan(math.radians(30.0)) + 0.5)
             self._target_z = scene.deck_height_m
             start = (*scene.start_pose[:, :2].mean(axis=0), self._target_z)
             self._camera = Camera.follow(start, distance_m=distance, azimuth_deg=FOLLOW_AZIMUTH_DEG,
@@ -361,7 +560,7 @@ class _Sampler:
         raise NotImplementedError
 
     def _observe(self, step) -> Sample:
-        sample = Sample.from_step(step)
+        sample = Sample.from_step(step, self.setup.formation)
         previous = self._previous
         while True:
             t = self._next_time()
@@ -388,7 +587,8 @@ class _InlinePool:
         self._done: list = []
 
     def submit(self, index, sample, camera) -> None:
-        self._done.append((index, self._renderer.render(sample, camera)))
+        image = self._renderer.render(sample, camera)
+        self._done.append((index, image, self._renderer.last_visible))
 
     def get(self, timeout_s: float):
         return self._done.pop(0) if self._done else None
@@ -423,7 +623,8 @@ def _worker_main(scene, options, tasks, results, threads):
             if task is None:
                 break
             index, sample, camera = task
-            results.put(("frame", index, renderer.render(sample, camera)))
+            image = renderer.render(sample, camera)
+            results.put(("frame", index, image, renderer.last_visible))
         renderer.close()
     except Exception:
         results.put(("error", os.getpid(), traceback.format_exc()))
@@ -502,7 +703,7 @@ class _ProcessPool:
         self.tasks.put((index, sample, camera))
 
     def get(self, timeout_s: float):
-        """The next (index, image), or None after ``timeout_s``; raises RecorderError when a
+        """The next (index, image, robots visible), or None after ``timeout_s``; raises RecorderError when a
         worker failed or died."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -514,7 +715,7 @@ class _ProcessPool:
                     return None
                 continue
             if message[0] == "frame":
-                return message[1], message[2]
+                return message[1], message[2], message[3]
             raise RecorderError(f"render worker {message[1]} failed:\n{message[2]}")
 
     def close(self, timeout_s: float = 2.0) -> None:
@@ -603,6 +804,7 @@ class VideoRecorder(_Sampler):
         self.stills = StillsRecorder(setup, directory, options) if stills else None
         self.frames_written = 0
         self.frames_dropped = 0
+        self.robots_visible: float | None = None
         self.renderer_kind = self.renderer_note = None
         self.error: str | None = None
         self._pool = None
@@ -694,7 +896,7 @@ class VideoRecorder(_Sampler):
             # take whatever is already done without waiting
             got = pool.get(0.0)
             while got is not None:
-                self._ready[got[0]] = got[1]
+                self._take(got)
                 got = pool.get(0.0)
             while self.frames_written in self._ready:
                 try:
@@ -707,7 +909,12 @@ class VideoRecorder(_Sampler):
             got = pool.get(timeout_s)
             if got is None:
                 return
-            self._ready[got[0]] = got[1]
+            self._take(got)
+
+    def _take(self, got) -> None:
+        index, image, visible = got
+        self._ready[index] = image
+        self.robots_visible = visible if self.robots_visible is None else min(self.robots_visible, visible)
 
 
 class StillsRecorder(_Sampler):
@@ -809,7 +1016,7 @@ class StillsRecorder(_Sampler):
         for i, alpha in zip(picks, alphas):
             sample = self.history[i]
             renderer.place(sample.robot_pose, sample.payload_pose)
-            shot = renderer.render_bodies(camera)
+            shot = renderer.render_bodies(camera, sample.payload_pose)
             mask = np.abs(shot.astype(np.int16) - background).max(axis=2) > 6
             blended = (alpha * shot + (1.0 - alpha) * image).astype(np.uint8)
             image[mask] = blended[mask]

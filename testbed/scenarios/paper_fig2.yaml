@@ -8,4 +8,4 @@ coordinator: {c0: 0.2}
 path: {type: line, points: [[-2, 0], [6, 0]]}
 tracker: {obstacle_distance: 0.6}
 obstacles: [{at: [1.5, 0.0], radius: 0.2}]
-recorder: {camera: top}
+recorder: {camera: follow}   # close enough to read each robot, and the close pass
