@@ -39,6 +39,9 @@ PAPER_FIGURES = ("paper_fig1", "paper_fig2")
 MAX_LABELLED_ROBOTS = 10
 # points per drawn time series (decimated beyond); a 10 min run at 48 Hz is 28 800 rows
 MAX_POINTS = 2000
+LINE_STYLES = ("-", "--", "-.", ":")
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
+MAX_DRAWN_PATHS = 60    # beyond, an evenly spread subset of the robots' paths is drawn
 # the figure's size in inches at which its text and line widths are designed
 DESIGN_INCHES = (12.0, 9.0)
 _LABEL_BOX = dict(boxstyle="round,pad=0.2", facecolor="white", edgecolor="none", alpha=0.75)
@@ -221,19 +224,20 @@ def _draw_robot_paths(ax, run: _Run, *, lw=1.2, alpha=None, labels=True):
     if run.T == 0:
         return
     rows = run.rows()
-    segments = run.position[rows].transpose(1, 0, 2)  # (m, rows, 2)
-    colours = run.colours()
+    drawn = np.unique(np.linspace(0, run.m - 1, min(run.m, MAX_DRAWN_PATHS)).round().astype(np.intp))
+    segments = run.position[rows][:, drawn].transpose(1, 0, 2)  # (drawn, rows, 2)
+    colours = [run.colours()[i] for i in drawn]
     if alpha is None:
-        alpha = 1.0 if run.labelled else max(0.15, min(0.8, 8.0 / run.m))
+        alpha = 1.0 if run.labelled else 0.5
     ax.add_collection(LineCollection(segments, colors=colours, linewidths=lw, alpha=alpha, zorder=3))
-    ax.update_datalim(segments.reshape(-1, 2))
+    ax.update_datalim(run.position[rows].reshape(-1, 2))
     if labels:
         # legend proxies: one per robot for small teams, one for the whole team otherwise
         if run.labelled:
             for i, c in enumerate(colours):
                 ax.plot([], [], color=c, lw=lw, label=f"robot {i}")
         else:
-            ax.plot([], [], color=colours[0], lw=lw, label=f"robots ({run.m})")
+            ax.plot([], [], color=colours[0], lw=lw, label=f"paths of {len(drawn)} of the {run.m} robots")
 
 
 def _draw_payload(ax, run: _Run):
@@ -290,8 +294,12 @@ def _series(ax, run: _Run, values: np.ndarray, *, lw=1.0):
     t = run.t[rows]
     v = values[rows]
     if run.labelled:
+        # equal curves (a symmetric formation) stay visible: each robot its own dash and marker
+        every = max(1, len(t) // 12)
         for i, c in enumerate(run.colours()):
-            ax.plot(t, v[:, i], color=c, lw=lw, label=f"robot {i}", marker="." if run.T == 1 else None)
+            ax.plot(t, v[:, i], color=c, lw=lw + 0.4, ls=LINE_STYLES[i % len(LINE_STYLES)],
+                    marker=MARKERS[i % len(MARKERS)], markevery=(i * every // max(run.m, 1), every), ms=5,
+                    mfc="none", label=f"robot {i}")
         return
     segments = np.stack([np.broadcast_to(t[:, None], v.shape), v], axis=-1).transpose(1, 0, 2)
     ax.add_collection(LineCollection(segments, colors="tab:blue", linewidths=0.5,
@@ -305,6 +313,18 @@ def _series(ax, run: _Run, values: np.ndarray, *, lw=1.0):
 
 def _title(run: _Run, what: str) -> str:
     return f"{run.setup.scenario.name}: {what}"
+
+
+def _measured(t, values, which: str, scale: float, unit: str) -> str:
+    """' — max 7.9 cm (robot 2, t = 3.1 s), final 0.2 cm': what the run measured, for a title."""
+    if values is None or not np.size(values):
+        return ""
+    v = np.asarray(values, dtype=float).reshape(len(t), -1)
+    flat = int(np.nanargmax(v) if which == "max" else np.nanargmin(v))
+    row, robot = divmod(flat, v.shape[1])
+    final = np.nanmax(v[-1]) if which == "max" else np.nanmin(v[-1])
+    return (f" — {which} {scale * v[row, robot]:.3g} {unit} (robot {robot}, t = {t[row]:.1f} s), "
+            f"final {scale * final:.3g} {unit}")
 
 
 # -- the run's plots ---------------------------------------------------------------------------
@@ -348,13 +368,22 @@ def _formation_error(run: _Run, size_px) -> Figure:
     top.set_ylabel("formation error F")
     top.set_title(_title(run, "formation error"))
     top.legend(loc="best", fontsize=9)
-    bottom.plot(run.t, run.shape_error, color="tab:red", lw=1.5, marker=marker,
-                label=r"shape error $\max_{ij} |\,\|x_i - x_j\| - d_{ij}|$ (robots)")
+    shape_cm = 100.0 * run.shape_error
     tol = run.setup.scenario.completion.tolerance
-    bottom.axhline(tol, color="0.5", ls="--", lw=1.0, label=f"completion tolerance {tol:g} m")
-    bottom.set_ylabel("shape error (m)")
-    bottom.set_ylim(bottom=0.0)
+    positive = shape_cm[shape_cm > 0]
+    # log where the error spans decades (a converging run), linear otherwise; 1 µm is the floor drawn
+    spans = positive.size and positive.max() / max(positive.min(), 1e-4) > 100.0
+    draw = bottom.semilogy if spans else bottom.plot
+    draw(run.t, np.maximum(shape_cm, 1e-4) if spans else shape_cm, color="tab:red", lw=1.5, marker=marker,
+         label=r"shape error $\max_{ij} |\,\|x_i - x_j\| - d_{ij}|$ (robots)")
+    bottom.axhline(100.0 * tol, color="0.5", ls="--", lw=1.0, label=f"completion tolerance {100 * tol:g} cm")
+    bottom.set_ylabel("shape error (cm)" + (", log scale" if spans else ""))
+    if not spans:
+        bottom.set_ylim(bottom=0.0)
     bottom.legend(loc="best", fontsize=9)
+    if run.T:
+        top.set_title(f"{run.setup.scenario.name}: formation error — shape error max {shape_cm.max():.2g} cm "
+                      f"at t = {run.t[int(shape_cm.argmax())]:.1f} s, final {shape_cm[-1]:.2g} cm")
     _time_axis(top, run, label=False)
     _time_axis(bottom, run)
     return fig
@@ -368,7 +397,7 @@ def _tracking_error(run: _Run, size_px) -> Figure:
     ax.axhline(tol, color="0.5", ls="--", lw=1.0, label=f"completion tolerance {tol:g} m")
     ax.set_ylabel(r"tracking error $\rho_i = \|x_i - x_{id}\|$ (m)")
     ax.set_ylim(bottom=0.0)
-    ax.set_title(_title(run, "tracking error"))
+    ax.set_title(_title(run, "tracking error") + _measured(run.t, run.rho, "max", 100.0, "cm"))
     _time_axis(ax, run)
     ax.legend(loc="best", fontsize=8, ncol=2 if run.labelled and run.m > 5 else 1)
     return fig
@@ -415,7 +444,7 @@ def _clearance(run: _Run, size_px) -> Figure:
     if run.d_oa > 0:
         ax.axhline(run.d_oa, color="0.4", ls="--", lw=1.0, label=f"$d_{{OA}}$ = {run.d_oa:g} m (avoidance on below)")
     ax.set_ylabel("clearance: robot rim to nearest obstacle surface (m)")
-    ax.set_title(_title(run, "obstacle clearance"))
+    ax.set_title(_title(run, "obstacle clearance") + _measured(run.t, run.clearance, "min", 100.0, "cm"))
     _time_axis(ax, run)
     ax.legend(loc="best", fontsize=8)
     return fig
