@@ -110,9 +110,10 @@ def test_video_has_duration_fps_over_speed_frames_that_show_the_moving_formation
     assert (info.width_px, info.height_px) == SIZE
     frames = _frames(recorder.path)
     assert min(frame.std() for frame in frames) > 5  # not blank
-    # the robots (green overlay dots) move right along the line: their mean column grows
-    green = [np.nonzero((f[..., 1] > 200) & (f[..., 0] < 80) & (f[..., 2] < 80))[1].mean() for f in frames]
-    assert green[-1] > green[0] + 10
+    # robot 0 (its blue chassis, ROBOT_BGR[0]) moves right along the line: its mean column grows
+    blue = [np.nonzero((f[..., 0] > 130) & (f[..., 1] > 50) & (f[..., 1] < 150) & (f[..., 2] < 90))[1].mean()
+            for f in frames]
+    assert blue[-1] > blue[0] + 10
     assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5
 
 
