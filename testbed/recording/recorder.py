@@ -605,7 +605,9 @@ def _worker_main(scene, options, tasks, results, threads):
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))  # llvmpipe: one frame per core
     parent = multiprocessing.parent_process()
-    _frames_from_mmap()
+    # No _frames_from_mmap here: a frame's dozen full-size temporaries (ground, mask, blends)
+    # would each be mapped and unmapped, a third of the worker's time in page faults; a
+    # worker's heap is reused frame after frame, it is the main process that collects frames.
     try:
         renderer = FrameRenderer(scene, options.renderer, options.overlays, options.speed)
         results.put(("ready", os.getpid(), renderer.kind, renderer.note))
