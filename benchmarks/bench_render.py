@@ -163,6 +163,35 @@ def workers_fps(kind: str, workers: int, seconds: float, size=(640, 480), env=No
     return sum(rates)
 
 
+def recorder_frame_ms(kind: str, size, frames: int = 20, scenario: str = "carry_triangle") -> tuple[float, float, str]:
+    """(CPU ms, wall ms) per frame of the recorder's own FrameRenderer — render with the
+    segmentation mask, painted ground, plate, overlays, legend — for ``scenario``'s follow
+    camera moving 1 cm a frame; and the renderer that ran."""
+    from testbed import build
+    from testbed.recording.recorder import CameraRig, FrameRenderer, RenderScene, Sample
+    from testbed.scenario import load_scenario
+
+    sc = load_scenario(scenario, {"recorder.width": size[0], "recorder.height": size[1], "recorder.renderer": kind})
+    scene = RenderScene.from_setup(build.prepare(sc))
+    renderer = FrameRenderer(scene, kind)
+    camera = CameraRig(scene, sc.recorder).camera()
+    payload = None
+    if scene.payload is not None:
+        p = scene.payload
+        payload = np.array([p.x_m, p.y_m, scene.deck_height_m + 0.5 * p.size_m[2], 0.0, 0.0, 0.0, 1.0])
+    sample = Sample(0.0, scene.start_pose, payload, scene.start_pose[:, :2], scene.path_xy[0], 0.0, 0.0, 0.01, 0.02)
+    try:
+        renderer.render(sample, camera)
+        cpu, wall = time.process_time(), time.perf_counter()
+        for i in range(frames):
+            camera = camera.moved_to((camera.target[0] + 0.01, camera.target[1], camera.target[2]))
+            renderer.render(sample, camera)
+        return ((time.process_time() - cpu) / frames * 1e3, (time.perf_counter() - wall) / frames * 1e3,
+                renderer.kind)
+    finally:
+        renderer.close()
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=12, help="frames per renderer and size")

@@ -270,6 +270,47 @@ def recorder(quick: bool):
             overall, steady, startup, kind = recorder_fps(renderer, workers, seconds, directory)
             yield row(f"recorder frames/s at 640×480, {kind}, {workers} worker{'s' if workers > 1 else ''}", steady,
                       "frames/s", "≥ 15", f"{overall:.1f} overall with {startup:.1f} s start-up")
+    yield from recorder_frames(quick)
+    yield default_run(quick)
+
+
+def recorder_frames(quick: bool):
+    """Milliseconds per frame of the recorder's whole drawing (render with segmentation mask,
+    painted ground, plate, overlays) per renderer and size, in this process."""
+    from benchmarks.bench_render import SIZES, recorder_frame_ms
+    from testbed.recording.camera import egl_plugin_path
+
+    frames = 5 if quick else 30
+    for kind in ["tiny"] + (["egl"] if egl_plugin_path() else []):
+        for size in SIZES:
+            cpu_ms, wall_ms, used = recorder_frame_ms(kind, size, frames)
+            yield row(f"recorder frame at {size[0]}×{size[1]}, {used} (carry_triangle, follow)", wall_ms, "ms",
+                      note=f"{cpu_ms:.1f} ms CPU of this process (egl: + llvmpipe threads)")
+
+
+def default_run(quick: bool):
+    """``formation-testbed run`` as a user types it (the default scenario, video on): frames
+    written per second of wall time for the whole command, and CPU seconds of every process
+    (the figure machine load does not change much)."""
+    import os
+    import resource
+
+    overrides = ["--set", "duration=6"] if quick else []
+    with tempfile.TemporaryDirectory() as tmp:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        load = os.getloadavg()[0]
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "testbed", "run", "--quiet", "--out", str(Path(tmp) / "run"), *overrides],
+                       check=True, timeout=3600)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        metrics = json.loads((Path(tmp) / "run" / "metrics.json").read_text())
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    frames = metrics["video"]["frames"]
+    return row("formation-testbed run (default, video on): frames per wall second", frames / wall, "frames/s",
+               "whole run ≤ 60 s", f"{frames} frames, {metrics['sim_time']:.1f} s simulated in {wall:.1f} s wall, "
+               f"{cpu:.1f} s CPU in all processes ({frames / cpu:.1f} frames per CPU s), load average {load:.1f} "
+               f"at start{', 6 s run' if quick else ''}")
 
 
 # -- memory ------------------------------------------------------------------------------------
