@@ -23,13 +23,17 @@ Renderers: ``renderer`` of the scenario (``testbed.recording.camera.Renderer``).
 straight shading edge across thin bodies — the 5 cm carried plate — that its shadow map gets
 wrong (the ground's is avoided, see ``testbed.worlds.bullet``); ``tiny`` draws none.
 
-Overlays (OpenCV, through the same camera, all on the ground plane): the reference path, the
-virtual leader (cross), each robot (filled dot) with its reference point (ring) and the line
-between them (the tracking error), the formation edges between the reference points
-(``formation.live_edges``), each obstacle's activation circle, and a status line with t, s0
-and F. The activation circle has radius r_ob + d_OA + r_robot about the obstacle centre: the
-tracker measures d_OA from the robot's rim to the obstacle's surface, so this is where a robot
-*centre* — the dot drawn — turns obstacle avoidance on.
+Overlays (OpenCV, through the same camera, on the ground plane unless said): the reference
+path, the virtual leader (cross), each robot (a dot in its colour) with its reference point
+(ring) and the line between them (the tracking error), the formation edges between the
+reference points (``formation.live_edges``), each obstacle's activation circle, the payload's
+goal region, a red line between robots whose rims come within ``CLOSE_GAP_M``; in image space
+the robots' ids, a legend (moved to a corner without robots), a scale bar for top views and a
+status line (time, path %, shape error and largest ρ_i in cm, payload to goal, and the active
+safety or fault event: ``step_event``). The activation circle has radius r_ob + d_OA + r_robot:
+the tracker measures d_OA from the robot's rim to the obstacle's surface, so this is where a
+robot *centre* turns obstacle avoidance on. What the render world changes to make every robot
+readable is in ``FrameRenderer``.
 
 Workers. ``workers`` > 0 renders in that many 'spawn' processes, each building its world
 once; frames go out with their index and come back in any order, and the main process writes
