@@ -299,24 +299,27 @@ def test_interpolated_headings_turn_the_short_way():
 
 
 @pytest.mark.skipif(egl_plugin_path() is None, reason="pybullet ships no EGL plugin here")
-def test_egl_ground_has_no_false_shadow_edge():
-    # A thin ground box made EGL's shadow map darken the ground beyond a straight edge: rows
-    # (or columns) of the floor jumped by 15-22 grey levels. A matt floor changes smoothly.
-    renderer = FrameRenderer(RenderScene.from_setup(prepare(_scenario())), "egl")
-    if renderer.kind != "egl":
-        renderer.close()
-        pytest.skip(renderer.note)
-    renderer.hide()
+def test_the_ground_is_painted_the_same_under_egl_and_tiny():
+    # EGL's shadow map once darkened a rendered ground box beyond a false straight edge. The
+    # recorder now paints the ground itself (testbed.recording.ground) where no body is, so an
+    # empty scene is the same picture whichever renderer drew the (absent) bodies.
+    scene = RenderScene.from_setup(prepare(_scenario()))
+    egl = FrameRenderer(scene, "egl")
+    tiny = FrameRenderer(scene, "tiny")
     try:
-        for target, elevation, azimuth in [((0, 0, 0), 25, -90), ((0, 0, 0), 40, 135), ((1.5, 0.5, 0), 60, -90),
-                                           ((3, 2, 0), 40, 0)]:
+        if egl.kind != "egl":
+            pytest.skip(egl.note)
+        egl.hide()
+        tiny.hide()
+        for target, elevation, azimuth in [((0, 0, 0), 25, -90), ((0, 0, 0), 40, 135), ((3, 2, 0), 60, 0)]:
             camera = Camera.follow(target, distance_m=5, elevation_deg=elevation, azimuth_deg=azimuth,
                                    width_px=SIZE[0], height_px=SIZE[1])
-            floor = cv2.cvtColor(renderer.render_bodies(camera), cv2.COLOR_BGR2GRAY)[40:].astype(float)
-            jumps = [np.abs(np.diff(np.median(floor, axis=axis))).max() for axis in (0, 1)]
-            assert max(jumps) < 5, (target, elevation, azimuth, jumps)
+            (a, covered_a), (b, covered_b) = egl.render_layers(camera), tiny.render_layers(camera)
+            ground = ~covered_a & ~covered_b        # the obstacle is drawn by each renderer its own way
+            assert ground.mean() > 0.9 and np.array_equal(a[ground], b[ground])
     finally:
-        renderer.close()
+        egl.close()
+        tiny.close()
 
 
 def test_a_script_without_a_main_guard_records_video(tmp_path):

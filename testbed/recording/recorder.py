@@ -85,6 +85,7 @@ from testbed.build import payload_spec
 from testbed.worlds.bullet import OBSTACLE_HEIGHT_M, BulletWorld, PayloadSpec
 from testbed.recording.camera import Camera, FollowSmoother, Renderer
 from testbed.processes import become_worker, spawn_context, start_workers
+from testbed.quiet import native_output
 from testbed.recording.ground import GRID_M, GroundPainter
 from testbed.recording.overlay import (LEGEND_CORNERS, OverlayStyle, draw_edges, draw_goal_region, draw_legend,
                                        draw_marker, draw_overlays, draw_payload, draw_points, draw_robot_ids,
@@ -954,8 +955,13 @@ class StillsRecorder(_Sampler):
 
     def _write(self, name: str, image: np.ndarray) -> None:
         path = self.directory / name
-        if not cv2.imwrite(str(path), image):
-            raise OSError(f"could not write {path}")
+        printed: list[str] = []
+        with native_output(printed, fds=(2,)):   # libpng's own "Write Error" line: said below instead
+            ok = cv2.imwrite(str(path), image)
+        if not ok:
+            path.unlink(missing_ok=True)   # a truncated PNG does not open: leave none
+            detail = " ".join(printed[0].split()) if printed and printed[0].strip() else "cv2.imwrite failed"
+            raise OSError(f"{path}: could not write the image ({detail})")
         self.written.append(path)
 
     def moment_indices(self) -> list[int]:
