@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import testbed.envs
 from testbed.envs.formation import FormationEnv
@@ -57,6 +57,9 @@ def test_pettingzoo_parallel_api_test_passes():
     env = testbed.envs.parallel_env(scenario="paper_fig2", backend="kinematic", overrides={"duration": 1.0})
     parallel_api_test(env, num_cycles=60)
     assert env.possible_agents == ["robot_0", "robot_1", "robot_2"]
+    noisy = {"duration": 1.0, "sensing.position_noise": 0.01}   # the seed matters: it drives the noise
+    parallel_seed_test(lambda: testbed.envs.parallel_env(scenario="paper_fig2", backend="kinematic", overrides=noisy),
+                       num_cycles=60)
 
 
 def test_same_seed_gives_identical_episodes_and_another_seed_another():
@@ -120,7 +123,7 @@ def test_reward_is_the_weighted_sum_of_its_terms_and_episodes_end_as_runs_end():
         ended, steps = terminated or truncated, steps + 1
     expected = run(scenario=load_scenario("paper_fig2", overrides=overrides, backend="kinematic"))
     assert terminated and not truncated and info["reason"] == "completed" == expected.outcome.reason
-    assert info["terms"]["success"] == 1.0 and steps == expected.outcome.steps
+    assert info["success"] and info["terms"]["success"] == 1.0 and steps == expected.outcome.steps
     with pytest.raises(ValueError, match="unknown term 'speed'"):
         FormationEnv("paper_fig2", "kinematic", reward={"speed": 1.0})
 
@@ -178,3 +181,13 @@ def test_the_gymnasium_entry_point_hook_registers_the_environment():
     gymnasium.registry.pop(testbed.envs.ENV_ID)
     hook()
     assert gymnasium.spec(testbed.envs.ENV_ID).entry_point == "testbed.envs.formation:FormationEnv"
+
+
+def test_the_readme_learning_example_runs_as_written():
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    code = readme.split("## Learning", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    namespace = {}
+    exec(compile(code, "README.md (Learning)", "exec"), namespace)
+    assert namespace["obs"].shape == namespace["env"].observation_space.shape
+    assert isinstance(namespace["batch"], FormationVectorEnv) and namespace["batch"].num_envs == 256
+    assert namespace["team"].possible_agents == ["robot_0", "robot_1", "robot_2"]
