@@ -5,7 +5,7 @@ observers (logger, recorder, progress) around ``testbed.loop.Simulation`` and, w
 directory, writes the run's files there:
 
     scenario.yaml   the resolved scenario, every default filled in (written first)
-    log.npz         one row per control step (checkpointed during the run)
+    log.npz         one row per control step (while the run lasts: chunks in log.parts/, see testbed.log)
     metrics.json    the end-of-run report (testbed.metrics)
     video.<fmt>, snapshot_*.png, formation_composite.png   (recorder, when video is on)
     *.png plots     (testbed.recording.plots)
@@ -48,30 +48,34 @@ class RunResult:
 
 
 class CompletionCheck:
-    """Completed: leader at the path end, every ρ_i and the shape error within tolerance, payload at rest."""
+    """Completed: leader at the path end, every ρ_i and the shape error within tolerance, payload at rest.
 
-    def __init__(self, setup: build.Setup):
+    Judged on the state *after* the step — the robots where the plant left them, measured
+    against the references the coordinator advanced to — since a step's own ρ was measured
+    before the leader moved (with a fast leader the path end is reached in one step, while
+    the robots are still at its start). Uses the true poses (no noise draws: the run's
+    random stream is untouched), read only once the leader is at the end.
+    """
+
+    def __init__(self, setup: build.Setup, world):
         self.setup = setup
+        self.world = world
         self.tolerance = setup.scenario.completion.tolerance
         self.payload_speed = setup.scenario.completion.payload_speed
         self.dt = 1.0 / setup.scenario.rates.control_hz
-        self._last_payload = None
 
     def __call__(self, step: Step) -> bool:
-        payload = step.payload_pose
-        moving = False
-        if payload is not None:
-            if self._last_payload is not None:
-                moving = np.hypot(*(payload[:2] - self._last_payload[:2])) / self.dt > self.payload_speed
-            else:
-                moving = True
-            self._last_payload = payload.copy()
-        return (
-            self.setup.coordinator.at_end
-            and not moving
-            and float(step.rho.max()) <= self.tolerance
-            and self.setup.formation.shape_error(step.truth.position) <= self.tolerance
-        )
+        coordinator = self.setup.coordinator
+        if not coordinator.at_end:
+            return False
+        payload_before = step.payload_pose
+        if payload_before is not None:
+            payload_after = self.world.payload_pose()
+            if np.hypot(*(payload_after[:2] - payload_before[:2])) / self.dt > self.payload_speed:
+                return False
+        position = self.world.sense().position
+        return (float(coordinator.tracking_errors(position).max()) <= self.tolerance
+                and self.setup.formation.shape_error(position) <= self.tolerance)
 
 
 def payload_drop_check(world):
@@ -150,27 +154,77 @@ def default_results_dir(scenario: Scenario, root: str | Path = "results") -> Pat
     return Path(root) / f"{scenario.name}-{stamp}"
 
 
-def claim_directory(path: Path, *, unique: bool) -> Path:
+CLAIM_FILE = "scenario.yaml"   # the first file of a run; created exclusively, it claims the directory
+
+
+def claim_directory(path: Path, *, unique: bool, claim: str | None = None) -> Path:
     """Create the results directory, never reusing one with files in it.
 
     unique: add -2, -3, … when the name is taken (default directories); otherwise an existing
     non-empty directory is an error (an explicit --out).
+    claim: text of ``scenario.yaml``, created with O_EXCL so that of two runs given one
+    directory at once exactly one gets it (an empty existing directory too); the other is
+    refused. Without it (a sweep, which holds its own lock) only the directory is made.
+    Any OSError (a parent that is a file or not writable, a name too long) becomes a
+    ResultsDirectoryError naming the path.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise ResultsDirectoryError(f"{_shown(path.parent)}: a file is in the way of the parent directory") from None
+    except OSError as exc:
+        raise ResultsDirectoryError(f"{_shown(path.parent)}: cannot create the parent directory: "
+                                    f"{exc.strerror or exc}") from None
     candidate, n = path, 1
     while True:
         try:
             candidate.mkdir()
-            return candidate
+            created = True
         except FileExistsError:
-            if not unique:
-                if candidate.is_dir() and not any(candidate.iterdir()):
-                    return candidate
+            created = False
+            if unique:
+                n += 1
+                candidate = path.with_name(f"{path.name}-{n}")
+                continue
+            if not candidate.is_dir() or any(candidate.iterdir()):
                 what = "is a file" if not candidate.is_dir() else "already exists and is not empty"
-                raise ResultsDirectoryError(f"{candidate} {what}; results are never overwritten")
-            n += 1
-            candidate = path.with_name(f"{path.name}-{n}")
+                raise ResultsDirectoryError(f"{_shown(candidate)} {what}; results are never overwritten") from None
+        except OSError as exc:
+            raise ResultsDirectoryError(f"{_shown(candidate)}: cannot create: {exc.strerror or exc}") from None
+        if claim is None:
+            return candidate
+        try:
+            fh = open(candidate / CLAIM_FILE, "x")
+        except FileExistsError:
+            raise ResultsDirectoryError(f"{_shown(candidate)} is being used by another run; results are never "
+                                        "overwritten") from None
+        try:
+            with fh:
+                fh.write(claim)
+        except OSError as exc:   # a full disk already: leave nothing
+            if created:
+                release_directory(candidate)
+            else:
+                (candidate / CLAIM_FILE).unlink(missing_ok=True)
+            raise ResultsDirectoryError(f"{_shown(candidate)}: cannot write {CLAIM_FILE}: "
+                                        f"{exc.strerror or exc}") from None
+        return candidate
+
+
+def release_directory(directory: Path) -> None:
+    """Undo ``claim_directory`` for a run that could not start: remove its scenario.yaml, and the
+    directory if nothing else is in it."""
+    try:
+        (directory / CLAIM_FILE).unlink()
+        directory.rmdir()
+    except OSError:
+        pass
+
+
+def _shown(path: Path) -> str:
+    text = str(path)
+    return text if len(text) <= 100 else f"{text[:79]}…({len(text)} characters)"
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -190,6 +244,7 @@ def run(
     handle_signals: bool = True,
     tracker=None,
     coordinator=None,
+    checkpoint_s: float = 5.0,
 ) -> RunResult:
     """Run one scenario.
 
@@ -206,6 +261,12 @@ def run(
         observers: extra observers, called after the built-in ones.
         tracker, coordinator: ready objects (``controllers.protocols``) to use instead of what
             the scenario's sections make; ``metrics.json`` then names their classes.
+        checkpoint_s: wall seconds between log checkpoints (chunks of the new rows).
+
+    A write that fails during the run (a full disk, a file-size limit) stops it in order, as
+    an interruption does: the observers finish (the video is closed), the last good log is
+    kept, metrics.json is written if it can be, and the outcome is ``error`` with the one-line
+    reason in ``outcome.detail``.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -215,11 +276,16 @@ def run(
         if obj is not None:   # a ready object: metrics.json names its class
             setattr(setup, kind, obj)
             setup.types[kind] = f"{type(obj).__module__}:{type(obj).__qualname__} (object)"
-    world = build.make_world(setup, gui=gui)   # before the directory: a world that cannot be made leaves nothing
+    # the directory first, atomically (a second run on it is refused before it builds anything);
+    # a world that cannot be made then leaves nothing behind
+    directory = claim_directory(Path(out), unique=unique_dir, claim=scenario.to_yaml()) if out is not None else None
     try:
-        directory = claim_directory(Path(out), unique=unique_dir) if out is not None else None
+        world = build.make_world(setup, gui=gui)
+    except BaseException:
         if directory is not None:
-            (directory / "scenario.yaml").write_text(scenario.to_yaml())
+            release_directory(directory)
+        raise
+    try:
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,
@@ -229,10 +295,10 @@ def run(
             limits=setup.limits,
             safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
-            is_complete=CompletionCheck(setup),
+            is_complete=CompletionCheck(setup, world),
             is_failed=payload_drop_check(world),
         )
-        logger = Logger(setup, directory / "log.npz" if directory is not None else None)
+        logger = Logger(setup, directory / "log.npz" if directory is not None else None, checkpoint_s=checkpoint_s)
         chain: list[Observer] = [logger]
         recorder = _recorder(setup, directory) if directory is not None and scenario.recorder.video else None
         if recorder is not None:
@@ -252,6 +318,8 @@ def run(
     finally:
         world.close()
 
+    if logger.error is not None and outcome.reason != "error":   # the final write of the log failed
+        outcome = Outcome("error", outcome.sim_time, outcome.steps, outcome.signal_number, logger.error)
     log = logger.arrays()
     metrics = compute_metrics(log, setup, outcome, wall_time=wall, payload_dropped=dropped,
                               formation_value_final=setup.coordinator.formation_value, s0_final=setup.coordinator.s0)
@@ -264,9 +332,14 @@ def run(
             "robots_visible": recorder.robots_visible,
         }
     if directory is not None:
-        _write_json(directory / "metrics.json", metrics)
-        if plots and not outcome.interrupted:
-            files += _plots(log, setup, directory)
+        try:
+            _write_json(directory / "metrics.json", metrics)
+            if plots and outcome.reason not in ("interrupted", "error"):
+                files += _plots(log, setup, directory)
+        except OSError as exc:   # a full disk: say so in one line, like a failed log write
+            what = f"{directory}: cannot write the results: {exc.strerror or exc}"
+            outcome = Outcome("error", outcome.sim_time, outcome.steps, outcome.signal_number,
+                              f"{outcome.detail}; {what}" if outcome.reason == "error" else what)
         files = sorted(p for p in directory.iterdir() if p.is_file())
     return RunResult(scenario, metrics, log, outcome, directory, files)
 

@@ -1,5 +1,5 @@
 """The video under process and file-system faults: a file-size limit is reported (metrics.json
-``video.error``, one line, exit 1), a SIGKILL mid-run leaves a video that opens and decodes."""
+``video.error``, one line, exit 3), a SIGKILL mid-run leaves a video that opens and decodes."""
 
 import json
 import subprocess
@@ -19,13 +19,13 @@ LIMITED = textwrap.dedent("""
 """)
 
 
-def test_a_file_size_limit_stops_the_video_with_one_error_line_and_exit_1(tmp_path):
+def test_a_file_size_limit_stops_the_video_with_one_error_line_and_exit_3(tmp_path):
     """A 4 s default run writes a ~280 kB video and < 100 kB for every other file: under a
     150 kB file-size limit only the video fails."""
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", LIMITED.format(limit=150_000), "run", "--out", str(out),
                            "--quiet", *SHORT], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 1, proc.stderr
+    assert proc.returncode == 3, proc.stderr   # cli.EXIT_WRITE_FAILED
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: video: ") and "File too large" in lines[0], proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())
