@@ -2,8 +2,9 @@
 
 Exit codes: 0 run finished (completed or not — see metrics.json), 2 bad input (one line on
 stderr: ``error: FILE: field.path: what is wrong``), 3 a results file could not be written (a full
-disk, a file-size limit: one line on stderr; the run stopped in order and kept what it wrote),
-130 / 143 interrupted by SIGINT / SIGTERM.
+disk, a file-size limit: one line on stderr; the run stopped in order and kept what it wrote; a
+video that cannot be written stops the recording, not the run, and ``video.error`` in
+metrics.json says why), 130 / 143 interrupted by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import argparse
 import os
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 from testbed.worlds.kinematic import BACKENDS
@@ -49,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     run.add_argument("--checkpoint", type=float, default=5.0, metavar="S", help="wall seconds between log "
                      "checkpoints (default 5)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    run.add_argument("--quiet", action="store_true", help="no progress bar, progress lines or summary")
 
     sweep = sub.add_parser("sweep", help="run a scenario over a grid of overrides and seeds, in parallel; resumable")
     sweep.add_argument("scenario", help="library name or YAML file")
@@ -151,8 +153,12 @@ def cmd_run(args) -> int:
         return _fail(f"--checkpoint: must be ≥ 0 seconds, got {args.checkpoint:g}")
     out, unique = (args.out, False) if args.out is not None else (default_results_dir(scenario), True)
     try:
-        result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
-                     progress=not args.quiet and sys.stdout.isatty(), checkpoint_s=args.checkpoint)
+        with warnings.catch_warnings():
+            # a recording that stops early is reported below, in one line
+            warnings.filterwarnings("ignore", category=RuntimeWarning, message="video recording stopped")
+            result = run(scenario=scenario, out=out, unique_dir=unique, gui=args.gui,
+                         progress=not args.quiet and sys.stdout.isatty(),
+                         progress_lines=not args.quiet and not sys.stderr.isatty(), checkpoint_s=args.checkpoint)
     except ScenarioError as exc:   # the checks across fields run when the run prepares
         return _fail(str(exc.with_source(source_label(args.scenario))))
     except ResultsDirectoryError as exc:
@@ -182,9 +188,13 @@ def cmd_run(args) -> int:
     if result.outcome.reason == "error":
         print(f"error: {result.outcome.detail}", file=sys.stderr)
         return EXIT_WRITE_FAILED
+    video_error = (m.get("video") or {}).get("error")
+    if video_error:   # the run went on, its log and metrics are written; the video is incomplete
+        last = video_error.strip().splitlines()[-1]
+        print(f"error: video: {last} (video.frames in {result.directory / 'metrics.json'})", file=sys.stderr)
     if result.outcome.interrupted:
         return 128 + (result.outcome.signal_number or signal.SIGINT)
-    return 0
+    return EXIT_WRITE_FAILED if video_error else 0
 
 
 def cmd_sweep(args) -> int:

@@ -64,6 +64,7 @@ class Step:
     reference_received: np.ndarray | None = None   # (m, 2) x_id the trackers used (over the links), or None: reference.position
     reference_age: np.ndarray | None = None        # (m,) s since that reference was sent
     wheel_command: tuple | None = None             # (v, omega) the wheels got after the actuation faults, or None: command
+    faults: tuple = ()                             # labels of the faults active at t (the video's status line)
 
 
 class Observer(Protocol):
@@ -245,7 +246,8 @@ class Simulation:
         self.world.advance()
 
         step = Step(self.steps, self.t, truth, measured, measured_rho, reference, nominal, command, report,
-                    payload_pose, extra, active, received, age, None if v is command.v else (v, omega))
+                    payload_pose, extra, active, received, age, None if v is command.v else (v, omega),
+                    () if active is None else tuple(label for label, on in zip(faults.labels, active) if on))
         self.steps += 1
         self.t = self.steps * self.dt
         return step

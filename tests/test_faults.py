@@ -176,21 +176,24 @@ def test_same_seed_with_faults_gives_bitwise_identical_logs_in_two_processes(tmp
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
 
-def test_the_status_line_names_the_active_faults(tmp_path):
-    """A snapshot inside a stall carries the fault in its sample; one outside does not."""
-    from types import SimpleNamespace
+def test_the_status_line_names_the_active_faults():
+    """The Step carries the active faults' labels; the recorder's status line reads them."""
+    from testbed.recording.recorder import step_event
 
-    from testbed.faults import fault_label
-    from testbed.recording.recorder import Sample
-    from testbed.scenario import Fault
+    seen = []
 
-    faults = (Fault(type="stall", robot=1, at=1.0, duration=1.0), Fault(type="push", force=(0.0, 5.0, 0.0)))
-    labels = [fault_label(f) for f in faults]
-    ref = SimpleNamespace(position=np.zeros((2, 2)), leader=np.zeros(2), s0=0.0, formation_value=0.0)
-    step = lambda active: SimpleNamespace(t=0.0, payload_pose=None, truth=SimpleNamespace(pose=np.zeros((2, 3))),
-                                          reference=ref, faults_active=np.array(active))
-    assert Sample.from_step(step([True, True]), labels).faults == "stall r1, push payload"
-    assert Sample.from_step(step([False, False]), labels).faults == ""
-    quiet, loud = Sample.from_step(step([False, False]), labels), Sample.from_step(step([True, False]), labels)
-    loud = Sample(**{**loud.__dict__, "t": 1.0})
-    assert quiet.toward(loud, 0.75).faults == "stall r1" and quiet.toward(loud, 0.25).faults == ""
+    class Events:
+        def on_start(self, sim):
+            pass
+
+        def on_end(self, sim, outcome):
+            pass
+
+        def on_step(self, step):
+            seen.append((step.t, step_event(step)))
+
+    scenario = load_scenario("carry_triangle", {**KINEMATIC, "duration": 3,
+                                                "faults": [{"type": "stall", "robot": 1, "at": 1.0, "duration": 1.0}]})
+    run(scenario=scenario, observers=[Events()])
+    assert all(("stall r1" in event) == (1.0 - 1e-9 <= t < 2.0 - 1e-9) for t, event in seen)
+    assert any("stall r1" in event for _, event in seen)
