@@ -144,9 +144,16 @@ def test_vector_env_copies_are_the_single_env_episodes():
     assert np.array_equal(obs, vector.reset(seed=10)[0])  # same-step autoreset: the start observation again
 
 
-def test_make_vec_gives_the_batched_backend_for_kinematic_scenarios():
+def test_make_vec_gives_the_batched_backend_for_kinematic_scenarios_and_single_envs_for_pybullet():
     vector = gymnasium.make_vec(testbed.envs.ENV_ID, num_envs=4, scenario="paper_fig2", backend="kinematic")
     assert isinstance(vector, FormationVectorEnv) and vector.observation_space.shape == (4, 3, 23)
+    bullet = gymnasium.make_vec(testbed.envs.ENV_ID, num_envs=2, scenario="carry_triangle", backend="pybullet",
+                                overrides={"duration": 0.1})
+    assert isinstance(bullet, gymnasium.vector.SyncVectorEnv)
+    obs, _ = bullet.reset(seed=0)
+    obs, reward, terminated, truncated, _ = bullet.step(np.zeros((2, 3, 2)))
+    assert obs.shape == (2, 3, 25) and reward.shape == (2,)
+    bullet.close()
 
 
 def test_rgb_array_frames_go_into_record_video(tmp_path):
