@@ -153,6 +153,8 @@ def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None
             if m % rows:
                 raise ScenarioError("formation.rows", f"{m} robots do not fill {rows} rows")
             return grid_offsets(rows, m // rows, f.spacing), grid_edges(rows, m // rows), None
+        if f.shape == "swap":
+            return swap_layout(m, f.spacing)[0], None, None
         if f.shape == "offsets":
             if f.offsets is None:
                 raise ScenarioError("formation.offsets", "shape: offsets needs the offsets")
@@ -162,6 +164,29 @@ def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None
         return _realize_distances(scenario, rng)
     except C.FormationError as exc:
         raise ScenarioError("formation", str(exc)) from None
+
+
+def swap_layout(count: int, spacing: float, arm: float = 1.0, lateral: float = 0.1, stagger: float = 0.2):
+    """Slots (count, 2) and start poses (count, 3; heading in rad) of the swap task, centred on the origin.
+
+    Robots come in groups of four at the ends of a plus sign of half-length ``arm`` (m), the
+    plus signs on a square grid ``spacing`` apart (m): each robot starts at the far end of its
+    arm's line and faces its slot, so the four meet in the middle. The east–west pair runs
+    ``2 lateral`` apart side by side and so does the north–south pair (closer than two robot
+    radii: without a safety filter they collide), and the north–south pair starts ``stagger``
+    further out, so the two pairs do not reach the middle at the same instant.
+    """
+    per_row = int(np.ceil(np.sqrt(np.ceil(count / 4))))
+    cx, cy = np.meshgrid(np.arange(per_row) * spacing, np.arange(per_row) * spacing)
+    centres = np.column_stack([cx.ravel(), cy.ravel()])
+    centres -= centres[: int(np.ceil(count / 4))].mean(axis=0)
+    # east, west, north, south: a group cut short by the count keeps the east–west pair whole
+    slot = np.array([[-arm, lateral], [arm, -lateral], [-lateral, -arm], [lateral, arm]])
+    start = np.array([[arm, lateral], [-arm, -lateral], [-lateral, arm + stagger], [lateral, -arm - stagger]])
+    heading = np.array([np.pi, 0.0, -0.5 * np.pi, 0.5 * np.pi])
+    slots = (centres[:, None, :] + slot[None]).reshape(-1, 2)[:count]
+    starts = (centres[:, None, :] + start[None]).reshape(-1, 2)[:count]
+    return slots, np.column_stack([starts, np.tile(heading, len(centres))[:count]])
 
 
 def _distance_graph(scenario: Scenario):
@@ -215,6 +240,9 @@ def build_formation(scenario: Scenario, offsets, edges=None, distances=None) -> 
     m = len(offsets)
     kwargs = dict(pair_weight=f.pair_weight, leader_weight=f.leader_weight, normalize_weights=f.normalize_weights)
     try:
+        if f.shape == "swap":
+            # distances alone are blind to reflections, which would let the start stand as it is: pin every slot
+            return C.absolute_position(offsets)
         if distances is not None:
             _, _, d_leader = _distance_graph(scenario)
             return C.rigid_body(edges, distances, d_leader, num_robots=m, offsets=offsets, **kwargs)
@@ -256,11 +284,17 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
 
     heading0 = float(path.heading(0.0))
     frame = scenario.formation.frame
-    if scenario.robots.start is not None:
+    if scenario.robots.start is not None or scenario.formation.shape == "swap":
         # virtual vehicles start where the robots are (ρ_i(0) = 0); F then descends from there
-        start = np.array(scenario.robots.start, dtype=float)
-        start[:, 2] = np.radians(start[:, 2])
-        start_field = "robots.start"
+        if scenario.robots.start is not None:
+            start = np.array(scenario.robots.start, dtype=float)
+            start[:, 2] = np.radians(start[:, 2])
+            start_field = "robots.start"
+        else:   # swap: each robot at the far end of its arm, facing its slot
+            start = swap_layout(scenario.robots.count, scenario.formation.spacing)[1]
+            start[:, :2] = path.position(0.0) + start[:, :2] @ _rotation(heading0).T
+            start[:, 2] += heading0
+            start_field = "formation"
         initial = start[:, :2] - path.position(0.0)
         if frame == "path":
             initial = initial @ _rotation(heading0)
