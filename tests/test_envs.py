@@ -198,3 +198,19 @@ def test_the_readme_learning_example_runs_as_written():
     assert namespace["obs"].shape == namespace["env"].observation_space.shape
     assert isinstance(namespace["batch"], FormationVectorEnv) and namespace["batch"].num_envs == 256
     assert namespace["team"].possible_agents == ["robot_0", "robot_1", "robot_2"]
+
+
+def test_the_safety_term_is_the_filter_s_correction_integrated_over_the_episode():
+    overrides = {"duration": 20.0, "safety": {"type": "barrier"}}   # the robots pass the obstacle: the filter acts
+    safety_only = {name: 0.0 for name in testbed.envs.observe.DEFAULT_REWARD} | {"safety": -1.0}
+    env = FormationEnv("paper_fig2", "kinematic", overrides, residual="paper", reward=safety_only)
+    env.reset()
+    total, corrections, active, ended = 0.0, 0.0, 0, False
+    while not ended:
+        _, reward, terminated, truncated, _ = env.step(np.zeros((3, 2)))
+        total += reward
+        corrections += env.last_step.safety.correction * env.dt
+        active += env.last_step.safety.active
+        ended = terminated or truncated
+    assert active > 0 and total < 0.0
+    assert total == pytest.approx(-corrections, rel=1e-12)
