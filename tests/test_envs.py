@@ -73,6 +73,7 @@ def test_same_seed_gives_identical_episodes_and_another_seed_another():
 @pytest.mark.parametrize("scenario, backend, overrides, seed, base", [
     ("paper_fig2", "kinematic", NOISY, 7, "paper"),
     ("paper_fig2", "kinematic", NOISY, 7, KANAYAMA),
+    ("paper_fig2", "kinematic", NOISY, 7, "proportional"),
     ("carry_triangle", "pybullet", {"duration": 1.0}, 0, "paper"),
 ])
 def test_residual_env_with_zero_actions_reproduces_the_controller_s_run_bit_for_bit(scenario, backend, overrides, seed,
