@@ -215,3 +215,13 @@ def test_the_safety_term_is_the_filter_s_correction_integrated_over_the_episode(
         ended = terminated or truncated
     assert active > 0 and total < 0.0
     assert total == pytest.approx(-corrections, rel=1e-12)
+
+
+def test_a_diverging_run_terminates_the_episode_as_diverged():
+    """ε² underflows: the smoothed heading's rate is inf − inf, caught before it reaches the plant."""
+    env = FormationEnv("paper_fig2", "kinematic", {"duration": 2.0, "tracker.epsilon": 1e-300}, residual="paper")
+    obs, _ = env.reset()
+    with np.errstate(all="ignore"):
+        obs, reward, terminated, truncated, info = env.step(np.zeros((3, 2)))
+    assert terminated and not truncated and info["reason"] == "diverged" and info["detail"].startswith("tracker.")
+    assert reward == testbed.envs.observe.DEFAULT_REWARD["diverged"] and np.isfinite(obs).all()

@@ -15,9 +15,10 @@ noise, completion and payload-drop checks are the run's own.
 Spaces: observation Box(−inf, inf, (m, D), float32), rows as ``testbed.envs.observe`` lists;
 action Box(−1, 1, (m, 2), float32), per robot (v, ω) / (v_max, ω_max).
 
-Episode end: ``terminated`` when the run completes or drops its payload (``dropped`` term);
+Episode end: ``terminated`` when the run completes, drops its payload (``dropped`` term) or
+diverges (a non-finite number in a step, caught before it reaches the plant: ``diverged``);
 ``truncated`` when the scenario's ``duration`` is used up. ``info["reason"]`` says which
-(``completed``, ``payload_dropped``, ``duration``); ``info["success"]``: completed with the
+(``completed``, ``payload_dropped``, ``diverged``, ``duration``); ``info["success"]``: completed with the
 payload, where there is one, in its goal region (the ``success`` term); ``info["terms"]``
 holds the reward's terms.
 
@@ -41,7 +42,7 @@ from controllers.tracking import saturate
 from testbed import build
 from testbed.envs import observe as O
 from testbed.log import derived_columns
-from testbed.loop import Sensing, Simulation
+from testbed.loop import Diverged, Sensing, Simulation
 from testbed.runner import CompletionCheck, payload_drop_check
 from testbed.scenario import Scenario, load_scenario, scenario_from_dict
 
@@ -157,7 +158,12 @@ class FormationEnv(gymnasium.Env):
             raise RuntimeError("call reset() before step()")
         self.tracker.action = np.asarray(action, dtype=float).reshape(self.num_robots, 2)
         s0_before = self.setup.coordinator.s0
-        step = self.sim.step()
+        try:
+            step = self.sim.step()
+        except Diverged as exc:   # a non-finite number, caught before it reached the plant: the run ends
+            terms = {name: 0.0 for name in O.DEFAULT_REWARD} | {"diverged": 1.0}
+            info = {"t": self.sim.t, "reason": "diverged", "detail": exc.quantity, "success": False, "terms": terms}
+            return self._observe(), float(self.weights["diverged"]), True, False, info
         self.last_step = step
         failure = self._is_failed(step) if self._is_failed else None
         completed = not failure and self._is_complete(step)

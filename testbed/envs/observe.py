@@ -44,6 +44,7 @@ event terms count once:
     safety           the safety filter's correction ‖u − u_nominal‖ (``SafetyResult.correction``; 0 without one)   (× dt)
     success          1 on the step the run completes, with the payload (if any) in its goal region
     dropped          1 on the step the payload is dropped
+    diverged         1 on the step the run diverges (a non-finite number; the episode ends there)
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ DEFAULT_REWARD = {
     "safety": -1.0,
     "success": 10.0,
     "dropped": -10.0,
+    "diverged": -10.0,
 }
 PER_STEP_TERMS = ("tracking_error", "shape_error", "payload_error", "clearance", "separation", "safety")
 
@@ -183,6 +185,7 @@ def reward_terms(*, rho, shape_error, progress, payload_error, clearance, separa
     terms["progress"] = np.asarray(progress, dtype=float)
     terms["success"] = np.asarray(success, dtype=float)
     terms["dropped"] = np.asarray(dropped, dtype=float)
+    terms["diverged"] = np.zeros_like(terms["dropped"])   # a diverged step ends the episode before any other term
     return terms
 
 
