@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Annotated
 
+import numpy as np
+
 import controllers as C
 from testbed.registry import Context, Param
 
@@ -60,7 +62,8 @@ def paper_tracker(
     obstacles = [(x, y) for x, y, _ in context.obstacles]
     radii = [r for _, _, r in context.obstacles]
     return C.Tracker(gamma=gamma, k=k, epsilon=epsilon, obstacle_distance=obstacle_distance, obstacles=obstacles,
-                     obstacle_radius=radii, robot_radius=context.robot_radius, obstacle_brake=obstacle_brake)
+                     obstacle_radius=radii, robot_radius=context.robot_radius, obstacle_brake=obstacle_brake,
+                     boxes=np.array(getattr(context, "boxes", ()), dtype=float).reshape(-1, 5))
 
 
 def no_safety() -> None:

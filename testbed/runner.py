@@ -5,6 +5,7 @@ observers (logger, recorder, progress) around ``testbed.loop.Simulation`` and, w
 directory, writes the run's files there:
 
     scenario.yaml   the resolved scenario, every default filled in (written first)
+    plan.json       a planned path (path: {type: planned}): waypoints, segments, footprint, timing
     log.npz         one row per control step (while the run lasts: chunks in log.parts/, see testbed.log)
     metrics.json    the end-of-run report (testbed.metrics)
     video.<fmt>, snapshot_*.png, formation_composite.png   (recorder, when video is on)
@@ -246,6 +247,8 @@ def run(
             release_directory(directory)
         raise
     try:
+        if directory is not None and setup.plan is not None:
+            _write_json(directory / "plan.json", setup.plan.to_json())
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,
