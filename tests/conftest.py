@@ -1,0 +1,18 @@
+"""Hypothesis profiles for the property-based tests (issue 18).
+
+* ``ci`` (the default): few examples, derandomized, so every run of the suite draws the same
+  cases and a failure reproduces bit for bit; no per-example deadline (the machine is shared).
+* ``thorough``: many more random examples, for a run by hand:
+  ``HYPOTHESIS_PROFILE=thorough python -m pytest tests/test_properties.py``
+  or ``python -m pytest --hypothesis-profile=thorough ...`` (Hypothesis' own pytest option).
+"""
+
+import os
+
+from hypothesis import HealthCheck, settings
+
+settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("thorough", max_examples=2000, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
