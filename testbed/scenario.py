@@ -464,7 +464,7 @@ def _convert(hint, value, path: str, meta, owner):
             value = float(value)   # YAML 1.1 reads 1e-9 (no dot) as text; it is plainly a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(path, f"must be a number, got {_kind(value)} {value!r}")
-        value = float(value)
+        value = _float(value, path)
         _check_number(value, path, meta)
         return value
     if hint is str:
@@ -479,8 +479,16 @@ def _convert(hint, value, path: str, meta, owner):
     raise ScenarioError(path, f"unsupported field type {hint}")  # pragma: no cover - a bug in this module
 
 
+def _float(value, path) -> float:
+    """A YAML int or float as a float; an integer beyond the float range is an error, not an OverflowError."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ScenarioError(path, f"must be finite, got an integer of {len(str(abs(value)))} digits") from None
+
+
 def _check_number(value, path, meta):
-    if not math.isfinite(value):
+    if isinstance(value, float) and not math.isfinite(value):   # ints are finite (and may not fit a float)
         raise ScenarioError(path, f"must be finite, got {value}")
     check = meta.get("check", "")
     if check == "positive" and not value > 0:
@@ -510,9 +518,10 @@ def _numbers(value, path, shape):
     for i, item in enumerate(value):
         if isinstance(item, bool) or not isinstance(item, (int, float)):
             raise ScenarioError(f"{path}.{i}", f"must be a number, got {_kind(item)} {item!r}")
+        item = _float(item, f"{path}.{i}")
         if not math.isfinite(item):
             raise ScenarioError(f"{path}.{i}", f"must be finite, got {item}")
-        out.append(float(item))
+        out.append(item)
     return tuple(out)
 
 
