@@ -5,6 +5,7 @@
 * ``thorough``: many more random examples, for a run by hand:
   ``HYPOTHESIS_PROFILE=thorough python -m pytest tests/test_properties.py``
   or ``python -m pytest --hypothesis-profile=thorough ...`` (Hypothesis' own pytest option).
+* ``mutation``: what ``python -m tests.mutation`` runs once per mutant, fewer examples still.
 """
 
 import os
@@ -12,6 +13,9 @@ import os
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow])
+# mutation testing (python -m tests.mutation) runs the tests once per mutant: fewer examples
+settings.register_profile("mutation", max_examples=12, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("thorough", max_examples=2000, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])

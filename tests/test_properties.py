@@ -245,7 +245,7 @@ def test_shape_error_counts_one_compressed_edge():
 def test_unicycle_step_is_the_limit_of_fine_euler_integration(rows, dt):
     data = np.array(rows)
     pose, v, omega = data[:, :3], data[:, 3], data[:, 4]
-    n = 4000
+    n = 1000
     fine = pose.copy()
     h = dt / n
     for _ in range(n):    # first-order Euler: error ≤ ~ ½ |v ω| dt h

@@ -1,0 +1,65 @@
+"""Mutation testing (issue 18): ``python -m tests.mutation [PATTERN ...]`` from the repository root.
+
+Runs mutmut 3 (``pip install -e .[mutation]``) as configured in pyproject.toml's [tool.mutmut]
+— which modules are mutated and which fast tests judge them — with the ``mutation``
+Hypothesis profile, then prints the score: killed / (mutants − equivalents), the equivalent
+mutants being those listed in tests/mutation_equivalents.md with the reason each cannot be
+killed. PATTERNs (fnmatch on mutant names, e.g. ``'controllers.tracking*'``) run a subset.
+mutmut keeps its results in mutants/ and reruns only what changed; delete mutants/ for a
+fresh run. Not part of the suite: it takes tens of minutes (see the README).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
+
+
+def equivalents() -> set[str]:
+    """Mutant names listed in mutation_equivalents.md (each on a line starting with "- `name`")."""
+    return set(re.findall(r"^- `([\w.ǁ]+__mutmut_\d+)`", EQUIVALENTS.read_text(), re.MULTILINE))
+
+
+def results() -> dict[str, str]:
+    out = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    rows = (line.strip().rsplit(": ", 1) for line in out.splitlines() if ": " in line)
+    return {name: status for name, status in rows}
+
+
+def score(status: dict[str, str], patterns=()) -> str:
+    import fnmatch
+
+    if patterns:
+        status = {k: v for k, v in status.items() if any(fnmatch.fnmatch(k, p) for p in patterns)}
+    known = equivalents()
+    counted = {k: v for k, v in status.items() if k not in known}
+    tally = Counter(counted.values())
+    killed = tally["killed"] + tally["timeout"]     # a mutant that loops is caught too
+    total = len(counted)
+    lines = [f"{len(status)} mutants, {len(status) - total} listed as equivalent: "
+             + ", ".join(f"{n} {s}" for s, n in sorted(tally.items())),
+             f"mutation score: {killed}/{total} = {killed / max(total, 1):.1%} of non-equivalent mutants"]
+    survivors = sorted(k for k, v in counted.items() if v not in ("killed", "timeout"))
+    if survivors:
+        lines.append("not killed (mutmut show NAME): " + " ".join(survivors))
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> int:
+    env = dict(os.environ, HYPOTHESIS_PROFILE="mutation", OPENBLAS_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 1), *argv],
+                   cwd=ROOT, env=env)
+    print(score(results(), argv))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
