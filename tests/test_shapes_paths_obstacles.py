@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import controllers as C
@@ -377,3 +377,93 @@ def test_the_brake_slows_approach_in_proportion_to_the_room_left_and_never_slows
 def test_tracker_refuses_bad_gains(kwargs):
     with pytest.raises(ValueError):
         C.Tracker(**kwargs)
+
+
+# -- the tracker's feedforward and its inputs -------------------------------------------------
+
+
+def heading_ref_after(tracker, pose, velocity, ref, ref_velocity, h):
+    """φ̂_d after time h with the robot moving at ``velocity`` (heading fixed) and the reference at ``ref_velocity``."""
+    moved = pose.copy()
+    moved[:, :2] += h * velocity
+    return tracker.command(moved, velocity, ref + h * ref_velocity, ref_velocity).heading_ref
+
+
+@given(st.floats(0.05, 1.5), st.floats(0.05, 0.99), st.floats(-3.1, 3.1), st.floats(-3.1, 3.1),
+       st.tuples(st.floats(-1, 1), st.floats(-1, 1)), st.tuples(st.floats(-1, 1), st.floats(-1, 1)))
+def test_the_feedforward_is_the_time_derivative_of_the_smoothed_heading(radius, fraction, bearing, heading, vel, ref_vel):
+    """ω − kΔφ = dφ̂_d/dt (outside the ε-ball φ̇_d; inside, the derivative of the smoothstep blend),
+    by central differences along the motion, for a reference moving at a constant velocity."""
+    eps = 1.0
+    tracker = C.Tracker(k=2.0, epsilon=eps)
+    rho = fraction * radius / 1.5 * eps * 1.4       # inside and outside the ball
+    pose = np.array([[0.3, -0.2, heading]])
+    ref = pose[:, :2] + rho * np.array([[math.cos(bearing), math.sin(bearing)]])
+    velocity, ref_velocity = np.array([vel]), np.array([ref_vel])
+    theta_r = math.atan2(ref_vel[1], ref_vel[0])
+    # θ_r of a still reference is the robot's heading, whose rate is not fed forward; at a gap
+    # φ_d − θ_r of ±π the blend jumps branch (the short way round flips)
+    assume(np.hypot(*ref_velocity[0]) > 0.05 and abs(rho - eps) > 1e-3
+           and abs(float(C.wrap_angle(bearing - theta_r))) < math.pi - 0.05)
+    cmd = tracker.command(pose, velocity, ref, ref_velocity)
+    h = 1e-6
+    rate = C.wrap_angle(heading_ref_after(tracker, pose, velocity, ref, ref_velocity, h)
+                        - heading_ref_after(tracker, pose, velocity, ref, ref_velocity, -h)) / (2 * h)
+    feedforward = cmd.omega - tracker.k * cmd.delta_phi
+    assert feedforward[0] == pytest.approx(rate[0], rel=1e-4, abs=1e-4)
+
+
+def test_near_its_reference_the_robot_steers_by_the_reference_velocity_or_its_own_heading():
+    tracker = C.Tracker(epsilon=0.5)
+    pose = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    ref = np.array([[1e-9, 0.0], [1e-9, 0.0]])
+    cmd = tracker.command(pose, np.zeros((2, 2)), ref, np.array([[0.7, 0.0], [0.0, 0.0]]))
+    np.testing.assert_allclose(cmd.heading_ref, [0.0, 1.0], atol=1e-9)   # θ_r: the reference's course, else φ
+
+
+def test_integer_inputs_give_the_float_results():
+    """Poses and velocities given as integers (a YAML start pose, a hand-typed test) are the same numbers."""
+    tracker = C.Tracker(max_speed=0.4, max_turn_rate=1.0, obstacle_distance=2.0, obstacles=[[3, 1]])
+    pose, vel, ref, ref_vel = [[0, 0, 1], [2, 2, -3]], [[1, 0], [0, 0]], [[1, 1], [2, 3]], [[0, 1], [1, 1]]
+    a = tracker.command(pose, vel, ref, ref_vel)
+    b = tracker.command(*(np.array(x, dtype=float) for x in (pose, vel, ref, ref_vel)))
+    for name in ("v", "omega", "rho", "delta_phi", "heading_ref", "avoidance"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_array_equal(tracker.avoidance(pose), tracker.avoidance(np.array(pose, dtype=float)))
+    np.testing.assert_array_equal(C.saturate([3, -1], [1, 5], 0.5, 2.0), C.saturate([3.0, -1.0], [1.0, 5.0], 0.5, 2.0))
+    coord = C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0]))
+    np.testing.assert_array_equal(coord.tracking_errors([[1, 0], [0, 1], [-1, -1]]),
+                                  coord.tracking_errors(np.array([[1, 0], [0, 1], [-1, -1]], dtype=float)))
+    np.testing.assert_array_equal(coord.rates([1, 0, 2])[0], coord.rates([1.0, 0.0, 2.0])[0])
+    np.testing.assert_array_equal(C.wrap_angle([7, -4, 1]), C.wrap_angle([7.0, -4.0, 1.0]))
+
+
+def test_the_tracker_with_no_robots_and_one_scalar_error_for_all():
+    tracker = C.Tracker(max_speed=1.0)
+    cmd = tracker.command(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)))
+    assert cmd.v.shape == (0,) and cmd.omega.shape == (0,)
+    coord = C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0]), alpha0=0.5)
+    s_dot, s0_dot = coord.rates(0.4)                       # one ρ for every robot
+    s_dot_3, s0_dot_3 = coord.rates([0.4, 0.4, 0.4])
+    np.testing.assert_array_equal(s_dot, s_dot_3)
+    assert s0_dot == s0_dot_3 == pytest.approx(0.2 * math.exp(-0.5 * 1.2))
+
+
+@pytest.mark.parametrize("max_speed, max_turn_rate", [(0.1, np.inf), (np.inf, 0.1), (0.1, 0.1)])
+def test_one_finite_limit_is_enough_to_saturate(max_speed, max_turn_rate):
+    tracker = C.Tracker(max_speed=max_speed, max_turn_rate=max_turn_rate)
+    cmd = tracker.command([[0.0, 0.0, 0.0]], [[0.0, 0.0]], [[3.0, 2.0]], [[0.0, 0.0]])
+    assert abs(cmd.v[0]) <= max_speed and abs(cmd.omega[0]) <= max_turn_rate
+    free = C.Tracker().command([[0.0, 0.0, 0.0]], [[0.0, 0.0]], [[3.0, 2.0]], [[0.0, 0.0]])
+    assert cmd.omega[0] / cmd.v[0] == pytest.approx(free.omega[0] / free.v[0])      # the curvature kept
+
+
+def test_the_avoidance_term_is_added_to_the_turn_rate():
+    pose, args = np.array([[1.5, 0.3, 0.2]]), (np.zeros((1, 2)), [[4.0, 0.0]], [[0.1, 0.0]])
+    near = C.Tracker(obstacle_distance=1.0, obstacles=[[2.0, 0.0]], obstacle_radius=0.1, obstacle_brake=False)
+    plain = C.Tracker()
+    cmd = near.command(pose, *args)
+    assert cmd.avoidance[0] != 0.0
+    np.testing.assert_allclose(cmd.avoidance, near.avoidance(pose), rtol=1e-12)
+    np.testing.assert_allclose(cmd.omega, plain.command(pose, *args).omega + cmd.avoidance, rtol=1e-12)
+    np.testing.assert_allclose(cmd.v, plain.command(pose, *args).v, rtol=1e-12)
