@@ -1,6 +1,7 @@
 """Scenario fuzzing (issue 18): random mutations of every embedded scenario, and YAML oddities.
 
-Each case is a YAML file. The property: loading it either gives a Scenario or raises
+Each case is a YAML file. The property: loading it (``load_scenario`` and ``build.prepare``, the
+checks ``python -m testbed validate`` makes) either gives a Scenario or raises
 ScenarioError whose text is one line (the CLI prints it as ``error: FILE: field.path: what``
 and exits 2) — never another exception, a hang or unbounded memory. Where the mutation
 itself decides the answer, the error must also name the field: an unknown key inserted at
@@ -109,8 +110,6 @@ def mutate(data: dict, rng: np.random.Generator) -> tuple[dict, str, dict]:
         value = OUT_OF_RANGE[rng.integers(len(OUT_OF_RANGE))]
         _parent(data, path)[path[-1]] = value
         expect = {"error_at": _dotted(path)} if isinstance(value, float) and not math.isfinite(value) else {}
-        if path == ("robots", "count") and math.isfinite(value) and value >= 1e5:
-            expect["known"] = "huge robots.count"   # the loader tries to build them all (issue 16 item 9)
         return data, f"{_dotted(path)} = {value!r}", expect
     if kind == "unicode":
         texts = [(p, v) for p, v in leaves if isinstance(v, str)]
@@ -200,6 +199,11 @@ ODDITIES = {
 }
 
 
+# Random cases that hit a known class of issue 16 item 9 (the case ids follow from SEED and the
+# embedded scenarios: a scenario edited upstream shifts them, and the strict xfails say so)
+KNOWN: dict[str, str] = {"carry_triangle-14": "huge robots.count", "push_line-02": "huge robots.count (2**63 wraps to 0)"}
+
+
 def generate_cases() -> list[dict]:
     """Every case, deterministically from SEED: name, bytes, expectation, known class."""
     rng = np.random.default_rng(SEED)
@@ -209,8 +213,8 @@ def generate_cases() -> list[dict]:
         for k in range(MUTATIONS_PER_SCENARIO):
             data, what, expect = mutate(original, rng)
             text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
-            cases.append(dict(id=f"{source.stem}-{k:02d}", what=what, text=text.encode(), expect=expect,
-                              known=expect.pop("known", None)))
+            name = f"{source.stem}-{k:02d}"
+            cases.append(dict(id=name, what=what, text=text.encode(), expect=expect, known=KNOWN.get(name)))
     for name, (text, expect, known) in ODDITIES.items():
         cases.append(dict(id=name, what=name, text=text if isinstance(text, bytes) else text.encode(),
                           expect=expect, known=known))
@@ -232,8 +236,9 @@ def _alarm(signum, frame):
 
 
 def worker(directory: Path) -> None:
-    """Load every case_*.yaml in ``directory``; one JSON line per case on stdout."""
+    """Load and prepare (what ``validate`` checks) every case_*.yaml in ``directory``; one JSON line per case."""
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
+    from testbed.build import prepare
     from testbed.scenario import ScenarioError, load_scenario
 
     signal.signal(signal.SIGPROF, _alarm)
@@ -242,7 +247,11 @@ def worker(directory: Path) -> None:
         result = {"file": path.name}
         signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)
         try:
-            load_scenario(path)
+            scenario = load_scenario(path)
+            try:
+                prepare(scenario)   # the checks across fields and the plug-ins' own, as validate does
+            except ScenarioError as exc:
+                raise exc.with_source(str(path)) from None
         except ScenarioError as exc:
             result.update(status="error", message=str(exc), field=exc.field_path)
         except CaseTimeout:
