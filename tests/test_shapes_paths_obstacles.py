@@ -467,3 +467,73 @@ def test_the_avoidance_term_is_added_to_the_turn_rate():
     np.testing.assert_allclose(cmd.avoidance, near.avoidance(pose), rtol=1e-12)
     np.testing.assert_allclose(cmd.omega, plain.command(pose, *args).omega + cmd.avoidance, rtol=1e-12)
     np.testing.assert_allclose(cmd.v, plain.command(pose, *args).v, rtol=1e-12)
+
+
+def eq1_steer(pose, obstacles, radius, robot_radius, d_oa, d_floor):
+    """Eq. (1)'s term written out robot by robot, obstacle by obstacle."""
+    out = []
+    for x, y, phi in pose:
+        total = 0.0
+        for (ox, oy), r in zip(obstacles, radius):
+            d = math.hypot(ox - x, oy - y) - robot_radius - r
+            if d < d_oa:
+                total += float(C.wrap_angle(math.pi + math.atan2(oy - y, ox - x) - phi)) / max(d, d_floor) ** 2
+        out.append(total)
+    return np.array(out)
+
+
+@given(st.lists(st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-3.1, 3.1)), min_size=1, max_size=4),
+       st.floats(0.2, 2.0))
+def test_obstacle_avoidance_is_eq_1_term_by_term(poses, d_oa):
+    pose = np.array(poses)
+    obstacles, radius = np.array([[0.5, 0.7], [-1.0, -0.4]]), np.array([0.2, 0.1])
+    steer, factor = C.obstacle_avoidance(pose, np.zeros(len(pose)), obstacles, radius, robot_radius=0.15,
+                                         obstacle_distance=d_oa, min_obstacle_distance=0.05)
+    np.testing.assert_allclose(steer, eq1_steer(pose, obstacles, radius, 0.15, d_oa, 0.05), rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(factor, 1.0)           # v = 0 approaches nothing
+    np.testing.assert_allclose(C.clearance(pose[:, :2], np.column_stack([obstacles, radius]), 0.15),
+                               np.linalg.norm(obstacles[None] - pose[:, None, :2], axis=2) - 0.15 - radius, rtol=1e-12)
+
+
+def test_obstacle_avoidance_ends_at_d_oa_and_its_defaults_floor_d_and_brake():
+    pose = np.array([[1.0, 0.0, 0.3]])
+    at_limit = C.obstacle_avoidance(pose, np.ones(1), [[2.0, 0.0]], [0.0], robot_radius=0.0, obstacle_distance=1.0)
+    assert at_limit[0][0] == 0.0 and at_limit[1][0] == 1.0              # d = d_OA: outside (w = 0 for d ≥ d_OA)
+    touching = C.obstacle_avoidance(pose, np.ones(1), [[1.01, 0.0]], [0.0], robot_radius=0.0, obstacle_distance=1.0)
+    assert touching[0][0] == pytest.approx((math.pi - 0.3) / 0.02 ** 2)   # d floored at the default 0.02 m
+    assert touching[1][0] == 0.0                                         # braked to a stop by default
+
+
+def test_the_brake_uses_the_bearing_relative_to_the_heading_and_stops_inside_d_min():
+    # obstacle at bearing +60° from a robot heading +30°: forward motion approaches (cos 30° > 0)
+    obstacles = [[math.cos(math.pi / 3), math.sin(math.pi / 3)]]
+    kwargs = dict(robot_radius=0.0, obstacle_distance=2.0, min_obstacle_distance=0.1)
+    ahead = C.obstacle_avoidance(np.array([[0.0, 0.0, math.pi / 6]]), np.ones(1), obstacles, [0.5], **kwargs)[1]
+    assert ahead[0] == pytest.approx((0.5 - 0.1) / (2.0 - 0.1))
+    # heading −60°: the obstacle is 120° off the heading, forward motion moves away
+    beside = C.obstacle_avoidance(np.array([[0.0, 0.0, -math.pi / 3]]), np.ones(1), obstacles, [0.5], **kwargs)[1]
+    assert beside[0] == 1.0
+    # closer than d_min: v is stopped, never reversed
+    inside = C.obstacle_avoidance(np.array([[0.0, 0.0, math.pi / 3]]), np.ones(1), obstacles, [0.95], **kwargs)[1]
+    assert inside[0] == 0.0
+    # a small d_OA: d_min is half of it, not min_obstacle_distance
+    small = C.obstacle_avoidance(np.array([[0.0, 0.0, math.pi / 3]]), np.ones(1), obstacles, [0.92], robot_radius=0.0,
+                                 obstacle_distance=0.1, min_obstacle_distance=0.08)[1]
+    assert small[0] == pytest.approx((0.08 - 0.05) / (0.1 - 0.05))
+
+
+def test_saturate_broadcasts_returns_floats_and_warns_of_nothing():
+    import warnings
+
+    v, omega = C.saturate(0.1, [0.2, -0.3, 0.0], 1.0, 1.0)          # one v for every robot
+    assert v.shape == omega.shape == (3,)
+    np.testing.assert_array_equal(v, 0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sv, so = C.saturate([0, 3], [0, 0], 1.0, 1.0)                # zero speeds and turn rates
+    np.testing.assert_array_equal(sv, [0.0, 1.0])
+    assert sv.dtype == so.dtype == np.float64
+    fast = C.saturate([0, 1], [1, 0], 5.0, 5.0)                      # within the limits: returned as floats
+    assert fast[0].dtype == fast[1].dtype == np.float64
+    tracker = C.Tracker(obstacles=[[1, 1]], obstacle_distance=1.0)
+    np.testing.assert_array_equal(tracker.clearance([[0, 0, 2]]), tracker.clearance([[0.0, 0.0]]))   # poses too
