@@ -4,7 +4,8 @@ Runs mutmut 3 (``pip install -e .[mutation]``) as configured in pyproject.toml's
 — which modules are mutated and which fast tests judge them — with the ``mutation``
 Hypothesis profile, then prints the score: killed / (mutants − equivalents), the equivalent
 mutants being those listed in tests/mutation_equivalents.md with the reason each cannot be
-killed. PATTERNs (fnmatch on mutant names, e.g. ``'controllers.tracking*'``) run a subset.
+killed. PATTERNs (fnmatch on mutant names, e.g. ``'controllers.tracking*'``) run a subset;
+``--score [PATTERN ...]`` prints the score of the last run without running anything.
 mutmut keeps its results in mutants/ and reruns only what changed; delete mutants/ for a
 fresh run. Not part of the suite: it takes tens of minutes (see the README).
 """
@@ -39,12 +40,14 @@ def score(status: dict[str, str], patterns=()) -> str:
 
     if patterns:
         status = {k: v for k, v in status.items() if any(fnmatch.fnmatch(k, p) for p in patterns)}
+    unrun = sum(v == "not checked" for v in status.values())
+    status = {k: v for k, v in status.items() if v != "not checked"}
     known = equivalents()
     counted = {k: v for k, v in status.items() if k not in known}
     tally = Counter(counted.values())
     killed = tally["killed"] + tally["timeout"]     # a mutant that loops is caught too
     total = len(counted)
-    lines = [f"{len(status)} mutants, {len(status) - total} listed as equivalent: "
+    lines = [f"{len(status)} mutants run ({unrun} not run), {len(status) - total} of them listed as equivalent; the rest: "
              + ", ".join(f"{n} {s}" for s, n in sorted(tally.items())),
              f"mutation score: {killed}/{total} = {killed / max(total, 1):.1%} of non-equivalent mutants"]
     survivors = sorted(k for k, v in counted.items() if v not in ("killed", "timeout"))
@@ -54,6 +57,9 @@ def score(status: dict[str, str], patterns=()) -> str:
 
 
 def main(argv: list[str]) -> int:
+    if argv[:1] == ["--score"]:          # the score of the last run, without running
+        print(score(results(), argv[1:]))
+        return 0
     env = dict(os.environ, HYPOTHESIS_PROFILE="mutation", OPENBLAS_NUM_THREADS="1")
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 1), *argv],
                    cwd=ROOT, env=env)

@@ -537,3 +537,73 @@ def test_saturate_broadcasts_returns_floats_and_warns_of_nothing():
     assert fast[0].dtype == fast[1].dtype == np.float64
     tracker = C.Tracker(obstacles=[[1, 1]], obstacle_distance=1.0)
     np.testing.assert_array_equal(tracker.clearance([[0, 0, 2]]), tracker.clearance([[0.0, 0.0]]))   # poses too
+
+
+# -- defaults, messages and the coordinator's reuse of a step's rates --------------------------
+
+
+def test_controller_defaults_are_the_documented_ones():
+    tracker = C.Tracker()
+    assert (tracker.gamma, tracker.k, tracker.epsilon, tracker.obstacle_distance) == (2.0, 3.0, 0.05, 0.0)
+    assert tracker.obstacles.shape == (0, 2) and tracker.clearance([[0.0, 0.0]]).shape == (1, 0)
+    assert np.all(C.Tracker(obstacle_distance=1.0).avoidance([[0.0, 0.0, 0.0]]) == 0.0)   # no obstacle at all
+    coord = C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0]))
+    np.testing.assert_array_equal(coord.alpha, 1.0)
+    assert coord.substeps_last == 0
+
+
+@pytest.mark.parametrize("kwargs, name", [({"gamma": 0.0}, "gamma"), ({"k": -1.0}, "k"), ({"epsilon": 0.0}, "epsilon"),
+                                          ({"max_speed": 0.0}, "max_speed"), ({"robot_radius": -0.1}, "obstacle_distance")])
+def test_a_bad_tracker_gain_is_refused_naming_it_first(kwargs, name):
+    """The loader maps a ValueError whose text starts with a parameter name to that field (the seam)."""
+    with pytest.raises(ValueError, match=rf"^{name}\b"):
+        C.Tracker(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, name", [({"c": 0.0}, "c"), ({"c0": -1.0}, "c0"), ({"alpha": [1.0, 0.0, 1.0]}, "alpha"),
+                                          ({"frame": "body"}, "frame")])
+def test_a_bad_coordinator_gain_is_refused_naming_it_first(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name}\b"):
+        C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0]), **kwargs)
+    with pytest.raises(ValueError, match="initial_offsets"):
+        C.Coordinator(C.FormationConstraint(3), C.straight([0, 0], [5, 0]))
+    with pytest.raises(ValueError, match="^dt"):
+        C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0])).advance(np.zeros(3), -1.0)
+
+
+@pytest.mark.parametrize("change", ["rho", "equal_copy", "extra_error", "s0"])
+def test_advance_with_a_stale_reference_computes_the_rates_afresh(change):
+    """A reference from other ρ, extra error or s0 must not lend its rates; one from equal values may."""
+    def make():
+        coord = C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0]), initial_offsets=np.eye(3)[:, :2] * 0.9)
+        coord.s0 = 1.0
+        return coord
+
+    rho_ref, rho = np.array([0.1, 0.2, 0.3]), np.array([0.5, 0.0, 1.0])
+    with_ref, fresh = make(), make()
+    extra = 0.0
+    if change == "rho":
+        ref = with_ref.reference(rho_ref)
+    elif change == "equal_copy":
+        ref = with_ref.reference(rho.copy())
+    elif change == "extra_error":
+        ref = with_ref.reference(rho, extra_error=0.7)
+    else:
+        ref = with_ref.reference(rho)
+        with_ref.s0 = fresh.s0 = 1.5
+    with_ref.advance(rho, 0.1, extra, reference=ref)
+    fresh.advance(rho, 0.1, extra)
+    assert with_ref.s0 == fresh.s0
+    np.testing.assert_array_equal(with_ref.offsets, fresh.offsets)
+
+
+def test_the_reference_reports_the_state_and_errors_it_came_from():
+    coord = C.Coordinator(C.regular_polygon(3, 1.0), C.polyline([[0, 0], [3, 0], [3, 3]], 1.0), frame="path", s0=2.5)
+    rho = np.array([0.1, 0.0, 0.4])
+    ref = coord.reference(rho, extra_error=0.25)
+    np.testing.assert_array_equal(ref.position, coord.positions())
+    np.testing.assert_array_equal(ref.leader, coord.leader())
+    np.testing.assert_array_equal(ref.rho, rho)
+    assert ref.s0 == coord.s0 == 2.5 and ref.extra_error == 0.25
+    assert ref.formation_value == coord.formation_value
+
