@@ -394,7 +394,7 @@ def heading_ref_after(tracker, pose, velocity, ref, ref_velocity, h):
 def test_the_feedforward_is_the_time_derivative_of_the_smoothed_heading(radius, fraction, bearing, heading, vel, ref_vel):
     """ω − kΔφ = dφ̂_d/dt (outside the ε-ball φ̇_d; inside, the derivative of the smoothstep blend),
     by central differences along the motion, for a reference moving at a constant velocity."""
-    eps = 1.0
+    eps = 0.4                                        # not 1: ε² and 1/ε² must differ
     tracker = C.Tracker(k=2.0, epsilon=eps)
     rho = fraction * radius / 1.5 * eps * 1.4       # inside and outside the ball
     pose = np.array([[0.3, -0.2, heading]])
@@ -607,3 +607,46 @@ def test_the_reference_reports_the_state_and_errors_it_came_from():
     assert ref.s0 == coord.s0 == 2.5 and ref.extra_error == 0.25
     assert ref.formation_value == coord.formation_value
 
+
+
+def test_descend_takes_the_documented_euler_substeps_on_a_quadratic():
+    """F = Σ ‖x̃_i − a_i‖² has curvature 2 everywhere: each substep is x̃ − a ← (1 − 2ṡh)(x̃ − a) with
+    h = min(remaining, 1.5 / (ṡ L)), L the curvature bound; no substep is rejected."""
+    from controllers.coordinator import descend
+
+    a = np.array([[1.0, 2.0], [-1.0, 0.5]])
+    f = C.absolute_position(a)
+    x0 = np.array([[3.0, -1.0], [0.0, 0.0]])
+    for s_dot, duration in ((0.1, 0.5), (4.0, 1.0), (50.0, 0.3)):
+        x, ev, steps = descend(f, x0, np.full(2, s_dot), duration)
+        stiffness = s_dot * f.curvature_floor
+        remaining, expected, count = duration, x0 - a, 0
+        while remaining > 0:
+            h = remaining if stiffness * remaining <= 1.5 else 1.5 / stiffness
+            expected = (1 - 2 * s_dot * h) * expected
+            remaining -= h
+            count += 1
+        assert steps == count
+        np.testing.assert_allclose(x, a + expected, rtol=1e-9, atol=1e-12)
+        assert ev.value == pytest.approx(f.value(x), rel=1e-12)
+
+
+def test_descend_halves_a_substep_that_would_raise_f_and_still_converges():
+    """Two robots pressed together (F concave there, its curvature growing along the step): the
+    bound from the start of a substep is too optimistic, the substep is halved, F still falls to 0."""
+    from controllers.coordinator import descend
+
+    f = C.from_offsets([[-0.30925112, -1.88672132], [-1.50286689, 0.68249766]])
+    x0 = np.array([[0.08831371, 0.06923107], [-0.06979347, 0.29832596]])
+    calls = []
+
+    class Counting:
+        rounding_floor = f.rounding_floor
+
+        def evaluate(self, x):
+            calls.append(1)
+            return f.evaluate(x)
+
+    x, ev, steps = descend(Counting(), x0, np.full(2, 100.0), 1.0)
+    assert len(calls) - 1 - steps >= 1            # at least one trial substep was rejected
+    assert ev.value <= 1e-9 * f.value(x0) and f.shape_error(x) < 1e-6
