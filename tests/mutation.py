@@ -43,14 +43,15 @@ def score(status: dict[str, str], patterns=()) -> str:
     unrun = sum(v == "not checked" for v in status.values())
     status = {k: v for k, v in status.items() if v != "not checked"}
     known = equivalents()
-    counted = {k: v for k, v in status.items() if k not in known}
+    caught = ("killed", "timeout")     # a mutant that loops is caught too
+    counted = {k: v for k, v in status.items() if k not in known or v in caught}
     tally = Counter(counted.values())
-    killed = tally["killed"] + tally["timeout"]     # a mutant that loops is caught too
+    killed = sum(tally[c] for c in caught)
     total = len(counted)
     lines = [f"{len(status)} mutants run ({unrun} not run), {len(status) - total} of them listed as equivalent; the rest: "
              + ", ".join(f"{n} {s}" for s, n in sorted(tally.items())),
              f"mutation score: {killed}/{total} = {killed / max(total, 1):.1%} of non-equivalent mutants"]
-    survivors = sorted(k for k, v in counted.items() if v not in ("killed", "timeout"))
+    survivors = sorted(k for k, v in counted.items() if v not in caught)
     if survivors:
         lines.append("not killed (mutmut show NAME): " + " ".join(survivors))
     return "\n".join(lines)
