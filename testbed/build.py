@@ -44,11 +44,30 @@ class Geometry:
     track_width_m: float
 
 
-@functools.cache
-def robot_geometry() -> Geometry:
-    from testbed.worlds.robot import read_geometry, robot_urdf_path
+def robot_model(scenario: Scenario):
+    """The scenario's robot: its URDF and the names of its parts (``testbed.worlds.robot.RobotModel``)."""
+    from pathlib import Path
 
-    g = read_geometry(robot_urdf_path())
+    from testbed.worlds.robot import RobotModel, robot_urdf_path
+
+    robots, joints = scenario.robots, scenario.robots.joints
+    if robots.urdf is not None and not Path(robots.urdf).is_file():
+        raise ScenarioError("robots.urdf", f"no such file: {robots.urdf}")
+    urdf = Path(robots.urdf).resolve() if robots.urdf is not None else robot_urdf_path()
+    return RobotModel(urdf, joints.base_link, joints.left_wheel, joints.right_wheel, joints.deck)
+
+
+@functools.cache
+def robot_geometry(model=None) -> Geometry:
+    """The robot's dimensions read from its URDF (``model`` None: the shipped robot)."""
+    from testbed.worlds.robot import default_model, read_geometry
+
+    model = model or default_model()
+    try:
+        g = read_geometry(model.urdf, model)
+    except (ValueError, OSError, AttributeError, TypeError, SyntaxError) as exc:   # ET.ParseError is a SyntaxError
+        field = "robots.urdf" if "joint" not in str(exc) else "robots.joints"
+        raise ScenarioError(field, f"{model.urdf.name}: {exc}") from None
     return Geometry(g.body_radius_m, g.deck_radius_m, g.deck_height_m, g.wheel_radius_m, g.track_width_m)
 
 
@@ -72,6 +91,7 @@ class Setup:
     goal: np.ndarray | None             # (2,) where the payload centre should end
     geometry: Geometry
     safety: object = None               # controllers.protocols.SafetyFilter, or None
+    robot: object = None                # testbed.worlds.robot.RobotModel (None: the shipped robot)
     types: dict = dataclasses.field(default_factory=dict)   # kind → the type name that made it (metrics.json)
 
     @property
@@ -133,6 +153,8 @@ def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None
             if m % rows:
                 raise ScenarioError("formation.rows", f"{m} robots do not fill {rows} rows")
             return grid_offsets(rows, m // rows, f.spacing), grid_edges(rows, m // rows), None
+        if f.shape == "swap":
+            return swap_layout(m, f.spacing)[0], None, None
         if f.shape == "offsets":
             if f.offsets is None:
                 raise ScenarioError("formation.offsets", "shape: offsets needs the offsets")
@@ -142,6 +164,29 @@ def formation_offsets(scenario: Scenario, rng: np.random.Generator | None = None
         return _realize_distances(scenario, rng)
     except C.FormationError as exc:
         raise ScenarioError("formation", str(exc)) from None
+
+
+def swap_layout(count: int, spacing: float, arm: float = 1.0, lateral: float = 0.1, stagger: float = 0.2):
+    """Slots (count, 2) and start poses (count, 3; heading in rad) of the swap task, centred on the origin.
+
+    Robots come in groups of four at the ends of a plus sign of half-length ``arm`` (m), the
+    plus signs on a square grid ``spacing`` apart (m): each robot starts at the far end of its
+    arm's line and faces its slot, so the four meet in the middle. The east–west pair runs
+    ``2 lateral`` apart side by side and so does the north–south pair (closer than two robot
+    radii: without a safety filter they collide), and the north–south pair starts ``stagger``
+    further out, so the two pairs do not reach the middle at the same instant.
+    """
+    per_row = int(np.ceil(np.sqrt(np.ceil(count / 4))))
+    cx, cy = np.meshgrid(np.arange(per_row) * spacing, np.arange(per_row) * spacing)
+    centres = np.column_stack([cx.ravel(), cy.ravel()])
+    centres -= centres[: int(np.ceil(count / 4))].mean(axis=0)
+    # east, west, north, south: a group cut short by the count keeps the east–west pair whole
+    slot = np.array([[-arm, lateral], [arm, -lateral], [-lateral, -arm], [lateral, arm]])
+    start = np.array([[arm, lateral], [-arm, -lateral], [-lateral, arm + stagger], [lateral, -arm - stagger]])
+    heading = np.array([np.pi, 0.0, -0.5 * np.pi, 0.5 * np.pi])
+    slots = (centres[:, None, :] + slot[None]).reshape(-1, 2)[:count]
+    starts = (centres[:, None, :] + start[None]).reshape(-1, 2)[:count]
+    return slots, np.column_stack([starts, np.tile(heading, len(centres))[:count]])
 
 
 def _distance_graph(scenario: Scenario):
@@ -189,12 +234,34 @@ def _realize_distances(scenario: Scenario, rng):
     return coords, edges, d
 
 
+# memory of F on the complete graph, per pair: about 190 B to build it (measured with
+# tracemalloc at m = 500 and 1000) and as much again in a control step's temporaries
+COMPLETE_GRAPH_BYTES_PER_PAIR = 400
+MAX_FORMATION_BYTES = 4 * 2**30
+
+
+def check_pair_count(m: int) -> None:
+    """Refuse a complete pair graph whose F would not fit in MAX_FORMATION_BYTES, before building it."""
+    pairs = m * (m - 1) // 2
+    need = pairs * COMPLETE_GRAPH_BYTES_PER_PAIR
+    if need > MAX_FORMATION_BYTES:
+        largest = int((1 + (1 + 8 * MAX_FORMATION_BYTES / COMPLETE_GRAPH_BYTES_PER_PAIR) ** 0.5) / 2)
+        raise ScenarioError("robots.count", f"{m} robots on formation.graph: complete are {pairs:,} pairs, about "
+                            f"{need / 2**30:,.1f} GiB of memory (at most {MAX_FORMATION_BYTES / 2**30:g} GiB: "
+                            f"{largest} robots); use formation.graph: neighbours")
+
+
 def build_formation(scenario: Scenario, offsets, edges=None, distances=None) -> C.FormationConstraint:
     """F over the formation's pair graph: from explicit distances when given, else read off the offsets."""
     f = scenario.formation
     m = len(offsets)
+    if distances is None and edges is None and f.graph == "complete":
+        check_pair_count(m)
     kwargs = dict(pair_weight=f.pair_weight, leader_weight=f.leader_weight, normalize_weights=f.normalize_weights)
     try:
+        if f.shape == "swap":
+            # distances alone are blind to reflections, which would let the start stand as it is: pin every slot
+            return C.absolute_position(offsets)
         if distances is not None:
             _, _, d_leader = _distance_graph(scenario)
             return C.rigid_body(edges, distances, d_leader, num_robots=m, offsets=offsets, **kwargs)
@@ -216,7 +283,10 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
     rng: the run's one generator, handed to the plug-in factories that ask for it (``context.rng``);
     None gives them a generator of their own seeded with the scenario's seed (``validate``).
     """
-    geometry = robot_geometry()
+    robot = robot_model(scenario)
+    geometry = robot_geometry(robot)
+    if scenario.payload.mode == "carry" and robot.deck_joint is None:
+        raise ScenarioError("robots.joints.deck", "payload mode carry needs robots with a deck")
     path = build_path(scenario)
     offsets, edges, distances = formation_offsets(scenario, np.random.default_rng(scenario.seed))
     offsets = np.array(offsets, dtype=float)
@@ -233,11 +303,17 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
 
     heading0 = float(path.heading(0.0))
     frame = scenario.formation.frame
-    if scenario.robots.start is not None:
+    if scenario.robots.start is not None or scenario.formation.shape == "swap":
         # virtual vehicles start where the robots are (ρ_i(0) = 0); F then descends from there
-        start = np.array(scenario.robots.start, dtype=float)
-        start[:, 2] = np.radians(start[:, 2])
-        start_field = "robots.start"
+        if scenario.robots.start is not None:
+            start = np.array(scenario.robots.start, dtype=float)
+            start[:, 2] = np.radians(start[:, 2])
+            start_field = "robots.start"
+        else:   # swap: each robot at the far end of its arm, facing its slot
+            start = swap_layout(scenario.robots.count, scenario.formation.spacing)[1]
+            start[:, :2] = path.position(0.0) + start[:, :2] @ _rotation(heading0).T
+            start[:, 2] += heading0
+            start_field = "formation"
         initial = start[:, :2] - path.position(0.0)
         if frame == "path":
             initial = initial @ _rotation(heading0)
@@ -266,7 +342,7 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
         centre = start[:, :2].mean(axis=0) if payload.mode == "carry" else coordinator.leader()
         payload_start = np.array([centre[0], centre[1], heading0])
         goal = np.array(payload.goal if payload.goal is not None else path.position(path.length), dtype=float)
-    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry, safety,
+    setup = Setup(scenario, formation, path, coordinator, tracker, start, payload_start, goal, geometry, safety, robot,
                   {kind: getattr(scenario, kind).type for kind in registry.DEFAULT_TYPES})
     _check_start(setup, start_field)
     return setup
@@ -363,6 +439,7 @@ def _bullet_world(setup: Setup, gui: bool):
         obstacles=[tuple(o) for o in setup.obstacles],
         gui=gui,
         max_wheel_speed_rad_s=max(20.0, 1.2 * wheel),
+        robot=setup.robot,
     )
 
 

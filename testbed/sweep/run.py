@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 
+from testbed.files import atomic_file, atomic_write
 from testbed.scenario import Scenario
 
 from testbed.sweep.planning import FORMAT, Plan, Run, SweepError, _canonical, _format_value, _jsonable, _short_names, plan
@@ -68,6 +69,11 @@ class SweepResult:
     @property
     def ok(self) -> list[dict]:
         return [r for r in self.rows if r["status"] == "ok"]
+
+    @property
+    def succeeded(self) -> list[dict]:
+        """Runs that ran and report ``success`` (completed, payload not dropped and in its goal)."""
+        return [r for r in self.ok if r.get("success") is True]
 
     @property
     def failed(self) -> list[dict]:
@@ -109,6 +115,7 @@ def sweep(
     run_plots: bool = False,
     plot: Sequence[str] = (),
     progress: bool = False,
+    run_timeout: float | None = None,
 ) -> SweepResult:
     """Run ``scenario`` once per grid point and seed; return (and with ``out`` write) the table.
 
@@ -128,10 +135,14 @@ def sweep(
         plot: "METRIC:PARAM" figures of the metric against a grid parameter, mean and min–max
             over seeds, one line per combination of the other parameters (needs ``out``).
         progress: a tqdm bar over runs on stdout (the CLI turns it on for terminals).
+        run_timeout: wall seconds one run may take (None: no limit); a run that takes longer
+            is ended (its worker killed, or its Ray task cancelled) and its row is failed.
     """
     started = time.monotonic()
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise SweepError(f"workers: must be an integer of at least 1, got {workers!r}")
+    if run_timeout is not None and not (isinstance(run_timeout, (int, float)) and run_timeout > 0):
+        raise SweepError(f"run_timeout: must be a number of seconds > 0, got {run_timeout!r}")
     if ray and importlib.util.find_spec("ray") is None:
         raise SweepError(RAY_MISSING)
     the_plan = plan(scenario, grid=grid, seeds=seeds, overrides=overrides, backend=backend)
@@ -149,13 +160,14 @@ def sweep(
         directory, lock = _open_directory(Path(out), definition, unique=unique_dir)
     try:
         return _sweep_in(directory, the_plan, columns, figures, workers=workers, ray=ray, run_plots=run_plots,
-                         progress=progress, started=started)
+                         progress=progress, started=started, run_timeout=run_timeout)
     finally:
         if lock is not None:
             lock.close()
 
 
-def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started):
+def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started,
+              run_timeout=None):
     runs = the_plan.runs
     runs_dir = directory / "runs" if directory is not None else None
     rows: dict[str, dict] = {}
@@ -184,7 +196,8 @@ def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_
     n_workers = min(workers or os.cpu_count() or 1, len(todo))
     bar = None
     # started before the signals are taken over: Ctrl-C stops a start-up that hangs (a wrong Ray address)
-    pool = (RayPool(workers, None if ray is True else str(ray)) if ray else LocalPool(n_workers)) if todo else None
+    pool = ((RayPool(workers, None if ray is True else str(ray), run_timeout=run_timeout) if ray
+             else LocalPool(n_workers, run_timeout=run_timeout)) if todo else None)
     with _Signals() as signals:
         try:
             if progress:
@@ -238,7 +251,7 @@ def _finish(run: Run, reply: dict, runs_dir: Path | None) -> dict:
             if name != "metrics.json":
                 (target / name).write_bytes(data)
         if "metrics.json" in files:
-            _atomic_write(target / "metrics.json", files["metrics.json"])
+            atomic_write(target / "metrics.json", files["metrics.json"])
     if reply["status"] != "ok":
         return _row(run, "failed", reply["error"], None)
     metrics = _complete_metrics(runs_dir / run.id) if runs_dir is not None else reply["metrics"]
@@ -252,9 +265,13 @@ def _open_directory(path: Path, definition: dict, *, unique: bool):
         from testbed.runner import claim_directory
 
         path = claim_directory(path, unique=True)
-    if path.exists() and not path.is_dir():
-        raise SweepError(f"{path}: exists and is not a directory")
-    path.mkdir(parents=True, exist_ok=True)
+    shown = str(path) if len(str(path)) <= 100 else f"{str(path)[:79]}…({len(str(path))} characters)"
+    try:
+        if path.exists() and not path.is_dir():
+            raise SweepError(f"{shown}: exists and is not a directory")
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:   # a parent that is a file or not writable, a name too long
+        raise SweepError(f"--out {shown}: cannot create the sweep directory: {exc.strerror or exc}") from None
     lock = _lock(path)
     try:
         spec = path / "sweep.json"
@@ -270,7 +287,7 @@ def _open_directory(path: Path, definition: dict, *, unique: bool):
         else:
             if any(p.name != ".lock" for p in path.iterdir()):
                 raise SweepError(f"{path} is not empty and is not a sweep directory; results are never overwritten")
-            _atomic_write(spec, (json.dumps(definition, indent=2) + "\n").encode())
+            atomic_write(spec, (json.dumps(definition, indent=2) + "\n").encode())
     except BaseException:
         lock.close()
         raise
@@ -312,7 +329,7 @@ def _complete_metrics(run_dir: Path) -> dict | None:
         metrics = json.loads((run_dir / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+    if not isinstance(metrics, dict) or metrics.get("interrupted") or metrics.get("end_reason") == "error":
         return None
     return metrics
 
@@ -326,12 +343,6 @@ def _clear(runs_dir: Path, run_id: str) -> None:
         target.unlink()
     elif target.is_dir():
         shutil.rmtree(target)
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def _flatten(mapping: Mapping, prefix: str = "") -> dict:
@@ -398,13 +409,13 @@ def _cell(value) -> str:
 
 def _write_table(directory: Path, columns: list[str], rows: list[dict]) -> None:
     full = [{c: row.get(c) for c in columns} for row in rows]
-    _atomic_write(directory / "results.json", (json.dumps(_jsonable(full), indent=1) + "\n").encode())
+    atomic_write(directory / "results.json", (json.dumps(_jsonable(full), indent=1) + "\n").encode())
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow(columns)
     for row in full:
         writer.writerow([_cell(row[c]) for c in columns])
-    _atomic_write(directory / "results.csv", text.getvalue().encode())
+    atomic_write(directory / "results.csv", text.getvalue().encode())
 
 
 def _parse_plot(text: str, grid: dict, metric_names: list[str]) -> tuple[str, str]:
@@ -480,9 +491,8 @@ def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str],
     if others and groups:
         ax.legend(title=", ".join(others) if len(others) > 1 else None, fontsize="small")
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    write_figure(fig, tmp, size_px)
-    os.replace(tmp, path)
+    with atomic_file(path) as fh:
+        write_figure(fig, fh, size_px)
     return path
 
 
