@@ -146,10 +146,11 @@ ODDITIES = {
     "alias_of_a_section_where_it_does_not_fit": (BASE + "coordinator: &c {c: 0.5}\nformation: *c\n",
                                                  {"error_at": "formation.c", "exact": True}, None),
     "small_alias_bomb": (_bomb(4, 4), {"error_at": "a0", "exact": True}, None),   # expands to 64 items
-    "alias_bomb": (_bomb(9, 9), {}, "alias bomb"),
-    "nesting_50_deep": (BASE + "robots: " + "[" * 50 + "]" * 50 + "\n", {"error_at": "robots", "exact": True}, None),
-    "nesting_2000_deep": (BASE + "robots: " + "[" * 2000 + "]" * 2000 + "\n", {}, "2,000-deep nesting"),
-    "mapping_nesting_2000_deep": (BASE + "robots: " + "{a: " * 2000 + "1" + "}" * 2000 + "\n", {}, "2,000-deep nesting"),
+    "alias_bomb": (_bomb(9, 9), {"error_at": "(yaml)"}, None),
+    "nesting_50_deep": (BASE + "robots: " + "[" * 50 + "]" * 50 + "\n", {"error_at": "(yaml)"}, None),   # > 32 levels
+    "nesting_20_deep": (BASE + "robots: " + "[" * 20 + "]" * 20 + "\n", {"error_at": "robots", "exact": True}, None),
+    "nesting_2000_deep": (BASE + "robots: " + "[" * 2000 + "]" * 2000 + "\n", {"error_at": "(yaml)"}, None),
+    "mapping_nesting_2000_deep": (BASE + "robots: " + "{a: " * 2000 + "1" + "}" * 2000 + "\n", {"error_at": "(yaml)"}, None),
     "python_object_tag": (BASE + "seed: !!python/object/apply:os.system ['echo pwned']\n", {"error_at": "(yaml)"}, None),
     "python_name_tag": (BASE + "seed: !!python/name:os.system\n", {"error_at": "(yaml)"}, None),
     "custom_tag": (BASE + "seed: !secret 3\n", {"error_at": "(yaml)"}, None),
