@@ -28,6 +28,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -202,14 +203,15 @@ ODDITIES = {
 
 # Random cases that hit a known class of issue 16 item 9 (the case ids follow from SEED and the
 # embedded scenarios: a scenario edited upstream shifts them, and the strict xfails say so)
-KNOWN: dict[str, str] = {"carry_triangle-14": "huge robots.count", "push_line-02": "huge robots.count (2**63 wraps to 0)"}
+KNOWN: dict[str, str] = {}
 
 
 def generate_cases() -> list[dict]:
     """Every case, deterministically from SEED: name, bytes, expectation, known class."""
-    rng = np.random.default_rng(SEED)
     cases = []
     for source in SCENARIOS:
+        # one generator per scenario, so a scenario added upstream does not shift the others' cases
+        rng = np.random.default_rng([SEED, zlib.crc32(source.stem.encode())])
         original = yaml.safe_load(source.read_text())
         for k in range(MUTATIONS_PER_SCENARIO):
             data, what, expect = mutate(original, rng)
@@ -284,7 +286,7 @@ def outcomes(tmp_path_factory):
 
 
 def test_the_fuzz_corpus_covers_every_embedded_scenario_and_every_mutation_kind():
-    assert len(SCENARIOS) >= 7
+    assert len(SCENARIOS) >= 10
     kinds = {case["what"].split(" ")[0] for case in CASES if case["known"] is None and "-" in case["id"]}
     assert {"drop", "unknown"} <= kinds
     whats = " ".join(case["what"] for case in CASES)
