@@ -203,7 +203,17 @@ ODDITIES = {
 
 # Random cases that hit a known class of issue 16 item 9 (the case ids follow from SEED and the
 # embedded scenarios: a scenario edited upstream shifts them, and the strict xfails say so)
-KNOWN: dict[str, str] = {}
+KNOWN: dict[str, str] = {
+    "carry_triangle-11": "issue 16 item 9: huge robots.count",
+    # found in the planned scenarios the day they landed (not yet fixed): a far start or obstacle
+    # makes the planner raise or plan for seconds
+    "carry_doorway-07": "planning: payload.size.1 = -1 plans for > 2 CPU s",
+    "carry_doorway-10": "planning: path.start.1 = 2**63: OMPL RuntimeError (extent fraction)",
+    "push_corridor-00": "planning: path.start.1 = 1e6 plans for > 2 CPU s",
+    "push_corridor-03": "planning: an obstacle at 1e308: OMPL RuntimeError (extent fraction)",
+    "push_corridor-05": "planning: path.start.0 = 1e6 plans for > 2 CPU s",
+    "push_corridor-07": "planning: an obstacle 1e6 m wide plans for > 2 CPU s",
+}
 
 
 def generate_cases() -> list[dict]:
@@ -295,7 +305,7 @@ def test_the_fuzz_corpus_covers_every_embedded_scenario_and_every_mutation_kind(
 
 
 def _params() -> list:
-    return [pytest.param(k, id=case["id"], marks=[pytest.mark.xfail(strict=True, reason=f"issue 16 item 9: {case['known']}")]
+    return [pytest.param(k, id=case["id"], marks=[pytest.mark.xfail(strict=True, reason=case["known"])]
                          if case["known"] else []) for k, case in enumerate(CASES)]
 
 

@@ -197,7 +197,7 @@ def rotation(theta):
 
 def log_shape_error(f, positions):
     """The log's shape_error column (testbed.log.derived_columns) for one configuration."""
-    setup = SimpleNamespace(formation=f, obstacles=np.zeros((0, 3)), robot_radius=0.0)
+    setup = SimpleNamespace(formation=f, obstacles=np.zeros((0, 3)), boxes=np.zeros((0, 5)), robot_radius=0.0)
     return float(derived_columns(np.asarray(positions)[None], setup)["shape_error"][0])
 
 
