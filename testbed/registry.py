@@ -23,6 +23,8 @@ import dataclasses
 import difflib
 import importlib
 import inspect
+import os
+import sys
 import typing
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -142,7 +144,7 @@ def _import(target: str, field: str) -> Callable:
     if not module_name or not attr:
         raise ScenarioError(field, f"{target!r}: expected 'package.module:factory'")
     try:
-        module = importlib.import_module(module_name)
+        module = _import_module(module_name)
     except ModuleNotFoundError as exc:
         missing = exc.name or module_name
         raise ScenarioError(field, f"cannot import {module_name!r}: no module named {missing!r} (is it on sys.path / "
@@ -157,6 +159,19 @@ def _import(target: str, field: str) -> Callable:
     if not callable(obj):
         raise ScenarioError(field, f"{target!r} is not callable (a factory is a function or class)")
     return obj
+
+
+def _import_module(name: str):
+    """``importlib.import_module``, also looking in the working directory (as ``python -m`` does):
+    a researcher's ``my_lab/trackers.py`` next to where they run ``formation-testbed``."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        here = os.getcwd()
+        if exc.name is None or not name.startswith(exc.name.split(".")[0]) or here in sys.path or "" in sys.path:
+            raise
+        sys.path.append(here)   # last, so it never shadows an installed package; kept for the
+        return importlib.import_module(name)   # module's own later imports of its siblings
 
 
 @dataclass(frozen=True)

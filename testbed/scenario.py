@@ -449,7 +449,7 @@ def scenario_from_dict(data: Any, overrides: dict | list | None = None, **change
     if not isinstance(data, dict):
         raise ScenarioError("(top level)", f"must be a mapping of fields, got {type(data).__name__}")
     data = _deep_copy(data)
-    for key, value in parse_overrides(overrides).items():
+    for key, value in _types_first(parse_overrides(overrides)):
         apply_override(data, key, value)
     for key, value in changes.items():
         if value is not None:
@@ -457,6 +457,16 @@ def scenario_from_dict(data: Any, overrides: dict | list | None = None, **change
     scenario = _build(Scenario, data, "")
     validate(scenario)
     return scenario
+
+
+def _types_first(overrides: dict) -> list:
+    """The overrides in their order, except that a plug-in section's ``type`` comes before the
+    section's parameters: ``--set tracker.gamma=4 --set tracker.type=paper`` keeps γ = 4, and a
+    parameter the new type does not have is refused instead of dropped."""
+    items = list(overrides.items())
+    is_type = [key.count(".") == 1 and key.endswith(".type") and key.split(".")[0] in registry.DEFAULT_TYPES
+               for key, _ in items]
+    return [item for item, t in zip(items, is_type) if t] + [item for item, t in zip(items, is_type) if not t]
 
 
 def parse_overrides(overrides) -> dict:
@@ -510,8 +520,10 @@ def apply_override(data: dict, key: str, value) -> None:
         if isinstance(cls, str):   # inside a plug-in section of this kind: the factory's parameters
             if part == "type" and last:
                 # a new type starts its section afresh from that type's defaults (the old type's
-                # parameters mean nothing to it): what a sweep over tracker.type needs
-                node.clear()
+                # parameters mean nothing to it): what a sweep over tracker.type needs; the same
+                # type keeps the parameters already set
+                if value != node.get("type", registry.DEFAULT_TYPES[cls]):
+                    node.clear()
                 node["type"] = value
                 return
             type_name = node.get("type", registry.DEFAULT_TYPES[cls])

@@ -309,3 +309,31 @@ def test_a_users_urdf_is_read_by_the_joint_names_the_scenario_gives(tmp_path):
         build.prepare(load_scenario("carry_triangle", {"robots.urdf": str(urdf), "robots.joints": {
             "left_wheel": "port_drive", "right_wheel": "starboard_drive", "deck": None}}))
     assert info.value.field_path == "robots.joints.deck"
+
+
+def test_the_type_is_applied_before_the_sections_parameters_whatever_the_order():
+    kept = load_scenario("paper_fig2", ["tracker.gamma=4", "tracker.type=paper"])
+    assert kept.tracker.gamma == 4.0          # the same type keeps what was set
+    with pytest.raises(ScenarioError) as info:  # a parameter the new type lacks is refused, not dropped
+        load_scenario("paper_fig2", ["tracker.gamma=4", "tracker.type=kanayama"])
+    assert info.value.field_path == "tracker.gamma" and "kanayama" in info.value.message
+
+
+def test_a_plugin_module_in_the_working_directory_is_found_without_pythonpath(tmp_path):
+    lab = tmp_path / "cwd_lab"
+    lab.mkdir()
+    (lab / "__init__.py").write_text("")
+    (lab / "laws.py").write_text(USER_MODULE)
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump({"name": "s", "backend": "kinematic", "duration": 1.0,
+                                                     "tracker": {"type": "cwd_lab.laws:make_tracker"}}))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(Path(__file__).parents[1])   # the checkout itself, not the user's directory
+    proc = subprocess.run([sys.executable, "-m", "testbed", "validate", "s.yaml"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    # the console script has no working directory on sys.path of its own: emulate it with -I -c
+    code = ("import sys; sys.path[:] = [p for p in sys.path if p not in ('', '.')]; "
+            "from testbed.cli import main; sys.exit(main(['validate', 's.yaml']))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                          env=env)
+    assert proc.returncode == 0, proc.stderr
