@@ -504,7 +504,7 @@ def scenario_from_dict(data: Any, overrides: dict | list | None = None, **change
     if not isinstance(data, dict):
         raise ScenarioError("(top level)", f"must be a mapping of fields, got {type(data).__name__}")
     data = _deep_copy(data)
-    for key, value in parse_overrides(overrides).items():
+    for key, value in _types_first(parse_overrides(overrides)):
         apply_override(data, key, value)
     for key, value in changes.items():
         if value is not None:
@@ -512,6 +512,16 @@ def scenario_from_dict(data: Any, overrides: dict | list | None = None, **change
     scenario = _build(Scenario, data, "")
     validate(scenario)
     return scenario
+
+
+def _types_first(overrides: dict) -> list:
+    """The overrides in their order, except that a plug-in section's ``type`` comes before the
+    section's parameters: ``--set tracker.gamma=4 --set tracker.type=paper`` keeps γ = 4, and a
+    parameter the new type does not have is refused instead of dropped."""
+    items = list(overrides.items())
+    is_type = [key.count(".") == 1 and key.endswith(".type") and key.split(".")[0] in registry.DEFAULT_TYPES
+               for key, _ in items]
+    return [item for item, t in zip(items, is_type) if t] + [item for item, t in zip(items, is_type) if not t]
 
 
 def parse_overrides(overrides) -> dict:
@@ -565,8 +575,10 @@ def apply_override(data: dict, key: str, value) -> None:
         if isinstance(cls, str):   # inside a plug-in section of this kind: the factory's parameters
             if part == "type" and last:
                 # a new type starts its section afresh from that type's defaults (the old type's
-                # parameters mean nothing to it): what a sweep over tracker.type needs
-                node.clear()
+                # parameters mean nothing to it): what a sweep over tracker.type needs; the same
+                # type keeps the parameters already set
+                if value != node.get("type", registry.DEFAULT_TYPES[cls]):
+                    node.clear()
                 node["type"] = value
                 return
             type_name = node.get("type", registry.DEFAULT_TYPES[cls])
@@ -742,7 +754,7 @@ def _convert(hint, value, path: str, meta, owner):
             value = float(value)   # YAML 1.1 reads 1e-9 (no dot) as text; it is plainly a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(path, f"must be a number, got {_kind(value)} {value!r}")
-        value = float(value)
+        value = _float(value, path)
         _check_number(value, path, meta)
         return value
     if hint is str:
@@ -759,8 +771,16 @@ def _convert(hint, value, path: str, meta, owner):
     raise ScenarioError(path, f"unsupported field type {hint}")  # pragma: no cover - a bug in this module
 
 
+def _float(value, path) -> float:
+    """A YAML int or float as a float; an integer beyond the float range is an error, not an OverflowError."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ScenarioError(path, f"must be finite, got an integer of {len(str(abs(value)))} digits") from None
+
+
 def _check_number(value, path, meta):
-    if not math.isfinite(value):
+    if isinstance(value, float) and not math.isfinite(value):   # ints are finite (and may not fit a float)
         raise ScenarioError(path, f"must be finite, got {value}")
     check = meta.get("check", "")
     if check == "positive" and not value > 0:
@@ -790,9 +810,10 @@ def _numbers(value, path, shape):
     for i, item in enumerate(value):
         if isinstance(item, bool) or not isinstance(item, (int, float)):
             raise ScenarioError(f"{path}.{i}", f"must be a number, got {_kind(item)} {item!r}")
+        item = _float(item, f"{path}.{i}")
         if not math.isfinite(item):
             raise ScenarioError(f"{path}.{i}", f"must be finite, got {item}")
-        out.append(float(item))
+        out.append(item)
     return tuple(out)
 
 

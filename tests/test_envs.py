@@ -73,6 +73,7 @@ def test_same_seed_gives_identical_episodes_and_another_seed_another():
 @pytest.mark.parametrize("scenario, backend, overrides, seed, base", [
     ("paper_fig2", "kinematic", NOISY, 7, "paper"),
     ("paper_fig2", "kinematic", NOISY, 7, KANAYAMA),
+    ("paper_fig2", "kinematic", NOISY, 7, "proportional"),
     ("carry_triangle", "pybullet", {"duration": 1.0}, 0, "paper"),
 ])
 def test_residual_env_with_zero_actions_reproduces_the_controller_s_run_bit_for_bit(scenario, backend, overrides, seed,
@@ -144,9 +145,16 @@ def test_vector_env_copies_are_the_single_env_episodes():
     assert np.array_equal(obs, vector.reset(seed=10)[0])  # same-step autoreset: the start observation again
 
 
-def test_make_vec_gives_the_batched_backend_for_kinematic_scenarios():
+def test_make_vec_gives_the_batched_backend_for_kinematic_scenarios_and_single_envs_for_pybullet():
     vector = gymnasium.make_vec(testbed.envs.ENV_ID, num_envs=4, scenario="paper_fig2", backend="kinematic")
     assert isinstance(vector, FormationVectorEnv) and vector.observation_space.shape == (4, 3, 23)
+    bullet = gymnasium.make_vec(testbed.envs.ENV_ID, num_envs=2, scenario="carry_triangle", backend="pybullet",
+                                overrides={"duration": 0.1})
+    assert isinstance(bullet, gymnasium.vector.SyncVectorEnv)
+    obs, _ = bullet.reset(seed=0)
+    obs, reward, terminated, truncated, _ = bullet.step(np.zeros((2, 3, 2)))
+    assert obs.shape == (2, 3, 25) and reward.shape == (2,)
+    bullet.close()
 
 
 def test_rgb_array_frames_go_into_record_video(tmp_path):
@@ -191,3 +199,29 @@ def test_the_readme_learning_example_runs_as_written():
     assert namespace["obs"].shape == namespace["env"].observation_space.shape
     assert isinstance(namespace["batch"], FormationVectorEnv) and namespace["batch"].num_envs == 256
     assert namespace["team"].possible_agents == ["robot_0", "robot_1", "robot_2"]
+
+
+def test_the_safety_term_is_the_filter_s_correction_integrated_over_the_episode():
+    overrides = {"duration": 20.0, "safety": {"type": "barrier"}}   # the robots pass the obstacle: the filter acts
+    safety_only = {name: 0.0 for name in testbed.envs.observe.DEFAULT_REWARD} | {"safety": -1.0}
+    env = FormationEnv("paper_fig2", "kinematic", overrides, residual="paper", reward=safety_only)
+    env.reset()
+    total, corrections, active, ended = 0.0, 0.0, 0, False
+    while not ended:
+        _, reward, terminated, truncated, _ = env.step(np.zeros((3, 2)))
+        total += reward
+        corrections += env.last_step.safety.correction * env.dt
+        active += env.last_step.safety.active
+        ended = terminated or truncated
+    assert active > 0 and total < 0.0
+    assert total == pytest.approx(-corrections, rel=1e-12)
+
+
+def test_a_diverging_run_terminates_the_episode_as_diverged():
+    """ε² underflows: the smoothed heading's rate is inf − inf, caught before it reaches the plant."""
+    env = FormationEnv("paper_fig2", "kinematic", {"duration": 2.0, "tracker.epsilon": 1e-300}, residual="paper")
+    obs, _ = env.reset()
+    with np.errstate(all="ignore"):
+        obs, reward, terminated, truncated, info = env.step(np.zeros((3, 2)))
+    assert terminated and not truncated and info["reason"] == "diverged" and info["detail"].startswith("tracker.")
+    assert reward == testbed.envs.observe.DEFAULT_REWARD["diverged"] and np.isfinite(obs).all()
