@@ -102,8 +102,9 @@ def test_start_or_goal_in_collision_and_unreachable_goal_name_the_field():
     with pytest.raises(ScenarioError) as err:
         plan_path(start=(0, 0.8, 0), goal=(1.0, 5.4, 0), time_limit_s=5, **kwargs)
     assert err.value.field_path == "path.goal" and "overlaps" in err.value.message
-    # the doorway closed: no path exists
-    closed = np.vstack([DOORWAY, [[4.0, 2.0, 1.0, 0.2, 0]]])
+    # the doorway closed, and the room's open ends walled off too (the dividing wall alone
+    # leaves a way round its ends, which a fast enough search finds): no path exists
+    closed = np.vstack([DOORWAY, [[4.0, 2.0, 1.0, 0.2, 0], [-1.6, 2.45, 0.2, 6.5, 0], [9.5, 2.45, 0.2, 6.5, 0]]])
     with pytest.raises(ScenarioError) as err:
         plan_path(start=(0, 0.8, 0), goal=(7, 3.6, 0), time_limit_s=0.5, **{**kwargs, "obstacle_boxes": closed})
     assert err.value.field_path == "path.goal" and "time_limit" in err.value.message
