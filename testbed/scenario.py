@@ -32,6 +32,7 @@ from testbed.worlds.kinematic import BACKENDS
 _PLAIN_NAME = re.compile(r"[A-Za-z0-9._-]{1,100}")
 _SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 DEFAULT_SCENARIO = "carry_triangle"
+MAX_ROBOTS = 1_000_000   # 100× the largest team benchmarked (10,000 kinematic robots)
 # YAML documents are refused past these (a scenario is a few levels deep and needs no large
 # aliases): a "billion laughs" alias bomb of a few hundred bytes expands to gigabytes when the
 # loaded data is copied, and a document nested thousands deep overflows the recursive parser
@@ -774,6 +775,9 @@ def validate(scenario: Scenario) -> None:
     if rates.physics_hz % rates.control_hz:
         raise ScenarioError("rates.control_hz", f"must divide physics_hz ({rates.physics_hz}), got {rates.control_hz}")
     robots = scenario.robots
+    if robots.count > MAX_ROBOTS:
+        raise ScenarioError("robots.count", f"at most {MAX_ROBOTS:,} robots (every per-robot array is built "
+                            f"before the run), got {robots.count:,}")
     if robots.start is not None and len(robots.start) != robots.count:
         raise ScenarioError("robots.start", f"has {len(robots.start)} poses for {robots.count} robots")
     recorder = scenario.recorder

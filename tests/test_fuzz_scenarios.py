@@ -165,7 +165,7 @@ ODDITIES = {
     "huge_integer_for_a_float_field": (BASE + "duration: " + "9" * 400 + "\n", {"error_at": "duration", "exact": True}, None),
     "huge_integer_in_a_list": (BASE + "path: {type: line, points: [[0, 0], [" + "9" * 400 + ", 0]]}\n",
                                {"error_at": "path.points.1.0", "exact": True}, None),
-    "huge_count": (BASE + "robots: {count: " + "9" * 30 + "}\n", {"error_at": "robots.count"}, "huge robots.count"),
+    "huge_count": (BASE + "robots: {count: " + "9" * 30 + "}\n", {"error_at": "robots.count"}, None),
     "nan_spellings": (BASE + "coordinator: {c: .NaN}\n", {"error_at": "coordinator.c", "exact": True}, None),
     "sexagesimal_yaml11": (BASE + "duration: 1:30\n", {}, None),
     "octal_yaml11": (BASE + "seed: 0o17\n", {}, None),
@@ -204,7 +204,6 @@ ODDITIES = {
 # Random cases that hit a known class of issue 16 item 9 (the case ids follow from SEED and the
 # embedded scenarios: a scenario edited upstream shifts them, and the strict xfails say so)
 KNOWN: dict[str, str] = {
-    "carry_triangle-11": "issue 16 item 9: huge robots.count",
     # found in the planned scenarios the day they landed (not yet fixed): a far start or obstacle
     # makes the planner raise or plan for seconds
     "carry_doorway-07": "planning: payload.size.1 = -1 plans for > 2 CPU s",
