@@ -18,7 +18,11 @@ rho (T,m), v (T,m), omega (T,m), formation_value (T,) = F(x̃_d), shape_error (T
 separation (T,) (smallest robot centre distance); with obstacles clearance (T,m) (robot rim to
 the nearest obstacle surface); with a payload payload_pose (T,7: xyz + quaternion xyzw); when
 pushing payload_contact (T,m) and course_error (T,); with a safety filter safety_correction (T,)
-(‖u − u_nominal‖ in the filter's metric), safety_active (T,) and safety_infeasible (T,) bools.
+(‖u − u_nominal‖ in the filter's metric), safety_active (T,) and safety_infeasible (T,) bools; with faults fault_active (T, n_faults) (bool,
+the scenario's ``faults`` in order); when the controllers do not see the truth estimate (T,m,3)
+(the pose they were given; ``pose`` is the truth); carrying payload_offset (T,2) (plate centre − the robots' centroid, world frame: its offset on
+the decks); with imperfect links reference_received
+(T,m,2) (the x_id the trackers used) and reference_age (T,m) (s since it was sent).
 """
 
 from __future__ import annotations
@@ -35,7 +39,14 @@ from testbed.loop import Outcome, Simulation, Step, StopRun
 
 
 # columns of one bool per step (or per robot and step)
-BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible"})
+BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible", "fault_active"})
+
+
+def estimate_logged(scenario) -> bool:
+    """The controllers are given something other than the truth: log what they were given."""
+    s = scenario.sensing
+    return (s.estimator == "ekf" or (s.estimator == "noisy" and (s.position_noise > 0 or s.heading_noise > 0))
+            or any(f.type == "sensor_dropout" for f in scenario.faults))
 
 
 class Logger:
@@ -72,6 +83,14 @@ class Logger:
         if has_payload and mode == "push":
             spec["payload_contact"] = (m,)
             spec["course_error"] = ()
+        scenario = self.setup.scenario
+        if scenario.faults:
+            spec["fault_active"] = (len(scenario.faults),)
+        if estimate_logged(scenario):
+            spec["estimate"] = (m, 3)
+        if sim.links is not None:
+            spec["reference_received"] = (m, 2)
+            spec["reference_age"] = (m,)
         if self.setup.safety is not None:   # without a filter the log keeps exactly its columns
             spec.update(safety_correction=(), safety_active=(), safety_infeasible=())
         self._spec = spec
@@ -104,6 +123,13 @@ class Logger:
         if "payload_contact" in d:
             d["payload_contact"][n] = self._world.payload_contacts()
             d["course_error"][n] = step.extra_error
+        if "fault_active" in d:
+            d["fault_active"][n] = step.faults_active
+        if "estimate" in d:
+            d["estimate"][n] = step.measured.pose
+        if "reference_age" in d:
+            d["reference_received"][n] = step.reference_received
+            d["reference_age"][n] = step.reference_age
         if "safety_correction" in d:
             report = step.safety
             d["safety_correction"][n] = report.correction
@@ -156,6 +182,9 @@ class Logger:
                for key, shape in self._spec.items()}
         if "pose" in log:
             log.update(derived_columns(log["pose"][:, :, :2], self.setup))
+            if "payload_pose" in log and self.setup.scenario.payload.mode == "carry":
+                # how far the plate sits from the robots' centroid (its offset on the decks), m
+                log["payload_offset"] = log["payload_pose"][:, :2] - log["pose"][:, :, :2].mean(axis=1)
         return log
 
     def checkpoint(self) -> None:

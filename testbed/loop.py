@@ -60,6 +60,11 @@ class Step:
     safety: SafetyResult | None
     payload_pose: np.ndarray | None
     extra_error: float
+    faults_active: np.ndarray | None = None        # (n_faults,) bool, the scenario's faults active at t
+    reference_received: np.ndarray | None = None   # (m, 2) x_id the trackers used (over the links), or None: reference.position
+    reference_age: np.ndarray | None = None        # (m,) s since that reference was sent
+    wheel_command: tuple | None = None             # (v, omega) the wheels got after the actuation faults, or None: command
+    faults: tuple = ()                             # labels of the faults active at t (the video's status line)
 
 
 class Observer(Protocol):
@@ -168,22 +173,62 @@ class Simulation:
     extra_error: Callable[[np.ndarray | None], float] | None = None
     is_complete: Callable[[Step], bool] | None = None
     is_failed: Callable[[Step], str | None] | None = None
+    estimator: Callable | None = None
+    faults: object | None = None
+    links: object | None = None
+    goal_shift: Callable | None = None
 
     def __post_init__(self):
         self.dt = float(self.world.control_dt)
         self.t = 0.0
         self.steps = 0
+        if self.links is not None:
+            self._leader = self.coordinator.positions().mean(axis=0)
 
     def step(self) -> Step:
-        """One control step: sense → coordinate → track → saturate → filter → actuate → advance."""
+        """One control step: sense → (faults switch) → estimate → communicate ρ_i up →
+        coordinate → communicate x_id, ẋ_id down → track → saturate → filter → faults on
+        actuation → world.
+
+        Each stage the scenario does not use is skipped (no faults, perfect links, the noisy
+        estimator, no safety filter): the step is then exactly the testbed's original one, bit
+        for bit.
+        """
         truth = self.world.sense()
-        measured = self.sensing.measure(truth, self.rng)
+        faults = self.faults
+        active = faults.update(self.t, self.world) if faults else None
+        if self.estimator is None:
+            measured = self.sensing.measure(truth, self.rng)
+        else:
+            measured = self.estimator(truth, self.world, self.rng, self.steps, faults.dropout() if faults else None)
         payload_pose = self.world.payload_pose()
         extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
 
-        rho = self.coordinator.tracking_errors(measured.position)
+        # carrying: a plate that slid on the decks moves the formation's goal (testbed.payload)
+        shift = None if self.goal_shift is None else self.goal_shift(payload_pose, truth.position, self.coordinator.s0)
+        links = self.links
+        received = age = None
+        if links is None:
+            rho = self.coordinator.tracking_errors(measured.position if shift is None else measured.position - shift)
+        else:
+            # each robot measures ρ_i against the reference it last received, and reports it
+            gap = measured.position - links.reference_position
+            length = np.hypot(*(truth.position - self._leader).T)
+            rho = links.report(np.hypot(gap[:, 0], gap[:, 1]), length)
+        measured_rho = rho
+        if faults:
+            rho = faults.reports(rho)
         reference = self.coordinator.reference(rho, extra)
-        v, omega = self.tracker.command(measured.pose, measured.velocity, reference.position, reference.velocity)
+        ref_position, ref_velocity = reference.position, reference.velocity
+        if shift is not None:
+            ref_position = ref_position + shift
+            received = ref_position
+        if links is not None:
+            self._leader = reference.leader
+            ref_position, ref_velocity, age = links.broadcast(ref_position, ref_velocity, length)
+            received = ref_position
+        tracker = faults.tracker(self.tracker, truth.position) if faults else self.tracker
+        v, omega = tracker.command(measured.pose, measured.velocity, ref_position, ref_velocity)
         nominal = Command(*saturate(v, omega, *self.limits))
         report = None
         command = nominal
@@ -194,10 +239,15 @@ class Simulation:
                            payload_pose)
 
         self.coordinator.advance(rho, self.dt, extra, reference=reference)
-        self.world.actuate(command.v, command.omega, self.coordinator.positions())
+        v, omega = command.v, command.omega
+        if faults:
+            v, omega = faults.actuation(v, omega)
+        self.world.actuate(v, omega, self.coordinator.positions() if shift is None else self.coordinator.positions() + shift)
         self.world.advance()
 
-        step = Step(self.steps, self.t, truth, measured, rho, reference, nominal, command, report, payload_pose, extra)
+        step = Step(self.steps, self.t, truth, measured, measured_rho, reference, nominal, command, report,
+                    payload_pose, extra, active, received, age, None if v is command.v else (v, omega),
+                    () if active is None else tuple(label for label, on in zip(faults.labels, active) if on))
         self.steps += 1
         self.t = self.steps * self.dt
         return step

@@ -58,9 +58,10 @@ class CompletionCheck:
     random stream is untouched), read only once the leader is at the end.
     """
 
-    def __init__(self, setup: build.Setup, world):
+    def __init__(self, setup: build.Setup, world, goal_shift=None):
         self.setup = setup
         self.world = world
+        self.goal_shift = goal_shift   # a slid plate's goal shift (testbed.payload): ρ is measured against it
         self.tolerance = setup.scenario.completion.tolerance
         self.payload_speed = setup.scenario.completion.payload_speed
         self.dt = 1.0 / setup.scenario.rates.control_hz
@@ -75,7 +76,8 @@ class CompletionCheck:
             if np.hypot(*(payload_after[:2] - payload_before[:2])) / self.dt > self.payload_speed:
                 return False
         position = self.world.sense().position
-        return (float(coordinator.tracking_errors(position).max()) <= self.tolerance
+        shift = None if self.goal_shift is None else self.goal_shift(self.world.payload_pose(), position, coordinator.s0)
+        return (float(coordinator.tracking_errors(position if shift is None else position - shift).max()) <= self.tolerance
                 and self.setup.formation.shape_error(position) <= self.tolerance)
 
 
@@ -289,6 +291,8 @@ def run(
     try:
         if directory is not None and setup.plan is not None:
             _write_json(directory / "plan.json", setup.plan.to_json())
+        stages = realism(setup, rng)
+        stages["is_complete"] = CompletionCheck(setup, world, stages.get("goal_shift"))
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,
@@ -298,8 +302,8 @@ def run(
             limits=setup.limits,
             safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
-            is_complete=CompletionCheck(setup, world),
             is_failed=payload_drop_check(world),
+            **stages,
         )
         logger = Logger(setup, directory / "log.npz" if directory is not None else None, checkpoint_s=checkpoint_s)
         chain: list[Observer] = [logger]
@@ -345,6 +349,34 @@ def run(
                               f"{outcome.detail}; {what}" if outcome.reason == "error" else what)
         files = sorted(p for p in directory.iterdir() if p.is_file())
     return RunResult(scenario, metrics, log, outcome, directory, files)
+
+
+def realism(setup: build.Setup, rng: np.random.Generator) -> dict:
+    """The estimator, faults and links of the scenario, as Simulation keywords; none of them when
+    the scenario leaves them at their defaults (the loop then runs its original step)."""
+    from controllers.communication import Links, delay_steps
+    from testbed.estimators import make_estimator
+    from testbed.faults import FaultSchedule
+
+    scenario = setup.scenario
+    out = {}
+    if scenario.faults:
+        out["faults"] = FaultSchedule(scenario.faults, scenario.robots.count, setup.geometry.wheel_radius_m,
+                                      setup.geometry.track_width_m, setup.geometry.body_radius_m, rng)
+    if scenario.sensing.estimator != "noisy" or any(f.type == "sensor_dropout" for f in scenario.faults):
+        out["estimator"] = make_estimator(scenario, setup.start_pose)
+    if scenario.payload.mode == "carry" and scenario.payload.offset_correction and scenario.backend == "pybullet":
+        from testbed.payload import PlateCorrection
+
+        start = setup.payload_start[:2] - setup.start_pose[:, :2].mean(axis=0)
+        out["goal_shift"] = PlateCorrection(start, setup.path.length)
+    c = scenario.communication
+    steps = delay_steps(c.delay, 1.0 / scenario.rates.control_hz)
+    if steps or c.loss > 0 or c.range is not None:
+        position = setup.coordinator.positions()
+        out["links"] = Links(position, np.zeros_like(position), dt=1.0 / scenario.rates.control_hz,
+                             delay_steps=steps, loss=c.loss, model=c.model, burst=c.burst, range_m=c.range, rng=rng)
+    return out
 
 
 def _recorder(setup: build.Setup, directory: Path) -> Observer:
