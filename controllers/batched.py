@@ -27,7 +27,7 @@ import numpy as np
 from controllers.angles import wrap_angle
 from controllers.coordinator import Coordinator
 from controllers.formation import FormationConstraint
-from controllers.tracking import Tracker
+from controllers.tracking import Tracker, smoothed_heading
 
 
 @dataclass(frozen=True)
@@ -360,16 +360,10 @@ class BatchedTracker:
         phi_d_dot = cross / np.maximum(sq, eps * eps)
         near = rho <= eps
         if near.any():
-            dot = dx[near] * ddx[near] + dy[near] * ddy[near]          # ρ ρ̇
-            r = rho[near]
-            u = r / eps
-            weight = u * u * (3.0 - 2.0 * u)
-            wx, wy = vx[near], vy[near]
-            theta_r = np.where(wx * wx + wy * wy > 1e-18, np.arctan2(wy, wx), phi[near])
-            gap = wrap_angle(phi_d[near] - theta_r)
             heading_ref = phi_d.copy()
-            heading_ref[near] = theta_r + weight * gap
-            phi_d_dot[near] = (3.0 / eps**2 - 2.0 * r / eps**3) * cross[near] + 6.0 * (1.0 - u) / eps**2 * dot * gap
+            heading_ref[near], phi_d_dot[near] = smoothed_heading(
+                rho[near], dx[near], dy[near], ddx[near], ddy[near], vx[near], vy[near], phi[near], phi_d[near],
+                cross[near], eps)
         delta_phi = wrap_angle(heading_ref - phi)
         v = self.gamma * rho * np.cos(delta_phi)
         omega = self.k * delta_phi + phi_d_dot

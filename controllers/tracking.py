@@ -143,17 +143,10 @@ class Tracker:
         phi_d_dot = cross / np.maximum(sq, eps * eps)
         if len(rho) and not rho.min() > eps:   # (a NaN ρ does not hide the others)
             near = np.flatnonzero(rho <= eps)   # indices: the gathers below cost O(few), not O(m)
-            dot = dx[near] * delta_dot[near, 0] + dy[near] * delta_dot[near, 1]     # ρ ρ̇
-            r = rho[near]
-            u = r / eps
-            weight = u * u * (3.0 - 2.0 * u)
-            vx, vy = ref_velocity[near, 0], ref_velocity[near, 1]
-            theta_r = np.where(vx * vx + vy * vy > 1e-18, np.arctan2(vy, vx), phi[near])   # ‖ẋ_d‖ > 1e-9
-            gap = wrap_angle(phi_d[near] - theta_r)
             heading_ref = phi_d.copy()
-            heading_ref[near] = theta_r + weight * gap
-            # w φ̇_d = (3/ε² − 2ρ/ε³) ρ² φ̇_d ; ẇ = 6 (1 − u)/ε² · ρ ρ̇ — no division by ρ.
-            phi_d_dot[near] = (3.0 / eps**2 - 2.0 * r / eps**3) * cross[near] + 6.0 * (1.0 - u) / eps**2 * dot * gap
+            heading_ref[near], phi_d_dot[near] = smoothed_heading(
+                rho[near], dx[near], dy[near], delta_dot[near, 0], delta_dot[near, 1], ref_velocity[near, 0],
+                ref_velocity[near, 1], phi[near], phi_d[near], cross[near], eps)
 
         delta_phi = wrap_angle(heading_ref - phi)
         v = self.gamma * rho * np.cos(delta_phi)
@@ -194,6 +187,23 @@ class Tracker:
             return discs
         boxes = box_distance(np.asarray(positions, dtype=float)[:, :2], self.boxes).distance - self.robot_radius
         return np.concatenate([discs, boxes], axis=1)
+
+
+def smoothed_heading(rho, dx, dy, ddx, ddy, vx, vy, phi, phi_d, cross, eps):
+    """§III inside the ε-ball, for the robots with ρ ≤ ε (gathered arrays of any one shape):
+    (φ̂_d = θ_r + w (φ_d − θ_r), its rate w φ̇_d + ẇ (φ_d − θ_r)), w = 3u² − 2u³, u = ρ/ε.
+
+    (dx, dy) = x_d − x, (ddx, ddy) its rate, (vx, vy) = ẋ_d, cross = ρ² φ̇_d. Written without
+    dividing by ρ, so it is finite at ρ = 0. Shared by ``Tracker`` and the batched tracker.
+    """
+    dot = dx * ddx + dy * ddy                                                 # ρ ρ̇
+    u = rho / eps
+    weight = u * u * (3.0 - 2.0 * u)
+    theta_r = np.where(vx * vx + vy * vy > 1e-18, np.arctan2(vy, vx), phi)   # ‖ẋ_d‖ > 1e-9
+    gap = wrap_angle(phi_d - theta_r)
+    # w φ̇_d = (3/ε² − 2ρ/ε³) ρ² φ̇_d ; ẇ = 6 (1 − u)/ε² · ρ ρ̇
+    rate = (3.0 / eps**2 - 2.0 * rho / eps**3) * cross + 6.0 * (1.0 - u) / eps**2 * dot * gap
+    return theta_r + weight * gap, rate
 
 
 def obstacle_avoidance(pose, v, obstacles, obstacle_radius, *, robot_radius: float, obstacle_distance: float,
