@@ -164,7 +164,8 @@ def read_geometry(urdf_path: str | Path, model: RobotModel | None = None) -> Rob
         deck_disc, deck_offset = _collision(_named(root, "link", deck_link))
         if deck_disc.tag != "cylinder":
             raise ValueError(f"link {deck_link!r} collision must be a cylinder, is {deck_disc.tag}")
-        deck_top = deck_mount[2] + _top(deck_disc, deck_offset)
+        # summed in this order since the first round: the deck height is part of every carry run's numbers
+        deck_top = deck_mount[2] + deck_offset[2] + 0.5 * float(deck_disc.get("length"))
         deck_radius = float(deck_disc.get("radius"))
     else:
         deck_top, deck_radius = _top(chassis, chassis_offset), 0.0
