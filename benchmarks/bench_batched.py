@@ -15,7 +15,8 @@ import numpy as np
 
 from testbed import build
 from testbed.envs.batched import BatchedKinematic
-from testbed.loop import Sensing, Simulation
+from testbed.estimators import Sensing
+from testbed.loop import Simulation
 from testbed.scenario import load_scenario
 
 SCENARIO = "paper_fig2"

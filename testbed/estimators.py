@@ -1,7 +1,7 @@
 """What the controllers see of the robots' state: ``sensing.estimator`` truth | noisy | ekf.
 
 * ``truth`` — the plant's state itself.
-* ``noisy`` — the true pose plus Gaussian noise (``testbed.loop.Sensing``, the testbed's model
+* ``noisy`` — the true pose plus Gaussian noise (``Sensing``, the testbed's model
   before estimators existed; bitwise the same draws).
 * ``ekf`` — ``controllers.estimation.PoseEKF`` per robot: wheel odometry (the world's encoder
   speeds, so wheel slip and wheel noise show in it, times 1 + ``odometry_noise``·n) and a gyro
@@ -18,10 +18,31 @@ odometry (m), gyro (m); at a fix step the fixes (m, 3) and, with fix_loss, m uni
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from controllers.estimation import PoseEKF
 from testbed.worlds import RobotStates
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """Gaussian measurement noise on position (m) and heading (rad), standard deviations."""
+
+    position_noise: float = 0.0
+    heading_noise: float = 0.0
+
+    def measure(self, truth: RobotStates, rng: np.random.Generator) -> RobotStates:
+        if self.position_noise <= 0 and self.heading_noise <= 0:
+            return truth
+        pose = truth.pose.copy()
+        m = len(pose)
+        if self.position_noise > 0:
+            pose[:, :2] += rng.normal(0.0, self.position_noise, size=(m, 2))
+        if self.heading_noise > 0:
+            pose[:, 2] += rng.normal(0.0, self.heading_noise, size=m)
+        return RobotStates(pose, truth.velocity, truth.omega)
 
 
 class Held:
@@ -74,7 +95,6 @@ class Ekf:
 
 def make_estimator(scenario, start_pose: np.ndarray):
     """The scenario's estimator as a function (truth, world, rng, step index, dropout) -> measured."""
-    from testbed.loop import Sensing
 
     s = scenario.sensing
     if s.estimator == "ekf":

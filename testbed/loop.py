@@ -25,6 +25,7 @@ import numpy as np
 from controllers.coordinator import Reference
 from controllers.protocols import CoordinatorLaw, SafetyFilter, SafetyResult, TrackerLaw
 from controllers.tracking import saturate
+from testbed.estimators import Sensing
 from testbed.worlds import RobotStates, World
 
 
@@ -122,25 +123,6 @@ def first_non_finite(named) -> str | None:
         if value is not None and not np.isfinite(value).all():
             return name
     return None
-
-
-@dataclass(frozen=True)
-class Sensing:
-    """Gaussian measurement noise on position (m) and heading (rad), standard deviations."""
-
-    position_noise: float = 0.0
-    heading_noise: float = 0.0
-
-    def measure(self, truth: RobotStates, rng: np.random.Generator) -> RobotStates:
-        if self.position_noise <= 0 and self.heading_noise <= 0:
-            return truth
-        pose = truth.pose.copy()
-        m = len(pose)
-        if self.position_noise > 0:
-            pose[:, :2] += rng.normal(0.0, self.position_noise, size=(m, 2))
-        if self.heading_noise > 0:
-            pose[:, 2] += rng.normal(0.0, self.heading_noise, size=m)
-        return RobotStates(pose, truth.velocity, truth.omega)
 
 
 @dataclass

@@ -25,14 +25,24 @@ FLOW_BOMB = "[" + ", ".join(
     [f"&l0 [{', '.join(['lol'] * 9)}]"] + [f"&l{i} [{', '.join([f'*l{i - 1}'] * 9)}]" for i in range(1, 9)]) + "]"
 
 
+# The child is started by a small launcher process, not by pytest itself: Linux carries the
+# peak RSS of the process a child was forked (or vfork-spawned) from into the child's own
+# ru_maxrss at exec, so a child of a pytest grown to 300 MB by earlier tests would report 300 MB
+# whatever it used. The launcher is a fresh interpreter of a few MB.
+LAUNCHER = (
+    "import os, subprocess, sys\n"
+    "proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
+    "_, status, usage = os.wait4(proc.pid, 0)\n"
+    "print(os.waitstatus_to_exitcode(status), usage.ru_utime + usage.ru_stime, usage.ru_maxrss)\n"
+)
+
+
 def _measured(args, cwd):
-    proc = subprocess.Popen([sys.executable, "-m", "testbed", *args], cwd=cwd, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
-    err = proc.stderr.read()          # until the child closes it (it exits)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    cpu_s = usage.ru_utime + usage.ru_stime
-    return proc.returncode, err.strip().splitlines(), cpu_s, usage.ru_maxrss / 1024
+    """(exit code, stderr lines, CPU s, peak RSS MB) of ``python -m testbed ARGS`` run in ``cwd``."""
+    proc = subprocess.run([sys.executable, "-c", LAUNCHER, sys.executable, "-m", "testbed", *args], cwd=cwd,
+                          capture_output=True, text=True, check=True)
+    code, cpu_s, rss_kb = proc.stdout.split()
+    return int(code), proc.stderr.strip().splitlines(), float(cpu_s), int(rss_kb) / 1024
 
 
 def _files(tmp_path):

@@ -7,6 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from testbed.build import prepare
+from testbed.errors import ScenarioError
+from testbed.scenario import load_scenario
+
 CORPUS = sorted((Path(__file__).parent / "bad_scenarios").glob("*.yaml"))
 
 
@@ -26,6 +30,16 @@ def test_bad_scenario_is_refused_with_one_line_naming_the_field(path, tmp_path):
     assert lines[0].startswith(f"error: {path}: {field}: "), lines[0]
     assert "Traceback" not in proc.stderr + proc.stdout
     assert not out.exists() and not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("path", CORPUS, ids=[p.stem for p in CORPUS])
+def test_loading_and_preparing_a_bad_scenario_raises_naming_the_field(path):
+    """The same corpus in this process, through what ``validate`` calls (load, then prepare): the
+    error names the field the file's first line gives, and no other exception escapes."""
+    field = path.read_text().splitlines()[0].removeprefix("# field: ").strip()
+    with pytest.raises(ScenarioError) as caught:
+        prepare(load_scenario(path))
+    assert caught.value.field_path == field, str(caught.value)
 
 
 def test_validate_reports_each_bad_file_and_passes_good_ones(tmp_path):

@@ -42,8 +42,9 @@ from controllers.tracking import saturate
 from testbed import build
 from testbed.envs import observe as O
 from testbed.log import derived_columns
-from testbed.loop import Diverged, Sensing, Simulation
-from testbed.runner import CompletionCheck, payload_drop_check
+from testbed.estimators import Sensing
+from testbed.loop import Diverged, Simulation
+from testbed.completion import CompletionCheck, payload_drop_check
 from testbed.scenario import Scenario, load_scenario, scenario_from_dict
 
 def load(scenario: Scenario | str | None, backend: str | None = None, overrides=None, residual=None) -> Scenario:
