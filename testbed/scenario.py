@@ -232,8 +232,9 @@ class Communication:
 @dataclass(frozen=True)
 class Recorder:
     video: bool = spec(True, doc="write video.<format> of the run")
-    camera: str = spec("follow", doc="follow (smoothed centroid) | top (whole path) | fixed (eye, target)",
-                       choices=("follow", "top", "fixed"))
+    camera: str = spec("follow", doc="follow (smoothed centroid, from behind and above) | overhead (straight down "
+                       "over the smoothed centroid) | top (whole path) | fixed (eye, target)",
+                       choices=("follow", "overhead", "top", "fixed"))
     width: int = spec(640, doc="frame width", unit="px", check="integer≥1")
     height: int = spec(480, doc="frame height", unit="px", check="integer≥1")
     fps: float = spec(30.0, doc="video frame rate", unit="1/s", check="positive")
@@ -247,6 +248,9 @@ class Recorder:
     snapshots: tuple = spec((), doc="times of PNG snapshots", unit="s", shape=(None,))
     eye: Optional[tuple] = spec(None, doc="fixed camera position", unit="m", shape=(3,))
     target: Optional[tuple] = spec(None, doc="fixed camera target", unit="m", shape=(3,))
+    view_height: float | None = spec(None, doc="follow and overhead cameras: the ground the image's height spans "
+                                     "at the camera's target; null: about 3 formation radii (follow), 2.2 (overhead)",
+                                     unit="m", check="positive")
 
 
 @dataclass(frozen=True)

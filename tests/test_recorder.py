@@ -17,11 +17,20 @@ import numpy as np
 import pytest
 
 from testbed.build import make_world, prepare
-from testbed.recording.camera import Camera, egl_plugin_path
 from testbed.loop import Simulation
-from testbed.recording.recorder import FrameRenderer, RenderScene, Sample, StillsRecorder, VideoRecorder, snapshot_name
-from testbed.scenario import ScenarioError, scenario_from_dict
+from testbed.recording.camera import Camera, egl_plugin_path
+from testbed.recording.recorder import (
+    OVERHEAD_REACH,
+    CameraRig,
+    FrameRenderer,
+    RenderScene,
+    Sample,
+    StillsRecorder,
+    VideoRecorder,
+    snapshot_name,
+)
 from testbed.recording.video import iter_frames, probe_video
+from testbed.scenario import ScenarioError, scenario_from_dict
 
 SIZE = (160, 120)
 
@@ -289,6 +298,29 @@ def test_odd_frame_sizes_are_refused_before_the_run():
         VideoRecorder(prepare(scenario), ".", odd)  # and the recorder itself, for direct users
 
 
+@pytest.mark.parametrize("view_height", [None, 3.0])
+def test_the_overhead_camera_looks_straight_down_on_the_smoothed_centroid(view_height):
+    """Straight down, +y up, the image's height spanning view_height of ground (default
+    2 · OVERHEAD_REACH formation radii), and centred on the follow smoother's point."""
+    scenario = _scenario(camera="overhead", view_height=view_height)
+    scene = RenderScene.from_setup(prepare(scenario))
+    rig = CameraRig(scene, scenario.recorder)
+    start = scene.start_pose[:, :2].mean(axis=0)
+    for t in np.arange(0.0, 3.0, 1 / 30):   # the centroid moving at 0.5 m/s along +x
+        rig.advance(t, start + [0.5 * t, 0.0])
+    camera = rig.camera()
+    centre = np.r_[start + [0.5 * (t - 0.5), 0.0], 0.0]   # 0.5 s behind (FOLLOW_TIME_CONSTANT_S)
+    np.testing.assert_allclose(camera.target, centre, atol=2e-3)
+    np.testing.assert_allclose(camera.eye[:2], camera.target[:2])
+    assert camera.up == (0.0, 1.0, 0.0) and camera.eye[2] > 0.0
+    span = 2.0 * OVERHEAD_REACH * scene.formation_radius_m() if view_height is None else view_height
+    pixels, ok = camera.project(np.array([centre + [0.0, 0.5 * span, 0.0], centre - [0.0, 0.5 * span, 0.0],
+                                          centre + [0.1, 0.0, 0.0]]))
+    assert ok.all()
+    np.testing.assert_allclose(pixels[:2, 1], [-0.5, SIZE[1] - 0.5], atol=1e-6)   # the image's top and bottom edges
+    assert pixels[2, 0] > pixels[0, 0] and pixels[2, 1] == pytest.approx(0.5 * SIZE[1] - 0.5)   # +x to the right
+
+
 def test_interpolated_headings_turn_the_short_way():
     a = Sample(0.0, np.array([[0.0, 0.0, 3.0]]), None, np.zeros((1, 2)), np.zeros(2), 0.0, 1.0)
     b = Sample(1.0, np.array([[1.0, 2.0, -3.0]]), None, np.ones((1, 2)), np.ones(2), 1.0, 0.0)
@@ -332,7 +364,7 @@ def test_a_script_without_a_main_guard_records_video(tmp_path):
                                                            "recorder.height": 120}}), out={str(out)!r})
         print(result.metrics["video"]["frames"])
     """)
-    proc = subprocess.run([sys.executable, "-"], input=code, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-"], input=code, capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 0, proc.stderr
     assert int(proc.stdout.strip().splitlines()[-1]) == 60
     assert probe_video(out / "video.mp4").frame_count == 60

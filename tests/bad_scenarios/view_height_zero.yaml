@@ -1,0 +1,2 @@
+# field: recorder.view_height
+recorder: {camera: overhead, view_height: 0}
