@@ -9,17 +9,13 @@ import pytest
 from testbed import build
 from testbed.recording.camera import Camera
 from testbed.recording.overlay import OverlayStyle, legend_box
-from testbed.recording.recorder import FrameRenderer, RenderScene, Sample, VISIBLE_PIXELS
+from testbed.recording.recorder import FrameRenderer, RenderScene, Sample
 from testbed.recording.video import probe_video
 from testbed.runner import run
 from testbed.scenario import load_scenario, scenario_library
 
-# 400 robots cannot each cover 100 pixels of a 640 × 480 frame that holds the whole 20 m grid
-# (about 25 px/m there: a 0.3 m robot is ~40 px); the swarm is the one known exception.
-TOO_MANY_TO_SEE = {"swarm"}
 
-
-@pytest.mark.parametrize("name", sorted(set(scenario_library()) - TOO_MANY_TO_SEE))
+@pytest.mark.parametrize("name", sorted(scenario_library()))
 def test_every_robot_is_visible_in_every_frame_of_the_default_camera(tmp_path, name):
     """A short run at the default camera and size: every frame's segmentation mask holds at
     least VISIBLE_PIXELS pixels of each robot (video.robots_visible is the smallest fraction)."""
