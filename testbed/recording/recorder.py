@@ -531,6 +531,7 @@ class CameraRig:
         view_height = getattr(options, "view_height", None)
         self._last_t = None
         self._camera = None
+        self._smoother = None   # follow and overhead: the centroid they look at
         start_xy = scene.start_pose[:, :2].mean(axis=0)
         if self.mode == "top":
             self._camera = Camera.top(scene.bbox_xy(), **size)
@@ -558,14 +559,14 @@ class CameraRig:
             self._smoother = FollowSmoother(FOLLOW_TIME_CONSTANT_S)
 
     def advance(self, t: float, centroid_xy) -> None:
-        if self.mode not in ("follow", "overhead"):
+        if self._smoother is None:
             return
         dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0) / self.speed
         self._last_t = t
         self._smoother.update(np.asarray(centroid_xy, dtype=float), dt)
 
     def camera(self) -> Camera:
-        if self.mode in ("follow", "overhead") and self._smoother.value is not None:
+        if self._smoother is not None and self._smoother.value is not None:
             x, y = self._smoother.value
             self._camera = self._camera.moved_to((float(x), float(y), self._target_z))
         return self._camera
