@@ -23,6 +23,8 @@ import numpy as np
 from controllers.formation import FormationConstraint
 from controllers.paths import ReferencePath
 
+EPS = float(np.finfo(float).eps)
+
 FRAMES = ("translating", "path")
 _IDENTITY = np.eye(2)
 _IDENTITY.setflags(write=False)
@@ -267,8 +269,10 @@ def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluatio
     ``FormationConstraint.evaluate``, max_i ṡ_i L_i bounds the eigenvalues of diag(ṡ) ∇²F
     (|uᵀ D^½ ∇²F D^½ u| ≤ Σ_i ṡ_i L_i ‖u_i‖², D = diag(ṡ)), and any h < 2 / λ_max decreases F.
     A substep whose F does not decrease (the bound was taken at its start) is halved until it
-    does; once F is down to its rounding floor the flow has converged and the remaining time
-    is skipped.
+    does. The flow has converged, and the remaining time is skipped, once F is down to its
+    rounding floor, or once a failed substep's first-order decrease h ∇F·(ṡ∇F) is below the
+    rounding of F where it is (robots with ṡ_i ≈ 0 hold the others at a minimum with F > 0:
+    halving further only finds rounding noise, and would creep on by ever smaller substeps).
 
     Returns (x̃, evaluation at x̃, number of substeps).
     """
@@ -290,6 +294,8 @@ def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluatio
                 break
             if ev.value <= floor:  # converged to rounding: nothing left to descend
                 return x, ev, substeps
+            if h * float(np.sum(ev.gradient * step_dir)) <= floor + 64.0 * EPS * ev.value:
+                return x, ev, substeps   # the decrease left is below F's rounding here
             h *= 0.5
             scale = h  # the bound was optimistic here; keep the smaller step for this call
         x, ev = candidate, trial

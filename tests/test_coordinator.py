@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import controllers as C
+from controllers.coordinator import descend
 from testbed.loop import Simulation
 from testbed.worlds import IdealWorld, KinematicWorld
 
@@ -186,3 +187,23 @@ def test_advance_with_the_steps_reference_is_advance_from_the_errors(frame):
         assert plain.s0 == reused.s0
         assert np.array_equal(plain.offsets, reused.offsets)
     assert plain.at_end
+
+
+def test_descent_with_a_robot_held_by_a_tiny_rate_stops_at_the_constrained_minimum():
+    """Found by mutation testing (a Hypothesis example): robot 1's ṡ is 5e-324, so robot 0 descends
+    to the minimum of F with robot 1 fixed, where F > 0 is far above F's rounding floor at 0.
+    There a substep cannot decrease F beyond rounding; the descent used to halve its substep to
+    ~1e-11 s and creep on by 10⁸ substeps (a hang). It must stop within a few hundred, at a
+    point where F is no larger than where robot 0 started and the gradient on robot 0 is ~0."""
+    f = C.FormationConstraint(
+        2, edges=[[0, 1]], edge_weight=[1 / 3], edge_sq_length=[2.4683942830863255],
+        leader_weight=[2.9168300362560915, 0.8372430097641894], leader_sq_distance=[1.9773769089477162, 1.7526692986123389],
+        anchor_weight=[2.2304499610970945, 0.013282029954217792],
+        anchor=[[1e-300, 2.596346618651488], [1.917866460977864, 2.0236935178875513]])
+    x = np.array([[-1.5, 1.274446757139143e-279], [-1.8629288653157072, 6.029729942567503e-257]])
+    s_dot = np.array([2.74662829903286, 5e-324])
+    out, ev, steps = descend(f, x, s_dot, 1.8407271185183423)
+    assert steps <= 1000
+    assert ev.value <= f.value(x) and ev.value > 100 * f.rounding_floor
+    np.testing.assert_array_equal(out[1], x[1])
+    assert np.linalg.norm(ev.gradient[0]) < 1e-6 * np.linalg.norm(f.gradient(x)[0])
