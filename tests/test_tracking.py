@@ -177,3 +177,36 @@ def test_without_the_brake_the_paper_tracker_backs_into_a_close_obstacle():
         sim = Simulation(KinematicWorld(start, 1 / 48), coord, tracker, np.random.default_rng(0))
         results[brake] = min(tracker.clearance(sim.step().truth.position).min() for _ in range(30 * 48))
     assert results[False] < 0.0 < results[True]
+
+
+def test_the_trackers_clearance_is_the_rim_to_surface_distance_to_discs_then_boxes():
+    """Against shapely's exact distances: discs first, then boxes (a rotated one included), from
+    full poses (x, y, heading: the heading must not matter); equal to the module's clearance()."""
+    from shapely.geometry import Point, Polygon
+
+    discs = np.array([[2.0, 0.0, 0.5], [-1.0, 3.0, 0.25]])
+    boxes = np.array([[0.0, -3.0, 2.0, 1.0, 0.0], [4.0, 4.0, 1.0, 3.0, np.pi / 6]])
+    radius = 0.15
+    tracker = C.Tracker(obstacles=discs[:, :2], obstacle_radius=discs[:, 2], robot_radius=radius, boxes=boxes,
+                        obstacle_distance=1.0)
+    poses = np.array([[0.0, 0.0, 0.3], [3.9, 1.0, -2.0], [0.5, -2.9, 1.0], [4.0, 4.0, 0.0]])
+    got = tracker.clearance(poses)
+
+    def box_polygon(x, y, lx, ly, yaw):
+        corners = np.array([[-lx, -ly], [lx, -ly], [lx, ly], [-lx, ly]]) / 2
+        c, s = np.cos(yaw), np.sin(yaw)
+        return Polygon(corners @ np.array([[c, s], [-s, c]]) + (x, y))
+
+    for i, (x, y, _) in enumerate(poses):
+        for k, (ox, oy, r) in enumerate(discs):
+            assert got[i, k] == pytest.approx(np.hypot(ox - x, oy - y) - r - radius, abs=1e-12)
+        for b, box in enumerate(boxes):
+            polygon = box_polygon(*box)
+            inside = polygon.contains(Point(x, y))
+            surface = polygon.exterior.distance(Point(x, y))
+            assert got[i, len(discs) + b] == pytest.approx((-surface if inside else surface) - radius, abs=1e-9)
+    np.testing.assert_array_equal(got, C.clearance(poses[:, :2], discs, radius, boxes))
+    assert tracker.clearance(poses[:, :2]).shape == (4, 4)
+    only_discs = C.Tracker(obstacles=discs[:, :2], obstacle_radius=discs[:, 2], robot_radius=radius,
+                           obstacle_distance=1.0)
+    np.testing.assert_array_equal(only_discs.clearance(poses), got[:, :2])
