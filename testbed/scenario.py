@@ -789,11 +789,20 @@ def _check_number(value, path, meta):
         raise ScenarioError(path, f"must be finite, got {value}")
     check = meta.get("check", "")
     if check == "positive" and not value > 0:
-        raise ScenarioError(path, f"must be > 0, got {value:g}")
+        raise ScenarioError(path, f"must be > 0, got {_g(value)}")
     if check == "nonnegative" and not value >= 0:
-        raise ScenarioError(path, f"must be ≥ 0, got {value:g}")
+        raise ScenarioError(path, f"must be ≥ 0, got {_g(value)}")
     if check == "integer≥1" and not value >= 1:
-        raise ScenarioError(path, f"must be an integer ≥ 1, got {value:g}")
+        raise ScenarioError(path, f"must be an integer ≥ 1, got {_g(value)}")
+
+
+def _g(value) -> str:
+    """A number for an error line, ``:g`` style; an integer beyond the float range (which ``:g``
+    cannot format) by its number of digits."""
+    try:
+        return f"{value:g}"
+    except OverflowError:
+        return f"an integer of {len(str(abs(value)))} digits"
 
 
 def _numbers(value, path, shape):
