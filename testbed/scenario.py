@@ -383,7 +383,11 @@ def safe_load_yaml(text: str):
         if node is None:
             return None
         _check_node_graph(node)
-        return loader.construct_document(node)
+        try:
+            return loader.construct_document(node)
+        except ValueError as exc:   # PyYAML's constructors: an integer of more than 4300 digits (Python's
+            # limit on int from text), a date that does not exist (2024-13-01)
+            raise yaml.constructor.ConstructorError(problem=f"cannot read a value: {str(exc).split(';')[0]}") from None
     finally:
         loader.dispose()
 
