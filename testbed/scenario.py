@@ -566,9 +566,12 @@ def apply_override(data: dict, key: str, value) -> None:
         here = ".".join(parts[: depth + 1])
         last = depth == len(parts) - 1
         if isinstance(node, list):
-            if not part.lstrip("-").isdigit():
+            try:   # isdigit() alone passes '--1' and '²', which int() refuses
+                index = int(part) if part.lstrip("-").isdigit() else None
+            except ValueError:
+                index = None
+            if index is None:
                 raise ScenarioError(here, f"is a list item: expected an index, got {part!r}")
-            index = int(part)
             if not -len(node) <= index < len(node):
                 raise ScenarioError(here, f"index {index} is out of range: the list has {len(node)} items "
                                     f"(to add items, set the whole list: --set {'.'.join(parts[:depth])}=[...])")
