@@ -383,7 +383,11 @@ def safe_load_yaml(text: str):
         if node is None:
             return None
         _check_node_graph(node)
-        return loader.construct_document(node)
+        try:
+            return loader.construct_document(node)
+        except ValueError as exc:   # PyYAML's constructors: an integer of more than 4300 digits (Python's
+            # limit on int from text), a date that does not exist (2024-13-01)
+            raise yaml.constructor.ConstructorError(problem=f"cannot read a value: {str(exc).split(';')[0]}") from None
     finally:
         loader.dispose()
 
@@ -562,9 +566,12 @@ def apply_override(data: dict, key: str, value) -> None:
         here = ".".join(parts[: depth + 1])
         last = depth == len(parts) - 1
         if isinstance(node, list):
-            if not part.lstrip("-").isdigit():
+            try:   # isdigit() alone passes '--1' and '²', which int() refuses
+                index = int(part) if part.lstrip("-").isdigit() else None
+            except ValueError:
+                index = None
+            if index is None:
                 raise ScenarioError(here, f"is a list item: expected an index, got {part!r}")
-            index = int(part)
             if not -len(node) <= index < len(node):
                 raise ScenarioError(here, f"index {index} is out of range: the list has {len(node)} items "
                                     f"(to add items, set the whole list: --set {'.'.join(parts[:depth])}=[...])")
@@ -789,11 +796,20 @@ def _check_number(value, path, meta):
         raise ScenarioError(path, f"must be finite, got {value}")
     check = meta.get("check", "")
     if check == "positive" and not value > 0:
-        raise ScenarioError(path, f"must be > 0, got {value:g}")
+        raise ScenarioError(path, f"must be > 0, got {_g(value)}")
     if check == "nonnegative" and not value >= 0:
-        raise ScenarioError(path, f"must be ≥ 0, got {value:g}")
+        raise ScenarioError(path, f"must be ≥ 0, got {_g(value)}")
     if check == "integer≥1" and not value >= 1:
-        raise ScenarioError(path, f"must be an integer ≥ 1, got {value:g}")
+        raise ScenarioError(path, f"must be an integer ≥ 1, got {_g(value)}")
+
+
+def _g(value) -> str:
+    """A number for an error line, ``:g`` style; an integer beyond the float range (which ``:g``
+    cannot format) by its number of digits."""
+    try:
+        return f"{value:g}"
+    except OverflowError:
+        return f"an integer of {len(str(abs(value)))} digits"
 
 
 def _numbers(value, path, shape):
