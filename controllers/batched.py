@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.angles import wrap_angle
-from controllers.coordinator import Coordinator
+from controllers.coordinator import EPS, Coordinator
 from controllers.formation import FormationConstraint
 from controllers.tracking import Tracker, smoothed_heading
 
@@ -116,7 +116,7 @@ def descend(formation: BatchedFormation, x, s_dot, duration: float, evaluation: 
 
     Per environment: substep h = min(remaining, 1.5 / max_i(ṡ_i L_i)), halved (and the halved
     length kept as a cap for the rest of the call) while F does not decrease, and the rest of
-    the time skipped once F is at its rounding floor. ``running`` marks the environments still
+    the time skipped once F is at its rounding floor or the decrease left is below F's rounding. ``running`` marks the environments still
     integrating, ``pending`` those whose current substep is not yet accepted; only they are
     updated, so each environment takes its own unbatched sequence of substeps.
 
@@ -151,7 +151,9 @@ def descend(formation: BatchedFormation, x, s_dot, duration: float, evaluation: 
                 remaining[accept] -= h[accept]
                 substeps[accept] += 1
             rejected = pending & ~accept
-            converged = rejected & (value <= floor)   # converged to rounding: nothing left to descend
+            # converged to rounding: F at its floor, or the decrease left below F's rounding here
+            resolvable = h * np.sum(gradient * step_dir, axis=(1, 2)) > floor + 64.0 * EPS * value
+            converged = rejected & ((value <= floor) | ~resolvable)
             running &= ~converged
             halve = rejected & ~converged
             h[halve] *= 0.5

@@ -86,7 +86,41 @@ def test_reset_restarts_chosen_envs_from_the_start_state():
     again = [batch.step().pose.copy() for _ in range(30)]
     for a, b in zip(first, again):
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[2], b[2])
-    assert not np.array_equal(first[0][1], again[0][1])   # env 1 went on from step 30
+    # env 1 went on from step 30 exactly as a batch that was never reset
+    untouched = BatchedKinematic("paper_fig2", 3, overrides={"duration": 5.0})
+    straight_on = [untouched.step().pose.copy() for _ in range(60)][30:]
+    for a, b in zip(straight_on, again):
+        assert np.array_equal(a[1], b[1])
+    assert not np.array_equal(first[0][1], again[0][1])
+
+
+def test_the_coordinators_reset_reads_zeros_and_ones_as_a_mask():
+    """BatchedCoordinator.reset([1, 0, 1]) is reset([True, False, True]), not the index list [1, 0, 1]."""
+    from controllers.batched import BatchedCoordinator
+
+    rho = np.full((3, 3), 0.05) * np.arange(1, 4)[:, None]
+
+    def advanced(steps=5):
+        coordinator = C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0, 0], [5, 0]))
+        coordinator.offsets = coordinator.offsets + 0.1 * np.arange(6).reshape(3, 2)
+        batch = BatchedCoordinator(coordinator, 3)
+        for _ in range(steps):
+            batch.advance(batch.reference(rho), 0.1)
+        return batch
+
+    a, b = advanced(), advanced()
+    a.reset([True, False, True])
+    b.reset([1, 0, 1])
+    np.testing.assert_array_equal(a.s0, b.s0)
+    np.testing.assert_array_equal(a.offsets, b.offsets)
+    np.testing.assert_array_equal(a.formation_value, b.formation_value)
+    assert a.s0[0] == a.s0[2] == 0.0 < a.s0[1]
+    # a reset copy then moves on exactly as a fresh one: its whole state (F, ∇F, curvature) was restored
+    a.advance(a.reference(rho), 0.1)
+    fresh = advanced(steps=1)
+    for k in (0, 2):
+        np.testing.assert_array_equal(a.offsets[k], fresh.offsets[k])
+        np.testing.assert_array_equal(a.s0[k], fresh.s0[k])
 
 
 @pytest.mark.parametrize("formation", [
@@ -126,3 +160,26 @@ def test_batched_descent_takes_each_env_s_own_substeps():
 def test_batched_backend_refuses_controllers_it_does_not_batch():
     with pytest.raises(ValueError, match="tracker.type: the batched backend runs the paper's"):
         BatchedKinematic("paper_fig2", 2, overrides={"tracker": {"type": "kanayama"}})
+
+
+def test_the_batched_descent_stops_where_the_unbatched_one_does_at_a_constrained_minimum():
+    """The regression case of test_coordinator (one robot's ṡ ~ 0, F > 0 at the others' minimum),
+    copied into a batch beside an ordinary copy: each copy stops within a few hundred substeps
+    where its unbatched descent stops. (How many substeps it takes at the minimum depends on
+    rounding noise, which the batched F, summed in another order, does not share bit for bit.)"""
+    from controllers.coordinator import descend
+
+    f = C.FormationConstraint(
+        2, edges=[[0, 1]], edge_weight=[1 / 3], edge_sq_length=[2.4683942830863255],
+        leader_weight=[2.9168300362560915, 0.8372430097641894], leader_sq_distance=[1.9773769089477162, 1.7526692986123389],
+        anchor_weight=[2.2304499610970945, 0.013282029954217792],
+        anchor=[[1e-300, 2.596346618651488], [1.917866460977864, 2.0236935178875513]])
+    x = np.array([[[-1.5, 1.274446757139143e-279], [-1.8629288653157072, 6.029729942567503e-257]],
+                  [[0.3, 0.2], [-0.4, 1.0]]])
+    s_dot = np.array([[2.74662829903286, 5e-324], [1.0, 0.5]])
+    batched = BatchedFormation(f)
+    out, ev, steps = batched_descend(batched, x, s_dot, 1.8407271185183423, batched.evaluate(x))
+    for b in range(2):
+        one, one_ev, one_steps = descend(f, x[b], s_dot[b], 1.8407271185183423)
+        assert steps[b] <= 1000 and one_steps <= 1000
+        np.testing.assert_allclose(out[b], one, rtol=0, atol=1e-9)
