@@ -82,7 +82,10 @@ class Ekf:
         if index > 0:
             speed = world.odometry_speed() * (1.0 + s.odometry_noise * rng.standard_normal(m))
             self.filter.predict(speed, gyro, self.dt)
-        if index == 0 or int(index * self.fixes_per_step) > int((index - 1) * self.fixes_per_step):
+        # k · fix_rate / control_hz can land a rounding below the whole number of fixes it is
+        # (7 Hz at 10 Hz: 90 · 0.7 = 62.99999999999999): nudged up, that fix is not a step late
+        per_step = self.fixes_per_step * (1.0 + 1e-12)
+        if index == 0 or int(index * per_step) > int((index - 1) * per_step):
             fix = truth.pose + rng.standard_normal((m, 3)) * [s.fix_noise, s.fix_noise, s.fix_heading_noise]
             arrived = np.ones(m, dtype=bool) if s.fix_loss <= 0 else rng.random(m) >= s.fix_loss
             if dropout is not None:

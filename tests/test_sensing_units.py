@@ -250,7 +250,7 @@ def test_the_ekf_estimate_is_the_filter_fed_in_the_documented_draw_order(fix_los
 
 def test_the_ekf_fixes_come_at_the_first_control_step_of_each_fix_period():
     """Which steps fuse a fix, seen through the filter's update calls."""
-    for control_hz, fix_rate in ((48, 5.0), (30, 30.0), (20, 3.0), (48, 7.0)):
+    for control_hz, fix_rate in ((48, 5.0), (30, 30.0), (20, 3.0), (48, 7.0), (10, 7.0), (15, 11.0)):
         est = Ekf(SensingSection(estimator="ekf", fix_rate=fix_rate), np.zeros((2, 3)), control_hz)
         calls = []
         est.filter.update = lambda fix, arrived: calls.append(k)
