@@ -13,7 +13,9 @@
 A ``sensor_dropout`` fault (``dropout`` mask) stops a robot's measurements: ``truth`` and
 ``noisy`` hold the robot's last value, the EKF fuses no fixes for it (it still predicts: the
 odometry and gyro are on board). Draws from the run's generator, in this order per step:
-odometry (m), gyro (m); at a fix step the fixes (m, 3) and, with fix_loss, m uniforms.
+gyro (m), odometry (m; not at step 0, which predicts nothing); at a fix step the fixes (m, 3)
+and, with fix_loss, m uniforms. ``noisy`` draws the position noise (m, 2), then the heading
+noise (m), each only when its standard deviation is above 0, also for dropped robots.
 """
 
 from __future__ import annotations
