@@ -255,7 +255,7 @@ def test_the_ekf_fixes_come_at_the_first_control_step_of_each_fix_period():
         calls = []
         est.filter.update = lambda fix, arrived: calls.append(k)
         rng = np.random.default_rng(SEED)
-        steps = 2 * control_hz * 10 + 3      # 20 s: far enough for 7 Hz's exact coincidences (every 1 s)
+        steps = 100      # past the first exact coincidences: 7 Hz at 10 Hz at step 90, 11 Hz at 15 Hz at 75
         for k in range(steps):
             est(_truth(2), _Odometry([0.1, 0.1]), rng, k, None)
         assert calls == _fix_steps(control_hz, fix_rate, steps), (control_hz, fix_rate)
@@ -348,8 +348,10 @@ def test_a_scalar_initial_std_and_integer_inputs_give_float_states():
     assert np.array_equal(ekf.covariance, np.eye(3)[None])
     ekf.predict(np.array([1]), np.array([0]), 0.5)
     assert ekf.pose[0] == pytest.approx([1 + 0.5 * np.cos(3.0), 2 + 0.5 * np.sin(3.0), 3.0])
-    ekf.update(np.array([[1, 2, 3]]))
-    assert 0.0 < ekf.covariance[0, 0, 0] < 1.0       # an integer covariance would truncate this to 0
+    fresh = PoseEKF([[1, 2, 3]], initial_std=1, fix_position_std=1.0, fix_heading_std=1.0)
+    fresh.update(np.array([[2, 2, 3]]))              # straight after the start: gain 1 / (1 + 1)
+    assert fresh.pose[0].tolist() == [1.5, 2.0, 3.0]
+    assert np.array_equal(fresh.covariance[0], 0.5 * np.eye(3))   # an integer covariance would truncate to 0
 
 
 # ---------------------------------------------------------------- PoseEKF: the update
@@ -640,3 +642,12 @@ def test_links_draw_up_then_down_and_apply_the_range_both_ways():
     assert position[:, 0].tolist() == np.where(now, 3.0, down).tolist()
     assert age == pytest.approx(np.where(now, 0.0, 0.1))
     assert _same_state(rng, check)
+
+
+def test_perfect_links_hand_on_float_reports_and_references_at_once():
+    links = Links(np.zeros((2, 2)), np.zeros((2, 2)), dt=0.1)
+    got = links.report([1, 2])
+    assert got.tolist() == [1.0, 2.0] and got.dtype == float
+    position, velocity, age = links.broadcast(np.array([[1.0, 2.0], [3.0, 4.0]]), np.array([[5.0, 6.0], [7.0, 8.0]]))
+    assert position.tolist() == [[1.0, 2.0], [3.0, 4.0]] and velocity.tolist() == [[5.0, 6.0], [7.0, 8.0]]
+    assert not age.any() and links.reference_position.tolist() == [[1.0, 2.0], [3.0, 4.0]]
