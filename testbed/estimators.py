@@ -13,7 +13,9 @@
 A ``sensor_dropout`` fault (``dropout`` mask) stops a robot's measurements: ``truth`` and
 ``noisy`` hold the robot's last value, the EKF fuses no fixes for it (it still predicts: the
 odometry and gyro are on board). Draws from the run's generator, in this order per step:
-odometry (m), gyro (m); at a fix step the fixes (m, 3) and, with fix_loss, m uniforms.
+gyro (m), odometry (m; not at step 0, which predicts nothing); at a fix step the fixes (m, 3)
+and, with fix_loss, m uniforms. ``noisy`` draws the position noise (m, 2), then the heading
+noise (m), each only when its standard deviation is above 0, also for dropped robots.
 """
 
 from __future__ import annotations
@@ -82,7 +84,10 @@ class Ekf:
         if index > 0:
             speed = world.odometry_speed() * (1.0 + s.odometry_noise * rng.standard_normal(m))
             self.filter.predict(speed, gyro, self.dt)
-        if index == 0 or int(index * self.fixes_per_step) > int((index - 1) * self.fixes_per_step):
+        # k · fix_rate / control_hz can land a rounding below the whole number of fixes it is
+        # (7 Hz at 10 Hz: 90 · 0.7 = 62.99999999999999): nudged up, that fix is not a step late
+        per_step = self.fixes_per_step * (1.0 + 1e-12)
+        if index == 0 or int(index * per_step) > int((index - 1) * per_step):
             fix = truth.pose + rng.standard_normal((m, 3)) * [s.fix_noise, s.fix_noise, s.fix_heading_noise]
             arrived = np.ones(m, dtype=bool) if s.fix_loss <= 0 else rng.random(m) >= s.fix_loss
             if dropout is not None:
