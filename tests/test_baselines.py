@@ -204,3 +204,95 @@ def test_leader_follower_refuses_a_bad_leader_and_speed():
     with pytest.raises(ValueError, match="^c0 must be"):
         _leader_follower(path, "path", c0=0.0)
     assert isinstance(_leader_follower(path, "path"), LeaderFollower)
+
+
+FIVE = np.array([[0.0, 0.0], [-0.5, 0.6], [-1.0, 0.0], [-0.5, -0.6], [-1.5, 0.3]])   # five slots, any shape
+
+
+def _five(path, frame="path", **kw):
+    return LeaderFollower(C.from_offsets(FIVE), path, FIVE, frame=frame, **kw)
+
+
+@pytest.mark.parametrize("chain", [False, True])
+def test_leader_follower_places_each_follower_from_its_leaders_measured_position(chain):
+    """Lead robot 2 of 5 on a bend, robots off their slots: the lead robot's reference is
+    p0 + R o_L, each follower's x_i (measured) + R (o_j − o_i), with i the lead robot (star) or
+    the neighbour towards it (chain), and ρ_j the distance to it."""
+    path = C.arc([0.0, 1.5], 1.5, -np.pi / 2, np.pi)
+    coordinator = _five(path, leader=2, chain=chain, s0=0.7)
+    assert coordinator.leader_of.tolist() == ([1, 2, -1, 2, 3] if chain else [2, 2, -1, 2, 2])
+    rng = np.random.default_rng(3)
+    point, rotation = path.position(0.7), _rotation(path.heading(0.7))
+    measured = point + FIVE @ rotation.T + rng.normal(0.0, 0.2, size=(5, 2))
+    rho = coordinator.tracking_errors(measured)
+    expected = np.empty((5, 2))
+    for j, i in enumerate(coordinator.leader_of):
+        expected[j] = point + rotation @ FIVE[j] if i < 0 else measured[i] + rotation @ (FIVE[j] - FIVE[i])
+    np.testing.assert_allclose(coordinator.positions(), expected, atol=1e-12)
+    np.testing.assert_allclose(rho, np.linalg.norm(measured - expected, axis=1), atol=1e-12)
+    assert coordinator.leader_of[2] == -1 and rho[2] == pytest.approx(np.linalg.norm(measured[2] - expected[2]))
+
+
+@pytest.mark.parametrize("chain", [False, True])
+def test_leader_follower_before_any_measurement_places_everyone_on_the_slots(chain):
+    """Before tracking_errors has been given positions, followers are placed from their leader's
+    reference: every reference is then its slot p0 + R o_j (this needs each leader placed first)."""
+    path = C.arc([0.0, 1.5], 1.5, -np.pi / 2, np.pi)
+    coordinator = _five(path, leader=2, chain=chain, s0=1.1)
+    slots = path.position(1.1) + FIVE @ _rotation(path.heading(1.1)).T
+    np.testing.assert_allclose(coordinator.positions(), slots, atol=1e-12)
+    assert coordinator.formation_value == pytest.approx(0.0, abs=1e-20)
+
+
+def test_leader_follower_translating_frame_keeps_the_start_heading():
+    path = C.arc([0.0, 1.5], 1.5, -np.pi / 2, np.pi)     # starts heading +x
+    coordinator = _five(path, frame="translating", s0=2.0)
+    np.testing.assert_allclose(coordinator.positions(), path.position(2.0) + FIVE, atol=1e-12)
+    reference = coordinator.reference(np.zeros(5))
+    tangent = path.derivative(2.0)
+    np.testing.assert_allclose(reference.velocity, np.broadcast_to(0.2 * tangent, (5, 2)), atol=1e-12)
+
+
+def test_leader_follower_reference_fields():
+    path = C.arc([0.0, 1.5], 1.5, -np.pi / 2, np.pi)
+    coordinator = _five(path, leader=1, c0=0.3, s0=0.5)
+    rho = np.arange(5) / 10.0
+    measured = coordinator.positions() + 0.1
+    coordinator.tracking_errors(measured)
+    reference = coordinator.reference(rho, extra_error=0.4)
+    point, rotation = path.position(0.5), _rotation(path.heading(0.5))
+    np.testing.assert_array_equal(reference.leader, point)
+    np.testing.assert_array_equal(coordinator.leader(), point)
+    np.testing.assert_allclose(reference.leader_velocity, 0.3 * path.derivative(0.5), atol=1e-12)
+    assert reference.s0 == 0.5 and reference.s0_dot == 0.3 and reference.extra_error == 0.4
+    np.testing.assert_array_equal(reference.s_dot, np.zeros(5))
+    np.testing.assert_array_equal(reference.rho, rho)
+    f = C.from_offsets(FIVE)
+    assert reference.formation_value == pytest.approx(f.value((coordinator.positions() - point) @ rotation), rel=1e-12)
+    assert reference.formation_value > 0          # placed from the measured positions: not the slots
+
+
+def test_leader_follower_construction_and_the_path_end():
+    path = C.straight([0, 0], [4, 0])
+    default = _five(path)
+    assert (default.c0, default.leader_index, default.chain, default.s0, default.frame) == (0.2, 0, False, 0.0, "path")
+    assert _five(path, leader=4).leader_index == 4
+    for bad in (5, -1, 1.5):
+        with pytest.raises(ValueError):
+            _five(path, leader=bad)
+    for bad in (0.0, -0.1, np.inf, np.nan):
+        with pytest.raises(ValueError):
+            _five(path, c0=bad)
+    with pytest.raises(ValueError):
+        _five(path, frame="world")
+    assert _five(path, s0=-1.0).s0 == 0.0 and _five(path, s0=9.0).s0 == 4.0
+    coordinator = _five(path, s0=3.95, c0=1.0)
+    with pytest.raises(ValueError):
+        coordinator.advance(np.zeros(5), 0.0)
+    coordinator.advance(np.zeros(5), 0.03, extra_error=100.0)     # nobody waits: extra_error ignored
+    assert coordinator.s0 == pytest.approx(3.98) and not coordinator.at_end
+    coordinator.advance(np.zeros(5), 0.1)
+    assert coordinator.s0 == 4.0 and coordinator.at_end
+    assert coordinator.reference(np.zeros(5)).s0_dot == 0.0
+    coordinator.advance(np.zeros(5), 0.1)
+    assert coordinator.s0 == 4.0
