@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controllers.barrier import BarrierFilter, arena_clearance, disc_clearance, neighbour_pairs
+from controllers.barrier import _TIGHTEN, BarrierFilter, arena_clearance, disc_clearance, neighbour_pairs
 from controllers.protocols import SafetyFilter
 from testbed.worlds.kinematic import unicycle_step
 
@@ -198,3 +198,59 @@ def test_clearance_functions_give_distance_to_the_surface_and_its_outward_normal
 def test_bad_parameters_name_themselves(kw, word):
     with pytest.raises(ValueError, match=f"^{word} "):
         make(**kw)
+
+
+def test_disc_clearance_at_a_centre_and_at_unit_distance():
+    """At a disc's centre any unit vector is a gradient: (1, 0) is given; one metre from a centre
+    the normal is the true direction (the centre case must not catch other distances)."""
+    distance, normal = disc_clearance(np.array([[1.0, 2.0, 0.4]]))(np.array([[1.0, 2.0], [1.0, 3.0], [1.6, 1.2]]))
+    np.testing.assert_allclose(distance[:, 0], [-0.4, 0.6, 1.0 - 0.4])
+    np.testing.assert_array_equal(normal[0, 0], [1.0, 0.0])
+    np.testing.assert_allclose(normal[1, 0], [0.0, 1.0])
+    np.testing.assert_allclose(normal[2, 0], [0.6, -0.8])
+
+
+def _robot_before_a_disc(look_ahead, gap=0.02, bearing=0.5):
+    """One robot (heading 0.2 rad) whose look-ahead point is ``gap`` m inside the barrier's reach
+    of a 0.3 m disc ``bearing`` rad off its heading: a disc (K, 3), the pose (1, 3), its filter."""
+    f = make(look_ahead=look_ahead)
+    pose = np.array([[0.0, 0.0, 0.2]])
+    p = look_ahead_points(f, pose)[0]
+    centre = p + (0.3 + f.obstacle_distance + gap) * np.array([np.cos(0.2 + bearing), np.sin(0.2 + bearing)])
+    return np.array([[*centre, 0.3]]), pose
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp", "clarabel"])
+def test_one_binding_barrier_is_met_by_the_nearest_look_ahead_velocity(solver):
+    """One robot driving at a disc, one barrier active: the QP's metric is ‖ṗ − ṗ_nominal‖ of the
+    look-ahead point (Δv² + l² Δω²), so the filtered ṗ is the Euclidean projection of the nominal
+    one onto the half-plane n·ṗ ≥ −γ h: the change is along n, and the barrier holds with equality."""
+    disc, pose = _robot_before_a_disc(0.1)
+    f = make(obstacles=disc, solver=solver, look_ahead=0.1)
+    v, omega = np.array([0.4]), np.array([-0.3])
+    result = f.filter(pose, None, v, omega)
+    assert result.active and not result.infeasible
+
+    def p_dot(v, omega, phi=0.2, l=f.look_ahead):
+        return np.array([v * np.cos(phi) - l * omega * np.sin(phi), v * np.sin(phi) + l * omega * np.cos(phi)])
+
+    p = look_ahead_points(f, pose)[0]
+    away = p - disc[0, :2]
+    n = away / np.linalg.norm(away)
+    h = np.linalg.norm(away) - 0.3 - f.obstacle_distance
+    nominal, filtered = p_dot(v[0], omega[0]), p_dot(result.v[0], result.omega[0])
+    change = filtered - nominal
+    assert n @ nominal < -f.gamma * h - 0.05                           # the nominal breaks the barrier
+    # the filtered meets it exactly (the rows are tightened by _TIGHTEN against solver tolerance)
+    assert n @ filtered == pytest.approx(-f.gamma * h + _TIGHTEN, abs=2e-6)
+    assert abs(change[0] * n[1] - change[1] * n[0]) < 2e-6             # ... by a change along n
+    assert result.correction == pytest.approx(np.linalg.norm(change), abs=2e-6)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp", "clarabel"])
+def test_the_filter_prints_nothing(solver, capfd):
+    disc, pose = _robot_before_a_disc(0.05)
+    f = make(obstacles=disc, solver=solver)
+    assert f.filter(pose, None, np.array([0.4]), np.array([-0.3])).active
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
