@@ -1,0 +1,1 @@
+"""Placeholder: the formation builders and geometry unit tests land here (issue 18)."""
