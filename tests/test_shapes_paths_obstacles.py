@@ -650,3 +650,4 @@ def test_descend_halves_a_substep_that_would_raise_f_and_still_converges():
     x, ev, steps = descend(Counting(), x0, np.full(2, 100.0), 1.0)
     assert len(calls) - 1 - steps >= 1            # at least one trial substep was rejected
     assert ev.value <= 1e-9 * f.value(x0) and f.shape_error(x) < 1e-6
+
