@@ -110,13 +110,14 @@ def _frames(path):
 
 @pytest.mark.parametrize("suffix, speed", [("mp4", 1.0), ("webm", 2.0)])
 def test_video_has_duration_fps_over_speed_frames_that_show_the_moving_formation(tmp_path, suffix, speed):
-    scenario = _scenario(duration=3.0, format=suffix, speed=speed, fps=20)
+    # 320 × 240: at 160 × 120 the legend (its scale bar row) covers the robots' lane
+    scenario = _scenario(duration=3.0, format=suffix, speed=speed, fps=20, width=320, height=240)
     recorder, outcome, _ = _run(scenario, tmp_path)
     info = probe_video(tmp_path / f"video.{suffix}")
     expected = outcome.sim_time * 20 / speed
     assert abs(info.frame_count - expected) <= 1
     assert info.frame_count == recorder.frames_written and recorder.frames_dropped == 0
-    assert (info.width_px, info.height_px) == SIZE
+    assert (info.width_px, info.height_px) == (320, 240)
     frames = _frames(recorder.path)
     assert min(frame.std() for frame in frames) > 5  # not blank
     # robot 0 (its blue chassis, ROBOT_BGR[0]) moves right along the line: its mean column grows

@@ -63,3 +63,19 @@ def test_the_legend_and_the_goal_region_are_drawn(tmp_path):
     green = (b[..., 1] - b[..., 2])[g[1] - radius_px:g[1] + radius_px, g[0] - radius_px:g[0] + radius_px]
     assert green.mean() > 20                                       # in its green
     assert not changed[5:60, 560:635].any()                        # bare ground stays as rendered
+
+
+@pytest.mark.parametrize("corner", ["bottom-left", "bottom-right", "top-left", "top-right"])
+def test_the_legend_is_drawn_inside_the_box_it_reserves_and_inside_the_frame(corner):
+    """legend_box is where the recorder reserves the legend (it picks the corner by it): every pixel
+    draw_legend changes lies inside that box, a scale bar wider than the labels included, and the
+    box lies inside the frame."""
+    from testbed.recording.overlay import draw_legend
+
+    items = [("dot", "robot", (255, 255, 255)), ("bar", "1 m", (255, 255, 255), 150)]
+    blank = np.full((240, 320, 3), 200, dtype=np.uint8)
+    drawn = draw_legend(blank.copy(), items, 0.4, corner)
+    x0, y0, w, h = legend_box(blank.shape, items, 0.4, corner)
+    assert 0 <= x0 and x0 + w <= 320 and 0 <= y0 and y0 + h <= 240
+    rows, cols = np.nonzero(np.abs(drawn.astype(int) - blank).max(axis=2) > 0)
+    assert cols.min() >= x0 and cols.max() < x0 + w and rows.min() >= y0 and rows.max() < y0 + h

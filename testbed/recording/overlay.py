@@ -276,6 +276,8 @@ def legend_box(image_shape, items, scale=0.5, corner="bottom-left", top_margin=3
     line_h = int(round(22 * scale / 0.5))
     widths = [cv2.getTextSize(item[1], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] for item in items]
     box_w, box_h = max(widths) + 3 * line_h, line_h * len(items) + line_h // 2
+    # a scale bar's row is as wide as its bar plus its label
+    box_w = max(box_w, max((item[3] + 2 * line_h + 60 for item in items if item[0] == "bar"), default=0))
     height, width = image_shape[:2]
     x0 = 6 if corner.endswith("left") else width - box_w - 6
     y0 = height - box_h - 6 if corner.startswith("bottom") else top_margin
@@ -290,7 +292,6 @@ def draw_legend(image, items, scale=0.5, corner="bottom-left"):
         return image
     line_h = int(round(22 * scale / 0.5))
     x0, y0, box_w, box_h = legend_box(image.shape, items, scale, corner)
-    box_w = max(box_w, max((item[3] + 2 * line_h + 60 for item in items if item[0] == "bar"), default=0))
     region = image[max(y0, 0):y0 + box_h, x0:x0 + box_w]
     region[:] = region // 3
     for k, (symbol, label, color, *more) in enumerate(items):
