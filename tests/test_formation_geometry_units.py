@@ -325,3 +325,109 @@ def test_the_refusal_names_the_pair_the_best_planar_fit_misses_most_and_by_how_m
     p, q = int(found[1]), int(found[2])
     assert (p - q) % 4 in (1, 3)                          # a side, not a diagonal nor a robot with itself
     assert found[3] == f"{(math.sqrt(1.5) - 1) * side:.3g}"
+
+
+# -- more builders ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("spacing", [0.0, -0.5, float("nan")])
+def test_line_offsets_refuses_a_spacing_that_is_not_positive_and_says_so(spacing):
+    with pytest.raises(FormationError, match=r"spacing must be > 0, got"):
+        line_offsets(3, spacing)
+
+
+@pytest.mark.parametrize("weights", [{}, dict(pair_weight=0.3), dict(leader_weight=0.7)],
+                         ids=["defaults", "pair weight", "leader weight"])
+def test_regular_polygon_is_the_rigid_body_f_of_its_vertices_on_the_complete_graph(weights):
+    f = C.regular_polygon(5, 1.3, **weights)
+    offsets = C.formation.polygon_offsets(5, 1.3)
+    x = np.random.default_rng(6).normal(size=(5, 2))
+    expected = written_out_f(offsets, C.complete_graph(5), weights.get("pair_weight", 1.0),
+                             weights.get("leader_weight", 1.0), x)
+    assert f.value(x) == pytest.approx(expected, rel=1e-12)
+
+
+def brute_force_neighbours(pts, k):
+    d2 = ((pts[:, None] - pts[None]) ** 2).sum(-1)
+    np.fill_diagonal(d2, np.inf)
+    nearest = np.argsort(d2, axis=1)[:, :k]
+    return {tuple(sorted((i, int(j)))) for i in range(len(pts)) for j in nearest[i]}
+
+
+@pytest.mark.parametrize("k", [2, None], ids=["k=2", "default k=6"])
+def test_nearest_neighbour_graph_joins_each_point_to_exactly_its_k_nearest(k):
+    pts = np.random.default_rng(8).uniform(0, 10, size=(60, 2))     # no ties among distances
+    edges = C.nearest_neighbour_graph(pts) if k is None else C.nearest_neighbour_graph(pts, k=k)
+    assert edges.shape[1] == 2
+    assert {tuple(e) for e in edges.tolist()} == brute_force_neighbours(pts, 6 if k is None else k)
+
+
+def test_nearest_neighbour_graph_with_k_1_joins_each_of_a_thousand_robots_to_its_nearest():
+    """k = 1 is the smallest graph the function builds; 1000 points (a swarm), checked by argmin."""
+    pts = np.random.default_rng(12).uniform(0, 100, size=(1000, 2))
+    edges = C.nearest_neighbour_graph(pts, k=1)
+    d2 = ((pts[:, None] - pts[None]) ** 2).sum(-1)
+    np.fill_diagonal(d2, np.inf)
+    nearest = np.argmin(d2, axis=1)
+    assert {tuple(e) for e in edges.tolist()} == {tuple(sorted((i, int(j)))) for i, j in enumerate(nearest)}
+
+
+def test_nearest_neighbour_graph_of_integer_points_is_that_of_the_same_points_as_floats():
+    pts = np.random.default_rng(9).integers(0, 1000, size=(40, 2))
+    np.testing.assert_array_equal(C.nearest_neighbour_graph(pts, k=3),
+                                  C.nearest_neighbour_graph(pts.astype(float), k=3))
+
+
+@pytest.mark.parametrize("points, k", [([[0.0, 0.0]], 6), ([[0.0, 0.0], [1.0, 0.0]], 0), (np.zeros((0, 2)), 3)],
+                         ids=["one point", "k=0", "no points"])
+def test_nearest_neighbour_graph_without_neighbours_is_an_empty_edge_list(points, k):
+    edges = C.nearest_neighbour_graph(points, k=k)
+    assert edges.shape == (0, 2)
+    assert edges.dtype == np.intp
+
+
+# -- boxes: yaw and the inside --------------------------------------------------------------------
+
+
+def test_box_yaw_turns_the_box_counter_clockwise_about_plus_z():
+    """A 4 × 1 box at (1, 2) turned +30°: its own x axis points along (cos 30°, sin 30°). Corners by
+    hand, and distances against shapely's box turned by affinity.rotate (counter-clockwise)."""
+    from shapely import affinity
+    from shapely.geometry import Point, box as shapely_box
+
+    yaw = math.radians(30.0)
+    boxes = [[1.0, 2.0, 4.0, 1.0, yaw]]
+    ux, uy = np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])
+    centre = np.array([1.0, 2.0])
+    expected = [centre + 2 * ux + 0.5 * uy, centre - 2 * ux + 0.5 * uy, centre - 2 * ux - 0.5 * uy,
+                centre + 2 * ux - 0.5 * uy]
+    np.testing.assert_allclose(C.geometry.box_corners(boxes)[0], expected, atol=1e-12)
+    poly = affinity.rotate(shapely_box(-1.0, 1.5, 3.0, 2.5), 30.0, origin=(1.0, 2.0))
+    points = np.random.default_rng(10).uniform(-3, 5, size=(200, 2))
+    near = C.geometry.box_distance(points, boxes)
+    for p, d in zip(points, near.distance[:, 0]):
+        inside = poly.contains(Point(p))
+        assert (d < 0) == inside
+        assert abs(d) == pytest.approx(poly.exterior.distance(Point(p)), abs=1e-9)
+
+
+def test_inside_a_box_the_nearest_face_and_its_outward_normal():
+    """A 2 × 1 box at the origin (h = (1, 0.5)); points inside nearer to each of the four faces."""
+    box = [[0.0, 0.0, 2.0, 1.0, 0.0]]
+    points = [[0.8, -0.1], [-0.8, 0.1], [0.2, 0.4], [-0.3, -0.35]]
+    near = C.geometry.box_distance(points, box)
+    np.testing.assert_allclose(near.distance[:, 0], [-0.2, -0.2, -0.1, -0.15], atol=1e-12)
+    np.testing.assert_allclose(near.point[:, 0], [[1.0, -0.1], [-1.0, 0.1], [0.2, 0.5], [-0.3, -0.5]], atol=1e-12)
+    np.testing.assert_allclose(near.normal[:, 0], [[1, 0], [-1, 0], [0, 1], [0, -1]], atol=1e-12)
+
+
+def test_inside_a_box_ties_go_to_the_plus_x_face_without_dividing_by_zero():
+    """At the centre of a square box every face is nearest, on its diagonal two are: the documented tie
+    rule picks the x faces, and on the box's axis (q_x = 0) the +x one — a fixed choice, so runs
+    are reproducible. Inside points take no 0/0 on the way (numpy errors raised)."""
+    box = [[3.0, -1.0, 2.0, 2.0, 0.0]]
+    with np.errstate(all="raise"):
+        near = C.geometry.box_distance([[3.0, -1.0], [3.5, -0.5], [2.5, -1.5], [3.0, -0.2]], box)
+    np.testing.assert_allclose(near.distance[:, 0], [-1.0, -0.5, -0.5, -0.2], atol=1e-12)
+    np.testing.assert_allclose(near.point[:, 0], [[4.0, -1.0], [4.0, -0.5], [2.0, -1.5], [3.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(near.normal[:, 0], [[1, 0], [1, 0], [-1, 0], [0, 1]], atol=1e-12)
