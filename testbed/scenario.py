@@ -40,17 +40,20 @@ MAX_YAML_ALIAS_NODES = 10_000   # nodes that aliases may add to a document, expa
 MAX_YAML_DEPTH = 32
 
 
-def spec(default=dataclasses.MISSING, *, doc: str, unit: str = "", check: str = "", choices=(), shape=None,
-         factory=dataclasses.MISSING, kind: str | None = None):
+# spec and _section run when this module is imported (the dataclasses below call them), before
+# mutation testing chooses a mutant, so mutmut cannot test them: "no mutate" (what they build,
+# every field's default and metadata, is tested in tests/test_scenario_validation.py).
+def spec(default=dataclasses.MISSING, *, doc: str, unit: str = "", check: str = "", choices=(), shape=None,  # pragma: no mutate
+         factory=dataclasses.MISSING, kind: str | None = None):  # pragma: no mutate
     """A scenario field: its default, unit, description and the check its value must pass.
 
     check: "" | "positive" (> 0) | "nonnegative" (≥ 0) | "integer≥1".
     shape: for lists of numbers, e.g. (2,) or (None, 3) (None: any length ≥ 1).
     """
-    meta = dict(doc=doc, unit=unit, check=check, choices=tuple(choices), shape=shape, kind=kind)
-    if factory is not dataclasses.MISSING:
-        return field(default_factory=factory, metadata=meta)
-    return field(default=default, metadata=meta)
+    meta = dict(doc=doc, unit=unit, check=check, choices=tuple(choices), shape=shape, kind=kind)  # pragma: no mutate
+    if factory is not dataclasses.MISSING:  # pragma: no mutate
+        return field(default_factory=factory, metadata=meta)  # pragma: no mutate
+    return field(default=default, metadata=meta)  # pragma: no mutate
 
 
 # -- the scenario ------------------------------------------------------------------------------
@@ -291,7 +294,7 @@ class Section:
 
 def _section(kind: str):
     """A default section: the kind's default type with every parameter at its default."""
-    return lambda: _build_section(kind, {}, kind)
+    return lambda: _build_section(kind, {}, kind)  # pragma: no mutate (runs at import: see spec)
 
 
 @dataclass(frozen=True)
