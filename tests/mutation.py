@@ -51,6 +51,19 @@ def score(status: dict[str, str], patterns=()) -> str:
     lines = [f"{len(status)} mutants run ({unrun} not run), {len(status) - total} of them listed as equivalent; the rest: "
              + ", ".join(f"{n} {s}" for s, n in sorted(tally.items())),
              f"mutation score: {killed}/{total} = {killed / max(total, 1):.1%} of non-equivalent mutants"]
+    by_module = {}
+    for name, status_ in status.items():
+        module = name.split(".x", 1)[0]
+        row = by_module.setdefault(module, Counter())
+        row["mutants"] += 1
+        if name in known and status_ not in caught:
+            row["equivalent"] += 1
+        elif status_ in caught:
+            row["killed"] += 1
+    for module, row in sorted(by_module.items()):
+        judged = row["mutants"] - row["equivalent"]
+        lines.append(f"  {module}: {row['mutants']} mutants, {row['equivalent']} equivalent, "
+                     f"{row['killed']}/{judged} killed = {row['killed'] / max(judged, 1):.1%}")
     survivors = sorted(k for k, v in counted.items() if v not in caught)
     if survivors:
         lines.append("not killed (mutmut show NAME): " + " ".join(survivors))
