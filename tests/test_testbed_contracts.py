@@ -126,3 +126,19 @@ def test_to_yaml_folds_lines_at_100_columns():
     assert _description_lines(at_100) == ["description: " + at_100]               # 105 characters, one line
     at_101 = "x" * (101 - prefix) + " tail"
     assert _description_lines(at_101) == ["description: " + "x" * (101 - prefix), "  tail"]
+
+
+# ---------------------------------------------------------------- the log
+
+
+def test_the_log_is_checkpointed_every_5_s_by_default_as_documented_and_as_run_passes_it_on():
+    """README: "checkpointed every 5 s of wall time"; ``runner.run`` and ``--checkpoint`` default
+    to 5 too, and a Logger made without the argument must agree with them."""
+    import inspect
+
+    from testbed.log import Logger
+    from testbed.runner import run
+
+    assert Logger(None).checkpoint_s == 5.0
+    assert inspect.signature(run).parameters["checkpoint_s"].default == Logger(None).checkpoint_s
+    assert Logger(None, checkpoint_s=2).checkpoint_s == 2.0
