@@ -464,9 +464,9 @@ class BarrierFilter:
         A = np.zeros((nrows, n))
         A[r, c] = a
         sense = np.zeros(n + nrows, dtype=c_int)
-        sense[n:][y0 > 0] = 1
+        sense[n:][y0 > 0] = 3   # DAQP's flags ACTIVE (1) | LOWER (2): the row starts active at its lower bound b
         x, _, exitflag, info = daqp.solve(np.diag(weight), q, A, np.concatenate([upper, np.full(nrows, 1e30)]),
                                           np.concatenate([-upper, b]), sense)
         if exitflag < 1:
             return None, None
-        return np.asarray(x), np.asarray(info["lam"])[n:]
+        return np.asarray(x), -np.asarray(info["lam"])[n:]   # DAQP's multipliers of active lower bounds are < 0
