@@ -1,0 +1,456 @@
+"""The barrier filter's QP (controllers.barrier): its solution against an independent solver, the
+solvers' contract (solution and multipliers), the acceptance guard, the velocity bounds, the
+solver choice and the warm-start bookkeeping (matched by robot and by barrier key)."""
+
+import time
+import warnings
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import controllers.barrier as barrier
+from controllers.barrier import _ACCEPT, _TIGHTEN, AUTO_DENSE_VARIABLES, BarrierFilter, disc_clearance
+
+R, V_MAX, W_MAX, DT = 0.15, 0.5, 2.0, 1 / 30
+SOLVERS = ("daqp", "osqp", "clarabel")
+
+
+def make(**kw):
+    kw = {"robot_radius": R, "max_speed": V_MAX, "max_turn_rate": W_MAX, "control_dt": DT, **kw}
+    return BarrierFilter(**kw)
+
+
+def look_ahead_points(f, pose):
+    return pose[:, :2] + f.look_ahead * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
+
+
+def spy(f, name, record):
+    """Replace the bound method ``name`` of ``f`` by one that records its arguments and result."""
+    original = getattr(f, name)
+
+    def wrapper(*args):
+        out = original(*args)
+        record.append((name, args, out))
+        return out
+
+    setattr(f, name, wrapper)
+
+
+# -- the solvers' contract ----------------------------------------------------------------------
+
+# min ½ Σ (x − (1, 1))² s.t. x0 + x1 ≥ 3, x0 − x1 ≥ 1, x0 ≥ −4, |x| ≤ 5. By hand: both first rows
+# active, x = (2, 1); x − (1, 1) = λ1 (1, 1) + λ2 (1, −1) gives λ1 = λ2 = ½; the third row is slack, λ3 = 0.
+HAND_QP = dict(weight=np.ones(2), q=-np.ones(2),
+               triplets=(np.array([0, 0, 1, 1, 2]), np.array([0, 1, 0, 1, 0]), np.array([1.0, 1.0, 1.0, -1.0, 1.0])),
+               shape=(3, 2), b=np.array([3.0, 1.0, -4.0]), upper=np.full(2, 5.0))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_each_solver_returns_the_hand_solution_and_its_nonnegative_multipliers(solver):
+    """Every solver takes min ½ xᵀ diag(w) x + qᵀx, A x ≥ b, |x| ≤ upper and returns x with the
+    multipliers of A x ≥ b, ≥ 0 (the warm start of the next step reads them with that sign)."""
+    f = make(solver=solver)
+    qp = HAND_QP
+    x, duals = getattr(f, "_solve_" + solver)(qp["weight"], qp["q"], qp["triplets"], qp["shape"], qp["b"],
+                                              qp["upper"], np.zeros(2), np.zeros(3))
+    np.testing.assert_allclose(x, [2.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(duals, [0.5, 0.5, 0.0], atol=1e-5)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_each_solver_stops_at_a_velocity_bound_with_weights(solver):
+    """Weights (1, 4): min ½ (x0² + 4 x1²) − 7 x0 − 4 x1 has its free optimum at (7, 1); the bound
+    |x0| ≤ 5 binds, the row x0 + x1 ≥ 0 is slack (multiplier 0)."""
+    f = make(solver=solver)
+    x, duals = getattr(f, "_solve_" + solver)(np.array([1.0, 4.0]), np.array([-7.0, -4.0]),
+                                              (np.array([0, 0]), np.array([0, 1]), np.array([1.0, 1.0])), (1, 2),
+                                              np.array([0.0]), np.full(2, 5.0), np.zeros(2), np.zeros(1))
+    np.testing.assert_allclose(x, [5.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(duals, [0.0], atol=1e-6)
+
+
+# -- the filter against an independent solution of the same QP -----------------------------------
+
+def independent_qp_solution(f, pose, v, omega, discs):
+    """The documented QP, built from the geometry and solved by SLSQP: min Σ Δv² + l² Δω² s.t. for
+    every pair n·(ṗ_i − ṗ_j) ≥ −γ (‖p_i − p_j‖ − D) + τ, for every disc n·ṗ_i ≥ −γ (s − d_obstacle) + τ,
+    ṗ = J(φ) u, |v| ≤ v_max, |ω| ≤ ω_max (τ = _TIGHTEN)."""
+    m, l = len(pose), f.look_ahead
+    p = look_ahead_points(f, pose)
+
+    def jt(i, n):   # J(φ_i)ᵀ n
+        c, s = np.cos(pose[i, 2]), np.sin(pose[i, 2])
+        return np.array([n[0] * c + n[1] * s, l * (-n[0] * s + n[1] * c)])
+
+    A, b = [], []
+    for i in range(m):
+        for j in range(i + 1, m):
+            d = p[i] - p[j]
+            n = d / np.linalg.norm(d)
+            row = np.zeros(2 * m)
+            row[2 * i:2 * i + 2], row[2 * j:2 * j + 2] = jt(i, n), -jt(j, n)
+            A.append(row)
+            b.append(-f.gamma * (np.linalg.norm(d) - f.pair_distance) + _TIGHTEN)
+        for centre_x, centre_y, radius in discs:
+            d = p[i] - (centre_x, centre_y)
+            row = np.zeros(2 * m)
+            row[2 * i:2 * i + 2] = jt(i, d / np.linalg.norm(d))
+            A.append(row)
+            b.append(-f.gamma * (np.linalg.norm(d) - radius - f.obstacle_distance) + _TIGHTEN)
+    A, b = np.array(A), np.array(b)
+    # in the variables y = (v, l ω) the objective is ‖y − y_nominal‖² (better conditioned for SLSQP)
+    scale = np.tile([1.0, l], m)
+    nominal = np.column_stack([v, omega]).reshape(-1) * scale
+    As = A / scale
+    res = minimize(lambda y: np.sum((y - nominal) ** 2), np.zeros(2 * m),
+                   jac=lambda y: 2 * (y - nominal), method="SLSQP",
+                   constraints=[{"type": "ineq", "fun": lambda y: As @ y - b, "jac": lambda y: As}],
+                   bounds=[(-V_MAX, V_MAX), (-l * W_MAX, l * W_MAX)] * m, options={"ftol": 1e-15, "maxiter": 500})
+    assert res.success, res.message
+    return (res.x / scale).reshape(m, 2)
+
+
+def crowded(f, rng, m, discs, box=0.8):
+    """Random poses with every barrier h ≥ 0, packed and heading roughly inwards, so that several rows
+    bind at once."""
+    pose = np.empty((0, 3))
+    while len(pose) < m:
+        x, y = rng.uniform(-box, box, 2)
+        candidate = np.array([x, y, np.arctan2(-y, -x) + rng.uniform(-1.0, 1.0)])
+        p = look_ahead_points(f, candidate[None])[0]
+        if len(pose) and np.min(np.hypot(*(look_ahead_points(f, pose) - p).T)) < f.pair_distance + 0.01:
+            continue
+        if np.min(np.hypot(*(discs[:, :2] - p).T) - discs[:, 2]) < f.obstacle_distance + 0.01:
+            continue
+        pose = np.vstack([pose, candidate])
+    return pose
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_the_filtered_command_is_the_optimum_of_the_documented_qp(solver):
+    """On crowded random configurations (several pair and disc rows binding together) the filter's
+    command equals an SLSQP solution of the QP written from the module notes, and ``correction`` is
+    √(Σ Δv² + l² Σ Δω²) of that solution."""
+    discs = np.array([[0.0, 0.0, 0.2], [0.9, -0.5, 0.25]])
+    f = make(obstacles=discs, solver=solver, look_ahead=0.08)
+    rng = np.random.default_rng(21)
+    many_rows = 0
+    for trial in range(8):
+        m = 6
+        pose = crowded(f, rng, m, discs)
+        v, omega = rng.uniform(0.0, V_MAX, m), rng.uniform(-W_MAX, W_MAX, m)
+        result = f.filter(pose, None, v, omega)
+        expected = independent_qp_solution(f, pose, v, omega, discs)
+        if not result.active:
+            np.testing.assert_allclose(expected, np.column_stack([v, omega]), atol=1e-6 / f.look_ahead)
+            continue
+        assert not result.infeasible
+        np.testing.assert_allclose(result.v, expected[:, 0], atol=2e-5)
+        np.testing.assert_allclose(result.omega, expected[:, 1], atol=2e-5 / f.look_ahead)
+        delta = expected - np.column_stack([v, omega])
+        assert result.correction == pytest.approx(np.sqrt(np.sum(delta[:, 0] ** 2) + f.look_ahead ** 2
+                                                          * np.sum(delta[:, 1] ** 2)), abs=2e-5)
+        many_rows += np.sum(np.abs(delta).max(axis=1) > 1e-4) >= 3
+    assert many_rows >= 3, "the configurations hardly needed the filter"
+
+
+# -- velocity bounds ----------------------------------------------------------------------------
+
+def _disc_beside(f, side_gap):
+    """Robot at the origin heading +x, a 0.2 m disc straight to the right of its look-ahead point with
+    h = ``side_gap``: the row is l ω ≥ −γ h + τ (no v in it)."""
+    l = f.look_ahead
+    return np.array([[l, -(0.2 + f.obstacle_distance + side_gap), 0.2]])
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("v_nominal, v_expected", [(0.8, V_MAX), (-0.8, -V_MAX), (0.3, 0.3), (V_MAX, V_MAX)])
+def test_speed_is_clipped_to_its_bound_exactly_when_the_nominal_exceeds_it(solver, v_nominal, v_expected):
+    """A disc straight beside the look-ahead point: its row holds only ω (n ⟂ heading), so the QP's v is
+    the nominal v if |v| ≤ v_max and ± v_max otherwise; ω is raised to meet the row, l ω = −γ h + τ."""
+    f0 = make()
+    disc = _disc_beside(f0, 0.01)
+    f = make(obstacles=disc, solver=solver)
+    pose = np.array([[0.0, 0.0, 0.0]])
+    result = f.filter(pose, None, np.array([v_nominal]), np.array([-1.5]))   # turning right, into the disc
+    assert result.active and not result.infeasible
+    # nominal exactly at the bound: the bound is weakly active, where the interior-point method stops
+    # short of it by about its tolerance's square root
+    degenerate = solver == "clarabel" and abs(v_nominal) == V_MAX
+    assert result.v[0] == pytest.approx(v_expected, abs=2e-4 if degenerate else 1e-6)
+    assert abs(result.v[0]) <= V_MAX
+    assert result.omega[0] == pytest.approx((-f.gamma * 0.01 + _TIGHTEN) / f.look_ahead, abs=1e-4)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("w_nominal, w_expected", [(3.0, W_MAX), (-3.0, -W_MAX), (1.2, 1.2)])
+def test_turn_rate_is_clipped_to_its_bound_exactly_when_the_nominal_exceeds_it(solver, w_nominal, w_expected):
+    """A disc straight ahead: its row is −v ≥ −γ h + τ (no ω in it), so v drops to γ h − τ and ω is the
+    nominal within ±ω_max, the bound beyond."""
+    f0 = make()
+    h = 0.005
+    disc = np.array([[f0.look_ahead + 0.2 + f0.obstacle_distance + h, 0.0, 0.2]])
+    f = make(obstacles=disc, solver=solver)
+    result = f.filter(np.array([[0.0, 0.0, 0.0]]), None, np.array([V_MAX]), np.array([w_nominal]))
+    assert result.active and not result.infeasible
+    assert result.v[0] == pytest.approx(f.gamma * h - _TIGHTEN, abs=1e-6)
+    assert result.omega[0] == pytest.approx(w_expected, abs=1e-5)
+    assert abs(result.omega[0]) <= W_MAX
+
+
+# -- the acceptance guard on the solver's answer ---------------------------------------------------
+
+def _straight_at_a_disc(solution):
+    """A filter whose solver is replaced by ``solution(b, upper) -> (x, duals)``, and a robot heading +x
+    straight at a disc: the one row is exactly −v ≥ b (coefficient −1 on v, none on ω)."""
+    f = make(solver="daqp")
+    disc = np.array([[f.look_ahead + 0.2 + f.obstacle_distance + 0.005, 0.0, 0.2]])
+    f = make(obstacles=disc, solver="daqp")
+    seen = []
+
+    def stub(weight, q, triplets, shape, b, upper, x0, y0):
+        r, c, a = triplets
+        assert shape == (1, 2) and r.tolist() == [0] and c.tolist() == [0] and a.tolist() == [-1.0]
+        seen.append(b)
+        return solution(b, upper)
+
+    f._solve_daqp = stub
+    result = f.filter(np.array([[0.0, 0.0, 0.0]]), None, np.array([V_MAX]), np.array([0.5]))
+    assert len(seen) == 1 and result.active
+    return result, seen[0]
+
+
+def test_a_solution_meeting_the_row_to_the_acceptance_tolerance_is_taken():
+    """value == b − τ − accept exactly (the edge of the tolerance) is accepted, command as returned."""
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([-(b[0] - _TIGHTEN - _ACCEPT), 0.25]), np.zeros(1)))
+    assert not result.infeasible
+    assert result.v[0] == -(b[0] - _TIGHTEN - _ACCEPT) and result.omega[0] == 0.25
+
+
+def test_a_solution_meeting_the_untightened_row_is_taken():
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([-(b[0] - _TIGHTEN), 0.25]), np.zeros(1)))
+    assert not result.infeasible and result.v[0] == -(b[0] - _TIGHTEN)
+
+
+def test_a_solution_breaking_the_row_beyond_the_tolerance_brakes():
+    """Within the bounds but the row short by 2 × accept: rejected, the robot brakes, infeasible."""
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([-(b[0] - _TIGHTEN - 2 * _ACCEPT), 0.25]),
+                                                      np.zeros(1)))
+    assert result.infeasible and result.v[0] == 0.0 and result.omega[0] == 0.0
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_solution_at_the_bound_tolerance_is_taken_and_clipped_to_the_bound(sign):
+    """|ω| = ω_max + accept exactly: accepted, and the command is clipped to ±ω_max exactly."""
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([0.0, sign * (upper[1] + _ACCEPT)]), np.zeros(1)))
+    assert not result.infeasible
+    assert result.v[0] == 0.0 and result.omega[0] == sign * W_MAX
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_solution_slightly_beyond_a_bound_is_clipped_to_it(sign):
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([0.0, sign * (upper[1] + 0.5 * _ACCEPT)]),
+                                                      np.zeros(1)))
+    assert not result.infeasible and result.omega[0] == sign * W_MAX
+
+
+def test_a_solution_beyond_the_bound_tolerance_brakes():
+    """The row met but |ω| = ω_max + 2 × accept: rejected (both the rows and the bounds must hold)."""
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([0.0, upper[1] + 2 * _ACCEPT]), np.zeros(1)))
+    assert result.infeasible and result.v[0] == 0.0 and result.omega[0] == 0.0
+
+
+@pytest.mark.parametrize("x", [None, np.array([0.0, np.nan]), np.array([np.inf, 0.0])])
+def test_no_solution_or_a_non_finite_one_brakes(x):
+    result, b = _straight_at_a_disc(lambda b, upper: (x, None if x is None else np.zeros(1)))
+    assert result.infeasible and result.v[0] == 0.0 and result.omega[0] == 0.0
+
+
+# -- infeasible, warnings -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_solver_reports_an_infeasible_qp_by_braking_silently(solver):
+    """Overlapping robots that cannot open the gap at γ|h|: each solver's failure becomes the brake
+    (no exception escapes, no warning is raised), a far robot keeps its command."""
+    f = make(gamma=30.0, solver=solver)
+    pose = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, np.pi / 2], [10.0, 0.0, 0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = f.filter(pose, None, np.array([0.3, 0.2, 0.4]), np.array([0.5, -0.5, 0.1]))
+    assert result.infeasible and result.active
+    assert result.v.tolist() == [0.0, 0.0, 0.4] and result.omega.tolist() == [0.0, 0.0, 0.1]
+    # braking from (0.3, 0.5) and (0.2, −0.5): correction = √(0.3² + 0.2² + l² (0.5² + 0.5²))
+    assert result.correction == pytest.approx(np.sqrt(0.13 + f.look_ahead ** 2 * 0.5))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_feasible_solve_raises_no_warning(solver):
+    f = make(solver=solver)
+    pose = np.array([[0.0, 0.05, 0.0], [0.6, 0.0, np.pi]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = f.filter(pose, None, np.full(2, V_MAX), np.zeros(2))
+    assert result.active and not result.infeasible
+
+
+def test_disc_clearance_divides_by_no_zero_at_a_centre():
+    """At a disc's centre the normal is set to (1, 0) without computing 0/0 first (no warning)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        distance, normal = disc_clearance(np.array([[1.0, 2.0, 0.4], [0.0, 0.0, 0.1]]))(np.array([[1.0, 2.0]]))
+    assert distance[0].tolist() == [-0.4, np.hypot(1.0, 2.0) - 0.1]
+    assert normal[0, 0].tolist() == [1.0, 0.0]
+
+
+# -- exempt pairs ---------------------------------------------------------------------------------
+
+def test_an_exempt_pair_of_robots_other_than_the_first_is_left_alone():
+    """Exempting (2, 1) leaves that pair out but not the pair (0, 2) or (0, 1): pair keys are (i, j) both."""
+    pose = np.array([[0.0, 3.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])   # 1 and 2 side by side
+    v, omega = np.full(3, 0.3), np.array([0.0, 0.2, -0.2])                   # turning towards each other
+    assert make().filter(pose, None, v, omega).active
+    result = make(exempt_pairs=[(2, 1)]).filter(pose, None, v, omega)
+    assert not result.active and result.v is v
+    # robot 0 moved next to robot 2, turning into it: exempting (1, 2) does not exempt (0, 2)
+    pose2 = np.array([[0.0, 0.8, 0.0], [0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])
+    omega2 = np.array([-0.2, 0.0, 0.0])
+    assert make(exempt_pairs=[(2, 1)]).filter(pose2, None, v, omega2).active
+    assert not make(exempt_pairs=[(2, 1), (0, 2)]).filter(pose2, None, v, omega2).active
+
+
+# -- which solver runs --------------------------------------------------------------------------
+
+def _calls(f):
+    calls = []
+    for s in SOLVERS:
+        spy(f, "_solve_" + s, calls)
+    return calls
+
+
+def _head_on_pairs(count, extra_robot=False):
+    """``count`` head-on pairs 5 m apart (each one pair row, violated), optionally one more robot
+    driving at a disc; every robot in the QP."""
+    pose = [[5.0 * k, 0.05, 0.0] for k in range(count)] + [[5.0 * k + 0.6, 0.0, np.pi] for k in range(count)]
+    discs = np.empty((0, 3))
+    if extra_robot:   # its look-ahead point 0.01 m outside the disc's barrier distance
+        pose.append([-5.0, 0.0, 0.0])
+        f = make()
+        discs = np.array([[-5.0 + f.look_ahead + 0.2 + f.obstacle_distance + 0.01, 0.0, 0.2]])
+    pose = np.array(pose)
+    return pose, discs, np.full(len(pose), V_MAX), np.zeros(len(pose))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_named_solver_is_the_one_that_runs(solver):
+    f = make(solver=solver)
+    calls = _calls(f)
+    pose, _, v, omega = _head_on_pairs(1)
+    assert f.filter(pose, None, v, omega).active
+    assert [name for name, _, _ in calls] == ["_solve_" + solver]
+
+
+@pytest.mark.parametrize("count, extra, expected", [(1, False, "daqp"), (AUTO_DENSE_VARIABLES // 4, False, "daqp"),
+                                                    (AUTO_DENSE_VARIABLES // 4, True, "osqp")])
+def test_auto_takes_daqp_up_to_the_dense_limit_and_osqp_above(count, extra, expected):
+    """``auto``: DAQP for QPs of up to AUTO_DENSE_VARIABLES variables (60 robots: exactly 120), OSQP above
+    (61 robots, 122 variables)."""
+    pose, discs, v, omega = _head_on_pairs(count, extra)
+    f = make(obstacles=discs)
+    calls = _calls(f)
+    assert f.filter(pose, None, v, omega).active
+    assert len(calls) == 1
+    n = len(calls[0][1][1])   # q
+    assert n == 2 * len(pose) and (n <= AUTO_DENSE_VARIABLES) == (expected == "daqp")
+    assert [name for name, _, _ in calls] == ["_solve_" + expected]
+
+
+def test_the_solve_time_is_the_cpu_time_of_the_solve():
+    f = make()
+    pose, _, v, omega = _head_on_pairs(2)
+    before = time.process_time()
+    assert f.filter(pose, None, v, omega).active
+    spent = time.process_time() - before
+    assert 0.0 <= f.last_solve_s <= spent
+
+
+# -- the warm start: matched by robot and by barrier key --------------------------------------------
+
+def _warm_start_world(f):
+    """Robots 0 and 1 head-on; robot 2 driving straight at disc A; robot 3 before disc B."""
+    l, d = f.look_ahead, f.obstacle_distance
+    pose = np.array([[0.0, 0.05, 0.0], [0.6, 0.0, np.pi], [5.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
+    discs = np.array([[5.0 + l + 0.2 + d + 0.005, 0.0, 0.2], [10.0 + l + 0.2 + d + 0.005, 0.0, 0.2]])
+    return pose, discs
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_the_warm_start_is_last_steps_solution_and_multipliers_matched_by_robot_and_barrier(solver):
+    """Step 1: robots 0, 1, 2 in the QP (the pair row and robot 2's disc row both bind, multipliers > 0);
+    robot 3 idles. Step 2, robot 3 now driving at its disc: the solver starts from step 1's solution for
+    robots 0–2 and the nominal for robot 3, from step 1's multipliers for the two barriers it had and 0
+    for robot 3's new one. After a step with every row slack, or with another number of robots, it
+    starts cold (nominal, zero multipliers)."""
+    f0 = make()
+    pose, discs = _warm_start_world(f0)
+    f = make(obstacles=discs, solver=solver)
+    qps, solves = [], []
+    spy(f, "_solve", qps)
+    spy(f, "_solve_" + solver, solves)
+    v1, omega1 = np.array([V_MAX, V_MAX, V_MAX, 0.0]), np.array([0.0, 0.0, 0.0, 0.3])
+    first = f.filter(pose, None, v1, omega1)
+    assert first.active and first.v[3] == 0.0 and first.omega[3] == 0.3
+    robots1, keys1 = qps[0][1][0], qps[0][1][8]
+    assert robots1.tolist() == [0, 1, 2] and len(keys1) == 2
+    duals1 = np.asarray(solves[0][2][1])
+    assert np.all(duals1 > 1e-3)          # both rows bind: positive multipliers of A x ≥ b
+    dual_of = dict(zip(keys1.tolist(), duals1.tolist()))
+
+    v2, omega2 = np.array([V_MAX, V_MAX, V_MAX, V_MAX]), np.array([0.0, 0.0, 0.0, 0.3])
+    second = f.filter(pose, None, v2, omega2)
+    assert second.active
+    robots2, keys2 = qps[1][1][0], qps[1][1][8]
+    assert robots2.tolist() == [0, 1, 2, 3] and len(keys2) == 3
+    x0, y0 = solves[1][1][6], solves[1][1][7]
+    expected_x0 = np.column_stack([first.v, first.omega])
+    expected_x0[3] = (V_MAX, 0.3)
+    assert x0.reshape(4, 2).tolist() == expected_x0.tolist()
+    assert y0.tolist() == [dual_of.get(key, 0.0) for key in keys2.tolist()]
+    assert sum(key in dual_of for key in keys2.tolist()) == 2
+
+    # every row slack: nothing solved, and the next QP starts cold
+    assert not f.filter(pose, None, np.zeros(4), np.zeros(4)).active
+    f.filter(pose, None, v2, omega2)
+    x0, y0 = solves[2][1][6], solves[2][1][7]
+    assert x0.tolist() == np.column_stack([v2, omega2]).reshape(-1).tolist() and not y0.any()
+    # another number of robots (a fifth, far away and idle): the solutions per robot no longer apply
+    f.filter(np.vstack([pose, [[30.0, 0.0, 0.0]]]), None, np.append(v2, 0.0), np.append(omega2, 0.0))
+    x0 = solves[3][1][6]
+    assert x0.tolist() == np.column_stack([v2, omega2]).reshape(-1).tolist()
+
+
+def test_daqp_warm_started_from_the_last_active_rows_needs_one_iteration(monkeypatch):
+    """One robot between two discs: the one ahead binds, the one behind is in the QP but slack. Cold,
+    DAQP adds the binding row (2 iterations); the same QP next step starts with exactly that row active
+    at its lower bound (flags ACTIVE | LOWER, from its multiplier > 0) and only verifies it (1 iteration)."""
+    import daqp
+
+    iterations, senses = [], []
+    solve = daqp.solve
+
+    def counting(H, f, A, bupper, blower, sense):
+        out = solve(H, f, A, bupper, blower, sense)
+        iterations.append(out[3]["iterations"])
+        senses.append(np.array(sense[len(f):]).tolist())
+        return out
+
+    monkeypatch.setattr(daqp, "solve", counting)
+    f0 = make()
+    l, d = f0.look_ahead, f0.obstacle_distance
+    discs = np.array([[l + 0.2 + d + 0.005, 0.0, 0.2], [l - (0.2 + d + 0.05), 0.0, 0.2]])
+    f = make(obstacles=discs, solver="daqp")
+    results = [f.filter(np.array([[0.0, 0.0, 0.0]]), None, np.array([V_MAX]), np.array([0.3])) for _ in range(3)]
+    assert senses == [[0, 0], [3, 0], [3, 0]]
+    assert iterations == [2, 1, 1]
+    for result in results:   # the same answer each time: v = γ h − τ (the disc ahead's row), ω nominal
+        assert result.v[0] == pytest.approx(f.gamma * 0.005 - _TIGHTEN, abs=1e-9) and result.omega[0] == pytest.approx(0.3, abs=1e-12)
