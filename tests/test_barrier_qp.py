@@ -454,3 +454,70 @@ def test_daqp_warm_started_from_the_last_active_rows_needs_one_iteration(monkeyp
     assert iterations == [2, 1, 1]
     for result in results:   # the same answer each time: v = γ h − τ (the disc ahead's row), ω nominal
         assert result.v[0] == pytest.approx(f.gamma * 0.005 - _TIGHTEN, abs=1e-9) and result.omega[0] == pytest.approx(0.3, abs=1e-12)
+
+
+# -- the cell grid, the no-op boundary, the exempt list -----------------------------------------------
+
+def _brute_pairs(points, radius):
+    d = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+    return sorted(zip(*map(np.ndarray.tolist, np.nonzero(np.triu(d < radius, 1)))))
+
+
+@pytest.mark.parametrize("layout", ["column", "negative", "strip"])
+def test_neighbour_pairs_on_layouts_the_square_test_misses(layout):
+    """The cell grid (more than 48 points) finds exactly the brute-force pairs on a single column of
+    points (no candidate in any right-hand cell, candidates above), on a narrow band of negative x
+    (cells counted from the minimum: a grid from −min would be 1 column wide with wrapped keys), and on
+    a strip much wider than tall."""
+    from controllers.barrier import neighbour_pairs
+
+    rng = np.random.default_rng(4)
+    if layout == "column":
+        points = np.column_stack([np.full(60, 2.0), np.arange(60) * 0.3])
+    elif layout == "negative":
+        points = np.column_stack([rng.uniform(-1.3, -0.6, 200), rng.uniform(-3.0, 3.0, 200)])
+    else:
+        points = np.column_stack([rng.uniform(0.0, 20.0, 200), rng.uniform(0.0, 1.0, 200)])
+    i, j = neighbour_pairs(points, 0.5)
+    assert sorted(zip(i.tolist(), j.tolist())) == _brute_pairs(points, 0.5)
+    assert len(i) > 0
+
+
+def test_a_nominal_command_exactly_on_a_row_is_left_alone_and_just_past_it_is_filtered():
+    """The no-op test is value < rhs: a disc straight ahead makes the row −v ≥ −γ (s − d), so v = γ (s − d)
+    meets it with equality (inactive, the nominal returned), the next float up breaks it (active)."""
+    f0 = make()
+    disc = np.array([[f0.look_ahead + 0.2 + f0.obstacle_distance + 0.005, 0.0, 0.2]])
+    f = make(obstacles=disc)
+    pose = np.array([[0.0, 0.0, 0.0]])
+    s = disc_clearance(disc)(look_ahead_points(f, pose))[0][0, 0]
+    v_edge = f.gamma * (s - f.obstacle_distance)
+    edge = f.filter(pose, None, np.array([v_edge]), np.array([0.0]))
+    assert not edge.active and edge.v[0] == v_edge
+    past = f.filter(pose, None, np.array([np.nextafter(v_edge, 1.0)]), np.array([0.0]))
+    assert past.active and past.v[0] == pytest.approx(v_edge - _TIGHTEN, abs=1e-9)
+
+
+def test_the_exempt_list_is_kept_sorted_per_pair():
+    f = make(exempt_pairs=[(2, 1), (0, 3)])
+    assert f.exempt_pairs == [(1, 2), (0, 3)]
+    f.exempt([])
+    assert f.exempt_pairs == []
+
+
+def test_a_pair_row_no_command_can_break_does_not_pull_its_robot_into_the_qp():
+    """Robot 0 drives at a disc; robot 1 is 0.8 m behind it (inside a 1 m sensing radius) with every
+    command in the limits keeping their pair row (closing speed ≤ 2 v_max = 1 < γ (0.8 − D)): that row is
+    left out, so robot 1 is in no component with a violated row, is not in the QP, keeps its command bitwise."""
+    f0 = make()
+    l = f0.look_ahead
+    disc = np.array([[l + 0.2 + f0.obstacle_distance + 0.005, 0.0, 0.2]])
+    f = make(obstacles=disc, sensing_radius=1.0)
+    pose = np.array([[0.0, 0.0, 0.0], [-0.8, 0.0, 0.0]])
+    assert 2 * V_MAX < f.gamma * (0.8 - f.pair_distance)
+    qps = []
+    spy(f, "_solve", qps)
+    v, omega = np.array([V_MAX, 0.4]), np.array([0.0, 0.3])
+    result = f.filter(pose, None, v, omega)
+    assert result.active and qps[0][1][0].tolist() == [0]
+    assert result.v[1] == 0.4 and result.omega[1] == 0.3
