@@ -521,3 +521,19 @@ def test_a_pair_row_no_command_can_break_does_not_pull_its_robot_into_the_qp():
     result = f.filter(pose, None, v, omega)
     assert result.active and qps[0][1][0].tolist() == [0]
     assert result.v[1] == 0.4 and result.omega[1] == 0.3
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_robots_on_top_of_each_other_are_pushed_apart_along_x(solver):
+    """Two robots at the same pose (coincident look-ahead points, h = −D): any unit vector is a gradient
+    and the filter takes n = (1, 0) (without computing 0/0), so the row is v₀ − v₁ ≥ γ D + τ; from zero
+    nominal commands the nearest command splits it evenly, v = ±(γ D + τ)/2, ω = 0 (γ = 1: feasible)."""
+    f = make(gamma=1.0, solver=solver)
+    pose = np.zeros((2, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = f.filter(pose, None, np.zeros(2), np.zeros(2))
+    assert result.active and not result.infeasible
+    half = (f.gamma * f.pair_distance + _TIGHTEN) / 2
+    np.testing.assert_allclose(result.v, [half, -half], atol=1e-6)
+    np.testing.assert_allclose(result.omega, [0.0, 0.0], atol=1e-6 / f.look_ahead)
