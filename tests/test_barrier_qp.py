@@ -537,3 +537,47 @@ def test_robots_on_top_of_each_other_are_pushed_apart_along_x(solver):
     half = (f.gamma * f.pair_distance + _TIGHTEN) / 2
     np.testing.assert_allclose(result.v, [half, -half], atol=1e-6)
     np.testing.assert_allclose(result.omega, [0.0, 0.0], atol=1e-6 / f.look_ahead)
+
+
+# -- the constructor's derived distances and checks ----------------------------------------------
+
+def test_the_derived_distances_follow_the_module_notes():
+    """s_max = √(v_max² + l² ω_max²), ε = ½ s_max ω_max dt², D = 2r + margin + 2l + 2ε,
+    d_obstacle = r + margin + l + ε, the default sensing radius D + 2 s_max/γ, γ = 4 by default, capped at 1/dt."""
+    f = make()
+    s_max = np.sqrt(0.5 ** 2 + (0.05 * 2.0) ** 2)
+    eps = 0.5 * s_max * 2.0 / 900
+    assert f.gamma == 4.0 and f.margin == 0.02 and f.look_ahead == 0.05 and f.last_solve_s == 0.0
+    assert f.max_point_speed == pytest.approx(s_max, rel=1e-12)
+    assert f.arc_error == pytest.approx(eps, rel=1e-12)
+    assert f.pair_distance == pytest.approx(0.3 + 0.02 + 0.1 + 2 * eps, rel=1e-12)
+    assert f.obstacle_distance == pytest.approx(0.15 + 0.02 + 0.05 + eps, rel=1e-12)
+    assert f.sensing_radius == f.exact_radius == pytest.approx(f.pair_distance + 2 * s_max / 4.0, rel=1e-12)
+    assert make(gamma=100.0).gamma == pytest.approx(30.0) and make(gamma=29.0).gamma == 29.0
+    assert make(margin=0.0).margin == 0.0
+    assert make(boundary=(0, 5, 3, 6)).boundary == [0.0, 5.0, 3.0, 6.0]
+    assert make(boundary=(4, 0, 5, 3)).boundary == [4.0, 0.0, 5.0, 3.0]
+
+
+def test_the_sensing_radius_may_be_exactly_the_one_step_minimum_and_no_less():
+    f = make()
+    need = f.pair_distance + 2 * f.max_point_speed * DT
+    assert make(sensing_radius=need).sensing_radius == need
+    with pytest.raises(ValueError, match=rf"^sensing_radius must be ≥ {need:.3g} m"):
+        make(sensing_radius=np.nextafter(need, 0.0))
+
+
+@pytest.mark.parametrize("kw, message", [({"sensing_radius": np.nan}, "sensing_radius must be finite"),
+                                         ({"boundary": (0, 0, 0, 1)}, "boundary must be"),
+                                         ({"boundary": (0, 1, 2, 1)}, "boundary must be")])
+def test_degenerate_parameters_are_refused(kw, message):
+    with pytest.raises(ValueError, match=f"^{message}"):
+        make(**kw)
+
+
+def test_a_missing_solver_package_says_how_to_install_it(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "clarabel", None)   # import clarabel now raises ImportError
+    with pytest.raises(ImportError, match=r"needs clarabel: pip install 'formation-testbed\[safety\]'"):
+        make(solver="clarabel")
