@@ -328,3 +328,28 @@ def test_path_derivative_has_shape_s_shape_plus_2_and_sample_spacing_defaults_to
     step = math.pi / math.ceil(math.pi / 0.05)           # equal arc-length steps on the unit circle
     np.testing.assert_allclose(np.hypot(*np.diff(points, axis=0).T), 2 * math.sin(step / 2), rtol=1e-12)
     np.testing.assert_allclose(points[[0, -1]], [[0.0, 0.0], [0.0, 2.0]], atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [dict(center=[np.nan, 0.0]), dict(radius=np.nan), dict(start_angle_rad=np.inf),
+                                 dict(sweep_rad=np.inf), dict(sweep_rad=np.nan)])
+def test_arc_names_itself_when_any_of_its_numbers_is_not_finite(bad):
+    """Each of centre, radius, start angle and sweep is checked by the arc (not later, by the
+    path, under another name)."""
+    arguments = dict(center=[0.0, 0.0], radius=1.0, start_angle_rad=0.0, sweep_rad=1.0) | bad
+    with pytest.raises(C.PathError, match="^arc must be finite$"):
+        C.arc(**arguments)
+
+
+def test_arc_takes_its_centre_as_any_two_numbers():
+    """The centre is reshaped to a point: a column [[x], [y]] is the point (x, y)."""
+    np.testing.assert_array_equal(C.arc([[0.5], [1.0]], 1.0, 0.0, 1.0).position(0.7),
+                                  C.arc([0.5, 1.0], 1.0, 0.0, 1.0).position(0.7))
+
+
+def test_polyline_refuses_a_leg_of_exactly_1e_9_naming_its_points_and_takes_one_just_longer():
+    with pytest.raises(C.PathError, match="^polyline points 1 and 2 are the same point$"):
+        C.polyline([[0.0, 0.0], [1.0, 0.0], [1.0, 1e-9]], 0.1)    # the last leg is 1e-9 m exactly
+    with pytest.raises(C.PathError, match="^polyline points 0 and 1 are the same point$"):
+        C.polyline([[0.0, 0.0], [1e-9, 0.0]], 0.1)
+    longer = np.nextafter(1e-9, 1.0)
+    assert C.polyline([[0.0, 0.0], [longer, 0.0]], 0.1).length == longer
