@@ -353,3 +353,40 @@ def test_polyline_refuses_a_leg_of_exactly_1e_9_naming_its_points_and_takes_one_
         C.polyline([[0.0, 0.0], [1e-9, 0.0]], 0.1)
     longer = np.nextafter(1e-9, 1.0)
     assert C.polyline([[0.0, 0.0], [longer, 0.0]], 0.1).length == longer
+
+
+def test_polyline_names_non_finite_points_and_corner_radius():
+    with pytest.raises(C.PathError, match="^polyline points must be finite$"):
+        C.polyline([[0.0, 0.0], [1.0, np.nan], [2.0, 0.0]], 0.1)
+    with pytest.raises(C.PathError, match="^corner_radius must be finite$"):
+        C.polyline([[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]], np.nan)
+    with pytest.raises(C.PathError, match="^corner_radius must be finite$"):
+        C.polyline([[0.0, 0.0], [1.0, 1.0]], np.inf)     # checked even where no corner needs it
+
+
+def test_polyline_takes_a_150_degree_corner_and_names_the_point_where_it_turns_back():
+    """The turn-back limit is π − 1e-6: a 150° corner is a path (rounded by an arc of 150° · r);
+    a reversal at point 2 after that corner is named as point 2."""
+    a = math.radians(150.0)
+    p2 = (1.0 + 2.0 * math.cos(a), 2.0 * math.sin(a))
+    sharp = C.polyline([[0.0, 0.0], [1.0, 0.0], p2], 0.2)
+    cut = 0.2 * math.tan(0.5 * a)
+    assert sharp.length == pytest.approx(1.0 - cut + 0.2 * a + 2.0 - cut, rel=1e-12)
+    back = (1.0 + math.cos(a), math.sin(a))       # from p2 straight back towards point 1
+    with pytest.raises(C.PathError, match="^polyline turns back on itself at point 2$"):
+        C.polyline([[0.0, 0.0], [1.0, 0.0], p2, back], 0.2)
+
+
+def test_polyline_names_the_leg_too_short_for_its_corners():
+    """Two 90° corners of radius 1 cut 1 m (r tan 45°) off each end of the 1.5 m middle leg: the
+    leg from point 1 to 2 is named, though the first leg is cut to (almost exactly) nothing too."""
+    with pytest.raises(C.PathError, match=r"^corner_radius 1 m is too large for the leg from point 1 to 2 \(1\.5 m long\)$"):
+        C.polyline([[0.0, 0.0], [1.0, 0.0], [1.0, 1.5], [-5.0, 1.5]], 1.0)
+
+
+def test_polyline_float32_points_give_the_path_of_their_float64_copy():
+    """Legs are differences in double precision: float32 waypoints give their float64 copy's path."""
+    pts = np.array([[0.1, 0.3], [1.7, 0.2], [2.3, 1.9]], dtype=np.float32)
+    a, b = C.polyline(pts, 0.3), C.polyline(pts.astype(float), 0.3)
+    assert a.length == b.length
+    np.testing.assert_array_equal(a.sample(0.1), b.sample(0.1))
