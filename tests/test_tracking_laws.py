@@ -390,3 +390,40 @@ def test_polyline_float32_points_give_the_path_of_their_float64_copy():
     a, b = C.polyline(pts, 0.3), C.polyline(pts.astype(float), 0.3)
     assert a.length == b.length
     np.testing.assert_array_equal(a.sample(0.1), b.sample(0.1))
+
+
+# ---------------------------------------------------------------- batched eq. (1)
+
+
+@pytest.mark.parametrize("d_oa", [0.03125, 0.5])
+def test_batched_obstacle_term_equals_the_trackers_at_and_inside_d_oa(d_oa):
+    """BatchedTracker's eq. (1) term and brake against Tracker's, robot by robot: robots between
+    two obstacles (both terms summed), approaching and backing away, one exactly d_OA from an
+    obstacle (inactive) and one just inside; d_OA = 1/32 puts d_min at 0.5 d_OA = 1/64, below
+    the 0.02 floor, d_OA = 0.5 at the floor."""
+    from controllers.batched import BatchedTracker
+    obstacles = np.array([[9.0, -9.0], [0.0, 0.0], [1.5 * d_oa, 0.0], [4.0, 4.0]])   # the first one near nobody
+    tracker = C.Tracker(obstacle_distance=d_oa, obstacles=obstacles, obstacle_radius=0.0,
+                        robot_radius=0.0)
+    rng = np.random.default_rng(11)
+    b, m = 3, 6
+    pose = np.empty((b, m, 3))
+    pose[..., 0] = rng.uniform(-0.3 * d_oa, 2.3 * d_oa, (b, m))
+    pose[..., 1] = rng.uniform(-0.6 * d_oa, 0.6 * d_oa, (b, m))
+    pose[..., 2] = rng.uniform(-np.pi, np.pi, (b, m))
+    pose[0, 0] = [4.0, 4.0 + d_oa, 0.3]              # d = d_OA exactly (dyadic numbers)
+    pose[0, 1] = [4.0, np.nextafter(4.0 + d_oa, 0.0), -1.7]    # one ulp inside
+    pose[1, 0] = [0.75 * d_oa, 0.1 * d_oa, 0.4]      # within d_OA of both near discs
+    ref = pose[..., :2] + rng.normal(0.0, 1.0, (b, m, 2))   # far: v of either sign, well off zero
+    velocity, ref_velocity = rng.normal(0.0, 0.2, (b, m, 2)), rng.normal(0.0, 0.2, (b, m, 2))
+    batched = BatchedTracker(tracker, b).command(pose, velocity, ref, ref_velocity)
+    clear = C.Tracker(obstacle_distance=0.0)
+    for e in range(b):
+        single = tracker.command(pose[e], velocity[e], ref[e], ref_velocity[e])
+        np.testing.assert_allclose(batched.v[e], single.v, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(batched.omega[e], single.omega, rtol=1e-13, atol=1e-15)
+        bare = clear.command(pose[e], velocity[e], ref[e], ref_velocity[e])
+        if e == 0:
+            assert single.omega[0] == bare.omega[0] and single.v[0] == bare.v[0]      # at d_OA: off
+            assert single.omega[1] != bare.omega[1]                                 # inside: on
+        assert (single.v != bare.v).any() and (single.v * bare.v >= 0).all()         # braked, never reversed
