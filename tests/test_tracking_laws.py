@@ -427,3 +427,19 @@ def test_batched_obstacle_term_equals_the_trackers_at_and_inside_d_oa(d_oa):
             assert single.omega[0] == bare.omega[0] and single.v[0] == bare.v[0]      # at d_OA: off
             assert single.omega[1] != bare.omega[1]                                 # inside: on
         assert (single.v != bare.v).any() and (single.v * bare.v >= 0).all()         # braked, never reversed
+
+
+def test_the_trackers_avoidance_steers_off_a_box_and_brakes_towards_it():
+    """Tracker's own eq. (1) term with a box only (no discs): the same 1 × 1 box face 0.5 m ahead,
+    rim 0.1 m: avoidance = wrap(π − φ)/0.4², v towards it braked by (0.4 − 0.02)/(0.6 − 0.02)."""
+    tracker = C.Tracker(obstacle_distance=0.6, robot_radius=0.1, boxes=[(1.0, 0.0, 1.0, 1.0, 0.0)])
+    pose = np.array([[0.0, 0.0, 0.3]])
+    steer, factor = avoidance_by_hand(pose[0], 1.0, 0.4, 0.0, 0.6, True)
+    assert tracker.avoidance(pose)[0] == pytest.approx(steer, rel=1e-12)
+    free = C.Tracker(obstacle_distance=0.0)
+    ref, vel = np.array([[2.0, 0.5]]), np.array([[0.1, 0.0]])
+    cmd, bare = tracker.command(pose, np.zeros((1, 2)), ref, vel), free.command(pose, np.zeros((1, 2)), ref, vel)
+    assert bare.v[0] > 0
+    assert cmd.avoidance[0] == pytest.approx(steer, rel=1e-12)
+    assert cmd.omega[0] == pytest.approx(bare.omega[0] + steer, rel=1e-12)
+    assert cmd.v[0] == pytest.approx(bare.v[0] * factor, rel=1e-12)
