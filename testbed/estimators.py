@@ -72,6 +72,9 @@ class Ekf:
         self.sensing = sensing
         self.dt = 1.0 / control_hz
         self.fixes_per_step = sensing.fix_rate / control_hz
+        # k · fix_rate / control_hz can land a rounding below the whole number of fixes it is
+        # (7 Hz at 10 Hz: 90 · 0.7 = 62.99999999999999): counted nudged up, that fix is not a step late
+        self._fix_count_per_step = self.fixes_per_step * (1.0 + 1e-12)
         self.filter = PoseEKF(start_pose, speed_noise=max(sensing.odometry_noise, 1e-3),
                               gyro_noise=max(sensing.gyro_noise, 1e-4),
                               fix_position_std=max(sensing.fix_noise, 1e-4),
@@ -84,9 +87,7 @@ class Ekf:
         if index > 0:
             speed = world.odometry_speed() * (1.0 + s.odometry_noise * rng.standard_normal(m))
             self.filter.predict(speed, gyro, self.dt)
-        # k · fix_rate / control_hz can land a rounding below the whole number of fixes it is
-        # (7 Hz at 10 Hz: 90 · 0.7 = 62.99999999999999): nudged up, that fix is not a step late
-        per_step = self.fixes_per_step * (1.0 + 1e-12)
+        per_step = self._fix_count_per_step
         if index == 0 or int(index * per_step) > int((index - 1) * per_step):
             fix = truth.pose + rng.standard_normal((m, 3)) * [s.fix_noise, s.fix_noise, s.fix_heading_noise]
             arrived = np.ones(m, dtype=bool) if s.fix_loss <= 0 else rng.random(m) >= s.fix_loss
