@@ -528,7 +528,7 @@ class CameraRig:
         self.mode = options.camera
         self.speed = float(options.speed)
         size = dict(width_px=int(options.width), height_px=int(options.height))
-        view_height = getattr(options, "view_height", None)
+        view_height = options.view_height
         self._last_t = None
         self._camera = None
         self._smoother = None   # follow and overhead: the centroid they look at
