@@ -922,8 +922,10 @@ def test_load_scenario_names_the_file_in_each_error(tmp_path):
     assert e.message == str(limit.value)           # no mark: the limit's own line
     e = _error(load_scenario, write("name: x\nseed: a: 1\n"))
     # the mark is 0-based in PyYAML: the second ':' of line 2 is its 8th character
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)("name: x\nseed: a: 1\n")   # scenario.py's safe loader
     with pytest.raises(yaml.YAMLError) as syntax:
-        yaml.load("name: x\nseed: a: 1\n", Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+        loader.get_single_data()
+    loader.dispose()
     assert e.field_path == "(yaml)" and e.message == f"line 2, column 8: {syntax.value.problem}"
     e = _error(lambda: load_scenario("paper_fig2", {"tracker.k": -3}))
     assert (e.field_path, e.source) == ("tracker.k", "paper_fig2")
