@@ -116,9 +116,10 @@ def descend(formation: BatchedFormation, x, s_dot, duration: float, evaluation: 
 
     Per environment: substep h = min(remaining, 1.5 / max_i(ṡ_i L_i)), halved (and the halved
     length kept as a cap for the rest of the call) while F does not decrease, and the rest of
-    the time skipped once F is at its rounding floor or the decrease left is below F's rounding. ``running`` marks the environments still
-    integrating, ``pending`` those whose current substep is not yet accepted; only they are
-    updated, so each environment takes its own unbatched sequence of substeps.
+    the time skipped once F is at its rounding floor or the decrease left is below F's rounding.
+    ``running`` marks the environments still integrating, ``pending`` those whose current
+    substep is not yet accepted; only they are updated, so each environment takes its own
+    unbatched sequence of substeps.
 
     Args:
         x: (B, m, 2) x̃_d.  s_dot: (B, m) ṡ_i.  evaluation: F at x.
