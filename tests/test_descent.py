@@ -1,5 +1,5 @@
-"""The coordinator's descent (controllers.coordinator.descend) stops once F cannot decrease beyond
-its rounding, also where F stays large: robots with ṡ_i = 0 hold their part of the formation
+"""The coordinator's descent (controllers.coordinator.descend): its substeps follow the flow
+x̃̇ = −ṡ ∇F, and it stops once F cannot decrease beyond its rounding, also where F stays large: robots with ṡ_i = 0 hold their part of the formation
 stretched, the others descend to the minimum the held ones allow, and there the descent must end
 instead of creeping on by ever smaller substeps."""
 
@@ -29,3 +29,30 @@ def test_a_descent_held_far_from_its_shape_stops_at_the_constrained_minimum():
     assert ev.value > 1e14 * f.rounding_floor and ev.value <= f.value(x)
     assert np.linalg.norm(ev.gradient[2]) < 1e-6 * np.linalg.norm(f.gradient(x)[2])
     assert substeps <= 200
+
+
+def test_the_descent_follows_the_gradient_flow():
+    """A perturbed triangle with unequal rates, over 0.5 s: the checked Euler substeps land within 1 %
+    of the displacement of a fine RK4 integration of the flow, and each substep the curvature bound
+    sets (h = 1.5 / max ṡL < 2 / λ_max) decreases F at its first try: F is evaluated once per substep."""
+    f = C.regular_polygon(3, 1.0)
+    x = f.offsets + np.random.default_rng(0).normal(0.0, 0.2, (3, 2))
+    s_dot = np.array([1.0, 0.7, 1.3])
+    evaluations = []
+    evaluate = f.evaluate
+    f.evaluate = lambda y: evaluations.append(1) or evaluate(y)
+    out, _, substeps = C.descend(f, x, s_dot, 0.5)
+    del f.evaluate
+    assert len(evaluations) == 1 + substeps   # the start, then one trial per substep, none refused
+
+    def flow(y):
+        return -s_dot[:, None] * f.gradient(y)
+
+    y, h = x.copy(), 0.5 / 2000
+    for _ in range(2000):
+        k1 = flow(y)
+        k2 = flow(y + 0.5 * h * k1)
+        k3 = flow(y + 0.5 * h * k2)
+        k4 = flow(y + h * k3)
+        y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    assert np.abs(out - y).max() < 0.01 * np.abs(y - x).max()
