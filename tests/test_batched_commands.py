@@ -107,3 +107,44 @@ def test_a_batched_descent_that_must_halve_its_substep_equals_the_unbatched_one(
     still, _, none = batched_descend(batched, xs, rates, 0.0, batched.evaluate(xs))
     np.testing.assert_array_equal(still, xs)
     assert not none.any()
+
+
+REFERENCE_FIELDS = ("position", "velocity", "leader", "leader_velocity", "s0", "s0_dot", "s_dot",
+                    "formation_value", "rho", "extra_error")
+
+
+@pytest.mark.parametrize("frame, path", [("translating", C.straight([-1.0, 0.5], [6.0, 2.0])),
+                                         ("path", C.arc([0.0, 0.0], 3.0, -0.5 * np.pi, 0.75 * np.pi))],
+                         ids=["translating", "path"])
+def test_a_batched_coordinator_off_its_shape_steps_as_its_unbatched_copies(frame, path):
+    """Started off its shape (F > 0, so the virtual vehicles' rates move the references) and fed
+    each its own tracking errors, including lagging robots and an extra error, every environment's
+    references, rates and state after each step equal those of an unbatched coordinator fed the same,
+    through the leader's stop at the path end."""
+    formation = C.regular_polygon(4, 1.0)
+    rng = np.random.default_rng(5)
+    start = formation.offsets + rng.normal(0.0, 0.25, (4, 2))
+    kw = dict(c=1.2, alpha=[1.0, 2.0, 0.5, 3.0], c0=1.5, alpha0=0.7, frame=frame, initial_offsets=start, s0=0.4)
+    batch = BatchedCoordinator(C.Coordinator(formation, path, **kw), 3)
+    ones = [C.Coordinator(formation, path, **kw) for _ in range(3)]
+    dt = 0.1
+    for step in range(120):
+        rho = rng.uniform(0.0, 0.4, (3, 4)) * (step % 3 != 0)   # every third step no lag at all
+        extra = np.array([0.0, 0.2, 0.05 * (step % 2)])
+        reference = batch.reference(rho, extra)
+        for b, one in enumerate(ones):
+            expected = one.reference(rho[b], float(extra[b]))
+            for name in REFERENCE_FIELDS:
+                np.testing.assert_allclose(getattr(reference, name)[b], getattr(expected, name), rtol=1e-11,
+                                           atol=1e-11, err_msg=f"{name}, env {b}, step {step}")
+            one.advance(rho[b], dt, float(extra[b]), reference=expected)
+        batch.advance(reference, dt)
+        for b, one in enumerate(ones):
+            np.testing.assert_allclose(batch.offsets[b], one.offsets, rtol=0, atol=1e-11)
+            assert batch.s0[b] == pytest.approx(one.s0, rel=1e-13, abs=1e-13)
+            assert batch.at_end[b] == one.at_end
+            np.testing.assert_allclose(batch.positions()[b], one.positions(), rtol=0, atol=1e-11)
+            np.testing.assert_allclose(batch.tracking_errors(one.positions()[None] + 0.1)[b],
+                                       one.tracking_errors(one.positions() + 0.1), rtol=1e-12)
+    assert all(one.at_end for one in ones)                  # the leader reached the end and stopped
+    assert formation.value(start) > 100 * max(one.formation_value for one in ones) > 0.0
