@@ -65,48 +65,121 @@ def test_batched_rates_slow_each_virtual_vehicle_by_its_own_lag_as_the_coordinat
         np.testing.assert_allclose(s_dot[b], one_s_dot, rtol=1e-14)
         assert s0_dot[b] == pytest.approx(one_s0_dot, rel=1e-14)
     np.testing.assert_array_equal(s_dot[0], [1.5, 1.5, 1.5])
+    no_extra, one_no_extra = batch.rates(rho)[1], [coordinator.rates(r)[1] for r in rho]   # extra_error defaults to 0
+    np.testing.assert_allclose(no_extra, one_no_extra, rtol=1e-14)
     np.testing.assert_allclose(s_dot[1], 1.5 * np.exp(-np.array([1.0, 2.0, 4.0]) * rho[1]), rtol=1e-15)
     assert np.all(s_dot[1:] < 1.5) and s0_dot[0] > s0_dot[1] > s0_dot[2] > 0.0
 
 
 def test_the_batched_objects_keep_the_unbatched_ones_they_were_built_from():
+    """And a batched coordinator starts with the robot count and no substeps taken, counted as integers."""
     formation = C.regular_polygon(3, 1.0)
     coordinator = C.Coordinator(formation, C.straight([0.0, 0.0], [5.0, 0.0]))
     tracker = C.Tracker()
     assert BatchedFormation(formation).formation is formation
-    assert BatchedCoordinator(coordinator, 2).template is coordinator
+    batch = BatchedCoordinator(coordinator, 2)
+    assert batch.template is coordinator and batch.num_robots == 3
+    assert batch.substeps_last.dtype.kind == "i" and batch.substeps_last.tolist() == [0, 0]
     assert BatchedTracker(tracker, 2).template is tracker
 
 
-def test_a_batched_descent_that_must_halve_its_substep_equals_the_unbatched_one():
-    """The curvature bound makes a substep that fails to decrease F rare: this case (leader and
-    anchor terms only, found by a seeded random search of 6,000 formations) has one, in the middle
-    of the descent. The environment halves its substep, keeps the halved length as its cap, and
-    lands where the unbatched descent lands, after as many substeps; an environment given no time
-    stays where it is, with no substep."""
-    f = C.FormationConstraint(
-        2, edges=[[0, 1]], edge_weight=[0.0], edge_sq_length=[3.824568178828452],
-        leader_weight=[0.9455654031512682, 2.1587370739694043],
-        leader_sq_distance=[0.15094727511707307, 0.15333538120428017],
-        anchor_weight=[2.6053344997735537, 1.001197318982955],
-        anchor=[[-1.1034191420608488, -1.0978828448490014], [-1.2587547951934233, -7.0976099419958745]])
-    x = np.array([[-0.03658185107858805, -0.00974914805463994], [0.00525346773500269, -0.0105940495726461]])
-    s_dot = np.array([3.0535552755507025, 2.9753134058354833])
-    duration = 1.4094229614473277
+def test_a_batched_coordinator_refuses_a_step_of_no_time():
+    batch = BatchedCoordinator(C.Coordinator(C.regular_polygon(3, 1.0), C.straight([0.0, 0.0], [5.0, 0.0])), 2)
+    with pytest.raises(ValueError, match="dt must be > 0, got 0"):
+        batch.advance(batch.reference(np.zeros((2, 3))), 0.0)
+
+
+@pytest.mark.parametrize("gains, message", [
+    (dict(gamma=[1.0, 0.0]), "gamma must be > 0 in every environment"),
+    (dict(k=[-1.0, 2.0]), "k must be > 0 in every environment"),
+])
+def test_batched_gains_must_be_positive_in_every_environment(gains, message):
+    with pytest.raises(ValueError, match=message):
+        BatchedTracker(C.Tracker(), 2, **gains)
+
+
+def test_batched_gains_below_one_are_taken():
+    batch = BatchedTracker(C.Tracker(), 2, gamma=[0.5, 0.25], k=0.5)
+    assert batch.gamma.ravel().tolist() == [0.5, 0.25] and batch.k.ravel().tolist() == [0.5, 0.5]
+
+
+def test_the_batched_tracker_refuses_box_obstacles_saying_so():
+    with pytest.raises(ValueError, match="box obstacles are not supported by the batched tracker"):
+        BatchedTracker(C.Tracker(boxes=[[1.0, 1.0, 0.5, 0.5, 0.0]]), 2)
+
+
+def test_an_obstacle_distance_of_zero_turns_avoidance_off_even_inside_an_obstacle():
+    """With d_OA = 0 no obstacle steers or brakes, also for a robot overlapping one (d < 0): as unbatched."""
+    tracker = C.Tracker(obstacles=[[0.0, 0.0]], obstacle_radius=[0.5], obstacle_distance=0.0)
+    pose = np.array([[[0.1, 0.0, 0.3], [3.0, 0.0, 0.0]]])
+    ref, zero = np.array([[[1.0, 1.0], [4.0, 0.5]]]), np.zeros((1, 2, 2))
+    out = BatchedTracker(tracker, 1).command(pose, zero, ref, zero)
+    one = tracker.command(pose[0], zero[0], ref[0], zero[0])
+    assert not out.avoidance.any() and not one.avoidance.any()
+    np.testing.assert_allclose(out.v[0], one.v, rtol=1e-15)
+    np.testing.assert_allclose(out.omega[0], one.omega, rtol=1e-15)
+
+
+# Formations whose descent refuses a substep (F did not decrease) and goes on: rare under the
+# curvature bound, found by seeded random searches of some thousands of formations. In the second,
+# the halved substep's cap changes where the descent ends (by 1e-4 m, without the cap).
+HALVING_CASES = {
+    "leader_and_anchor_terms": (
+        dict(num_robots=2, edges=[[0, 1]], edge_weight=[0.0], edge_sq_length=[3.824568178828452],
+             leader_weight=[0.9455654031512682, 2.1587370739694043],
+             leader_sq_distance=[0.15094727511707307, 0.15333538120428017],
+             anchor_weight=[2.6053344997735537, 1.001197318982955],
+             anchor=[[-1.1034191420608488, -1.0978828448490014], [-1.2587547951934233, -7.0976099419958745]]),
+        [[-0.03658185107858805, -0.00974914805463994], [0.00525346773500269, -0.0105940495726461]],
+        [3.0535552755507025, 2.9753134058354833], 1.4094229614473277),
+    "one_light_pair_and_slow_robots": (
+        dict(num_robots=3, edges=[[0, 1], [0, 2], [1, 2]], edge_weight=[0.0641969317525728, 0.0, 0.0],
+             edge_sq_length=[1.1909344179573493, 1.835753787562582, 1.2468515750823248],
+             leader_weight=[2.0692485832693754, 2.5122739463568964, 0.5479867930132291],
+             leader_sq_distance=[0.749726599405911, 0.7465401522548667, 3.321277973830971],
+             anchor_weight=[1.3427074046211147, 0.4367133421816054, 0.9958539324190167],
+             anchor=[[2.6305871989459066, 2.11822448168267], [1.6729921642296945, 0.8257157252085966],
+                     [-0.4039442907775981, -2.172426240097955]]),
+        [[0.01026100642042192, -0.004583969598397], [0.00181709972281551, -0.01407259791403091],
+         [0.00441823535764169, 0.01404475935542372]],
+        [0.8793179582079776, 0.00342277526363809, 0.00470627194372397], 0.2517649191705788),
+}
+
+
+@pytest.mark.parametrize("case", HALVING_CASES)
+def test_a_batched_descent_that_must_halve_its_substep_equals_the_unbatched_one(case):
+    """The environment halves its substep, keeps the halved length as its cap, and lands where the
+    unbatched descent lands, after as many substeps (counted as integers); an environment given no
+    time stays where it is, with no substep."""
+    kw, x, s_dot, duration = HALVING_CASES[case]
+    kw = dict(kw)
+    f = C.FormationConstraint(kw.pop("num_robots"), **kw)
+    x, s_dot = np.array(x), np.array(s_dot)
     trials = []
     evaluate = f.evaluate
     f.evaluate = lambda y: trials.append(1) or evaluate(y)
     one, one_ev, one_steps = C.descend(f, x, s_dot, duration)
     del f.evaluate
-    assert len(trials) - 1 - one_steps >= 2      # two substeps tried and refused, one of them halved
+    assert len(trials) - 1 - one_steps >= 1      # a substep tried and refused
     batched = BatchedFormation(f)
     xs, rates = np.stack([x, 2.0 * x]), np.stack([s_dot, s_dot])
     out, ev, steps = batched_descend(batched, xs, rates, duration, batched.evaluate(xs))
-    assert steps[0] == one_steps
+    assert steps.dtype.kind == "i" and steps[0] == one_steps
     np.testing.assert_allclose(out[0], one, rtol=0, atol=1e-12)
     still, _, none = batched_descend(batched, xs, rates, 0.0, batched.evaluate(xs))
     np.testing.assert_array_equal(still, xs)
     assert not none.any()
+
+
+def test_a_batched_descent_with_every_robot_held_stays_put_silently():
+    """ṡ = 0 everywhere: the substep bound 1.5 / max ṡL divides by zero, which must neither warn nor move x̃."""
+    formation = C.regular_polygon(3, 1.0)
+    batched = BatchedFormation(formation)
+    x = formation.offsets[None] * 1.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out, _, _ = batched_descend(batched, x, np.zeros((1, 3)), 0.5, batched.evaluate(x))
+    np.testing.assert_array_equal(out, x)
 
 
 REFERENCE_FIELDS = ("position", "velocity", "leader", "leader_velocity", "s0", "s0_dot", "s_dot",
