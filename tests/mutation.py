@@ -43,7 +43,7 @@ def score(status: dict[str, str], patterns=()) -> str:
     unrun = sum(v == "not checked" for v in status.values())
     status = {k: v for k, v in status.items() if v != "not checked"}
     known = equivalents()
-    caught = ("killed", "timeout")     # a mutant that loops is caught too
+    caught = ("killed", "timeout", "segfault")     # a mutant that loops, or crashes the tests, is caught too
     counted = {k: v for k, v in status.items() if k not in known or v in caught}
     tally = Counter(counted.values())
     killed = sum(tally[c] for c in caught)
@@ -70,10 +70,31 @@ def score(status: dict[str, str], patterns=()) -> str:
     return "\n".join(lines)
 
 
+def unplain_test_ids() -> list[str]:
+    """Test ids in mutmut's selection that pytest cannot find again by name in the same process.
+
+    mutmut runs each mutant's tests by id in a process forked after collecting them once; there an
+    id that pytest escaped (non-ASCII, a newline, a backslash) or one with a '/' in its parameters
+    is "not found", pytest exits 4 and mutmut calls the mutant "suspicious" without judging it.
+    """
+    import tomllib
+
+    selection = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]["pytest_add_cli_args_test_selection"]
+    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", *selection],
+                         cwd=ROOT, capture_output=True, text=True).stdout
+    ids = [line for line in out.splitlines() if "::" in line]
+    return [i for i in ids if "\\" in i or not i.isascii() or "/" in i.split("::", 1)[1]]
+
+
 def main(argv: list[str]) -> int:
     if argv[:1] == ["--score"]:          # the score of the last run, without running
         print(score(results(), argv[1:]))
         return 0
+    bad = unplain_test_ids()
+    if bad:
+        print("error: give these parametrized tests plain ids (ids=[...]): mutmut cannot run them by name:\n  "
+              + "\n  ".join(bad), file=sys.stderr)
+        return 2
     env = dict(os.environ, HYPOTHESIS_PROFILE="mutation", OPENBLAS_NUM_THREADS="1")
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 1), *argv],
                    cwd=ROOT, env=env)

@@ -165,7 +165,7 @@ def test_distances_needing_a_third_dimension_are_refused():
     (dict(edges=[[0, 5]]), "out of range"),
     (dict(edges=[[0, 1]], edge_weight=[-1.0]), "edge_weight must be ≥ 0"),
     (dict(leader_weight=[np.nan, 1.0, 1.0]), "finite"),
-])
+], ids=["self_loop", "out_of_range", "negative_weight", "non_finite"])   # plain ids: mutmut passes them to pytest
 def test_bad_formations_are_refused(kwargs, match):
     with pytest.raises(C.FormationError, match=match):
         C.FormationConstraint(3, **kwargs)

@@ -16,7 +16,7 @@ from testbed.scenario import YAMLLimitError, load_scenario, parse_overrides, saf
     ({"tracker": {"type": 3}}, "tracker.type: must be text (a built-in name or 'package.module:factory'), got an integer 3"),
     ({"obstacles": [{"box": {"center": [0.0, 0.0], "size": [0.0, 1.0]}}]},
      "obstacles.0.box.size: side lengths must be > 0, got [0.0, 1.0]"),
-])
+], ids=["zero_duration", "negative_duration", "negative_weight", "no_robots", "type_not_text", "zero_box_side"])
 def test_a_refused_value_is_shown_with_what_is_wrong(overrides, line):
     with pytest.raises(ScenarioError) as caught:
         load_scenario("paper_fig2", overrides)

@@ -211,7 +211,7 @@ def test_a_number_given_to_set_as_text_reads_back_as_that_number(x):
 @pytest.mark.parametrize("data,field", [({"seed": -10 ** 400}, "seed"), ({"robots": {"count": -10 ** 400}}, "robots.count"),
                                         ({"duration": 10 ** 400}, "duration"),
                                         ({"path": {"center": [0, -10 ** 400]}}, "path.center.1")],
-                         ids=["int", "integer≥1", "float", "list"])
+                         ids=["int", "integer_at_least_1", "float", "list"])
 def test_an_integer_beyond_the_float_range_is_refused_naming_the_field(data, field):
     """Not an OverflowError from converting it, nor from writing it in the message."""
     with pytest.raises(ScenarioError) as caught:
@@ -272,7 +272,8 @@ def test_booleans_and_texts_are_not_coerced():
 
 @pytest.mark.parametrize("value,kind", [(None, "nothing (null)"), (True, "true/false"), (3, "an integer"),
                                         (1.5, "a number"), ([1], "a list"), ({"a": 1}, "a mapping"),
-                                        ({1, 2}, "set")])
+                                        ({1, 2}, "set")],
+                         ids=["null", "bool", "int", "float", "list", "mapping", "set"])
 def test_a_wrong_type_is_described_by_its_yaml_kind(value, kind):
     """The word for what was given is the point of the message."""
     with pytest.raises(ScenarioError) as caught:
@@ -426,7 +427,8 @@ def test_a_section_reads_its_parameters_as_attributes_and_by_get():
 # -- checks across fields (validate) --------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["", "a/b", ".", "..", "a b", "x" * 101, "ä", "a\nb"])
+@pytest.mark.parametrize("name", ["", "a/b", ".", "..", "a b", "x" * 101, "ä", "a\nb"],
+                         ids=["empty", "slash", "dot", "dot_dot", "space", "too_long", "non_ascii", "newline"])
 def test_a_name_that_is_not_a_plain_name_is_refused(name):
     assert field_of(validate, Scenario(name=name)) == "name"
 

@@ -28,7 +28,7 @@ from testbed.scenario import Scenario, Section, scenario_from_dict
     (dict(loss=1.0, rng=np.random.default_rng(0)), r"^loss must be in \[0, 1\), got 1\.0$"),
     (dict(burst=0.5), r"^burst must be ≥ 1 message, got 0\.5$"),
     (dict(loss=0.1), r"^a lossy channel needs the run's random generator$"),
-])
+], ids=["model", "negative_delay", "fractional_delay", "loss_one", "short_burst", "no_generator"])
 def test_the_channel_refusals_state_the_limit_and_the_value_given(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Channel(np.zeros(2), dt=0.1, **kwargs)
