@@ -29,7 +29,7 @@ from testbed.recording.recorder import (
     VideoRecorder,
     snapshot_name,
 )
-from testbed.recording.video import iter_frames, probe_video
+from testbed.recording.video import VideoWriter, iter_frames, probe_video
 from testbed.scenario import ScenarioError, scenario_from_dict
 
 SIZE = (160, 120)
@@ -127,15 +127,20 @@ def test_video_has_duration_fps_over_speed_frames_that_show_the_moving_formation
     assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5
 
 
-def test_two_workers_render_the_same_frames_as_the_main_process(tmp_path):
+def test_two_workers_render_the_same_frames_as_the_main_process(tmp_path, monkeypatch):
+    # keyframes by frame count only: the writer also forces one after max_fragment_wall_s of wall time,
+    # which differs between the two runs (and more on a loaded machine), and the frames coded after
+    # another keyframe decode a little differently (up to 5.7 of 255 measured under load)
+    init = VideoWriter.__init__
+    monkeypatch.setattr(VideoWriter, "__init__",
+                        lambda self, *args, **kw: init(self, *args, **{**kw, "max_fragment_wall_s": float("inf")}))
     scenario = _scenario(duration=1.5, camera="follow")
     inline, _, _ = _run(scenario, tmp_path / "inline", stills=False)
     parallel_scenario = scenario.replace(recorder=dataclasses.replace(scenario.recorder, workers=2))
     parallel, _, _ = _run(parallel_scenario, tmp_path / "parallel", stills=False)
     a, b = _frames(inline.path), _frames(parallel.path)
     assert len(a) == len(b) == inline.frames_written == parallel.frames_written == 45
-    # same renders in the same order; the encoded bytes may differ (the writer forces keyframes by
-    # wall time too, see testbed.recording.video), so compare the decoded pictures
+    # same renders in the same order, coded with the same frame types: the decoded pictures agree
     difference = np.abs(a.astype(int) - b).mean(axis=(1, 2, 3))
     assert difference.max() < 3.0, difference   # of 255: encoder noise, not another picture
 
