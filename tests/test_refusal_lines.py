@@ -1,0 +1,89 @@
+"""The one line a refusal shows (testbed/scenario.py, controllers/formation.py): what is wrong, the
+value given and, where one is close, the name meant. tests/test_scenario_validation.py checks which
+field each refusal names; here the whole line is checked for a refusal of each kind."""
+
+import pytest
+import yaml
+
+import controllers as C
+from controllers.formation import polygon_offsets
+from testbed.errors import ScenarioError
+from testbed.scenario import YAMLLimitError, load_scenario, safe_load_yaml, scenario_from_dict
+
+
+@pytest.mark.parametrize("overrides, line", [
+    ({"obstacles.5.radius": 0.5},
+     "obstacles.5: index 5 is out of range: the list has 1 items (to add items, set the whole list: --set obstacles=[...])"),
+    ({"duration.x": 1}, "duration.x: duration has no fields to set"),
+    ({"tracker.gama": 1}, "tracker.gama: unknown field (did you mean 'gamma'?) (of tracker type 'paper')"),
+    ({"robots.cont": 1}, "robots.cont: unknown field (did you mean 'count'?)"),
+    ({"robots.start.0": [0.0, 0.0, 0.0]},
+     "robots.start: is not set, so it has no items yet: give the whole list, --set robots.start=[...]"),
+    ({"duration": float("inf")}, "duration: must be finite, got inf"),
+    ({"path.center": [0]}, "path.center: must have 2 numbers, got 1"),
+    ({"path.center": [0, "a"]}, "path.center.1: must be a number, got text 'a'"),
+    ({"path.center": [0, float("nan")]}, "path.center.1: must be finite, got nan"),
+    ({"path.points": 5}, "path.points: must be a list, got an integer 5"),
+], ids=["index_out_of_range", "no_fields", "section_parameter", "field", "unset_list", "infinite", "length",
+        "not_a_number", "nan", "not_a_list"])
+def test_an_override_refused_says_what_is_wrong(overrides, line):
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario("paper_fig2", overrides)
+    assert str(caught.value) == "paper_fig2: " + line
+
+
+def test_a_parameter_under_an_unknown_type_names_the_type_field():
+    with pytest.raises(ScenarioError) as caught:
+        scenario_from_dict({"tracker": {"type": "nosuch"}}, ["tracker.k=1"])
+    assert caught.value.field_path == "tracker.type" and "unknown tracker type 'nosuch'" in caught.value.message
+
+
+def test_setting_a_section_to_its_own_type_keeps_its_parameters():
+    """A new type starts afresh from its defaults; the type the section already has keeps what is set."""
+    scenario = scenario_from_dict({"tracker": {"type": "kanayama", "k_x": 5.0}}, ["tracker.type=kanayama"])
+    assert dict(scenario.tracker.params)["k_x"] == 5.0
+    scenario = scenario_from_dict({"tracker": {"type": "kanayama", "k_x": 5.0}}, ["tracker.type=paper"])
+    assert "k_x" not in dict(scenario.tracker.params)
+
+
+def test_an_unknown_scenario_name_is_quoted_with_the_closest_one(tmp_path):
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario("carry_triangel")
+    assert str(caught.value) == "carry_triangel: (scenario): no scenario or file named 'carry_triangel' (did you mean 'carry_triangle'?)"
+
+
+def test_a_yaml_syntax_error_gives_its_place_and_problem(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: x\nduration: [1\n")
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(path)
+    assert str(caught.value) == f"{path}: (yaml): line 3, column 1: did not find expected ',' or ']'"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("a: " + "[" * 40 + "]" * 40, "nested more than 32 levels deep"),
+    ("".join(f"a{i}: &a{i} [{'*a%d' % (i - 1) if i else 0}]\n" for i in range(40)), "nested more than 32 levels deep"),
+    ("a: &a [1,1,1,1,1,1,1,1,1,1]\n" + "".join(f"{chr(98 + i)}: &{chr(98 + i)} [" + ",".join(["*" + chr(97 + i)] * 10)
+                                               + "]\n" for i in range(4)),
+     "aliases expand to 123,461 nodes from 21 written (at most 10,000 more allowed); write the values out instead"),
+    ("a: 2020-99-99", "cannot read a value: month must be in 1..12"),
+], ids=["deep", "deep_by_aliases", "alias_bomb", "impossible_date"])
+def test_a_yaml_document_refused_before_it_is_built_says_why(text, message):
+    with pytest.raises(yaml.YAMLError) as caught:
+        safe_load_yaml(text)
+    assert (str(caught.value) if isinstance(caught.value, YAMLLimitError) else caught.value.problem) == message
+
+
+def test_without_libyaml_deep_nesting_is_refused_saying_how_deep_a_scenario_may_be(monkeypatch):
+    monkeypatch.delattr(yaml, "CSafeLoader", raising=False)   # the pure-Python loader recurses
+    with pytest.raises(YAMLLimitError, match=r"^nested too deeply \(a scenario is at most 32 levels deep\)$"):
+        safe_load_yaml("[" * 2000 + "]" * 2000)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: polygon_offsets(1, 1.0), "a polygon needs at least 2 robots, got 1"),
+    (lambda: polygon_offsets(3, 0.0), "side must be > 0, got 0.0"),
+], ids=["one_robot", "zero_side"])
+def test_a_polygon_refused_says_why(call, message):
+    with pytest.raises(C.FormationError, match=f"^{message}$"):
+        call()
