@@ -11,8 +11,11 @@ from testbed.worlds import RobotStates
 
 
 class World:
-    def __init__(self, position, payload):
-        self.position, self.payload = np.asarray(position, dtype=float), np.asarray(payload, dtype=float)
+    """Robots at ``position`` (headings 0, at rest); the payload at ``payload`` (or none)."""
+
+    def __init__(self, position, payload=None):
+        self.position = np.asarray(position, dtype=float)
+        self.payload = None if payload is None else np.asarray(payload, dtype=float)
 
     def sense(self):
         m = len(self.position)

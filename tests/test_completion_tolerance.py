@@ -7,20 +7,7 @@ import numpy as np
 from testbed import build
 from testbed.completion import CompletionCheck
 from testbed.scenario import load_scenario
-from testbed.worlds import RobotStates
-
-
-class World:
-    def __init__(self, position, payload=None):
-        self.position = np.asarray(position, dtype=float)
-        self.payload = None if payload is None else np.asarray(payload, dtype=float)
-
-    def sense(self):
-        m = len(self.position)
-        return RobotStates(np.column_stack([self.position, np.zeros(m)]), np.zeros((m, 2)), np.zeros(m))
-
-    def payload_pose(self):
-        return self.payload
+from test_completion_at_rest import World
 
 
 class Step:
