@@ -1,6 +1,7 @@
 """metrics.json fields on logs where every row and coordinate differs (testbed.metrics): test data
 with zero poses or constant rows would hide a sign, an index or a boundary; here each field is
-computed again from its definition, and the thresholds are met exactly."""
+computed again from its definition, and the thresholds are met exactly. The helpers are
+test_metrics's."""
 
 from __future__ import annotations
 
@@ -10,28 +11,12 @@ import warnings
 import numpy as np
 import pytest
 
-from testbed import build
-from testbed.loop import Outcome
-from testbed.metrics import compute_metrics
-from testbed.scenario import load_scenario
-
-DT = 0.1
-
-
-def metrics(log, setup, *, dropped=None):
-    steps = len(log.get("t", ()))
-    return compute_metrics(log, setup, Outcome("completed", steps * DT, steps), wall_time=1.0,
-                           payload_dropped=dropped, formation_value_final=0.0, s0_final=0.0)
-
-
-def robot_rows(rows, m):
-    return {"t": np.arange(rows) * DT, "shape_error": np.full(rows, 0.01), "rho": np.full((rows, m), 0.02),
-            "separation": np.linspace(1.0, 2.0, rows)}
+from test_metrics import DT, _metrics as metrics, _quiet_log as robot_rows, _setup
 
 
 def test_estimation_error_is_the_planar_distance_of_estimate_to_truth_anywhere_on_the_floor():
     rng = np.random.default_rng(8)
-    setup = build.prepare(load_scenario("paper_fig2", {"rates.control_hz": 10}))
+    setup = _setup("paper_fig2")
     pose = np.concatenate([rng.uniform(-5.0, 5.0, (4, 3, 2)), rng.uniform(-3.0, 3.0, (4, 3, 1))], axis=2)
     estimate = pose + np.concatenate([rng.normal(0.0, 0.3, (4, 3, 2)), rng.normal(0.0, 1.0, (4, 3, 1))], axis=2)
     log = {**robot_rows(4, 3), "pose": pose, "estimate": estimate}
@@ -43,7 +28,7 @@ def test_estimation_error_is_the_planar_distance_of_estimate_to_truth_anywhere_o
 
 def carried(rows=6):
     """A plate sliding a different way each row, ending off its goal; level (identity quaternions)."""
-    setup = build.prepare(load_scenario("carry_triangle", {"rates.control_hz": 10}))
+    setup = _setup("carry_triangle")
     pose = np.zeros((rows, 7))
     pose[:, 3:] = (0.0, 0.0, 0.0, 1.0)
     pose[:, 0] = setup.goal[0] + np.array([-0.9, -0.5, 0.6, -0.2, 0.3, 0.07])[:rows]
@@ -61,7 +46,7 @@ def test_the_payload_error_is_the_last_row_s_and_the_distance_moved_is_from_the_
 def test_a_plate_exactly_at_the_goal_radius_is_in_its_goal():
     setup, pose = carried()
     error = float(np.hypot(*(pose[-1, :2] - setup.goal)))
-    setup = build.prepare(load_scenario("carry_triangle", {"rates.control_hz": 10, "payload.goal_radius": error}))
+    setup = _setup("carry_triangle", **{"payload.goal_radius": error})
     p = metrics({**robot_rows(6, 3), "payload_pose": pose}, setup, dropped=False)["payload"]
     assert p["in_goal"] is True
 
@@ -69,7 +54,7 @@ def test_a_plate_exactly_at_the_goal_radius_is_in_its_goal():
 def test_a_plate_that_moved_exactly_the_tolerance_has_not_moved():
     setup, pose = carried()
     moved = float(np.hypot(*(pose[:, :2] - pose[0, :2]).T).max())
-    setup = build.prepare(load_scenario("carry_triangle", {"rates.control_hz": 10, "completion.tolerance": moved}))
+    setup = _setup("carry_triangle", **{"completion.tolerance": moved})
     p = metrics({**robot_rows(6, 3), "payload_pose": pose}, setup, dropped=False)["payload"]
     assert p["moved"] is False and p["distance_moved"] == moved
 
@@ -81,7 +66,7 @@ def test_a_drop_not_judged_is_reported_as_unknown():
 
 def test_contact_lost_right_after_the_first_touch_counts():
     """Robot 0 touches at row 1, loses it for rows 2–5, touches again from row 6: a 4-step loss."""
-    setup = build.prepare(load_scenario("push_line", {"rates.control_hz": 10}))
+    setup = _setup("push_line")
     m_robots = setup.scenario.robots.count
     rows = 10
     contact = np.ones((rows, m_robots), dtype=bool)
@@ -95,12 +80,12 @@ def test_contact_lost_right_after_the_first_touch_counts():
 
 
 def test_two_robots_report_their_separation():
-    setup = build.prepare(load_scenario("paper_fig2", {"rates.control_hz": 10, "robots.count": 2}))
+    setup = _setup("paper_fig2", **{"robots.count": 2})
     assert metrics(robot_rows(5, 2), setup)["min_robot_separation"] == 1.0
 
 
 def test_a_log_with_no_rows_and_no_columns_reports_nothing_measured_and_warns_of_nothing():
-    setup = build.prepare(load_scenario("paper_fig2", {"rates.control_hz": 10}))
+    setup = _setup("paper_fig2")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         m = metrics({}, setup)
