@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import controllers as C
-from controllers.formation import _EXACT_SPECTRUM_MAX_ROBOTS, FormationError
+from controllers.formation import _EXACT_SPECTRUM_MAX_ROBOTS, FormationError, polygon_offsets
 from controllers.paths import PathError, ReferencePath
 
 
@@ -44,7 +44,9 @@ def test_from_offsets_takes_edges_of_any_integer_valued_dtype():
     (lambda: C.from_offsets([[0.0, 0.0], [np.nan, 1.0]]), "offsets must be finite"),
     (lambda: C.rigid_body([[0, 1]], [0.0], [1.0, 1.0], normalize_weights=True), "every pair distance > 0"),
     (lambda: C.FormationConstraint(3, anchor_weight=[1.0, 2.0]), "anchor_weight"),
-])
+    (lambda: polygon_offsets(1, 1.0), "^a polygon needs at least 2 robots, got 1$"),
+    (lambda: polygon_offsets(3, 0.0), "^side must be > 0, got 0.0$"),
+], ids=["offsets_not_finite", "zero_pair_distance", "anchor_weight_length", "polygon_of_one", "polygon_zero_side"])
 def test_a_refused_formation_says_what_is_wrong(call, message):
     with pytest.raises(FormationError, match=message):
         call()

@@ -1,17 +1,24 @@
-"""The one line a refusal shows (testbed/scenario.py, controllers/formation.py): what is wrong, the
-value given and, where one is close, the name meant. tests/test_scenario_validation.py checks which
+"""The one line a refused scenario shows (testbed/scenario.py): what is wrong, the value given and,
+where one is close, the name meant. tests/test_scenario_validation.py checks which
 field each refusal names; here the whole line is checked for a refusal of each kind."""
 
 import pytest
 import yaml
 
-import controllers as C
-from controllers.formation import polygon_offsets
 from testbed.errors import ScenarioError
-from testbed.scenario import YAMLLimitError, load_scenario, safe_load_yaml, scenario_from_dict
+from testbed.scenario import YAMLLimitError, load_scenario, parse_overrides, safe_load_yaml, scenario_from_dict
 
 
 @pytest.mark.parametrize("overrides, line", [
+    ({"duration": 0}, "duration: must be > 0, got 0"),
+    ({"duration": -2.5}, "duration: must be > 0, got -2.5"),
+    ({"formation": {"pair_weight": -1}}, "formation.pair_weight: must be ≥ 0, got -1"),
+    ({"robots": {"count": 0}}, "robots.count: must be an integer ≥ 1, got 0"),
+    ({"tracker": {"type": 3}}, "tracker.type: must be text (a built-in name or 'package.module:factory'), got an integer 3"),
+    ({"obstacles": [{"box": {"center": [0.0, 0.0], "size": [0.0, 1.0]}}]},
+     "obstacles.0.box.size: side lengths must be > 0, got [0.0, 1.0]"),
+    ({"obstacles": [{"at": 3.0, "radius": 0.2}]}, "obstacles.0.at: must be a list, got a number 3.0"),
+    ({"obstacles.first.radius": 0.5}, "obstacles.first: is a list item: expected an index, got 'first'"),
     ({"obstacles.5.radius": 0.5},
      "obstacles.5: index 5 is out of range: the list has 1 items (to add items, set the whole list: --set obstacles=[...])"),
     ({"duration.x": 1}, "duration.x: duration has no fields to set"),
@@ -24,12 +31,19 @@ from testbed.scenario import YAMLLimitError, load_scenario, safe_load_yaml, scen
     ({"path.center": [0, "a"]}, "path.center.1: must be a number, got text 'a'"),
     ({"path.center": [0, float("nan")]}, "path.center.1: must be finite, got nan"),
     ({"path.points": 5}, "path.points: must be a list, got an integer 5"),
-], ids=["index_out_of_range", "no_fields", "section_parameter", "field", "unset_list", "infinite", "length",
+], ids=["zero_duration", "negative_duration", "negative_weight", "no_robots", "type_not_text", "zero_box_side",
+        "number_for_a_list", "item_by_text", "index_out_of_range", "no_fields", "section_parameter", "field", "unset_list", "infinite", "length",
         "not_a_number", "nan", "not_a_list"])
 def test_an_override_refused_says_what_is_wrong(overrides, line):
     with pytest.raises(ScenarioError) as caught:
         load_scenario("paper_fig2", overrides)
-    assert str(caught.value) == "paper_fig2: " + line
+    assert str(caught.value) == "paper_fig2: " + line   # the source, then the field and its message
+
+
+def test_an_override_that_is_not_yaml_is_refused_quoting_it():
+    with pytest.raises(ScenarioError) as caught:
+        parse_overrides(["duration=[1, 2"])
+    assert str(caught.value) == "duration: cannot parse value '[1, 2' (--set takes YAML values)"
 
 
 def test_a_parameter_under_an_unknown_type_names_the_type_field():
@@ -67,7 +81,8 @@ def test_a_yaml_syntax_error_gives_its_place_and_problem(tmp_path):
                                                + "]\n" for i in range(4)),
      "aliases expand to 123,461 nodes from 21 written (at most 10,000 more allowed); write the values out instead"),
     ("a: 2020-99-99", "cannot read a value: month must be in 1..12"),
-], ids=["deep", "deep_by_aliases", "alias_bomb", "impossible_date"])
+    ("a: &a [1, *a]", "an alias refers to the node that contains it (a recursive structure)"),
+], ids=["deep", "deep_by_aliases", "alias_bomb", "impossible_date", "recursive_alias"])
 def test_a_yaml_document_refused_before_it_is_built_says_why(text, message):
     with pytest.raises(yaml.YAMLError) as caught:
         safe_load_yaml(text)
@@ -78,12 +93,3 @@ def test_without_libyaml_deep_nesting_is_refused_saying_how_deep_a_scenario_may_
     monkeypatch.delattr(yaml, "CSafeLoader", raising=False)   # the pure-Python loader recurses
     with pytest.raises(YAMLLimitError, match=r"^nested too deeply \(a scenario is at most 32 levels deep\)$"):
         safe_load_yaml("[" * 2000 + "]" * 2000)
-
-
-@pytest.mark.parametrize("call, message", [
-    (lambda: polygon_offsets(1, 1.0), "a polygon needs at least 2 robots, got 1"),
-    (lambda: polygon_offsets(3, 0.0), "side must be > 0, got 0.0"),
-], ids=["one_robot", "zero_side"])
-def test_a_polygon_refused_says_why(call, message):
-    with pytest.raises(C.FormationError, match=f"^{message}$"):
-        call()
