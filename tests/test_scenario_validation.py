@@ -16,6 +16,7 @@ import socket
 import sys
 import time
 import traceback
+import types
 import typing
 from pathlib import Path
 from typing import Any
@@ -95,6 +96,9 @@ def lookup(obj, path: str):
 
 
 def _base(hint):
+    """Optional[X] → X; any other hint as it is."""
+    if typing.get_origin(hint) not in (typing.Union, types.UnionType):
+        return hint
     args = [a for a in typing.get_args(hint) if a is not type(None)]
     return args[0] if args else hint
 

@@ -1,0 +1,76 @@
+"""YAML through one safe loader: ``yaml.safe_load`` that first refuses alias bombs and deep nesting."""
+
+from __future__ import annotations
+
+import yaml
+
+# YAML documents are refused past these (a scenario is a few levels deep and needs no large
+# aliases): a "billion laughs" alias bomb of a few hundred bytes expands to gigabytes when the
+# loaded data is copied, and a document nested thousands deep overflows the recursive parser
+MAX_YAML_ALIAS_NODES = 10_000   # nodes that aliases may add to a document, expanded
+MAX_YAML_DEPTH = 32
+
+
+class YAMLLimitError(yaml.YAMLError):
+    """A YAML document refused before it is built: aliases that expand too far, or nesting too deep."""
+
+
+def safe_load_yaml(text: str):
+    """``yaml.safe_load`` that first refuses alias bombs and deep nesting (``YAMLLimitError``).
+
+    The document is composed into its node graph (aliases are shared nodes there, nothing is
+    expanded yet), the graph's expanded size and depth are counted without recursion, and
+    only then are the Python objects constructed.
+    """
+    # libyaml's parser (when PyYAML has it) is fast and refuses nesting past 1000 levels itself;
+    # the pure-Python scanner takes seconds on a few thousand open brackets
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(text)
+    try:
+        try:
+            node = loader.get_single_node()
+        except RecursionError:
+            raise YAMLLimitError(f"nested too deeply (a scenario is at most {MAX_YAML_DEPTH} levels deep)") from None
+        if node is None:
+            return None
+        _check_node_graph(node)
+        try:
+            return loader.construct_document(node)
+        except ValueError as exc:   # PyYAML's constructors: an integer of more than 4300 digits (Python's
+            # limit on int from text), a date that does not exist (2024-13-01)
+            raise yaml.constructor.ConstructorError(problem=f"cannot read a value: {str(exc).split(';')[0]}") from None
+    finally:
+        loader.dispose()
+
+
+def _check_node_graph(root) -> None:
+    """Refuse a composed YAML node graph whose expansion adds more than MAX_YAML_ALIAS_NODES
+    nodes, that is deeper than MAX_YAML_DEPTH, or that refers to itself."""
+    size: dict[int, int] = {}    # id(node) → nodes in its expansion
+    depth: dict[int, int] = {}
+    stack = [(root, False)]
+    active: set[int] = set()
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        children = ([c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode)
+                    else node.value if isinstance(node, yaml.SequenceNode) else [])
+        if done:
+            active.discard(key)
+            size[key] = 1 + sum(size[id(c)] for c in children)
+            depth[key] = 1 + max((depth[id(c)] for c in children), default=0)
+            if depth[key] > MAX_YAML_DEPTH:
+                raise YAMLLimitError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+            continue
+        if key in size:
+            continue
+        if key in active:
+            raise YAMLLimitError("an alias refers to the node that contains it (a recursive structure)")
+        active.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in size)
+        if len(active) > MAX_YAML_DEPTH:
+            raise YAMLLimitError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+    added = size[id(root)] - len(size)
+    if added > MAX_YAML_ALIAS_NODES:
+        raise YAMLLimitError(f"aliases expand to {size[id(root)]:,} nodes from {len(size):,} written (at most "
+                             f"{MAX_YAML_ALIAS_NODES:,} more allowed); write the values out instead")
