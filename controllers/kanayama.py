@@ -1,4 +1,4 @@
-"""Kanayama's unicycle reference-tracking law: ``tracker: {type: kanayama}`` (defaults: ``testbed.baselines``).
+"""Kanayama's unicycle reference-tracking law: ``tracker: {type: kanayama}`` (defaults: ``testbed.factories``).
 
 Source: Y. Kanayama, Y. Kimura, F. Miyazaki, T. Noguchi, "A stable tracking control method for
 an autonomous mobile robot", Proc. IEEE ICRA 1990, pp. 384–389. With the reference posture

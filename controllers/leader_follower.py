@@ -1,6 +1,6 @@
 """Leader–follower formation control: ``coordinator: {type: leader_follower}``, a coordinator not the paper's.
 
-(Defaults and the section's fields: ``testbed.baselines``.)
+(Defaults and the section's fields: ``testbed.factories``.)
 
 Source: J. P. Desai, J. P. Ostrowski, V. Kumar, "Modeling and control of formations of
 nonholonomic mobile robots", IEEE Trans. Robotics and Automation 17(6), 2001, pp. 905–908: each

@@ -1,6 +1,6 @@
 """Proportional + feed-forward tracking: ``tracker: {type: proportional}``, the law a user writes first.
 
-(Defaults and the section's fields: ``testbed.baselines``.)
+(Defaults and the section's fields: ``testbed.factories``.)
 
 The wanted velocity of each robot is its reference's velocity plus a gain times the position
 error, and a unicycle is steered to it through a point a look-ahead distance b ahead of its

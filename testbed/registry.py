@@ -38,17 +38,17 @@ DEFAULT_TYPES = {"coordinator": "paper", "tracker": "paper", "safety": "none"}
 
 BUILTINS: dict[str, dict[str, str]] = {
     "coordinator": {
-        "paper": "testbed.plugins:paper_coordinator",
-        "leader_follower": "testbed.baselines:leader_follower_coordinator",
+        "paper": "testbed.factories:paper_coordinator",
+        "leader_follower": "testbed.factories:leader_follower_coordinator",
     },
     "tracker": {
-        "paper": "testbed.plugins:paper_tracker",
-        "kanayama": "testbed.baselines:kanayama_tracker",
-        "proportional": "testbed.baselines:proportional_tracker",
+        "paper": "testbed.factories:paper_tracker",
+        "kanayama": "testbed.factories:kanayama_tracker",
+        "proportional": "testbed.factories:proportional_tracker",
     },
     "safety": {
-        "none": "testbed.plugins:no_safety",
-        "barrier": "testbed.safety:barrier",
+        "none": "testbed.factories:no_safety",
+        "barrier": "testbed.factories:barrier",
     },
 }
 

@@ -1,6 +1,6 @@
 """The baseline controllers (Kanayama, proportional + feed-forward, leader–follower) do what their
 sources say, on simulator-free unicycles (testbed.worlds.unicycle_step), before any scenario.
-They are made by their registered factories (testbed.baselines), at the defaults a scenario gets."""
+They are made by their registered factories (testbed.factories), at the defaults a scenario gets."""
 
 from types import SimpleNamespace
 
@@ -10,7 +10,7 @@ import pytest
 import controllers as C
 from controllers.leader_follower import LeaderFollower
 from controllers.protocols import CoordinatorLaw, TrackerLaw
-from testbed.baselines import kanayama_tracker, leader_follower_coordinator, proportional_tracker
+from testbed.factories import kanayama_tracker, leader_follower_coordinator, proportional_tracker
 from testbed.worlds import unicycle_step
 
 DT = 1.0 / 48.0          # the testbed's default control period, s

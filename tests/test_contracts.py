@@ -13,7 +13,7 @@ def test_integer_inputs_give_the_float_results_in_the_baselines_and_frames():
     and the leader–follower coordinator: integers in, the float results out."""
     from types import SimpleNamespace
 
-    from testbed.baselines import kanayama_tracker, leader_follower_coordinator, proportional_tracker
+    from testbed.factories import kanayama_tracker, leader_follower_coordinator, proportional_tracker
 
     context = SimpleNamespace(num_robots=2, max_speed=0.5, max_turn_rate=2.0, robot_radius=0.1,
                               obstacles=np.array([[3.0, 1.0, 0.2]]), boxes=np.zeros((0, 5)), control_dt=0.1)
