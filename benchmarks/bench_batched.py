@@ -15,7 +15,7 @@ import numpy as np
 
 from testbed import build
 from testbed.envs.batched import BatchedKinematic
-from testbed.estimators import Sensing
+from testbed.realism.estimators import Sensing
 from testbed.loop import Simulation
 from testbed.scenario import load_scenario
 

@@ -186,7 +186,7 @@ def run_campaign(scenario: Scenario, *, draws: int, fault_set: str = "standard",
 
 def _suspect(trial: Trial) -> str:
     """The timed fault that started last before the run ended (a guess, not an ablation)."""
-    from testbed.faults import fault_label
+    from testbed.realism.faults import fault_label
     from testbed.scenario import Fault
 
     end = trial.metrics["sim_time"] if trial.metrics else float("inf")
@@ -199,7 +199,7 @@ def _suspect(trial: Trial) -> str:
 
 def _fault_parts(overrides: dict) -> list[tuple[str, dict]]:
     """The trial's faults as named, separately removable parts."""
-    from testbed.faults import fault_label
+    from testbed.realism.faults import fault_label
     from testbed.scenario import Fault
 
     parts = []

@@ -24,7 +24,7 @@ class CompletionCheck:
     def __init__(self, setup: build.Setup, world, goal_shift=None):
         self.setup = setup
         self.world = world
-        self.goal_shift = goal_shift   # a slid plate's goal shift (testbed.payload): ρ is measured against it
+        self.goal_shift = goal_shift   # a slid plate's goal shift (testbed.realism.payload): ρ is measured against it
         self.tolerance = setup.scenario.completion.tolerance
         self.payload_speed = setup.scenario.completion.payload_speed
         self.dt = 1.0 / setup.scenario.rates.control_hz

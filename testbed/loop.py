@@ -25,7 +25,7 @@ import numpy as np
 from controllers.coordinator import Reference
 from controllers.protocols import CoordinatorLaw, SafetyFilter, SafetyResult, TrackerLaw
 from controllers.tracking import saturate
-from testbed.estimators import Sensing
+from testbed.realism.estimators import Sensing
 from testbed.worlds import RobotStates, World
 
 
@@ -186,7 +186,7 @@ class Simulation:
         payload_pose = self.world.payload_pose()
         extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
 
-        # carrying: a plate that slid on the decks moves the formation's goal (testbed.payload)
+        # carrying: a plate that slid on the decks moves the formation's goal (testbed.realism.payload)
         shift = None if self.goal_shift is None else self.goal_shift(payload_pose, truth.position, self.coordinator.s0)
         links = self.links
         received = age = None

@@ -24,11 +24,11 @@ from typing import Sequence
 
 import numpy as np
 
-from testbed import build
+from testbed import build, realism
 from testbed.completion import CompletionCheck, payload_drop_check
 from testbed.files import atomic_write
 from testbed.log import Logger
-from testbed.estimators import Sensing
+from testbed.realism.estimators import Sensing
 from testbed.loop import Observer, Outcome, Simulation, Step
 from testbed.metrics import compute_metrics
 from testbed.scenario import Scenario, load_scenario
@@ -253,7 +253,7 @@ def run(
     try:
         if directory is not None and setup.plan is not None:
             _write_json(directory / "plan.json", setup.plan.to_json())
-        stages = realism(setup, rng)
+        stages = realism.stages(setup, rng)
         stages["is_complete"] = CompletionCheck(setup, world, stages.get("goal_shift"))
         sim = Simulation(
             world=world,
@@ -311,34 +311,6 @@ def run(
                               f"{outcome.detail}; {what}" if outcome.reason == "error" else what)
         files = sorted(p for p in directory.iterdir() if p.is_file())
     return RunResult(scenario, metrics, log, outcome, directory, files)
-
-
-def realism(setup: build.Setup, rng: np.random.Generator) -> dict:
-    """The estimator, faults and links of the scenario, as Simulation keywords; none of them when
-    the scenario leaves them at their defaults (the loop then runs its original step)."""
-    from controllers.communication import Links, delay_steps
-    from testbed.estimators import make_estimator
-    from testbed.faults import FaultSchedule
-
-    scenario = setup.scenario
-    out = {}
-    if scenario.faults:
-        out["faults"] = FaultSchedule(scenario.faults, scenario.robots.count, setup.geometry.wheel_radius_m,
-                                      setup.geometry.track_width_m, setup.geometry.body_radius_m, rng)
-    if scenario.sensing.estimator != "noisy" or any(f.type == "sensor_dropout" for f in scenario.faults):
-        out["estimator"] = make_estimator(scenario, setup.start_pose)
-    if scenario.payload.mode == "carry" and scenario.payload.offset_correction and scenario.backend == "pybullet":
-        from testbed.payload import PlateCorrection
-
-        start = setup.payload_start[:2] - setup.start_pose[:, :2].mean(axis=0)
-        out["goal_shift"] = PlateCorrection(start, setup.path.length)
-    c = scenario.communication
-    steps = delay_steps(c.delay, 1.0 / scenario.rates.control_hz)
-    if steps or c.loss > 0 or c.range is not None:
-        position = setup.coordinator.positions()
-        out["links"] = Links(position, np.zeros_like(position), dt=1.0 / scenario.rates.control_hz,
-                             delay_steps=steps, loss=c.loss, model=c.model, burst=c.burst, range_m=c.range, rng=rng)
-    return out
 
 
 def _recorder(setup: build.Setup, directory: Path) -> Observer:

@@ -90,7 +90,7 @@ def test_wheel_slip_and_motor_weak_change_the_robots_motion():
 
 
 def test_push_gives_the_payload_the_momentum_force_times_duration():
-    from testbed.faults import FaultSchedule
+    from testbed.realism.faults import FaultSchedule
     from testbed.scenario import Fault
     from testbed.worlds.bullet import BulletWorld, PayloadSpec
 

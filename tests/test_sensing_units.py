@@ -1,6 +1,6 @@
 """Unit tests of the sensing and communication code, in-process and fast (issue 18).
 
-What the controllers see (``testbed.estimators``: the noisy model, the dropout hold, the EKF
+What the controllers see (``testbed.realism.estimators``: the noisy model, the dropout hold, the EKF
 wrapper and its draw order), the filter itself (``controllers.estimation.PoseEKF``: the
 prediction against the unicycle model and Jacobians taken by finite differences, the update
 against the Kalman gain by hand) and the channel (``controllers.communication``: exact
@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from controllers.angles import wrap_angle
 from controllers.communication import Channel, Links, delay_steps
 from controllers.estimation import PoseEKF
-from testbed.estimators import Ekf, Held, Sensing, make_estimator
+from testbed.realism.estimators import Ekf, Held, Sensing, make_estimator
 from testbed.scenario import Sensing as SensingSection
 from testbed.worlds import RobotStates
 

@@ -42,7 +42,7 @@ from controllers.tracking import saturate
 from testbed import build
 from testbed.envs import observe as O
 from testbed.log import derived_columns
-from testbed.estimators import Sensing
+from testbed.realism.estimators import Sensing
 from testbed.loop import Diverged, Simulation
 from testbed.completion import CompletionCheck, payload_drop_check
 from testbed.scenario import Scenario, load_scenario, scenario_from_dict

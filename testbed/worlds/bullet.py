@@ -337,7 +337,7 @@ class BulletWorld:
     def __exit__(self, *exc_info) -> None:
         self.close()
 
-    # -- faults (testbed.faults) ---------------------------------------------------------
+    # -- faults (testbed.realism.faults) -------------------------------------------------
 
     def set_wheel_slip(self, robot: int, wheel: str, friction: float | None) -> None:
         """wheel_slip: the wheel's lateral friction (rolling 0) while set; None restores it."""

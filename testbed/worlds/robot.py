@@ -321,7 +321,7 @@ class Fleet:
         for body, targets, forces in zip(self.body_ids, speeds.tolist(), self._body_forces):
             motors(body, joints, mode, targetVelocities=targets, forces=forces)
 
-    # -- faults (testbed.faults) --------------------------------------------------------------
+    # -- faults (testbed.realism.faults) ------------------------------------------------------
 
     def set_motor_torque(self, robot: int, torque_n_m: float | None) -> None:
         """Robot ``robot``'s wheel motors' torque limit (N·m); None restores the rating."""
