@@ -168,7 +168,8 @@ def recorder_frame_ms(kind: str, size, frames: int = 20, scenario: str = "carry_
     segmentation mask, painted ground, plate, overlays, legend — for ``scenario``'s follow
     camera moving 1 cm a frame; and the renderer that ran."""
     from testbed import build
-    from testbed.recording.recorder import CameraRig, FrameRenderer, RenderScene, Sample
+    from testbed.recording.frames import FrameRenderer, RenderScene, Sample
+    from testbed.recording.rig import CameraRig
     from testbed.scenario import load_scenario
 
     sc = load_scenario(scenario, {"recorder.width": size[0], "recorder.height": size[1], "recorder.renderer": kind})

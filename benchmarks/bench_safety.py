@@ -1,7 +1,7 @@
 """The barrier-certificate safety filter's cost per control step on the crossing (swap) task.
 
 ``python -m benchmarks.bench_safety [m ...] [--solver NAME ...]`` prints the cost of the filter alone
-at each m: robots at the ends of plus signs swap to the opposite ends (``testbed.build.swap_layout``),
+at each m: robots at the ends of plus signs swap to the opposite ends (``testbed.shapes.swap_layout``),
 driven by the paper's tracker straight at their slots on the kinematic plant, the filter between
 tracker and plant. Without the filter the pairs collide; with it no pair comes closer than
 2 r + margin (the run checks this and raises if not, so a cheap-but-wrong filter cannot pass).
@@ -16,7 +16,8 @@ import numpy as np
 
 from controllers.barrier import SOLVERS, BarrierFilter
 from controllers.tracking import Tracker, saturate
-from testbed.build import min_separation, swap_layout
+from testbed.build import min_separation
+from testbed.shapes import swap_layout
 from testbed.worlds.kinematic import unicycle_step
 
 RADIUS_M, MAX_SPEED, MAX_TURN = 0.15, 0.5, 2.0

@@ -178,7 +178,7 @@ def test_same_seed_with_faults_gives_bitwise_identical_logs_in_two_processes(tmp
 
 def test_the_status_line_names_the_active_faults():
     """The Step carries the active faults' labels; the recorder's status line reads them."""
-    from testbed.recording.recorder import step_event
+    from testbed.recording.frames import step_event
 
     seen = []
 

@@ -19,16 +19,9 @@ import pytest
 from testbed.build import make_world, prepare
 from testbed.loop import Simulation
 from testbed.recording.camera import Camera, egl_plugin_path
-from testbed.recording.recorder import (
-    OVERHEAD_REACH,
-    CameraRig,
-    FrameRenderer,
-    RenderScene,
-    Sample,
-    StillsRecorder,
-    VideoRecorder,
-    snapshot_name,
-)
+from testbed.recording.frames import FrameRenderer, RenderScene, Sample
+from testbed.recording.recorder import StillsRecorder, VideoRecorder, snapshot_name
+from testbed.recording.rig import OVERHEAD_REACH, CameraRig
 from testbed.recording.video import VideoWriter, iter_frames, probe_video
 from testbed.scenario import ScenarioError, scenario_from_dict
 

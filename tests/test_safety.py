@@ -5,6 +5,7 @@ import pytest
 
 from testbed import build
 from testbed.runner import run
+from testbed.shapes import swap_layout
 from testbed.scenario import load_scenario
 
 TWO_RADII = 2 * build.robot_geometry().body_radius_m   # 0.30 m
@@ -56,7 +57,7 @@ def test_swap_completes_with_no_pair_closer_than_two_radii(count):
     assert m["completed"], m["end_reason"]
     assert m["min_robot_separation"] >= TWO_RADII - 1e-3
     # each robot ended on its own slot, the far end from where it started
-    slots, start = build.swap_layout(count, 3.0)
+    slots, start = swap_layout(count, 3.0)
     final = result.log["pose"][-1, :, :2] - result.log["leader"][-1]
     assert np.abs(final - slots).max() < 0.1
     assert np.hypot(*(start[:, :2] - slots).T).min() > 1.9

@@ -223,7 +223,8 @@ class FormationEnv(gymnasium.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
-        from testbed.recording.recorder import CameraRig, FrameRenderer, RenderScene, Sample
+        from testbed.recording.frames import FrameRenderer, RenderScene, Sample
+        from testbed.recording.rig import CameraRig
 
         options = self.scenario.recorder
         if self._renderer is None:
