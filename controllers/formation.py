@@ -22,6 +22,11 @@ matrix, so a few matrix products gather and scatter them; a large one runs one p
 over arrays of edges, with ``np.bincount`` scattering the edge contributions back onto robots;
 a graph joining at least a quarter of all pairs (the complete graph) of a few dozen robots or
 more is evaluated on dense m × m arrays, where a matrix product does both.
+
+One module of about 700 lines on purpose: the three evaluation paths, the curvature bound the
+descent's step size rests on and the constructors all read the same term arrays (edges,
+weights, squared distances) and keep the same invariants; the shape builders at the end
+(offsets, graphs, realizability) are the constructors' inputs.
 """
 
 from __future__ import annotations

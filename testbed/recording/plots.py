@@ -19,6 +19,9 @@ plots only read it. Drawing uses ``matplotlib.figure.Figure`` on an Agg canvas, 
 state is touched and the module is safe to use next to an interactive session or in workers.
 Per-robot data are drawn as one ``LineCollection`` each, decimated to a bounded number of
 points, so a 400-robot run plots as quickly as a 3-robot one.
+
+One module (a little over 500 lines): each figure is a short function over the same ``_Run``
+view of the log and the same drawing helpers (path, obstacles, formation, decimated series).
 """
 
 from __future__ import annotations

@@ -18,6 +18,9 @@ A run is complete when its ``runs/<id>/metrics.json`` parses and does not say ``
 directory again skips the complete runs, removes the incomplete ones (what a crash or a kill
 leaves) and runs them and every failed run again; a different sweep (other base scenario, grid
 or seeds) is refused. Video and per-run plots are off unless asked for.
+
+One module (a little over 500 lines): the run loop, the resume rules, the directory lock and
+the results table rewritten after each run are one procedure over the sweep directory.
 """
 
 from __future__ import annotations
