@@ -22,9 +22,11 @@ def safe_load_yaml(text: str):
     expanded yet), the graph's expanded size and depth are counted without recursion, and
     only then are the Python objects constructed.
     """
-    # libyaml's parser (when PyYAML has it) is fast and refuses nesting past 1000 levels itself;
-    # the pure-Python scanner takes seconds on a few thousand open brackets
-    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(text)
+    # libyaml's parser (when PyYAML has it) is fast; the pure-Python scanner takes seconds on a
+    # few thousand open brackets
+    loader_class = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    _check_event_depth(loader_class, text)
+    loader = loader_class(text)
     try:
         try:
             node = loader.get_single_node()
@@ -38,6 +40,28 @@ def safe_load_yaml(text: str):
         except ValueError as exc:   # PyYAML's constructors: an integer of more than 4300 digits (Python's
             # limit on int from text), a date that does not exist (2024-13-01)
             raise yaml.constructor.ConstructorError(problem=f"cannot read a value: {str(exc).split(';')[0]}") from None
+    finally:
+        loader.dispose()
+
+
+def _check_event_depth(loader_class, text: str) -> None:
+    """Refuse nesting deeper than MAX_YAML_DEPTH from the parser's flat event stream, before any
+    node is composed: PyYAML's C composer recurses once per level and, with a libyaml that sets
+    no nesting limit of its own, a document of 100,000 open brackets overflows the C stack and
+    kills the process (a segmentation fault, not an exception)."""
+    loader = loader_class(text)
+    opening, closing = (yaml.SequenceStartEvent, yaml.MappingStartEvent), (yaml.SequenceEndEvent, yaml.MappingEndEvent)
+    depth = 0
+    try:
+        while (event := loader.get_event()) is not None:
+            if isinstance(event, opening):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    raise YAMLLimitError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+            elif isinstance(event, closing):
+                depth -= 1
+    except RecursionError:
+        raise YAMLLimitError(f"nested too deeply (a scenario is at most {MAX_YAML_DEPTH} levels deep)") from None
     finally:
         loader.dispose()
 
