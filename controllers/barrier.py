@@ -47,15 +47,45 @@ every row is slack the filter returns its input arrays themselves (bitwise the n
 building a QP; otherwise one QP over the components that hold a violated row, warm-started
 from the previous step's solution and multipliers (matched by robot and by barrier).
 
-**Infeasible** (only possible when some h < 0 already, e.g. robots started closer than D or a
-physics contact pushed them): the robots of that QP brake to v = ω = 0 — standing still is the
-one command that lowers no barrier of theirs (their look-ahead points do not move) — and the
-result says ``infeasible``. They stay stopped while it stays infeasible.
+**Every pair is guarded**, formation pairs included: a formation whose slots are closer than the
+barrier distance cannot be held by this filter (it would push the pair apart for good), so such
+formations are for the validation to refuse, not for the filter to exempt.
 
-**Pairs held by the formation** (robots under a carried plate, side by side behind a crate):
-``exempt_pairs`` lists pairs the filter leaves alone; the testbed exempts the formation pairs
-whose slot distance is below D, which the filter could not keep at D without fighting the
-formation (the plate or crate holds them; their tracker keeps them at the slot distance).
+**A start inside the barrier distance recovers.** A row whose h < 0 (a pair or an obstacle
+already closer than its barrier distance: a bad start, a physics contact) asks n·ṗ ≥ −γh > 0,
+that is separation at γ|h|. Standing still does not meet it and the limits may not allow it
+(a robot hemmed in on every side), so these rows, and only these, are *soft*: each gets a slack
+s ≥ 0, n·ṗ + s ≥ −γh, priced at ``RECOVERY_WEIGHT`` s² in the objective. Where the asked rate is
+within the limits the slack is ~0 (at most the row's multiplier over the weight, about 1e-4 m/s)
+and the pair separates at γ|h|; where it is not, the pair separates as fast as the limits and the
+hard rows allow. Rows with h ≥ 0 stay hard, and standing still meets every one of them, so the QP
+always has a solution.
+
+**Infeasible** therefore means only that no solver returned a usable answer: an answer is
+checked against the rows themselves (residuals within ``_ACCEPT``); a rejected one is solved
+again by a second solver (OSQP ↔ Clarabel; DAQP → OSQP); a second rejected but finite answer is
+*repaired* — scaled towards standing still, u ← t u with the largest t ∈ [0, 1] meeting every
+hard row (the rows are linear and u = 0 meets them), which keeps every barrier with h ≥ 0. Only
+when no solver gave a finite answer do the robots of that QP brake to v = ω = 0 (the one command
+that lowers no barrier) and the result says ``infeasible``.
+
+**Obstacles**: discs, oriented boxes (walls, doorways, crates: ``controllers.geometry``'s
+(x, y, length_x, length_y, yaw) rows, the scenario's and the planner's box obstacles) through the
+signed distance to the box (convex: the one-step argument holds), the arena, and **failed
+robots**: ``set_failed(mask)`` (``controllers.protocols.SafetyFilter``) marks robots that will not
+move again; a pair row with one failed end becomes a row of the other robot alone against a
+fixed point (the failed robot's command is not in the QP), rows between two failed robots and a
+failed robot's own obstacle rows are dropped.
+
+**Deadlock rule** (the known deadlock of barrier filters: two robots head-on, or a robot
+driven straight at an obstacle, each held still by the other's barrier). A robot is *held* on
+a step when the filter changed its command and left it less than ``DEADLOCK_PROGRESS`` of its
+nominal look-ahead velocity's progress (ṗ·ṗ_nom < 0.1 ‖ṗ_nom‖², with ‖ṗ_nom‖ ≥
+``DEADLOCK_MIN_SPEED``). Held for ``deadlock_s`` seconds in a row, its nominal look-ahead
+velocity is turned ``DEADLOCK_TURN_RAD`` to its right for the next ``deadlock_s`` seconds (a
+right-hand rule: two robots head-on both veer right and pass; a robot at a wall slides along
+it); the QP then filters the turned command as any other, so the guarantee is unchanged. The rule
+is deterministic (no random draw) and off while nothing holds a robot.
 """
 
 from __future__ import annotations
@@ -65,6 +95,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from controllers.geometry import box_distance, disc_distance
 from controllers.protocols import SafetyResult
 
 #: a clearance function: points (n, 2) → (distance (n, K) to each obstacle's surface, m,
@@ -87,20 +118,36 @@ VERLET_SKIN = 0.2
 _TIGHTEN = 2e-5
 # a solution violating a row itself (not tightened) by more than this (m/s) is not accepted
 _ACCEPT = 1e-6
+# price of the slack s (m/s) of a row with h < 0, against Δv² + l² Δω²: s ≈ multiplier / weight
+RECOVERY_WEIGHT = 1e4
+# the solver tried when the first one's answer is rejected
+SECOND_SOLVER = {"daqp": "osqp", "osqp": "clarabel", "clarabel": "osqp"}
+# the deadlock rule (module notes): held = less than this share of the nominal progress ...
+DEADLOCK_PROGRESS = 0.1
+# ... with a nominal look-ahead speed of at least this, m/s; turned by this angle to the right, rad
+DEADLOCK_MIN_SPEED = 0.01
+DEADLOCK_TURN_RAD = np.pi / 3
 
 
 def disc_clearance(discs: np.ndarray) -> Clearance:
     """Clearance to round obstacles, rows (x, y, radius) in m: ‖p − c‖ − radius and (p − c)/‖p − c‖."""
     discs = np.asarray(discs, dtype=float).reshape(-1, 3)
-    centres, radii = discs[:, :2], discs[:, 2]
 
     def clearance(points: np.ndarray):
-        away = points[:, None, :] - centres[None, :, :]
-        norm = np.hypot(away[..., 0], away[..., 1])
-        safe = np.where(norm > 0, norm, 1.0)
-        normal = away / safe[..., None]
-        normal[norm == 0] = (1.0, 0.0)   # at the centre any direction is a gradient
-        return norm - radii[None, :], normal
+        nearest = disc_distance(points, discs)
+        return nearest.distance, nearest.normal
+
+    return clearance
+
+
+def box_clearance(boxes: np.ndarray) -> Clearance:
+    """Clearance to oriented boxes, rows (x, y, length_x, length_y, yaw) in m, m, m, m, rad
+    (``controllers.geometry``'s convention): the signed distance to the box and its gradient."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 5)
+
+    def clearance(points: np.ndarray):
+        nearest = box_distance(points, boxes)
+        return nearest.distance, nearest.normal
 
     return clearance
 
@@ -175,8 +222,10 @@ class BarrierFilter:
             the QP, m; at least D + 2 s_max dt (checked).
         obstacles: (K, 3) discs x, y, radius, m.
         boundary: optional arena [x_min, y_min, x_max, y_max], m.
+        boxes: (B, 5) oriented boxes x, y, length_x, length_y (m), yaw (rad): walls, doorways.
         clearances: further clearance functions (other obstacle shapes).
-        exempt_pairs: (i, j) pairs the filter leaves alone (held by the formation).
+        deadlock_s: how long the filter must hold a robot before the deadlock rule turns it, and for
+            how long it turns it, s (module notes); ``None`` switches the rule off.
         solver: ``auto`` | ``osqp`` | ``clarabel`` | ``daqp``, all solving the same QP; ``auto`` takes
             DAQP for QPs of up to ``AUTO_DENSE_VARIABLES`` variables and OSQP above (measured, see there).
     """
@@ -184,8 +233,8 @@ class BarrierFilter:
     def __init__(self, *, robot_radius: float, max_speed: float, max_turn_rate: float, control_dt: float,
                  gamma: float = 4.0, margin: float = 0.02, look_ahead: float = 0.05,
                  sensing_radius: float | None = None,
-                 obstacles=(), boundary: Sequence[float] | None = None, clearances: Iterable[Clearance] = (),
-                 exempt_pairs: Iterable[Sequence[int]] = (), solver: str = "auto"):
+                 obstacles=(), boundary: Sequence[float] | None = None, boxes=(),
+                 clearances: Iterable[Clearance] = (), deadlock_s: float | None = 1.0, solver: str = "auto"):
         for name, value in (("robot_radius", robot_radius), ("max_speed", max_speed),
                             ("max_turn_rate", max_turn_rate), ("control_dt", control_dt), ("gamma", gamma),
                             ("look_ahead", look_ahead), ("sensing_radius", 1.0 if sensing_radius is None else sensing_radius)):
@@ -193,6 +242,8 @@ class BarrierFilter:
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
         if not (np.isfinite(margin) and margin >= 0):
             raise ValueError(f"margin must be finite and ≥ 0, got {margin}")
+        if deadlock_s is not None and not (np.isfinite(deadlock_s) and deadlock_s > 0):
+            raise ValueError(f"deadlock_s must be finite and > 0 (or None: no deadlock rule), got {deadlock_s}")
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
         self.robot_radius = float(robot_radius)
@@ -235,8 +286,15 @@ class BarrierFilter:
             self.clearances.append(disc_clearance(discs))
         if boundary is not None:
             self.clearances.append(arena_clearance(boundary))
+        boxes = np.asarray(boxes, dtype=float).reshape(-1, 5)
+        if len(boxes):
+            self.clearances.append(box_clearance(boxes))
         self.clearances.extend(clearances)
-        self.exempt(exempt_pairs)
+        # the deadlock rule's steps: held this long in a row, then turned this long
+        self.deadlock_steps = None if deadlock_s is None else max(1, int(round(deadlock_s / self.dt)))
+        self._held: np.ndarray | None = None      # (m,) steps each robot has been held in a row
+        self._turning: np.ndarray | None = None   # (m,) steps of the right-hand rule left
+        self._failed: np.ndarray | None = None    # (m,) bool, robots that will not move again
         # warm start: the previous QP's solution per robot and its multipliers per barrier key
         self._last_u: np.ndarray | None = None
         self._last_keys = np.empty(0, np.int64)
@@ -245,11 +303,11 @@ class BarrierFilter:
         self._verlet_pairs = None
         self.last_solve_s = 0.0   # CPU seconds of the last QP solve (for benchmarks)
 
-    def exempt(self, pairs: Iterable[Sequence[int]]) -> None:
-        """Leave these (i, j) pairs alone from now on (pairs the formation holds, see the module notes)."""
-        pairs = np.asarray(list(pairs), dtype=np.int64).reshape(-1, 2)
-        self.exempt_pairs = [tuple(map(int, p)) for p in np.sort(pairs, axis=1)]
-        self._exempt = np.unique(np.sort(pairs, axis=1) @ np.array([1 << 32, 1], dtype=np.int64))
+    def set_failed(self, failed) -> None:
+        """Robots that will not move again ((m,) bool, ``controllers.protocols.SafetyFilter``): from now
+        on each is a fixed obstacle to the others, and its own command is left as it is."""
+        failed = np.asarray(failed, dtype=bool).reshape(-1)
+        self._failed = failed.copy() if failed.any() else None
 
     # -- the rows ------------------------------------------------------------------------------
 
@@ -261,9 +319,6 @@ class BarrierFilter:
         p = np.column_stack([pose[:, 0] + l * c, pose[:, 1] + l * s])
         ii, jj = self._pairs_within_sensing_radius(p)
         keys = (ii.astype(np.int64) << 32) + jj
-        if len(self._exempt) and len(ii):
-            keep = ~np.isin(keys, self._exempt)
-            ii, jj, keys = ii[keep], jj[keep], keys[keep]
         d = p[ii] - p[jj]
         dist = np.hypot(d[:, 0], d[:, 1])
         n = d / np.where(dist > 0, dist, 1.0)[:, None]
@@ -272,6 +327,17 @@ class BarrierFilter:
         coef_i = np.column_stack([n[:, 0] * c[ii] + n[:, 1] * s[ii], l * (n[:, 1] * c[ii] - n[:, 0] * s[ii])])
         coef_j = -np.column_stack([n[:, 0] * c[jj] + n[:, 1] * s[jj], l * (n[:, 1] * c[jj] - n[:, 0] * s[jj])])
         rhs = -self.gamma * (dist - self.pair_distance)
+        failed = self._failed if self._failed is not None and len(self._failed) == m else None
+        if failed is not None:
+            # a failed end is a fixed point: the row is the other robot's alone; two failed ends, no row
+            fi, fj = failed[ii], failed[jj]
+            keep = ~(fi & fj)
+            swap = fi[keep]
+            ii, jj, keys, coef_i, coef_j, rhs = ii[keep], jj[keep], keys[keep], coef_i[keep], coef_j[keep], rhs[keep]
+            ii = np.where(swap, jj, ii)
+            coef_i = np.where(swap[:, None], coef_j, coef_i)
+            jj = np.where(swap | fj[keep], -1, jj)
+            coef_j = np.where((jj < 0)[:, None], 0.0, coef_j)
         robot_i, robot_j = [ii], [jj]
         coefs_i, coefs_j, rhss, all_keys = [coef_i], [coef_j], [rhs], [keys]
         base = m << 32   # static keys above every pair key
@@ -279,7 +345,10 @@ class BarrierFilter:
         total = sum(distance.shape[1] for distance, _ in measured)
         offset = 0
         for distance, normal in measured:
-            r, k = np.nonzero(distance < self.sensing_radius)
+            near = distance < self.sensing_radius
+            if failed is not None:
+                near &= ~failed[:, None]
+            r, k = np.nonzero(near)
             nr = normal[r, k]
             robot_i.append(r)
             robot_j.append(np.full(len(r), -1))
@@ -314,8 +383,10 @@ class BarrierFilter:
         """Filtered (v, ω) for one control step (``velocity`` is unused: the barriers need only the poses)."""
         pose = np.asarray(pose, dtype=float)
         m = len(pose)
+        u_asked = np.column_stack([np.asarray(v, dtype=float), np.asarray(omega, dtype=float)])
+        turning = self._turning is not None and len(self._turning) == m and bool(self._turning.any())
+        u0 = self._turned_right(pose, u_asked) if turning else u_asked
         ri, rj, ci, cj, rhs, keys = self._rows(pose)
-        u0 = np.column_stack([np.asarray(v, dtype=float), np.asarray(omega, dtype=float)])
         pair = rj >= 0
         rj_safe = np.where(pair, rj, 0)
         cj = np.where(pair[:, None], cj, 0.0)
@@ -323,7 +394,12 @@ class BarrierFilter:
         violated = value < rhs
         if not violated.any():
             self._forget()
-            return SafetyResult(v, omega)
+            if self._held is not None:
+                self._held[:] = 0
+            if not turning:
+                return SafetyResult(v, omega)
+            self._count_turns(m)
+            return SafetyResult(u0[:, 0], u0[:, 1], active=True, correction=self._correction(u0 - u_asked))
         # a row that holds for every command within the limits can never bind: leave it out
         bound = np.array([self.max_speed, self.max_turn_rate])
         worst = -(np.abs(ci) @ bound) - (np.abs(cj) @ bound)
@@ -350,9 +426,60 @@ class BarrierFilter:
         infeasible = u is None
         new = u0.copy()
         new[robots] = 0.0 if infeasible else u
-        delta = new[robots] - u0[robots]
-        correction = float(np.sqrt(np.sum(delta[:, 0] ** 2) + self.look_ahead ** 2 * np.sum(delta[:, 1] ** 2)))
-        return SafetyResult(new[:, 0], new[:, 1], active=True, infeasible=infeasible, correction=correction)
+        if self.deadlock_steps is not None:
+            self._note_held(pose, u_asked, new, robots)
+        return SafetyResult(new[:, 0], new[:, 1], active=True, infeasible=infeasible,
+                            correction=self._correction(new - u_asked))
+
+    def _correction(self, delta: np.ndarray) -> float:
+        """‖Δu‖ in the QP's metric, √(Σ Δv² + l² Σ Δω²), m/s."""
+        return float(np.sqrt(np.sum(delta[:, 0] ** 2) + self.look_ahead ** 2 * np.sum(delta[:, 1] ** 2)))
+
+    # -- the deadlock rule (module notes) -------------------------------------------------------------
+
+    def _point_velocity(self, pose, u):
+        """ṗ = J(φ) u of each look-ahead point, (m, 2) m/s."""
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        lw = self.look_ahead * u[:, 1]
+        return np.column_stack([u[:, 0] * c - lw * s, u[:, 0] * s + lw * c])
+
+    def _turned_right(self, pose, u):
+        """The commands with the turning robots' nominal ṗ turned ``DEADLOCK_TURN_RAD`` clockwise, within the limits."""
+        on = self._turning > 0
+        rate = self._point_velocity(pose[on], u[on])
+        a = -DEADLOCK_TURN_RAD
+        turned = np.column_stack([rate[:, 0] * np.cos(a) - rate[:, 1] * np.sin(a),
+                                  rate[:, 0] * np.sin(a) + rate[:, 1] * np.cos(a)])
+        c, s = np.cos(pose[on, 2]), np.sin(pose[on, 2])
+        out = u.copy()
+        out[on, 0] = np.clip(turned[:, 0] * c + turned[:, 1] * s, -self.max_speed, self.max_speed)
+        out[on, 1] = np.clip((turned[:, 1] * c - turned[:, 0] * s) / self.look_ahead,
+                             -self.max_turn_rate, self.max_turn_rate)
+        return out
+
+    def _count_turns(self, m):
+        if self._turning is not None and len(self._turning) == m:
+            np.subtract(self._turning, 1, out=self._turning, where=self._turning > 0)
+
+    def _note_held(self, pose, u_asked, u_filtered, robots):
+        """Count the steps each robot of this QP was held (module notes) and start the rule where due."""
+        m = len(pose)
+        if self._held is None or len(self._held) != m:
+            self._held, self._turning = np.zeros(m, np.int64), np.zeros(m, np.int64)
+        self._count_turns(m)
+        asked = self._point_velocity(pose[robots], u_asked[robots])
+        got = self._point_velocity(pose[robots], u_filtered[robots])
+        speed2 = asked[:, 0] ** 2 + asked[:, 1] ** 2
+        progress = (got * asked).sum(axis=1)
+        held = (speed2 >= DEADLOCK_MIN_SPEED ** 2) & (progress < DEADLOCK_PROGRESS * speed2)
+        count = np.zeros(m, np.int64)
+        count[robots] = np.where(held, self._held[robots] + 1, 0)
+        due = count >= self.deadlock_steps
+        self._turning[due] = self.deadlock_steps
+        count[due] = 0
+        self._held = count
+
+    # -- the QP ------------------------------------------------------------------------------------
 
     def _forget(self):
         self._last_u = None
@@ -360,54 +487,93 @@ class BarrierFilter:
         self._last_duals = np.empty(0)
 
     def _solve(self, robots, local, u0, ri, rj, ci, cj, rhs, keys, pair):
-        """min ½ Σ Δv² + l² Δω² s.t. the rows and the velocity limits; the solution (k, 2) or None."""
+        """min ½ Σ Δv² + l² Δω² + RECOVERY_WEIGHT Σ s² s.t. the rows (those standing still does not meet
+        with a slack s) and the velocity limits; the solution (k, 2), or None when no solver answered."""
         k, nrows = len(robots), len(ri)
-        n = 2 * k
-        weight = np.tile([1.0, self.look_ahead ** 2], k)
+        soft = np.flatnonzero(rhs > 0)   # u = 0 meets every other row: these are the h < 0 (recovery) rows
+        ns = len(soft)
+        n = 2 * k + ns
+        weight = np.concatenate([np.tile([1.0, self.look_ahead ** 2], k), np.full(ns, RECOVERY_WEIGHT)])
         x_nominal = u0[robots].reshape(-1)
-        q = -weight * x_nominal
+        q = np.concatenate([-weight[:2 * k] * x_nominal, np.zeros(ns)])
         ii, jj = local[ri], local[rj]
         # the rows as triplets (row, column, value); a static row's second robot has zero coefficients
         rows = np.repeat(np.arange(nrows), 4)
         cols = np.column_stack([2 * ii, 2 * ii + 1, 2 * jj, 2 * jj + 1]).reshape(-1)
         data = np.column_stack([ci, cj]).reshape(-1)
         nonzero = data != 0
-        triplets = (rows[nonzero], cols[nonzero], data[nonzero])
-        upper = np.tile([self.max_speed, self.max_turn_rate], k)
+        rows, cols, data = rows[nonzero], cols[nonzero], data[nonzero]
+        if ns:
+            rows = np.concatenate([rows, soft])
+            cols = np.concatenate([cols, 2 * k + np.arange(ns)])
+            data = np.concatenate([data, np.ones(ns)])
+        triplets = (rows, cols, data)
+        limit = np.tile([self.max_speed, self.max_turn_rate], k)
+        # a slack needs no bound: one below 0 would only tighten its row and cost more, so the optimum has s ≥ 0
+        upper = np.concatenate([limit, np.full(ns, np.inf)])
 
         # warm start: last solution for robots that were in the last QP, else the nominal command
-        x0 = x_nominal.copy()
+        x0u = x_nominal.copy()
         if self._last_u is not None and len(self._last_u) == len(local):
             was = ~np.isnan(self._last_u[robots, 0])
-            x0.reshape(k, 2)[was] = self._last_u[robots[was]]
+            x0u.reshape(k, 2)[was] = self._last_u[robots[was]]
         y0 = np.zeros(nrows)
         if len(self._last_keys):
             at = np.minimum(np.searchsorted(self._last_keys, keys), len(self._last_keys) - 1)
             found = self._last_keys[at] == keys
             y0[found] = self._last_duals[at[found]]
+        x0 = np.concatenate([x0u, np.maximum(rhs[soft] - _row_values(triplets, x0u, nrows, 2 * k)[soft], 0.0)])
 
         t0 = time.process_time()
-        solver = self.solver if self.solver != "auto" else "daqp" if n <= AUTO_DENSE_VARIABLES else "osqp"
-        x, duals = getattr(self, "_solve_" + solver)(weight, q, triplets, (nrows, n), rhs, upper, x0, y0)
+        first = self.solver if self.solver != "auto" else "daqp" if n <= AUTO_DENSE_VARIABLES else "osqp"
+        hard = np.ones(nrows, bool)
+        hard[soft] = False
+        x = duals = None
+        for solver in (first, SECOND_SOLVER[first]):   # a rejected answer is solved again by another solver
+            try:
+                x, duals = getattr(self, "_solve_" + solver)(weight, q, triplets, (nrows, n), rhs, upper, x0, y0)
+            except ImportError:
+                x = None
+            if x is None or not np.all(np.isfinite(x)):
+                x = None
+                continue
+            x = np.asarray(x, dtype=float)
+            if self._accepted(x, triplets, rhs, upper, nrows):
+                break
+        else:
+            if x is not None:   # finite but rejected twice: scaled towards standing still, which meets the hard rows
+                x = self._repaired(x, triplets, rhs, hard, limit, nrows, 2 * k)
+                duals = None
         self.last_solve_s = time.process_time() - t0
-
-        ok = x is not None and bool(np.all(np.isfinite(x)))
-        if ok:
-            r, c, a = triplets
-            value = np.bincount(r, weights=a * x[c], minlength=nrows)
-            ok = bool(np.all(value >= rhs - _TIGHTEN - _ACCEPT) and np.all(np.abs(x) <= upper + _ACCEPT))
-        if not ok:
+        if x is None:
             self._forget()
             return None
-        x = np.clip(x, -upper, upper)
+        u = np.clip(x[:2 * k], -limit, limit)
         last = np.full((len(local), 2), np.nan)
-        last[robots] = x.reshape(k, 2)
+        last[robots] = u.reshape(k, 2)
         order = np.argsort(keys)
         self._last_u, self._last_keys = last, keys[order]
         self._last_duals = (np.zeros(nrows) if duals is None else np.asarray(duals, dtype=float))[order]
-        return x.reshape(k, 2)
+        return u.reshape(k, 2)
 
-    # -- the solvers: each takes the same QP, min ½ xᵀ diag(w) x + qᵀx, A x ≥ b, |x| ≤ upper,
+    @staticmethod
+    def _accepted(x, triplets, rhs, upper, nrows) -> bool:
+        """The solver's answer meets every row (untightened, slack included) and every bound within _ACCEPT."""
+        value = _row_values(triplets, x, nrows, len(x))
+        return bool(np.all(value >= rhs - _TIGHTEN - _ACCEPT) and np.all(np.abs(x) <= upper + _ACCEPT))
+
+    @staticmethod
+    def _repaired(x, triplets, rhs, hard, limit, nrows, nu):
+        """u clipped to the limits, then scaled by the largest t ∈ [0, 1] meeting every hard row (untightened):
+        u = 0 meets them (their rhs ≤ −τ) and the rows are linear in u."""
+        u = np.clip(x[:nu], -limit, limit)
+        value = _row_values(triplets, u, nrows, nu)
+        need = rhs - _TIGHTEN
+        short = hard & (value < need)
+        t = min(1.0, float(np.min(need[short] / value[short]))) if short.any() else 1.0
+        return np.concatenate([t * u, np.zeros(len(x) - nu)])
+
+    # -- the solvers: each takes the same QP, min ½ xᵀ diag(w) x + qᵀx, A x ≥ b, |x| ≤ upper (inf: free),
     #    A as (row, column, value) triplets; each returns (x, multipliers of A x ≥ b, ≥ 0) or (None, None)
 
     def _solve_osqp(self, weight, q, triplets, shape, b, upper, x0, y0):
@@ -416,7 +582,7 @@ class BarrierFilter:
 
         nrows, n = shape
         r, c, a = triplets
-        # the rows of A, then the identity for the velocity limits, in one matrix
+        # the rows of A, then the identity for the bounds, in one matrix
         A = csc_matrix((np.concatenate([a, np.ones(n)]), (np.concatenate([r, nrows + np.arange(n)]),
                                                           np.concatenate([c, np.arange(n)]))), shape=(nrows + n, n))
         P = csc_matrix((weight, (np.arange(n), np.arange(n))), shape=(n, n))
@@ -439,16 +605,19 @@ class BarrierFilter:
 
         nrows, n = shape
         r, c, a = triplets
-        # A x + s = b', s ≥ 0: −A x ≥ −b, then x ≤ upper, then −x ≤ upper
+        # A x + s = b', s ≥ 0: −A x ≥ −b, then x ≤ upper, then −x ≤ upper (finite bounds only)
+        up = np.flatnonzero(np.isfinite(upper))
+        nb = len(up)
+        stacked = csc_matrix((np.concatenate([-a, np.ones(nb), -np.ones(nb)]),
+                              (np.concatenate([r, nrows + np.arange(nb), nrows + nb + np.arange(nb)]),
+                               np.concatenate([c, up, up]))),
+                             shape=(nrows + 2 * nb, n))
         eye = np.arange(n)
-        stacked = csc_matrix((np.concatenate([-a, np.ones(n), -np.ones(n)]),
-                              (np.concatenate([r, nrows + eye, nrows + n + eye]), np.concatenate([c, eye, eye]))),
-                             shape=(nrows + 2 * n, n))
         P = csc_matrix((weight, (eye, eye)), shape=(n, n))
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        solver = clarabel.DefaultSolver(P, q, stacked, np.concatenate([-b, upper, upper]),
-                                        [clarabel.NonnegativeConeT(nrows + 2 * n)], settings)
+        solver = clarabel.DefaultSolver(P, q, stacked, np.concatenate([-b, upper[up], upper[up]]),
+                                        [clarabel.NonnegativeConeT(nrows + 2 * nb)], settings)
         solution = solver.solve()
         if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
             return None, None
@@ -465,8 +634,16 @@ class BarrierFilter:
         A[r, c] = a
         sense = np.zeros(n + nrows, dtype=c_int)
         sense[n:][y0 > 0] = 3   # DAQP's flags ACTIVE (1) | LOWER (2): the row starts active at its lower bound b
-        x, _, exitflag, info = daqp.solve(np.diag(weight), q, A, np.concatenate([upper, np.full(nrows, 1e30)]),
-                                          np.concatenate([-upper, b]), sense)
+        x, _, exitflag, info = daqp.solve(np.diag(weight), q, A,
+                                          np.concatenate([np.minimum(upper, 1e30), np.full(nrows, 1e30)]),
+                                          np.concatenate([-np.minimum(upper, 1e30), b]), sense)
         if exitflag < 1:
             return None, None
         return np.asarray(x), -np.asarray(info["lam"])[n:]   # DAQP's multipliers of active lower bounds are < 0
+
+
+def _row_values(triplets, x, nrows, ncols):
+    """A x for the rows' (row, column, value) triplets, reading only the first ``ncols`` entries of x."""
+    r, c, a = triplets
+    use = c < ncols
+    return np.bincount(r[use], weights=a[use] * x[c[use]], minlength=nrows)

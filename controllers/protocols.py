@@ -10,6 +10,7 @@ One control step, in this order (``testbed.loop.Simulation.step``)::
     reference = coordinator.reference(rho, extra_error)            # x_id, ẋ_id, leader, s0 ...
     v, omega = tracker.command(pose, velocity, reference.position, reference.velocity)
     v, omega = saturate(v, omega, v_max, ω_max)                    # by the testbed
+    safety.set_failed(failed)                                      # only when the failed set changed (below)
     result = safety.filter(pose, velocity, v, omega)               # optional safety layer
     coordinator.advance(rho, dt, extra_error, reference=reference)
 
@@ -84,6 +85,16 @@ class SafetyResult:
 
 @runtime_checkable
 class SafetyFilter(Protocol):
-    """A minimally invasive change of the commands that keeps the robots safe (after the tracker)."""
+    """A minimally invasive change of the commands that keeps the robots safe (after the tracker).
+
+    Optional: ``set_failed(failed)``, failed an (m,) bool array, True for robots that have failed
+    (the ``fail`` fault: their wheels are held at zero for good, they will not move again). A
+    filter that defines it is called by the loop at the start of a control step, before
+    ``filter``, each time the set of failed robots changes (robots only ever join it; never with
+    no robot failed, so runs without a ``fail`` fault make no call); the mask is the filter's own
+    copy. A failed robot's command is still passed to ``filter`` and still replaced by zero
+    afterwards; the filter should treat it as a fixed obstacle. ``isinstance(obj, SafetyFilter)``
+    checks ``filter`` only.
+    """
 
     def filter(self, pose: np.ndarray, velocity: np.ndarray, v: np.ndarray, omega: np.ndarray) -> SafetyResult: ...

@@ -11,7 +11,8 @@ defaults and why they are what they are.
 - the safety filter ``safety: {type: barrier, ...}``: barrier certificates after any tracker. The
   filter is ``controllers.barrier.BarrierFilter`` (its docstring: the look-ahead form, the one-step
   guarantee, the brake). Its factory hands it the run's facts — robot radius and limits, control
-  period, the scenario's round obstacles — and the formation pairs it must leave alone.
+  period, the scenario's obstacles (discs and boxes: walls, doorways). Every pair is guarded,
+  formation pairs included; failed robots reach the filter through ``set_failed`` (the loop calls it).
 """
 
 from __future__ import annotations
@@ -171,8 +172,8 @@ def barrier(
                                                      "the distance beyond which no barrier can bind)", "m")] = None,
     boundary: Annotated[Optional[tuple], Param("arena [x_min, y_min, x_max, y_max] the robots stay inside", "m",
                                                shape=(4,))] = None,
-    exempt_formation_pairs: Annotated[bool, Param("leave alone the pairs whose formation slots are closer than the "
-                                                  "barrier distance (the formation holds them)")] = True,
+    deadlock_s: Annotated[Optional[float], Param("deadlock rule: a robot the filter has held this long turns its "
+                                                 "nominal course to the right for as long (null: no rule)", "s")] = 1.0,
     solver: Annotated[str, Param("QP solver: auto (DAQP for small QPs, OSQP for large) | osqp | clarabel | daqp",
                                  choices=SOLVERS)] = "auto",
     context: Context,
@@ -180,13 +181,9 @@ def barrier(
     """Safety barrier certificates (Wang, Ames & Egerstedt, T-RO 2017) for the unicycles of this run."""
     if sensing_radius is not None and not sensing_radius > 0:
         raise ValueError(f"sensing_radius must be > 0, got {sensing_radius}")
-    f = BarrierFilter(robot_radius=context.robot_radius, max_speed=context.max_speed,
-                      max_turn_rate=context.max_turn_rate, control_dt=context.control_dt, gamma=gamma, margin=margin,
-                      look_ahead=look_ahead, sensing_radius=sensing_radius, obstacles=list(context.obstacles),
-                      boundary=boundary, solver=solver)
-    if exempt_formation_pairs and context.offsets is not None and context.num_robots > 1:
-        slots = np.asarray(context.offsets, dtype=float)
-        i, j = np.triu_indices(len(slots), 1)
-        close = np.hypot(*(slots[i] - slots[j]).T) < f.pair_distance
-        f.exempt(np.column_stack([i[close], j[close]]))
-    return f
+    if deadlock_s is not None and not deadlock_s > 0:
+        raise ValueError(f"deadlock_s must be > 0 (or null: no deadlock rule), got {deadlock_s}")
+    return BarrierFilter(robot_radius=context.robot_radius, max_speed=context.max_speed,
+                         max_turn_rate=context.max_turn_rate, control_dt=context.control_dt, gamma=gamma, margin=margin,
+                         look_ahead=look_ahead, sensing_radius=sensing_radius, obstacles=list(context.obstacles),
+                         boundary=boundary, boxes=list(context.boxes), deadlock_s=deadlock_s, solver=solver)

@@ -166,6 +166,7 @@ class Simulation:
         self.steps = 0
         if self.links is not None:
             self._leader = self.coordinator.positions().mean(axis=0)
+        self._failed_told = 0   # how many failed robots the safety filter was told of (set_failed)
 
     def step(self) -> Step:
         """One control step: sense → (faults switch) → estimate → communicate ρ_i up →
@@ -179,6 +180,8 @@ class Simulation:
         truth = self.world.sense()
         faults = self.faults
         active = faults.update(self.t, self.world) if faults else None
+        if faults and self.safety is not None:
+            self._tell_failed(faults.failed)
         if self.estimator is None:
             measured = self.sensing.measure(truth, self.rng)
         else:
@@ -233,6 +236,15 @@ class Simulation:
         self.steps += 1
         self.t = self.steps * self.dt
         return step
+
+    def _tell_failed(self, failed: np.ndarray) -> None:
+        """``set_failed`` of the safety filter (``controllers.protocols.SafetyFilter``), when the failed set grew."""
+        count = int(failed.sum())
+        if count != self._failed_told:   # robots only ever join the set: its size says whether it changed
+            self._failed_told = count
+            told = getattr(self.safety, "set_failed", None)
+            if told is not None:
+                told(failed.copy())
 
     @staticmethod
     def _check_finite(truth, measured, rho, reference, v, omega, command, payload_pose) -> None:

@@ -153,26 +153,27 @@ def test_components_far_apart_are_filtered_independently():
     assert both.v[2:].tolist() == [V_MAX, V_MAX] and both.omega[2:].tolist() == [0.3, -0.3]
 
 
-def test_infeasible_brakes_the_robots_of_that_qp_and_says_so():
-    """Two robots already overlapping deep inside D cannot open the gap at γ·|h| within the limits:
-    the filter stops them both (v = ω = 0) and reports infeasible; a far robot keeps its command."""
+def test_an_overlapping_pair_is_pushed_apart_not_braked():
+    """Two robots already overlapping deep inside D cannot open the gap at γ·|h| within the limits: the
+    filter separates them as fast as the limits allow (the row is soft) instead of braking, says not
+    infeasible, and a far robot keeps its command."""
     f = make(gamma=30.0)
     pose = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, np.pi / 2], [10.0, 0.0, 0.0]])
     v, omega = np.array([0.3, 0.2, 0.4]), np.array([0.5, -0.5, 0.1])
     result = f.filter(pose, None, v, omega)
-    assert result.infeasible and result.active
-    assert result.v[:2].tolist() == [0.0, 0.0] and result.omega[:2].tolist() == [0.0, 0.0]
+    assert result.active and not result.infeasible
     assert result.v[2] == 0.4 and result.omega[2] == 0.1
+    before, after = look_ahead_points(f, pose), look_ahead_points(f, unicycle_step(pose, result.v, result.omega, DT))
+    assert np.hypot(*(after[0] - after[1])) > np.hypot(*(before[0] - before[1]))
     assert result.correction > 0
 
 
-def test_exempt_pairs_are_left_alone():
-    """A pair held by the formation at less than D is not pushed apart; the same pair not exempt is."""
-    pose = np.array([[0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])    # side by side, 0.4 m < D
-    v, omega = np.full(2, 0.3), np.array([0.2, -0.2])        # turning towards each other
-    assert make().filter(pose, None, v, omega).active
-    result = make(exempt_pairs=[(1, 0)]).filter(pose, None, v, omega)
-    assert not result.active and result.v is v
+def test_a_pair_side_by_side_closer_than_the_barrier_distance_is_guarded():
+    """No pair is exempt: side by side at 0.4 m < D, turning towards each other, the filter acts."""
+    pose = np.array([[0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])
+    v, omega = np.full(2, 0.3), np.array([0.2, -0.2])
+    result = make().filter(pose, None, v, omega)
+    assert result.active and not result.infeasible
 
 
 def test_clearance_functions_give_distance_to_the_surface_and_its_outward_normal():

@@ -11,6 +11,7 @@ from scipy.optimize import minimize
 
 import controllers.barrier as barrier
 from controllers.barrier import _ACCEPT, _TIGHTEN, AUTO_DENSE_VARIABLES, BarrierFilter, disc_clearance
+from testbed.worlds.kinematic import unicycle_step
 
 R, V_MAX, W_MAX, DT = 0.15, 0.5, 2.0, 1 / 30
 SOLVERS = ("daqp", "osqp", "clarabel")
@@ -201,12 +202,14 @@ def test_turn_rate_is_clipped_to_its_bound_exactly_when_the_nominal_exceeds_it(s
 
 # -- the acceptance guard on the solver's answer ---------------------------------------------------
 
-def _straight_at_a_disc(solution):
-    """A filter whose solver is replaced by ``solution(b, upper) -> (x, duals)``, and a robot heading +x
-    straight at a disc: the one row is exactly −v ≥ b (coefficient −1 on v, none on ω)."""
-    f = make(solver="daqp")
-    disc = np.array([[f.look_ahead + 0.2 + f.obstacle_distance + 0.005, 0.0, 0.2]])
-    f = make(obstacles=disc, solver="daqp")
+def _straight_at_a_disc(solution, f=None):
+    """A filter (``f``, or a new one) whose first solver is replaced by ``solution(b, upper) -> (x, duals)``,
+    and a robot heading +x straight at a disc, h = 0.005 m: the one row is exactly −v ≥ b (coefficient −1 on
+    v, none on ω)."""
+    if f is None:
+        f = make(solver="daqp")
+        disc = np.array([[f.look_ahead + 0.2 + f.obstacle_distance + 0.005, 0.0, 0.2]])
+        f = make(obstacles=disc, solver="daqp")
     seen = []
 
     def stub(weight, q, triplets, shape, b, upper, x0, y0):
@@ -233,11 +236,45 @@ def test_a_solution_meeting_the_untightened_row_is_taken():
     assert not result.infeasible and result.v[0] == -(b[0] - _TIGHTEN)
 
 
-def test_a_solution_breaking_the_row_beyond_the_tolerance_brakes():
-    """Within the bounds but the row short by 2 × accept: rejected, the robot brakes, infeasible."""
+def test_a_solution_breaking_the_row_beyond_the_tolerance_is_solved_again_by_the_second_solver():
+    """Within the bounds but the row short by 2 × accept: rejected; OSQP solves the same QP again and its
+    answer (v = γ h − τ, the row met) is taken: no brake, not infeasible."""
+    f, calls = _second_solver_spy()
     result, b = _straight_at_a_disc(lambda b, upper: (np.array([-(b[0] - _TIGHTEN - 2 * _ACCEPT), 0.25]),
-                                                      np.zeros(1)))
-    assert result.infeasible and result.v[0] == 0.0 and result.omega[0] == 0.0
+                                                      np.zeros(1)), f)
+    assert [name for name, _, _ in calls] == ["_solve_osqp"]
+    assert not result.infeasible
+    assert -result.v[0] >= b[0] - _TIGHTEN - _ACCEPT and result.v[0] == pytest.approx(f.gamma * 0.005, abs=1e-4)
+
+
+def _second_solver_spy(answer=None):
+    """A filter for ``_straight_at_a_disc`` whose second solver (OSQP after DAQP) is recorded, or replaced
+    by ``answer(b, upper)``."""
+    f0 = make()
+    f = make(obstacles=np.array([[f0.look_ahead + 0.2 + f0.obstacle_distance + 0.005, 0.0, 0.2]]), solver="daqp")
+    calls = []
+    if answer is None:
+        spy(f, "_solve_osqp", calls)
+    else:
+        def second(weight, q, triplets, shape, b, upper, x0, y0):
+            calls.append(("_solve_osqp", None, None))
+            return answer(b, upper)
+        f._solve_osqp = second
+    return f, calls
+
+
+def test_an_answer_rejected_by_both_solvers_is_scaled_towards_standing_still_until_it_meets_the_rows():
+    """Both solvers give v = 0.4 (the row asks −v ≥ b, b = τ − γ h < 0): rejected twice, the answer is
+    scaled by the largest t ≤ 1 meeting the untightened row, t = (b − τ)/(−0.4); ω scales with it. Standing
+    still meets every row with h ≥ 0, so the scaled command is safe: not infeasible, no brake."""
+    wrong = lambda b, upper: (np.array([0.4, 0.25]), np.zeros(1))   # noqa: E731
+    f, calls = _second_solver_spy(wrong)
+    result, b = _straight_at_a_disc(wrong, f)
+    assert len(calls) == 1 and not result.infeasible
+    t = (b[0] - _TIGHTEN) / -0.4
+    assert 0 < t < 1
+    assert result.v[0] == pytest.approx(0.4 * t, rel=1e-12) and result.omega[0] == pytest.approx(0.25 * t, rel=1e-12)
+    assert -result.v[0] >= b[0] - _TIGHTEN - 1e-15
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
@@ -255,33 +292,48 @@ def test_a_solution_slightly_beyond_a_bound_is_clipped_to_it(sign):
     assert not result.infeasible and result.omega[0] == sign * W_MAX
 
 
-def test_a_solution_beyond_the_bound_tolerance_brakes():
-    """The row met but |ω| = ω_max + 2 × accept: rejected (both the rows and the bounds must hold)."""
-    result, b = _straight_at_a_disc(lambda b, upper: (np.array([0.0, upper[1] + 2 * _ACCEPT]), np.zeros(1)))
-    assert result.infeasible and result.v[0] == 0.0 and result.omega[0] == 0.0
+def test_a_solution_beyond_the_bound_tolerance_is_solved_again():
+    """The row met but |ω| = ω_max + 2 × accept: rejected (both the rows and the bounds must hold), solved
+    again by the second solver, whose answer keeps |ω| ≤ ω_max."""
+    f, calls = _second_solver_spy()
+    result, b = _straight_at_a_disc(lambda b, upper: (np.array([0.0, upper[1] + 2 * _ACCEPT]), np.zeros(1)), f)
+    assert len(calls) == 1 and not result.infeasible and abs(result.omega[0]) <= W_MAX
 
 
 @pytest.mark.parametrize("x", [None, np.array([0.0, np.nan]), np.array([np.inf, 0.0])])
-def test_no_solution_or_a_non_finite_one_brakes(x):
-    result, b = _straight_at_a_disc(lambda b, upper: (x, None if x is None else np.zeros(1)))
+def test_no_finite_answer_from_either_solver_brakes(x):
+    """Only when neither solver gives a finite answer does the filter brake and say infeasible."""
+    answer = lambda b, upper: (x, None if x is None else np.zeros(1))   # noqa: E731
+    f, calls = _second_solver_spy(answer)
+    result, b = _straight_at_a_disc(answer, f)
+    assert len(calls) == 1
     assert result.infeasible and result.v[0] == 0.0 and result.omega[0] == 0.0
+
+
+@pytest.mark.parametrize("x", [None, np.array([0.0, np.nan])])
+def test_no_finite_answer_from_the_first_solver_is_solved_again(x):
+    f, calls = _second_solver_spy()
+    result, b = _straight_at_a_disc(lambda b, upper: (x, None if x is None else np.zeros(1)), f)
+    assert len(calls) == 1 and not result.infeasible and result.v[0] == pytest.approx(f.gamma * 0.005, abs=1e-4)
 
 
 # -- infeasible, warnings -------------------------------------------------------------------------
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_every_solver_reports_an_infeasible_qp_by_braking_silently(solver):
-    """Overlapping robots that cannot open the gap at γ|h|: each solver's failure becomes the brake
-    (no exception escapes, no warning is raised), a far robot keeps its command."""
+def test_every_solver_separates_an_overlapping_pair_silently(solver):
+    """Overlapping robots that cannot open the gap at γ|h| within the limits (γ = 30): the row is soft, so
+    each solver separates them as fast as it can (no brake, no infeasible report, no warning), the
+    gap opens over the step, and a far robot keeps its command."""
     f = make(gamma=30.0, solver=solver)
     pose = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, np.pi / 2], [10.0, 0.0, 0.0]])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         result = f.filter(pose, None, np.array([0.3, 0.2, 0.4]), np.array([0.5, -0.5, 0.1]))
-    assert result.infeasible and result.active
-    assert result.v.tolist() == [0.0, 0.0, 0.4] and result.omega.tolist() == [0.0, 0.0, 0.1]
-    # braking from (0.3, 0.5) and (0.2, −0.5): correction = √(0.3² + 0.2² + l² (0.5² + 0.5²))
-    assert result.correction == pytest.approx(np.sqrt(0.13 + f.look_ahead ** 2 * 0.5))
+    assert result.active and not result.infeasible
+    assert result.v[2] == 0.4 and result.omega[2] == 0.1
+    gap = lambda p: np.hypot(*(look_ahead_points(f, p)[0] - look_ahead_points(f, p)[1]))   # noqa: E731
+    after = unicycle_step(pose, result.v, result.omega, DT)
+    assert gap(after) > gap(pose) + 0.5 * V_MAX * DT   # robot 0 backs away at full speed at least
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -301,22 +353,6 @@ def test_disc_clearance_divides_by_no_zero_at_a_centre():
         distance, normal = disc_clearance(np.array([[1.0, 2.0, 0.4], [0.0, 0.0, 0.1]]))(np.array([[1.0, 2.0]]))
     assert distance[0].tolist() == [-0.4, np.hypot(1.0, 2.0) - 0.1]
     assert normal[0, 0].tolist() == [1.0, 0.0]
-
-
-# -- exempt pairs ---------------------------------------------------------------------------------
-
-def test_an_exempt_pair_of_robots_other_than_the_first_is_left_alone():
-    """Exempting (2, 1) leaves that pair out but not the pair (0, 2) or (0, 1): pair keys are (i, j) both."""
-    pose = np.array([[0.0, 3.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])   # 1 and 2 side by side
-    v, omega = np.full(3, 0.3), np.array([0.0, 0.2, -0.2])                   # turning towards each other
-    assert make().filter(pose, None, v, omega).active
-    result = make(exempt_pairs=[(2, 1)]).filter(pose, None, v, omega)
-    assert not result.active and result.v is v
-    # robot 0 moved next to robot 2, turning into it: exempting (1, 2) does not exempt (0, 2)
-    pose2 = np.array([[0.0, 0.8, 0.0], [0.0, 0.0, 0.0], [0.0, 0.4, 0.0]])
-    omega2 = np.array([-0.2, 0.0, 0.0])
-    assert make(exempt_pairs=[(2, 1)]).filter(pose2, None, v, omega2).active
-    assert not make(exempt_pairs=[(2, 1), (0, 2)]).filter(pose2, None, v, omega2).active
 
 
 # -- which solver runs --------------------------------------------------------------------------
@@ -456,7 +492,7 @@ def test_daqp_warm_started_from_the_last_active_rows_needs_one_iteration(monkeyp
         assert result.v[0] == pytest.approx(f.gamma * 0.005 - _TIGHTEN, abs=1e-9) and result.omega[0] == pytest.approx(0.3, abs=1e-12)
 
 
-# -- the cell grid, the no-op boundary, the exempt list -----------------------------------------------
+# -- the cell grid, the no-op boundary -----------------------------------------------
 
 def _brute_pairs(points, radius):
     d = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
@@ -498,13 +534,6 @@ def test_a_nominal_command_exactly_on_a_row_is_left_alone_and_just_past_it_is_fi
     assert past.active and past.v[0] == pytest.approx(v_edge - _TIGHTEN, abs=1e-9)
 
 
-def test_the_exempt_list_is_kept_sorted_per_pair():
-    f = make(exempt_pairs=[(2, 1), (0, 3)])
-    assert f.exempt_pairs == [(1, 2), (0, 3)]
-    f.exempt([])
-    assert f.exempt_pairs == []
-
-
 def test_a_pair_row_no_command_can_break_does_not_pull_its_robot_into_the_qp():
     """Robot 0 drives at a disc; robot 1 is 0.8 m behind it (inside a 1 m sensing radius) with every
     command in the limits keeping their pair row (closing speed ≤ 2 v_max = 1 < γ (0.8 − D)): that row is
@@ -526,15 +555,16 @@ def test_a_pair_row_no_command_can_break_does_not_pull_its_robot_into_the_qp():
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_robots_on_top_of_each_other_are_pushed_apart_along_x(solver):
     """Two robots at the same pose (coincident look-ahead points, h = −D): any unit vector is a gradient
-    and the filter takes n = (1, 0) (without computing 0/0), so the row is v₀ − v₁ ≥ γ D + τ; from zero
-    nominal commands the nearest command splits it evenly, v = ±(γ D + τ)/2, ω = 0 (γ = 1: feasible)."""
+    and the filter takes n = (1, 0) (without computing 0/0), so the row is v₀ − v₁ + s ≥ b = γ D + τ with
+    the recovery slack s priced ρ s²; from zero nominal commands the optimum splits it evenly, v = ±λ,
+    s = λ/ρ with 2λ + λ/ρ = b, ω = 0 (γ = 1: within the limits, so s is ~1e-5 of b)."""
     f = make(gamma=1.0, solver=solver)
     pose = np.zeros((2, 3))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         result = f.filter(pose, None, np.zeros(2), np.zeros(2))
     assert result.active and not result.infeasible
-    half = (f.gamma * f.pair_distance + _TIGHTEN) / 2
+    half = (f.gamma * f.pair_distance + _TIGHTEN) / (2 + 1 / barrier.RECOVERY_WEIGHT)
     np.testing.assert_allclose(result.v, [half, -half], atol=1e-6)
     np.testing.assert_allclose(result.omega, [0.0, 0.0], atol=1e-6 / f.look_ahead)
 
