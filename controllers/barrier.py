@@ -126,7 +126,7 @@ SECOND_SOLVER = {"daqp": "osqp", "osqp": "clarabel", "clarabel": "osqp"}
 DEADLOCK_PROGRESS = 0.1
 # ... with a nominal look-ahead speed of at least this, m/s; turned by this angle to the right, rad
 DEADLOCK_MIN_SPEED = 0.01
-DEADLOCK_TURN_RAD = np.pi / 3
+DEADLOCK_TURN_RAD = np.pi / 2
 
 
 def disc_clearance(discs: np.ndarray) -> Clearance:

@@ -255,3 +255,161 @@ def test_the_filter_prints_nothing(solver, capfd):
     assert f.filter(pose, None, np.array([0.4]), np.array([-0.3])).active
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+# -- a bad start, boxes and walls, failed robots, the deadlock rule (issue 28) ---------------------
+
+def _run_filter(f, pose, nominal, seconds, failed=None):
+    """Step the kinematic plant under the filter for ``seconds``; ``nominal(pose) -> (v, ω)``; robots in
+    ``failed`` do not move (the loop's actuation). The poses (T + 1, m, 3) and the results."""
+    poses, results = [pose], []
+    for _ in range(int(round(seconds / DT))):
+        v, omega = nominal(pose)
+        result = f.filter(pose, None, v, omega)
+        v, omega = np.array(result.v, dtype=float), np.array(result.omega, dtype=float)
+        if failed is not None:
+            v[failed] = omega[failed] = 0.0
+        pose = unicycle_step(pose, v, omega, DT)
+        poses.append(pose)
+        results.append(result)
+    return np.array(poses), results
+
+
+def _pair_h(f, poses):
+    p = poses[:, :, :2] + f.look_ahead * np.stack([np.cos(poses[:, :, 2]), np.sin(poses[:, :, 2])], axis=-1)
+    return np.hypot(*(p[:, 0] - p[:, 1]).T) - f.pair_distance
+
+
+def test_two_robots_started_inside_the_barrier_distance_separate_at_the_rate_the_barrier_asks():
+    """Head-on, look-ahead points 0.05 m inside D, nominal commands zero: each step the gap opens at
+    ḣ ≥ −γ h (to the recovery slack's ~1e-4), no step is infeasible, nobody brakes while h < 0, and after
+    3 s the barrier holds again."""
+    f = make()
+    start = f.pair_distance - 0.05 + 2 * f.look_ahead   # centres: look-ahead points between them
+    pose = np.array([[0.0, 0.0, 0.0], [start, 0.0, np.pi]])
+    still = lambda pose: (np.zeros(2), np.zeros(2))   # noqa: E731
+    poses, results = _run_filter(f, pose, still, 3.0)
+    h = _pair_h(f, poses)
+    assert h[0] == pytest.approx(-0.05, abs=1e-12)
+    assert not any(r.infeasible for r in results)
+    recovering = h[:-1] < 0
+    # head-on the robots back straight apart: h moves linearly over a step, by dt ḣ
+    assert np.all((h[1:] - h[:-1])[recovering] >= -f.gamma * h[:-1][recovering] * DT * (1 - 1e-3))
+    assert all(abs(r.v[0]) > 0 and abs(r.v[1]) > 0 for r, rec in zip(results, recovering) if rec)   # no park
+    assert h[-1] >= 0
+
+
+def test_two_robots_started_side_by_side_inside_the_barrier_distance_separate_without_an_infeasible_step():
+    """Side by side, both heading +x, look-ahead points 0.05 m inside D: the asked rate γ|h| = 0.2 m/s is
+    exactly the fastest the two look-ahead points can move apart sideways (2 l ω_max), so the soft row
+    takes what the limits give: the gap opens every step, no step is infeasible, the barrier holds within 3 s."""
+    f = make()
+    pose = np.array([[0.0, 0.0, 0.0], [0.0, f.pair_distance - 0.05, 0.0]])
+    still = lambda pose: (np.zeros(2), np.zeros(2))   # noqa: E731
+    poses, results = _run_filter(f, pose, still, 3.0)
+    h = _pair_h(f, poses)
+    assert not any(r.infeasible for r in results)
+    assert np.all(np.diff(h)[h[:-1] < 0] > 0)
+    assert h[-1] >= 0
+    centres = np.hypot(*(poses[:, 0, :2] - poses[:, 1, :2]).T)
+    assert centres.min() >= 2 * R   # never closer than two radii on the way
+
+
+def _box_clearance_of_centres(poses, box):
+    from controllers.geometry import box_distance
+
+    return box_distance(poses[:, 0, :2], np.asarray(box, dtype=float)[None]).distance[:, 0]
+
+
+@pytest.mark.parametrize("where, box, heading", [
+    ("wall", (1.5, 0.0, 0.1, 4.0, 0.0), 0.0),                      # a wall across the way, face on
+    ("corner", (1.5, 1.5, 1.0, 1.0, 0.0), np.pi / 4),              # straight at a box's corner (1, 1)
+    ("turned corner", (1.6, 0.0, 0.8, 0.8, np.pi / 4), 0.0),       # a box turned 45°: its corner first
+])
+def test_a_robot_driven_at_a_wall_or_a_box_corner_stops_short_of_it(where, box, heading):
+    """Full speed straight at a box obstacle, no deadlock rule: the centre stays r + margin off the box (the
+    barrier on the signed distance to the oriented box) every step after driving up to it; face on it comes
+    to rest there, at a corner it may slide round (the normal there turns); without the box the same run
+    goes through it."""
+    pose = np.array([[0.0, 0.0, heading]])
+    ahead = lambda pose: (np.full(1, V_MAX), np.zeros(1))   # noqa: E731
+    poses, results = _run_filter(make(boxes=[box], deadlock_s=None), pose, ahead, 6.0)
+    clearance = _box_clearance_of_centres(poses, box)
+    assert clearance.min() >= R + make().margin - 1e-9
+    f = make()
+    assert clearance.min() < f.obstacle_distance + f.look_ahead + 0.02   # it went up to the box (its look-ahead point)
+    if where == "wall":
+        assert abs(results[-1].v[0]) < 1e-3                   # and stopped there
+    free, _ = _run_filter(make(deadlock_s=None), pose, ahead, 6.0)
+    assert _box_clearance_of_centres(free, box).min() < 0
+
+
+def test_a_robot_at_a_wall_under_the_deadlock_rule_slides_along_it_without_touching():
+    f = make(boxes=[(1.5, 0.0, 0.1, 4.0, 0.0)])
+    ahead = lambda pose: (np.full(1, V_MAX), np.zeros(1))   # noqa: E731
+    poses, results = _run_filter(f, np.array([[0.0, 0.0, 0.0]]), ahead, 8.0)
+    assert _box_clearance_of_centres(poses, (1.5, 0.0, 0.1, 4.0, 0.0)).min() >= R + f.margin - 1e-9
+    assert poses[-1, 0, 1] < -0.5   # it turned right (−y) and moved along the wall
+
+
+@pytest.mark.parametrize("told", [True, False])
+def test_a_robot_driven_at_a_failed_robot_stops_short_only_if_the_filter_knows_it_failed(told):
+    """Robot 1 has failed one metre ahead of robot 0; its tracker still asks it to drive on (away), but its
+    wheels are held. Told (``set_failed``), the filter keeps robot 0 two radii plus the margin off it;
+    not told, it trusts robot 1 to move away and robot 0 runs into it."""
+    f = make(deadlock_s=None)
+    if told:
+        f.set_failed(np.array([False, True]))
+    pose = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    ahead = lambda pose: (np.full(2, V_MAX), np.zeros(2))   # noqa: E731
+    poses, results = _run_filter(f, pose, ahead, 6.0, failed=np.array([False, True]))
+    centres = np.hypot(*(poses[:, 0, :2] - poses[:, 1, :2]).T)
+    if told:
+        assert centres.min() >= 2 * R + f.margin - 1e-9
+        assert abs(results[-1].v[0]) < 1e-3
+        assert all(r.v[1] == V_MAX for r in results)   # the failed robot's own command is left alone
+    else:
+        assert centres.min() < 2 * R
+
+
+def test_a_failed_robot_is_a_fixed_point_of_its_pairs_and_leaves_the_qp():
+    """Pair rows with a failed end become rows of the other robot alone; between two failed robots, and
+    between a failed robot and an obstacle, there is no row at all."""
+    f = make(obstacles=np.array([[0.0, 1.0, 0.2]]))
+    pose = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.3, 0.0], [0.0, 0.6, 0.0]])
+    f.set_failed(np.array([False, True, True, True]))
+    ri, rj, ci, cj, rhs, keys = f._rows(pose)
+    assert set(ri.tolist()) == {0} and np.all(rj == -1) and np.all(cj == 0)
+    f.set_failed(np.zeros(4, bool))
+    ri, rj, *_ = f._rows(pose)
+    assert {(int(a), int(b)) for a, b in zip(ri, rj) if b >= 0} >= {(1, 2), (0, 1)} and 3 in ri
+
+
+def _through_a_disc(f, goal=(3.0, 0.0), disc=(1.5, 0.0, 0.3), seconds=20.0):
+    """A robot steering straight at a goal behind a disc (v = v_max cos e, ω = 2 e, e the bearing error),
+    all on the x axis: the disc's row takes exactly the nominal's whole progress and leaves ω at 0."""
+    goal = np.asarray(goal)
+
+    def nominal(pose):
+        to = goal - pose[:, :2]
+        bearing = np.arctan2(to[:, 1], to[:, 0]) - pose[:, 2]
+        e = np.arctan2(np.sin(bearing), np.cos(bearing))
+        near = np.hypot(*to.T) < 0.02
+        return np.where(near, 0.0, V_MAX * np.cos(e)), np.where(near, 0.0, np.clip(2 * e, -W_MAX, W_MAX))
+
+    poses, results = _run_filter(f, np.array([[0.0, 0.0, 0.0]]), nominal, seconds)
+    return poses, np.hypot(*(poses[:, 0, :2] - np.asarray(disc[:2])).T) - disc[2]
+
+
+@pytest.mark.slow
+def test_the_deadlock_rule_takes_a_robot_held_at_an_obstacle_round_it():
+    """Without the rule the robot stands before the disc for good; with it (held 1 s, then turned right
+    for 1 s) it goes round the disc on its right and reaches the goal, never closer than r + margin."""
+    disc = np.array([[1.5, 0.0, 0.3]])
+    stuck, _ = _through_a_disc(make(obstacles=disc, deadlock_s=None))
+    assert stuck[-1, 0, 0] < 1.5 - 0.3 and np.hypot(*(stuck[-1, 0, :2] - stuck[-31, 0, :2])) < 1e-3
+    f = make(obstacles=disc)
+    passed, clearance = _through_a_disc(f)
+    assert np.hypot(*(passed[-1, 0, :2] - (3.0, 0.0))) < 0.05
+    assert clearance.min() >= R + f.margin - 1e-9
+    assert passed[:, 0, 1].min() < -0.3 and passed[:, 0, 1].max() < 0.05   # round its right-hand side (−y)

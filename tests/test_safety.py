@@ -32,15 +32,116 @@ class RobotContacts:
         pass
 
 
-def test_paper_fig2_with_the_barrier_keeps_two_radii_and_completes():
-    # without the filter two centres come within 0.05 m; with it the robots queue past the obstacle
-    # instead of through each other, which takes longer than the 90 s the scenario allows the paper
-    result = run(scenario=load_scenario("paper_fig2", {"safety.type": "barrier", "duration": 120.0,
+@pytest.mark.slow
+def test_paper_fig2_with_the_barrier_keeps_two_radii_and_completes_within_its_own_duration():
+    """Without the filter two centres come within 0.05 m; with it two robots meet head-on beside the
+    obstacle, and the deadlock rule (not a longer run) gets them past each other: the run completes
+    within the scenario's own 90 s, here cut by 5 % (it completes at about 69 s; about 99 s without the rule)."""
+    duration = 0.95 * load_scenario("paper_fig2").duration
+    result = run(scenario=load_scenario("paper_fig2", {"safety.type": "barrier", "duration": duration,
                                                        "recorder.video": False}), plots=False)
     m = result.metrics
-    assert m["completed"]
+    assert m["completed"], m["end_reason"]
     assert m["min_robot_separation"] >= TWO_RADII
     assert m["safety_active_fraction"] > 0 and m["safety_infeasible_steps"] == 0
+
+
+def _robotarium_robot(tmp_path):
+    """The shipped robot shrunk to a Robotarium-like footprint of radius 0.1 m (chassis 0.1 m, wheels 0.05 m
+    from the centre line), as a URDF of its own."""
+    from testbed.worlds.robot import RobotModel, default_model
+
+    text = default_model().urdf.read_text()
+    for old, new in (('<cylinder radius="0.15" length="0.08"/>', '<cylinder radius="0.1" length="0.08"/>'),
+                     ('<origin xyz="0 0.1 0" rpy="0 0 0"/>', '<origin xyz="0 0.05 0" rpy="0 0 0"/>'),
+                     ('<origin xyz="0 -0.1 0" rpy="0 0 0"/>', '<origin xyz="0 -0.05 0" rpy="0 0 0"/>')):
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "small.urdf"
+    path.write_text(text)
+    assert build.robot_geometry(RobotModel(path)).body_radius_m == pytest.approx(0.1)
+    return path
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("safety", ["barrier", "none"])
+def test_robotarium_comparison_fifty_robots_form_a_tight_grid_without_coming_within_two_radii(tmp_path, safety):
+    """The Robotarium comparison (issue 28): 50 robots of radius 0.1 m start on a looser grid (0.45 m, turned
+    30°, headings spread) and form a 5 × 10 grid of 0.3 m while its leader drives a circle. Every pair is
+    guarded, formation pairs included, so the barrier distance D = 2r + margin + 2l + 2ε must be below the
+    0.3 m slots or no filter could let the grid form: l = 0.03 m, margin 0.01 m give D ≈ 0.271 m. With the
+    filter no two centres come within 2r over the run (about 0.255 m is the least) and the grid forms
+    (final shape error about 4 µm against 1 cm); without it robots pass through each other (about 0.09 m)."""
+    m, rows, cols = 50, 5, 10
+    gx, gy = np.meshgrid(np.arange(cols) * 0.45, np.arange(rows) * 0.45)
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    xy -= xy.mean(axis=0)
+    turn = np.radians(30.0)
+    xy = xy @ np.array([[np.cos(turn), np.sin(turn)], [-np.sin(turn), np.cos(turn)]])
+    heading = np.random.default_rng(0).uniform(-180.0, 180.0, m)
+    data = {"name": "robotarium", "backend": "kinematic", "duration": 0.95 * 60.0,
+            "rates": {"physics_hz": 240, "control_hz": 30},
+            "robots": {"count": m, "urdf": str(_robotarium_robot(tmp_path)), "max_speed": 0.5,
+                       "start": [[float(x), float(y), float(h)] for (x, y), h in zip(xy, heading)]},
+            "formation": {"shape": "grid", "rows": rows, "spacing": 0.3, "normalize_weights": True},
+            "coordinator": {"c0": 0.05, "alpha0": 1.0 / m},
+            "path": {"type": "circle", "center": [0.0, 2.0], "radius": 2.0, "sweep": 360.0},
+            "safety": {"type": safety, **({"look_ahead": 0.03, "margin": 0.01} if safety == "barrier" else {})},
+            "recorder": {"video": False}}
+    from testbed.scenario import scenario_from_dict
+
+    result = run(scenario=scenario_from_dict(data), plots=False)
+    metrics = result.metrics
+    radius = 0.1
+    if safety == "none":
+        assert metrics["min_robot_separation"] < 2 * radius - 0.05
+        return
+    assert metrics["min_robot_separation"] >= 2 * radius
+    assert metrics["shape_error_final"] <= 0.01
+    assert metrics["safety_infeasible_steps"] == 0 and metrics["safety_active_fraction"] > 0
+
+
+class FailedRecorder:
+    """A barrier filter's ``set_failed`` calls, recorded (the loop's side of the contract)."""
+
+    def __init__(self, inner):
+        self.inner, self.calls, self.sim = inner, [], None
+
+    def filter(self, *args):
+        return self.inner.filter(*args)
+
+    def set_failed(self, failed):
+        self.calls.append((self.sim.steps, failed.copy()))
+        self.inner.set_failed(failed)
+
+
+@pytest.mark.slow
+def test_the_loop_tells_the_filter_of_a_failed_robot_once_and_the_others_keep_clear_of_it():
+    """paper_fig1 with robot 1 failing at 2 s and the filter on: the loop calls ``set_failed`` once, at the
+    step the fault starts, with robot 1 alone marked; no pair comes within two radii (robot 1 stands
+    where it failed); without a ``fail`` fault it never calls."""
+    from testbed.loop import Simulation
+    from testbed.runner import realism
+    from testbed.estimators import Sensing
+
+    for faults in ([{"type": "fail", "robot": 1, "at": 2.0}], [{"type": "stall", "robot": 1, "at": 2.0, "duration": 1.0}]):
+        scenario = load_scenario("paper_fig1", {"safety.type": "barrier", "duration": 8.0, "recorder.video": False,
+                                                "backend": "kinematic", "faults": faults})
+        rng = np.random.default_rng(scenario.seed)
+        setup = build.prepare(scenario, rng)
+        spy = FailedRecorder(setup.safety)
+        sim = Simulation(build.make_world(setup), setup.coordinator, setup.tracker, rng, Sensing(), limits=setup.limits,
+                         safety=spy, **realism(setup, rng))
+        spy.sim = sim
+        poses = np.array([sim.step().truth.pose.copy() for _ in range(int(round(scenario.duration / sim.dt)))])
+        if faults[0]["type"] == "stall":
+            assert spy.calls == []
+            continue
+        after = int(round(2.0 / sim.dt))
+        assert len(spy.calls) == 1 and spy.calls[0][0] == after and spy.calls[0][1].tolist() == [False, True, False]
+        assert np.all(poses[after + 1:, 1] == poses[after + 1, 1])   # robot 1 never moves again
+        centres = [np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).T).min() for i, j in ((0, 1), (0, 2), (1, 2))]
+        assert min(centres) >= TWO_RADII
 
 
 def test_swap_needs_the_filter():
