@@ -65,6 +65,62 @@ def _crossing_once(m, seconds, solver, control_hz):
             "closest": closest, "settled": float(np.abs(pose[:, :2] - slots).max())}
 
 
+def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
+    """Filter-on against filter-off loop time on the swap task (the shipped ``swap`` scenario, kinematic,
+    m robots): two ``testbed.loop.Simulation`` s of it, one with the barrier filter, one with none, advanced
+    chunk by chunk of ``chunk`` control steps in alternating order, CPU time (``time.process_time``) per
+    chunk, until the filtered run completes (its ``CompletionCheck``), or ``seconds`` of simulated time
+    (default: the scenario's duration). The ratio is of the two totals over the same steps;
+    ``filter_share`` is the filter's own share of the filtered loop's time.
+    """
+    from testbed import build
+    from testbed.completion import CompletionCheck
+    from testbed.estimators import Sensing
+    from testbed.loop import Simulation
+    from testbed.scenario import load_scenario
+
+    sims, done = {}, None
+    for kind in ("barrier", "none"):
+        scenario = load_scenario("swap", {"robots.count": m, "safety.type": kind, "recorder.video": False})
+        rng = np.random.default_rng(scenario.seed)
+        setup = build.prepare(scenario, rng)
+        world = build.make_world(setup)
+        sims[kind] = Simulation(world, setup.coordinator, setup.tracker, rng, Sensing(), limits=setup.limits,
+                                safety=setup.safety)
+        if kind == "barrier":
+            done = CompletionCheck(setup, world)
+    spent = {"barrier": 0.0, "none": 0.0}
+    in_filter = [0.0]
+    barrier = sims["barrier"].safety
+    plain_filter = barrier.filter
+
+    def timed_filter(*args):
+        t0 = time.process_time()
+        out = plain_filter(*args)
+        in_filter[0] += time.process_time() - t0
+        return out
+
+    barrier.filter = timed_filter
+    active = steps = 0
+    limit = int(round((seconds or scenario.duration) * scenario.rates.control_hz))
+    completed = False
+    while steps < limit and not completed:
+        n = min(chunk, limit - steps)
+        for kind in (("barrier", "none") if (steps // chunk) % 2 == 0 else ("none", "barrier")):
+            sim = sims[kind]
+            t0 = time.process_time()
+            for _ in range(n):
+                step = sim.step()
+                if kind == "barrier":
+                    active += step.safety.active
+                    completed = completed or done(step)
+            spent[kind] += time.process_time() - t0
+        steps += n
+    return {"ratio": spent["barrier"] / spent["none"], "filter_share": in_filter[0] / spent["barrier"],
+            "off_ms": 1e3 * spent["none"] / steps, "on_ms": 1e3 * spent["barrier"] / steps, "active": active / steps,
+            "sim_s": steps / scenario.rates.control_hz, "completed": completed}
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("m", nargs="*", type=int, default=[10, 50, 100, 1000])

@@ -459,6 +459,29 @@ def safety(quick: bool):
                       note=f"mean over all steps {f['mean'] * 1e3:.2f} ms")
 
 
+def safety_cost(quick: bool):
+    """The barrier filter's cost in the loop (issue 28): filter-on / filter-off kinematic loop time on the swap
+    task, side by side in one run (benchmarks/bench_safety.py: ``loop_ratio``), and the filter alone per acting
+    step at m = 10,000 (``crossing``). The load average is printed: the machine is shared."""
+    import os
+
+    from benchmarks.bench_safety import crossing, loop_ratio
+
+    for m in (10, 50, 100, 1000):
+        load = os.getloadavg()[0]
+        f = loop_ratio(m, 10.0 if quick else None)
+        yield row(f"kinematic loop filter on / off, swap task, m = {m:5d}", f["ratio"], "ratio",
+                  "≤ 1.5" if m <= 100 else "≤ 3",
+                  f"off {f['off_ms']:.2f} ms, on {f['on_ms']:.2f} ms per step (CPU); filter {f['filter_share']:.0%} "
+                  f"of the filtered loop, acting on {f['active']:.0%} of {f['sim_s']:.1f} s "
+                  f"({'completed' if f['completed'] else 'not completed'}); load average {load:.1f}")
+    load = os.getloadavg()[0]
+    f = crossing(10000, 3.0 if quick else 4.0)
+    yield row("safety filter per acting step, swap task, m = 10000", f["active_mean"] * 1e3, "ms CPU", "≤ 50",
+              f"acting on {f['active']:.0%} of steps; median {f['median'] * 1e3:.1f}, p95 {f['p95'] * 1e3:.1f}, "
+              f"max {f['max'] * 1e3:.1f} ms; closest pair {f['closest']:.3f} m; load average {load:.1f}")
+
+
 SECTIONS = {
     "loop_overhead": loop_overhead,
     "real_time_factor": real_time_factor,
@@ -471,4 +494,5 @@ SECTIONS = {
     "planning": planning,
     "log_checkpoint": log_checkpoint,
     "safety": safety,
+    "safety_cost": safety_cost,
 }

@@ -118,6 +118,8 @@ VERLET_SKIN = 0.2
 _TIGHTEN = 2e-5
 # a solution violating a row itself (not tightened) by more than this (m/s) is not accepted
 _ACCEPT = 1e-6
+# the quick all-slack check leaves a row this close to binding (m/s) to the full rows
+_SLACK_CHECK = 1e-9
 # price of the slack s (m/s) of a row with h < 0, against Δv² + l² Δω²: s ≈ multiplier / weight
 RECOVERY_WEIGHT = 1e4
 # the solver tried when the first one's answer is rejected
@@ -385,6 +387,11 @@ class BarrierFilter:
         m = len(pose)
         u_asked = np.column_stack([np.asarray(v, dtype=float), np.asarray(omega, dtype=float)])
         turning = self._turning is not None and len(self._turning) == m and bool(self._turning.any())
+        if not turning and self._all_slack(pose, u_asked[:, 0], u_asked[:, 1]):
+            self._forget()
+            if self._held is not None:
+                self._held[:] = 0
+            return SafetyResult(v, omega)
         u0 = self._turned_right(pose, u_asked) if turning else u_asked
         ri, rj, ci, cj, rhs, keys = self._rows(pose)
         pair = rj >= 0
@@ -430,6 +437,37 @@ class BarrierFilter:
             self._note_held(pose, u_asked, new, robots)
         return SafetyResult(new[:, 0], new[:, 1], active=True, infeasible=infeasible,
                             correction=self._correction(new - u_asked))
+
+    def _all_slack(self, pose, v, omega) -> bool:
+        """True when every row clearly holds at the nominal command: the common step, priced at a few
+        dozen array operations (no coefficients built). Conservative by ``_SLACK_CHECK``: a row within it
+        of binding, or a pair at one point, leaves the decision to the full rows, so the filter's answer
+        is the same with or without this check."""
+        l = self.look_ahead
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        px, py = pose[:, 0] + l * c, pose[:, 1] + l * s
+        lw = l * omega
+        dx_dt, dy_dt = v * c - lw * s, v * s + lw * c   # ṗ = J(φ) u
+        if self._failed is not None and len(self._failed) == len(pose):
+            dx_dt, dy_dt = np.where(self._failed, 0.0, dx_dt), np.where(self._failed, 0.0, dy_dt)
+        i, j = self._pairs_within_sensing_radius(np.column_stack([px, py]))
+        if len(i):
+            dx, dy = px[i] - px[j], py[i] - py[j]
+            dist = np.sqrt(dx * dx + dy * dy)
+            # n·(ṗ_i − ṗ_j) ≥ −γ (dist − D), both sides times dist > 0
+            closing = dx * (dx_dt[i] - dx_dt[j]) + dy * (dy_dt[i] - dy_dt[j])
+            if not np.all(closing > (-self.gamma * (dist - self.pair_distance) + _SLACK_CHECK) * dist) or not dist.all():
+                return False
+        if self.clearances:
+            points = np.column_stack([px, py])
+            rate = np.column_stack([dx_dt, dy_dt])
+            for clearance in self.clearances:
+                distance, normal = clearance(points)
+                value = normal[..., 0] * rate[:, None, 0] + normal[..., 1] * rate[:, None, 1]
+                near = distance < self.sensing_radius
+                if np.any(near & (value <= -self.gamma * (distance - self.obstacle_distance) + _SLACK_CHECK)):
+                    return False
+        return True
 
     def _correction(self, delta: np.ndarray) -> float:
         """‖Δu‖ in the QP's metric, √(Σ Δv² + l² Σ Δω²), m/s."""
