@@ -118,6 +118,8 @@ VERLET_SKIN = 0.2
 _TIGHTEN = 2e-5
 # a solution violating a row itself (not tightened) by more than this (m/s) is not accepted
 _ACCEPT = 1e-6
+# rounds of hooking before ``components`` hands a deep graph to SciPy
+_HOOK_ROUNDS = 12
 # the quick all-slack check leaves a row this close to binding (m/s) to the full rows
 _SLACK_CHECK = 1e-9
 # price of the slack s (m/s) of a row with h < 0, against Δv² + l² Δω²: s ≈ multiplier / weight
@@ -207,6 +209,30 @@ def neighbour_pairs(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.n
     d = points[i] - points[j]
     near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] < radius * radius
     return i[near], j[near]
+
+
+def components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) a label per node of the undirected graph with edges (a_k, b_k), equal exactly within a
+    connected component (the least node of it), by vectorised hooking and pointer jumping: a few rounds
+    of array operations for the small, shallow graphs of binding barriers; SciPy's ``connected_components``
+    when that has not settled after ``_HOOK_ROUNDS``."""
+    label = np.arange(n)
+    if not len(a):
+        return label
+    for _ in range(_HOOK_ROUNDS):
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]   # pointer jumping: each node takes its label's label
+        if np.array_equal(new, label):
+            return label
+        label = new
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+    return label
 
 
 class BarrierFilter:
@@ -415,12 +441,8 @@ class BarrierFilter:
             a[keep] for a in (ri, rj, rj_safe, ci, cj, rhs, keys, pair, violated))
 
         # the QP is separable over the components of the pair graph: solve only those with a violated row
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        graph = coo_matrix((np.ones(int(pair.sum())), (ri[pair], rj[pair])), shape=(m, m))
-        _, label = connected_components(graph, directed=False)
-        hit = np.zeros(label.max() + 1, bool)
+        label = components(m, ri[pair], rj[pair])
+        hit = np.zeros(m, bool)
         hit[label[ri[violated]]] = True
         in_qp = hit[label]
         robots = np.flatnonzero(in_qp)

@@ -611,3 +611,21 @@ def test_a_missing_solver_package_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "clarabel", None)   # import clarabel now raises ImportError
     with pytest.raises(ImportError, match=r"needs clarabel: pip install 'formation-testbed\[safety\]'"):
         make(solver="clarabel")
+
+
+@pytest.mark.parametrize("n, edges", [(10, 6), (200, 150), (200, 400), (60, 59)])
+def test_components_are_the_connected_components_scipy_finds(n, edges):
+    """The vectorised hooking gives one label per connected component, the same partition as SciPy's, on
+    random graphs (shallow and deep) and on a path (the deepest: it falls back to SciPy)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(n + edges)
+    for trial in range(20):
+        if edges == n - 1:
+            a, b = np.arange(n - 1), np.arange(1, n)
+        else:
+            a, b = rng.integers(0, n, edges), rng.integers(0, n, edges)
+        ours = barrier.components(n, a, b)
+        _, theirs = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+        assert len(set(zip(ours.tolist(), theirs.tolist()))) == len(set(ours.tolist())) == len(set(theirs.tolist()))
