@@ -37,11 +37,12 @@ def test_paper_fig2_with_the_barrier_keeps_two_radii_and_completes_within_its_ow
     """Without the filter two centres come within 0.05 m; with it two robots meet head-on beside the
     obstacle, and the deadlock rule (not a longer run) gets them past each other: the run completes
     within the scenario's own 90 s, here cut by 5 % (it completes at about 69 s; about 99 s without the rule)."""
-    duration = 0.95 * load_scenario("paper_fig2").duration
-    result = run(scenario=load_scenario("paper_fig2", {"safety.type": "barrier", "duration": duration,
+    own = load_scenario("paper_fig2").duration
+    result = run(scenario=load_scenario("paper_fig2", {"safety.type": "barrier", "duration": 0.95 * own,
                                                        "recorder.video": False}), plots=False)
     m = result.metrics
     assert m["completed"], m["end_reason"]
+    assert m["sim_time"] <= 0.9 * own   # not at the edge: a tenth of its duration to spare at least
     assert m["min_robot_separation"] >= TWO_RADII
     assert m["safety_active_fraction"] > 0 and m["safety_infeasible_steps"] == 0
 
@@ -121,8 +122,8 @@ def test_the_loop_tells_the_filter_of_a_failed_robot_once_and_the_others_keep_cl
     step the fault starts, with robot 1 alone marked; no pair comes within two radii (robot 1 stands
     where it failed); without a ``fail`` fault it never calls."""
     from testbed.loop import Simulation
-    from testbed.runner import realism
-    from testbed.estimators import Sensing
+    from testbed.realism import stages
+    from testbed.realism.estimators import Sensing
 
     for faults in ([{"type": "fail", "robot": 1, "at": 2.0}], [{"type": "stall", "robot": 1, "at": 2.0, "duration": 1.0}]):
         scenario = load_scenario("paper_fig1", {"safety.type": "barrier", "duration": 8.0, "recorder.video": False,
@@ -131,7 +132,7 @@ def test_the_loop_tells_the_filter_of_a_failed_robot_once_and_the_others_keep_cl
         setup = build.prepare(scenario, rng)
         spy = FailedRecorder(setup.safety)
         sim = Simulation(build.make_world(setup), setup.coordinator, setup.tracker, rng, Sensing(), limits=setup.limits,
-                         safety=spy, **realism(setup, rng))
+                         safety=spy, **stages(setup, rng))
         spy.sim = sim
         poses = np.array([sim.step().truth.pose.copy() for _ in range(int(round(scenario.duration / sim.dt)))])
         if faults[0]["type"] == "stall":
