@@ -5,7 +5,7 @@ are its keyword parameters::
 
     tracker: {type: paper, gamma: 2.0, k: 3.0}          # built in (Algorithm III.1), the default
     tracker: {type: kanayama, k_x: 1.0}                  # a built-in baseline
-    tracker: {type: my_lab.trackers:make, gain: 1.5}     # a user's own, importable from sys.path
+    tracker: {type: my_lab.trackers:make, gain: 1.5}     # a user's own: see factory_for
 
 A factory is any callable. Its keyword parameters, with their annotations and defaults, are the
 section's schema (what ``validate``, ``show``, ``--set tracker.gain=2``, ``--grid
@@ -15,18 +15,27 @@ optionally wrapped as ``Annotated[float, Param(doc=..., unit=..., check="positiv
 annotations take the YAML value as it is. A keyword-only parameter ``context`` receives the
 run's facts (``Context``). Built-in names are ``BUILTINS`` below ("module:attr" strings, imported
 only when used), plus whatever ``register`` added.
+
+What a scenario may name is what the user chose to trust (a scenario file is shared like a data
+set, and importing a module runs it): a plug-in an installed package registered in the
+entry-point group ``formation_testbed.plugins``, or a module of the user's own code — lying in
+the working directory, the scenario file's directory or a ``PYTHONPATH`` entry, and not in the
+standard library or the installed packages. Anything else is refused before it is imported
+(``untrusted``): ``os:system`` is never called, ``antigravity`` never imported.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import importlib
 import inspect
 import os
 import sys
 import typing
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -122,13 +131,18 @@ def builtin_names(kind: str) -> list[str]:
 
 
 def factory_for(kind: str, type_name: str, field: str | None = None) -> Callable:
-    """The factory ``type_name`` names in a ``kind`` section: a built-in name or "module:attr"."""
+    """The factory ``type_name`` names in a ``kind`` section: a built-in name, the name of a
+    registered plug-in (entry-point group ``formation_testbed.plugins``) or "module:attr" of a
+    module the user trusts (``trusted_module``; refused before it is imported otherwise)."""
     field = field or f"{kind}.type"
     if not isinstance(type_name, str) or not type_name:
         raise ScenarioError(field, f"must be a built-in name or 'package.module:factory', got {type_name!r}")
     if type_name in _registered[kind]:
         return _registered[kind][type_name]
+    registered = entry_point_plugins()
     if ":" not in type_name:
+        if type_name in registered:
+            return _import(registered[type_name], field)
         if type_name not in BUILTINS[kind]:
             names = builtin_names(kind)
             hint = difflib.get_close_matches(type_name, names, n=1)
@@ -136,7 +150,118 @@ def factory_for(kind: str, type_name: str, field: str | None = None) -> Callable
             raise ScenarioError(field, f"unknown {kind} type {type_name!r}{extra}; built in: {', '.join(names)}, "
                                 "or 'package.module:factory' for your own")
         return _import(BUILTINS[kind][type_name], field)
+    if type_name not in registered.values():
+        module_name = type_name.partition(":")[0]
+        refusal = untrusted(module_name)
+        if refusal:
+            raise ScenarioError(field, f"{type_name!r} refused: {refusal}")
     return _import(type_name, field)
+
+
+ENTRY_POINT_GROUP = "formation_testbed.plugins"
+SCENARIO_DIRS_ENV = "FORMATION_TESTBED_SCENARIO_DIRS"   # the trusted scenario directories, for worker processes
+
+
+def entry_point_plugins() -> dict[str, str]:
+    """The plug-ins installed packages registered: entry-point name → "module:attr" (group
+    ``formation_testbed.plugins``). A scenario names one by either."""
+    return dict(_entry_points(tuple(sys.path)))
+
+
+@functools.lru_cache(maxsize=8)
+def _entry_points(path: tuple) -> tuple:   # per sys.path: reading every package's metadata takes ms
+    from importlib.metadata import entry_points
+
+    return tuple((ep.name, ep.value) for ep in entry_points(group=ENTRY_POINT_GROUP))
+
+
+def trust_scenario_directory(directory) -> None:
+    """Trust the modules in the directory of a scenario file the user opened (as their own code),
+    in this process and the worker processes it starts."""
+    directory = os.path.abspath(directory)
+    known = os.environ.get(SCENARIO_DIRS_ENV, "")
+    if directory not in known.split(os.pathsep):
+        os.environ[SCENARIO_DIRS_ENV] = os.pathsep.join(filter(None, [known, directory]))
+
+
+def trusted_directories() -> list[str]:
+    """Where the user's own code lies: the working directory, the directories of the scenario
+    files opened (``trust_scenario_directory``) and the ``PYTHONPATH`` entries (an empty entry
+    is the working directory, as for Python)."""
+    found = [os.getcwd()]
+    found += [p for p in os.environ.get(SCENARIO_DIRS_ENV, "").split(os.pathsep) if p]
+    pythonpath = os.environ.get("PYTHONPATH", "")
+    if pythonpath:
+        found += [os.path.abspath(p or os.curdir) for p in pythonpath.split(os.pathsep)]
+    return list(dict.fromkeys(found))
+
+
+@functools.lru_cache(maxsize=None)
+def _installed_roots() -> tuple[Path, ...]:
+    """The standard library's and the installed packages' directories (this environment's and the
+    base interpreter's): code there is trusted only through an entry point, even under the
+    working directory (a ``.venv`` inside the checkout)."""
+    import site
+    import sysconfig
+
+    roots = set()
+    for config in (None, {"base": sys.base_prefix, "platbase": sys.base_exec_prefix,
+                          "installed_base": sys.base_prefix, "installed_platbase": sys.base_exec_prefix}):
+        paths = sysconfig.get_paths(vars=config)
+        roots |= {paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib") if k in paths}
+    roots |= set(getattr(site, "getsitepackages", list)())
+    if site.ENABLE_USER_SITE and getattr(site, "getusersitepackages", None):
+        roots.add(site.getusersitepackages())
+    return tuple(Path(r).resolve() for r in roots)
+
+
+def _within(path: str, roots) -> bool:
+    resolved = Path(path).resolve()
+    return any(resolved.is_relative_to(root) for root in roots)
+
+
+def untrusted(module_name: str) -> str | None:
+    """Why importing ``module_name`` for a scenario is refused, or None when it is the user's own
+    code: its top-level module or package lies (wholly) in a trusted directory
+    (``trusted_directories``) and not in the standard library or an installed package
+    (``_installed_roots``). Decided without importing anything (importing is running code): the
+    top-level name is looked up with the path finders, which read directories only, and a
+    submodule of a trusted package is the user's too."""
+    import importlib.machinery
+    import importlib.util
+
+    top = module_name.split(".")[0]
+    if not top.isidentifier():
+        return None   # not a module name at all: the import says so
+    loaded = sys.modules.get(top)
+    try:
+        spec = loaded.__spec__ if loaded is not None else importlib.util.find_spec(top)
+    except (ImportError, ValueError, AttributeError):
+        spec = None
+    if spec is None:
+        # not importable as things stand: the user's own module if a trusted directory has it
+        # (the import then looks there, see _import_module)
+        trusted = importlib.machinery.PathFinder.find_spec(top, trusted_directories())
+        return None if trusted is None or _spec_is_users(trusted) else _what(top)
+    return None if _spec_is_users(spec) else _what(top)
+
+
+def _spec_is_users(spec) -> bool:
+    if spec.origin in (None, "namespace") and spec.submodule_search_locations:
+        places = list(spec.submodule_search_locations)      # a namespace package: every portion
+    elif spec.has_location and spec.origin:
+        places = [spec.origin]
+    else:
+        return False   # built into the interpreter, frozen
+    trusted, installed = [Path(d).resolve() for d in trusted_directories()], _installed_roots()
+    return all(_within(p, trusted) and not _within(p, installed) for p in places)
+
+
+def _what(top: str) -> str:
+    where = ("in the standard library" if top in sys.stdlib_module_names or top in sys.builtin_module_names
+             else "not in the working directory, the scenario's directory or PYTHONPATH (or is an installed package)")
+    return (f"module {top!r} is {where}; a scenario may name only your own code or a plug-in an installed "
+            f"package registered (entry points {ENTRY_POINT_GROUP!r}), see docs/security.md")
 
 
 def _import(target: str, field: str) -> Callable:
@@ -162,15 +287,19 @@ def _import(target: str, field: str) -> Callable:
 
 
 def _import_module(name: str):
-    """``importlib.import_module``, also looking in the working directory (as ``python -m`` does):
-    a researcher's ``my_lab/trackers.py`` next to where they run ``formation-testbed``."""
+    """``importlib.import_module``, also looking in the trusted directories (the working
+    directory, as ``python -m`` does, and the scenario's): a researcher's ``my_lab/trackers.py``
+    next to where they run ``formation-testbed`` or next to the scenario file."""
     try:
         return importlib.import_module(name)
     except ModuleNotFoundError as exc:
-        here = os.getcwd()
-        if exc.name is None or not name.startswith(exc.name.split(".")[0]) or here in sys.path or "" in sys.path:
+        if exc.name is None or not name.startswith(exc.name.split(".")[0]):
             raise
-        sys.path.append(here)   # last, so it never shadows an installed package; kept for the
+        on_path = {os.path.abspath(p or os.curdir) for p in sys.path}
+        added = [d for d in trusted_directories() if d not in on_path and os.path.isdir(d)]
+        if not added:
+            raise
+        sys.path.extend(added)   # last, so they never shadow an installed package; kept for the
         return importlib.import_module(name)   # module's own later imports of its siblings
 
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from testbed import registry
 from testbed.errors import ScenarioError
 from testbed.scenario.fields import _build, _deep_copy
 from testbed.scenario.overrides import _types_first, apply_override, parse_overrides
@@ -84,6 +85,8 @@ def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list
     """
     source = resolve_source(name_or_path)
     label = source_label(source)
+    if label != source.stem:   # a file the user opened: its directory's modules are theirs (registry)
+        registry.trust_scenario_directory(source.parent)
     try:
         text = source.read_text()
     except (OSError, UnicodeDecodeError) as exc:
