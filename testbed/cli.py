@@ -4,7 +4,10 @@ Exit codes: 0 run finished (completed or not — see metrics.json), 2 bad input 
 stderr: ``error: FILE: field.path: what is wrong``), 3 a results file could not be written (a full
 disk, a file-size limit: one line on stderr; the run stopped in order and kept what it wrote; a
 video that cannot be written stops the recording, not the run, and ``video.error`` in
-metrics.json says why), 130 / 143 interrupted by SIGINT / SIGTERM.
+metrics.json says why), 4 a plug-in (coordinator, tracker or safety filter) raised or returned a
+malformed value during the run (one line naming the section; the run stopped in order, its log,
+video and metrics.json with ``end_reason: error`` are written), 130 / 143 interrupted by SIGINT /
+SIGTERM.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from testbed.scenario import (
 
 EXIT_BAD_INPUT = 2
 EXIT_WRITE_FAILED = 3
+EXIT_PLUGIN_FAILED = 4
 
 
 class _Parser(argparse.ArgumentParser):
@@ -186,6 +190,10 @@ def cmd_run(args) -> int:
         lines.append(f"  results: {result.directory}")
         print("\n".join(lines))
     if result.outcome.reason == "error":
+        if result.outcome.section is not None:   # the plug-in's failure, in the scenario's terms
+            print(f"error: {source_label(args.scenario)}: {result.outcome.detail} (at t = {result.outcome.sim_time:.2f} "
+                  f"s; the run stopped, its results are in {result.directory})", file=sys.stderr)
+            return EXIT_PLUGIN_FAILED
         print(f"error: {result.outcome.detail}", file=sys.stderr)
         return EXIT_WRITE_FAILED
     video_error = (m.get("video") or {}).get("error")

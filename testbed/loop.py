@@ -81,7 +81,9 @@ class Outcome:
     """How a run ended. ``reason``: completed | payload_dropped | duration | interrupted | diverged | error.
 
     ``detail``: for ``diverged`` the first non-finite quantity (e.g. ``rho``); for ``error``
-    the one-line reason the run was stopped (e.g. a failed log write).
+    the one-line reason the run was stopped (e.g. a failed log write, or ``tracker: RuntimeError:
+    ...`` for a plug-in that failed). ``section``: the plug-in section (coordinator | tracker |
+    safety) whose object raised or returned a malformed value (``PluginFailed``), else None.
     """
 
     reason: str
@@ -89,6 +91,7 @@ class Outcome:
     steps: int
     signal_number: int | None = None
     detail: str | None = None
+    section: str | None = None
 
     @property
     def completed(self) -> bool:
@@ -105,6 +108,51 @@ class Diverged(Exception):
     def __init__(self, quantity: str):
         super().__init__(f"{quantity} is not finite")
         self.quantity = quantity
+
+
+class PluginFailed(Exception):
+    """The object of a plug-in section (``section``: coordinator | tracker | safety) raised during
+    a control step, or returned a value of the wrong shape or type: the loop stops in order and
+    ends with reason ``error``, the detail ``section: what went wrong`` in one line."""
+
+    def __init__(self, section: str, message: str):
+        super().__init__(f"{section}: {message}")
+        self.section = section
+
+
+def _plugin(section: str, method, *args, **kwargs):
+    """``method(*args, **kwargs)`` of a plug-in; what it raises becomes ``PluginFailed`` (one line)."""
+    try:
+        return method(*args, **kwargs)
+    except (Diverged, StopRun):
+        raise
+    except Exception as exc:
+        text = " ".join(str(exc).split())
+        raise PluginFailed(section, f"{type(exc).__name__}: {text}" if text else type(exc).__name__) from exc
+
+
+def _checked(section: str, what: str, value, shape: tuple):
+    """``value`` as an array of numbers of ``shape``, or ``PluginFailed`` naming the section, what,
+    the expected and the actual shape (a (1,) or (m, 2) command is never broadcast to the robots).
+    An ndarray of floats, the usual case, is returned as it is."""
+    try:
+        array = value if type(value) is np.ndarray else np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise PluginFailed(section, f"{what} must be numbers of shape {shape}, got {type(value).__name__} "
+                           f"({' '.join(str(exc).split())})") from None
+    if array.shape != shape or array.dtype.kind not in "fiu":
+        raise PluginFailed(section, f"{what} must be numbers of shape {shape}, got shape {array.shape} of "
+                           f"{array.dtype}")
+    return array
+
+
+def _command(section: str, what: str, pair, m: int) -> tuple:
+    """A plug-in's (v, ω), each checked to be m numbers (``_checked``)."""
+    try:
+        v, omega = pair
+    except (TypeError, ValueError):
+        raise PluginFailed(section, f"{what} must return (v, omega), got {type(pair).__name__}") from None
+    return _checked(section, f"{what} v", v, (m,)), _checked(section, f"{what} omega", omega, (m,))
 
 
 class StopRun(Exception):
@@ -193,8 +241,11 @@ class Simulation:
         shift = None if self.goal_shift is None else self.goal_shift(payload_pose, truth.position, self.coordinator.s0)
         links = self.links
         received = age = None
+        coordinator, m = self.coordinator, len(truth.pose)
         if links is None:
-            rho = self.coordinator.tracking_errors(measured.position if shift is None else measured.position - shift)
+            rho = _checked("coordinator", "tracking_errors()", _plugin(
+                "coordinator", coordinator.tracking_errors, measured.position if shift is None else measured.position - shift),
+                (m,))
         else:
             # each robot measures ρ_i against the reference it last received, and reports it
             gap = measured.position - links.reference_position
@@ -203,8 +254,9 @@ class Simulation:
         measured_rho = rho
         if faults:
             rho = faults.reports(rho)
-        reference = self.coordinator.reference(rho, extra)
-        ref_position, ref_velocity = reference.position, reference.velocity
+        reference = _plugin("coordinator", coordinator.reference, rho, extra)
+        ref_position = _checked("coordinator", "reference().position", getattr(reference, "position", None), (m, 2))
+        ref_velocity = _checked("coordinator", "reference().velocity", getattr(reference, "velocity", None), (m, 2))
         if shift is not None:
             ref_position = ref_position + shift
             received = ref_position
@@ -213,21 +265,24 @@ class Simulation:
             ref_position, ref_velocity, age = links.broadcast(ref_position, ref_velocity, length)
             received = ref_position
         tracker = faults.tracker(self.tracker, truth.position) if faults else self.tracker
-        v, omega = tracker.command(measured.pose, measured.velocity, ref_position, ref_velocity)
+        v, omega = _command("tracker", "command()", _plugin("tracker", tracker.command, measured.pose, measured.velocity,
+                                                            ref_position, ref_velocity), m)
         nominal = Command(*saturate(v, omega, *self.limits))
         report = None
         command = nominal
         if self.safety is not None:
-            report = self.safety.filter(measured.pose, measured.velocity, nominal.v, nominal.omega)
-            command = Command(report.v, report.omega)
+            report = _plugin("safety", self.safety.filter, measured.pose, measured.velocity, nominal.v, nominal.omega)
+            command = Command(*_command("safety", "filter()", (getattr(report, "v", None), getattr(report, "omega", None)),
+                                        m))
         self._check_finite(truth, measured, rho, reference, v, omega, command if report is not None else None,
                            payload_pose)
 
-        self.coordinator.advance(rho, self.dt, extra, reference=reference)
+        _plugin("coordinator", coordinator.advance, rho, self.dt, extra, reference=reference)
         v, omega = command.v, command.omega
         if faults:
             v, omega = faults.actuation(v, omega)
-        self.world.actuate(v, omega, self.coordinator.positions() if shift is None else self.coordinator.positions() + shift)
+        positions = _checked("coordinator", "positions()", _plugin("coordinator", coordinator.positions), (m, 2))
+        self.world.actuate(v, omega, positions if shift is None else positions + shift)
         self.world.advance()
 
         step = Step(self.steps, self.t, truth, measured, measured_rho, reference, nominal, command, report,
@@ -314,6 +369,9 @@ class Simulation:
                         stepping[0] = False
                 except Diverged as exc:
                     outcome = Outcome("diverged", self.t, self.steps, detail=exc.quantity)
+                    break
+                except PluginFailed as exc:
+                    outcome = Outcome("error", self.t, self.steps, detail=str(exc), section=exc.section)
                     break
                 except _StepAbandoned:
                     outcome = Outcome("interrupted", self.t, self.steps, caught[0])

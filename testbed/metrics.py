@@ -11,7 +11,8 @@ Definitions (also in the README):
   ``payload.goal_radius`` of its goal: what a campaign counts.
 * end_reason — completed | payload_dropped | duration | interrupted | diverged | error;
   ``end_detail`` names the first non-finite quantity of a diverged run (``rho``,
-  ``command.v``, …) or says what stopped a run with ``error`` (a failed log write).
+  ``command.v``, …) or says what stopped a run with ``error`` (a failed log write; a plug-in that
+  raised or returned a malformed value: ``tracker: RuntimeError: …``, the section first).
 * payload.moved — the payload's centre got farther than ``completion.tolerance`` from where it
   started (false for a crate the robots cannot move); ``payload.distance_moved`` is that
   largest distance, m. Pushing: ``payload.contact_fraction`` is the fraction of the steps
