@@ -35,7 +35,9 @@ class BatchStep:
     saturated to the robot limits, as the loop saturates it; command: what was applied (the nominal one unless a ``command`` function replaced it).
     shape_error: (B,) max pair | ‖x_i − x_j‖ − d_ij | at t, m.  completed: (B,) the run's
     completion check, on the state after this step.  truncated: (B,) the scenario's duration is used up
-    (and the run did not complete).
+    (and the run did not complete).  diverged: (B,) the command to apply held a NaN (an agent's
+    action): as in the unbatched loop it never reached that copy's plant, which stays where it
+    was (pose, v, ω finite), and the copy's run ends there (neither completed nor truncated).
     """
 
     t: np.ndarray
@@ -48,6 +50,7 @@ class BatchStep:
     shape_error: np.ndarray
     completed: np.ndarray
     truncated: np.ndarray
+    diverged: np.ndarray
 
 
 def load_kinematic(scenario: Scenario | str | None, overrides=None) -> Scenario:
@@ -183,9 +186,17 @@ class BatchedKinematic:
             applied = BatchedCommand(np.asarray(v, dtype=float), np.asarray(omega, dtype=float), nominal.rho,
                                      nominal.delta_phi, nominal.heading_ref, nominal.avoidance)
         coordinator.advance(reference, self.dt)
-        self.v = applied.v.copy()
-        self.omega = applied.omega.copy()
-        self.pose = unicycle_step(pose, self.v, self.omega, self.dt)
+        # a copy whose command is not finite diverged: its plant keeps its state (Diverged in the loop)
+        diverged = ~(np.isfinite(applied.v).all(axis=1) & np.isfinite(applied.omega).all(axis=1))
+        if diverged.any():
+            keep = diverged[:, None]
+            self.v = np.where(keep, self.v, applied.v)
+            self.omega = np.where(keep, self.omega, applied.omega)
+            self.pose = np.where(keep[..., None], pose, unicycle_step(pose, self.v, self.omega, self.dt))
+        else:
+            self.v = applied.v.copy()
+            self.omega = applied.omega.copy()
+            self.pose = unicycle_step(pose, self.v, self.omega, self.dt)
 
         t = self.steps * self.dt
         self.steps += 1
@@ -198,5 +209,7 @@ class BatchedKinematic:
             which = np.flatnonzero(completed)
             completed[which] = ((coordinator.tracking_errors(after)[which].max(axis=1) <= self.tolerance)
                                 & (self.shape_error(after[which], exact=True) <= self.tolerance))
-        truncated = ~completed & (self.steps >= self.max_steps)
-        return BatchStep(t, pose, velocity, measured, reference, nominal, applied, shape_error, completed, truncated)
+        completed &= ~diverged
+        truncated = ~completed & ~diverged & (self.steps >= self.max_steps)
+        return BatchStep(t, pose, velocity, measured, reference, nominal, applied, shape_error, completed, truncated,
+                         diverged)

@@ -7,7 +7,9 @@ reward, terminated, truncated (B,).
 
 Autoreset is Gymnasium's same-step mode: a copy whose episode ends is reset within the same
 ``step``; its last observation and info are in ``info["final_obs"]`` and ``info["final_info"]``
-(with ``info["_final_obs"]`` marking which copies). Seeding: ``reset(seed=s)`` seeds copy b with
+(with ``info["_final_obs"]`` marking which copies); ``final_info["reason"]`` is completed, duration or
+diverged (an action holding a NaN: that copy ends there, its plant untouched and its observation
+finite, as ``FormationEnv`` does, while the others go on). Seeding: ``reset(seed=s)`` seeds copy b with
 s + b (a list gives one seed per copy), as a run with that ``seed`` is seeded; ``reset()`` first
 uses the scenario's seed + b, later it keeps each copy's generator.
 
@@ -92,12 +94,16 @@ class FormationVectorEnv(VectorEnv):
                                clearance=clearance, separation=shortfall, safety=zeros, success=step.completed,
                                dropped=np.zeros(self.num_envs, dtype=bool), dt=batch.dt)
         reward = np.asarray(O.total_reward(terms, self.weights), dtype=float)
-        terminated, truncated = step.completed.copy(), step.truncated.copy()
+        diverged = step.diverged
+        if diverged.any():   # as FormationEnv: the diverged step's reward is the diverged weight alone
+            reward = np.where(diverged, float(self.weights["diverged"]), reward)
+        terminated, truncated = step.completed | diverged, step.truncated.copy()
         obs = self._observe()
         infos = {}
         done = terminated | truncated
         if done.any():
-            reasons = np.where(terminated, "completed", np.where(truncated, "duration", ""))
+            reasons = np.where(diverged, "diverged",
+                               np.where(step.completed, "completed", np.where(truncated, "duration", "")))
             infos = {"final_obs": np.where(done[:, None, None], obs, np.nan).astype(np.float32), "_final_obs": done,
                      "final_info": {"reason": reasons, "_reason": done}, "_final_info": done}
             batch.reset(done)
