@@ -67,6 +67,9 @@ def standard_faults(scenario: Scenario, rng: np.random.Generator) -> dict:
         push["robot"] = int(rng.integers(m))
     if scenario.backend == "pybullet":
         faults.append(push)
+    # a fault drawn past the end of a short run would never act (and is refused): left out, the
+    # draws themselves unchanged
+    faults = [f for f in faults if f.get("at", 0.0) < scenario.duration]
     return {"faults": faults, "sensing.position_noise": 0.005, "sensing.heading_noise": 0.01,
             "communication.delay": 0.05, "communication.loss": 0.05}
 

@@ -216,10 +216,15 @@ class Simulation:
             self._leader = self.coordinator.positions().mean(axis=0)
         self._failed_told = 0   # how many failed robots the safety filter was told of (set_failed)
 
+    @np.errstate(over="ignore", invalid="ignore", divide="ignore")
     def step(self) -> Step:
         """One control step: sense → (faults switch) → estimate → communicate ρ_i up →
         coordinate → communicate x_id, ẋ_id down → track → saturate → filter → faults on
         actuation → world.
+
+        numpy's floating-point warnings are off inside it: a number that overflows or turns
+        NaN (a huge sensing noise, a gain out of range) ends the run as ``diverged``, naming the
+        first quantity, instead of printing a warning per operation it passes through.
 
         Each stage the scenario does not use is skipped (no faults, perfect links, the noisy
         estimator, no safety filter): the step is then exactly the testbed's original one, bit

@@ -14,6 +14,7 @@ directory, writes the run's files there:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -164,6 +165,12 @@ def claim_directory(path: Path, *, unique: bool, claim: str | None = None) -> Pa
         except FileExistsError:
             raise ResultsDirectoryError(f"{_shown(candidate)} is being used by another run; results are never "
                                         "overwritten") from None
+        except OSError as exc:   # an existing directory on a read-only mount, one not writable
+            if created:
+                with contextlib.suppress(OSError):
+                    candidate.rmdir()
+            raise ResultsDirectoryError(f"{_shown(candidate)}: cannot write {CLAIM_FILE}: "
+                                        f"{exc.strerror or exc}") from None
         try:
             with fh:
                 fh.write(claim)

@@ -102,3 +102,52 @@ def test_a_full_disk_at_a_checkpoint_stops_the_run_keeping_the_last_good_log(tmp
     log = load_log(tmp_path / "run" / "log.npz")
     assert len(log["t"]) == 3                 # the three good checkpoints
     assert not list((tmp_path / "run").rglob("*.tmp"))
+
+
+def _read_only_mount(path):
+    """Mount a read-only tmpfs on ``path`` (root in a sandbox can; chmod cannot stop root), or None."""
+    path.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(path)], capture_output=True)
+    return path if proc.returncode == 0 else None
+
+
+def test_out_an_existing_empty_directory_on_a_read_only_mount_is_one_line_exit_2(tmp_path):
+    mounted = _read_only_mount(tmp_path / "ro")
+    if mounted is None:
+        import pytest
+
+        pytest.skip("cannot mount here; test_claiming_a_directory_that_refuses_the_claim_file_names_it covers the path")
+    try:
+        proc = subprocess.run([sys.executable, "-m", "testbed", "run", "carry_triangle", "--backend", "kinematic",
+                               "--set", "duration=1", "--no-video", "--quiet", "--out", str(mounted)],
+                              capture_output=True, text=True, timeout=120)
+    finally:
+        subprocess.run(["umount", str(mounted)], check=True)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"error: --out: {mounted}: cannot write scenario.yaml: Read-only file system")
+
+
+def test_claiming_a_directory_that_refuses_the_claim_file_names_it(tmp_path, monkeypatch):
+    """The same path without a mount (an OSError other than 'exists' on creating scenario.yaml)."""
+    import builtins
+    import errno
+
+    import pytest
+
+    from testbed.runner import ResultsDirectoryError, claim_directory
+
+    real_open = builtins.open
+
+    def refusing(file, mode="r", *args, **kwargs):
+        if mode == "x":
+            raise OSError(errno.EROFS, "Read-only file system")
+        return real_open(file, mode, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", refusing)
+    (tmp_path / "empty").mkdir()
+    for target in (tmp_path / "empty", tmp_path / "new"):
+        with pytest.raises(ResultsDirectoryError) as info:
+            claim_directory(target, unique=False, claim="name: x\n")
+        assert str(info.value) == f"{target}: cannot write scenario.yaml: Read-only file system"
+    assert not (tmp_path / "new").exists()   # a directory it made for the run is taken back

@@ -60,6 +60,9 @@ BULLET_ONLY_FAULTS = ("wheel_slip", "motor_weak", "push")
 ROBOT_FAULTS = ("stall", "wheel_slip", "motor_weak", "wheel_noise", "sensor_dropout", "fail")
 
 
+MAX_NOISE_STD = 1e150   # a larger std has a variance past the largest float
+
+
 def _check_realism(scenario: Scenario) -> None:
     """Sensing, communication and fault fields that only make sense together."""
     s = scenario.sensing
@@ -70,6 +73,11 @@ def _check_realism(scenario: Scenario) -> None:
                                 f"got {s.fix_rate:g}")
     if not s.fix_loss < 1:
         raise ScenarioError("sensing.fix_loss", f"must be below 1, got {s.fix_loss:g}")
+    for name in ("position_noise", "heading_noise", "fix_noise", "fix_heading_noise", "odometry_noise", "gyro_noise"):
+        std = getattr(s, name)
+        if not std <= MAX_NOISE_STD:   # the estimator's variances (squares) would overflow
+            raise ScenarioError(f"sensing.{name}", f"must be at most {MAX_NOISE_STD:g} (its square is a variance, "
+                                f"a finite number), got {std:g}")
     c = scenario.communication
     if not c.loss < 1:
         raise ScenarioError("communication.loss", f"must be below 1, got {c.loss:g}")
@@ -78,6 +86,9 @@ def _check_realism(scenario: Scenario) -> None:
     m = scenario.robots.count
     for k, f in enumerate(scenario.faults):
         where = f"faults.{k}"
+        if not f.at < scenario.duration:
+            raise ScenarioError(f"{where}.at", f"must be before the end of the run (duration {scenario.duration:g} s), "
+                                f"got {f.at:g} s: the fault would never act")
         if f.robot is not None and f.robot >= m:
             raise ScenarioError(f"{where}.robot", f"robot index must be 0..{m - 1}, got {f.robot}")
         if f.type in ROBOT_FAULTS and f.robot is None:
