@@ -224,6 +224,7 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
         raise ScenarioError("robots.joints.deck", "payload mode carry needs robots with a deck")
     offsets, edges, distances = formation_offsets(scenario, np.random.default_rng(scenario.seed))
     offsets = np.array(offsets, dtype=float)
+    _check_slots(scenario, offsets, geometry)
     payload = scenario.payload
     if payload.mode == "push":
         if scenario.formation.frame != "path":
@@ -289,6 +290,25 @@ def prepare(scenario: Scenario, rng: np.random.Generator | None = None) -> Setup
                   {kind: getattr(scenario, kind).type for kind in registry.DEFAULT_TYPES}, plan)
     _check_start(setup, start_field)
     return setup
+
+
+# the field that sets the slots' spacing, by formation shape
+SLOT_FIELDS = {"polygon": "formation.side", "line": "formation.spacing", "grid": "formation.spacing",
+               "swap": "formation.spacing", "offsets": "formation.offsets", "distances": "formation.distances"}
+
+
+def _check_slots(scenario: Scenario, offsets: np.ndarray, geometry: Geometry) -> None:
+    """Refuse a formation whose slots are no more than two robot radii apart (centre to centre):
+    robots holding it would touch or overlap, and a safety filter, which exempts formation pairs, would let
+    them pass through each other. A study that wants such a formation uses a smaller robot
+    (``robots.urdf``). Where the robots start is ``_check_start``'s."""
+    sep, (i, j) = min_separation(offsets)
+    reach = 2 * geometry.body_radius_m
+    if sep <= reach * (1 + 1e-9):   # touching counts: no room left for any tracking error
+        raise ScenarioError(SLOT_FIELDS[scenario.formation.shape],
+                            f"formation slots {i} and {j} are {sep:.3g} m apart (centre to centre), not more than two "
+                            f"robot radii (2 × {geometry.body_radius_m:.3g} = {reach:.3g} m): the robots would "
+                            "touch or overlap; space the formation wider or use a smaller robot (robots.urdf)")
 
 
 def _check_start(setup: Setup, start_field: str) -> None:

@@ -1,2 +1,2 @@
-# field: formation
+# field: formation.side
 formation: {shape: polygon, side: 0.2}

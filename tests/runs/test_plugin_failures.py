@@ -18,7 +18,7 @@ from testbed.scenario import scenario_from_dict
 
 FAILING = '''
 import numpy as np
-from testbed.plugins import paper_tracker
+from testbed.factories import paper_tracker
 
 
 class Failing:

@@ -43,7 +43,7 @@ def test_a_fault_at_or_after_the_duration_is_refused_naming_its_at(at, refused):
 
 
 def test_the_largest_noise_allowed_has_a_finite_variance():
-    from testbed.scenario import MAX_NOISE_STD
+    from testbed.scenario.validate import MAX_NOISE_STD
 
     assert MAX_NOISE_STD ** 2 < float("inf")
     assert load_scenario("paper_fig2", {"sensing.estimator": "ekf", "sensing.fix_noise": MAX_NOISE_STD})

@@ -18,7 +18,7 @@ from testbed.scenario import ScenarioError
 CHECKOUT = Path(__file__).parents[2]
 
 TRACKER_MODULE = '''
-from testbed.plugins import paper_tracker
+from testbed.factories import paper_tracker
 
 
 def make_tracker(*, context):
