@@ -298,17 +298,22 @@ SLOT_FIELDS = {"polygon": "formation.side", "line": "formation.spacing", "grid":
 
 
 def _check_slots(scenario: Scenario, offsets: np.ndarray, geometry: Geometry) -> None:
-    """Refuse a formation whose slots are no more than two robot radii apart (centre to centre):
-    robots holding it would touch or overlap, and a safety filter, which exempts formation pairs, would let
-    them pass through each other. A study that wants such a formation uses a smaller robot
-    (``robots.urdf``). Where the robots start is ``_check_start``'s."""
+    """Refuse a formation whose slots are no more than two robot radii apart (centre to centre),
+    plus the barrier filter's ``margin`` when ``safety.type`` is ``barrier``: robots holding it
+    would touch or overlap, or sit inside the distance the filter keeps between rims. A study that
+    wants such a formation uses a smaller robot (``robots.urdf``). Where the robots start is
+    ``_check_start``'s."""
     sep, (i, j) = min_separation(offsets)
-    reach = 2 * geometry.body_radius_m
+    radius = geometry.body_radius_m
+    margin = float(scenario.safety.get("margin", 0.0)) if scenario.safety.type == "barrier" else 0.0
+    reach = 2 * radius + margin
     if sep <= reach * (1 + 1e-9):   # touching counts: no room left for any tracking error
+        kept = f" + safety.margin {margin:.3g}" if margin else ""
         raise ScenarioError(SLOT_FIELDS[scenario.formation.shape],
                             f"formation slots {i} and {j} are {sep:.3g} m apart (centre to centre), not more than two "
-                            f"robot radii (2 × {geometry.body_radius_m:.3g} = {reach:.3g} m): the robots would "
-                            "touch or overlap; space the formation wider or use a smaller robot (robots.urdf)")
+                            f"robot radii{' plus the barrier margin' if margin else ''} (2 × {radius:.3g}{kept} = "
+                            f"{reach:.3g} m): the robots would touch or overlap; space the formation wider or use a "
+                            "smaller robot (robots.urdf)")
 
 
 def _check_start(setup: Setup, start_field: str) -> None:
