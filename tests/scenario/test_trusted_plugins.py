@@ -135,3 +135,10 @@ def test_a_plugin_registered_by_an_installed_package_is_named_by_its_entry_point
     assert registry.factory_for("tracker", "fake_lab_laws:make_tracker").__module__ == "fake_lab_laws"
     with pytest.raises(ScenarioError):           # the entry point names one factory, not its module
         registry.factory_for("tracker", "fake_lab_laws:unregistered")
+
+
+def test_a_type_given_on_the_command_line_goes_through_the_same_rule(tmp_path):
+    proc = _cli("show", "carry_triangle", "--set", "tracker.type=os:system", cwd=tmp_path, env=_env())
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "tracker.type" in lines[0] and "refused" in lines[0] and "standard library" in lines[0]
