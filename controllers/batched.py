@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.angles import wrap_angle
-from controllers.coordinator import EPS, Coordinator
+from controllers.coordinator import EPS, RESUME_FRACTION, Coordinator
 from controllers.formation import FormationConstraint
 from controllers.tracking import Tracker, smoothed_heading
 
@@ -170,6 +170,7 @@ class BatchedReference:
 
     position, velocity: (B, m, 2).  leader, leader_velocity: (B, 2).  s0, s0_dot: (B,).
     s_dot: (B, m).  formation_value: (B,).  rho: (B, m).  extra_error: (B,).
+    holding: (B,) bool, the waiting rule holds that copy this step.
     """
 
     position: np.ndarray
@@ -182,13 +183,15 @@ class BatchedReference:
     formation_value: np.ndarray
     rho: np.ndarray
     extra_error: np.ndarray
+    holding: np.ndarray | None = None
 
 
 class BatchedCoordinator:
     """B copies of ``Coordinator`` (virtual leader + virtual vehicles, §II), each with its own (s0, x̃_d).
 
     Built from one coordinator, whose gains, formation, path and frame every copy shares and
-    whose current state every copy starts from (``reset`` puts chosen copies back there).
+    whose current state every copy starts from (``reset`` puts chosen copies back there), and
+    its waiting rule (``hold_error``: each copy holds on its own ρ, with the same hysteresis).
     """
 
     def __init__(self, coordinator: Coordinator, num_envs: int):
@@ -198,6 +201,7 @@ class BatchedCoordinator:
         self.c, self.c0, self.alpha0 = coordinator.c, coordinator.c0, coordinator.alpha0
         self.alpha = coordinator.alpha.copy()
         self.frame = coordinator.frame
+        self.hold_error = coordinator.hold_error
         self.num_robots = coordinator.num_robots
         self.num_envs = int(num_envs)
         self._s0_start = float(coordinator.s0)
@@ -210,6 +214,8 @@ class BatchedCoordinator:
                                        np.repeat(start.curvature, self.num_envs, 0))
         self._frame = None
         self.substeps_last = np.zeros(self.num_envs, dtype=np.intp)
+        self._holding_start = bool(coordinator.holding)
+        self.holding = np.full(self.num_envs, self._holding_start)
 
     def reset(self, mask) -> None:
         """Put the copies where ``mask`` (B,) is True back to the start state."""
@@ -219,6 +225,7 @@ class BatchedCoordinator:
         self._eval.value[mask] = self._eval_start.value[0]
         self._eval.gradient[mask] = self._eval_start.gradient[0]
         self._eval.curvature[mask] = self._eval_start.curvature[0]
+        self.holding[mask] = self._holding_start
         self._frame = None
 
     @property
@@ -259,13 +266,26 @@ class BatchedCoordinator:
         dx, dy = offset[..., 0], offset[..., 1]
         return np.sqrt(dx * dx + dy * dy)
 
+    def holds(self, rho) -> np.ndarray:
+        """(B,) ``Coordinator.holds`` per copy: any ρ_i > hold_error, or held and some ρ_i still
+        ≥ RESUME_FRACTION · hold_error (all False without a hold_error)."""
+        if self.hold_error is None:
+            return np.zeros(self.num_envs, dtype=bool)
+        worst = np.max(rho, axis=1)
+        return np.where(self.holding, worst >= RESUME_FRACTION * self.hold_error, worst > self.hold_error)
+
     def rates(self, rho, extra_error=0.0):
-        """ṡ_i = c e^(−α_i ρ_i) (B, m) and ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a) (B,), 0 at the path end."""
+        """ṡ_i = c e^(−α_i ρ_i) (B, m) and ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a) (B,), 0 at the path end;
+        both 0 in the copies the waiting rule holds."""
         s_dot = self.c * np.exp(-self.alpha * rho)
         _, tangent, _, _ = self.leader_frame()
         speed = np.hypot(tangent[:, 0], tangent[:, 1])
         rho_a = rho.sum(axis=1) + extra_error
         s0_dot = np.where(self.at_end, 0.0, self.c0 / speed * np.exp(-self.alpha0 * rho_a))
+        if self.hold_error is not None:
+            held = self.holds(rho)
+            s_dot[held] = 0.0
+            s0_dot[held] = 0.0
         return s_dot, s0_dot
 
     def reference(self, rho, extra_error=0.0) -> BatchedReference:
@@ -286,12 +306,14 @@ class BatchedCoordinator:
             velocity[..., 0] -= theta_dot * turned[..., 1]
             velocity[..., 1] += theta_dot * turned[..., 0]
         return BatchedReference(position, velocity, point, leader_velocity, self.s0.copy(), s0_dot, s_dot,
-                                self._eval.value.copy(), rho, extra.copy())
+                                self._eval.value.copy(), rho, extra.copy(), self.holds(rho))
 
     def advance(self, reference: BatchedReference, dt: float) -> None:
         """Advance every copy's (s0, x̃_d) by dt with the rates of ``reference`` held over the step."""
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
+        if reference.holding is not None:
+            self.holding = reference.holding.copy()
         self.s0 = np.minimum(self.s0 + reference.s0_dot * dt, self.path.length)
         self.offsets, self._eval, self.substeps_last = descend(self.formation, self.offsets, reference.s_dot, dt,
                                                                self._eval)

@@ -11,6 +11,17 @@ and the references handed to the trackers are x_id = p0(s0) + R x̃_id, where R 
 paper's translating frame (``frame="translating"``) and R = R(θ0(s0)) turns with the path
 tangent in ``frame="path"`` (a formation that keeps its orientation relative to the path, as
 pushing needs). The leader stops at the end of the path.
+
+Beyond the paper, a waiting rule (``hold_error``, m; None: the paper's law unchanged): the
+exponential only slows the leader behind a robot that cannot move (a stalled robot's ρ_i grows,
+ṡ0 falls but never to 0, and a carried plate is pulled off the stuck robot's deck). With it set,
+once any ρ_i > hold_error the leader and the virtual vehicles hold, ṡ0 = ṡ_i = 0, and they stay
+held until every ρ_i < RESUME_FRACTION · hold_error (0.9: the hysteresis). The robots lag their
+references by ρ ≈ ṡ0/γ while they follow (the tracker's v = γρ cos Δφ), and the leader runs on
+for as long as a stalled robot's ρ_i takes to grow from that lag to hold_error: a threshold
+just above the lag makes the leader wait at once. Resuming below 0.9 of it asks every robot to
+be back within its ordinary lag; a deeper hysteresis only makes each hold that sensor noise
+trips (ρ_i jitters by the noise around the lag) wait longer for every robot to close in.
 """
 
 from __future__ import annotations
@@ -26,6 +37,7 @@ from controllers.paths import ReferencePath
 EPS = float(np.finfo(float).eps)
 
 FRAMES = ("translating", "path")
+RESUME_FRACTION = 0.9   # held until every ρ_i < RESUME_FRACTION · hold_error (see the module docstring)
 _IDENTITY = np.eye(2)
 _IDENTITY.setflags(write=False)
 
@@ -50,6 +62,7 @@ class Reference:
     s_dot: (m,) ṡ_i.                   formation_value: F(x̃_d).
     rho: (m,) the tracking errors ρ_i the rates were computed from, m.
     extra_error: what was added to ρ_a besides them, m.
+    holding: the waiting rule holds the leader and the virtual vehicles (ṡ0 = ṡ_i = 0) this step.
     """
 
     position: np.ndarray
@@ -62,6 +75,7 @@ class Reference:
     formation_value: float
     rho: np.ndarray
     extra_error: float
+    holding: bool = False
 
 
 class Coordinator:
@@ -86,6 +100,8 @@ class Coordinator:
         initial_offsets: (m, 2) x̃_d at t = 0 in the formation frame; default
             ``formation.offsets``.
         s0: initial leader parameter, m.
+        hold_error: the waiting rule's threshold on ρ_i (m, > 0; see the module docstring), or
+            None for the paper's law.
     """
 
     def __init__(
@@ -100,10 +116,12 @@ class Coordinator:
         frame: str = "translating",
         initial_offsets=None,
         s0: float = 0.0,
+        hold_error: float | None = None,
     ):
         if frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
-        for name, value in (("c", c), ("c0", c0), ("alpha0", alpha0)):
+        for name, value in (("c", c), ("c0", c0), ("alpha0", alpha0)) + ((("hold_error", hold_error),)
+                                                                       if hold_error is not None else ()):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value}")
         m = formation.num_robots
@@ -125,6 +143,8 @@ class Coordinator:
         self._eval = formation.evaluate(self.offsets)
         self._frame_cache = None
         self.substeps_last = 0
+        self.hold_error = None if hold_error is None else float(hold_error)
+        self.holding = False   # the waiting rule's state: held at the last step
 
     # -- state ----------------------------------------------------------------------------
 
@@ -186,15 +206,26 @@ class Coordinator:
 
     # -- the paper's rates ----------------------------------------------------------------
 
+    def holds(self, rho) -> bool:
+        """The waiting rule for this step's ρ_i: held while any ρ_i > hold_error, and after that
+        until every ρ_i < RESUME_FRACTION · hold_error (False without a hold_error)."""
+        if self.hold_error is None:
+            return False
+        worst = float(np.max(rho))
+        return worst >= RESUME_FRACTION * self.hold_error if self.holding else worst > self.hold_error
+
     def rates(self, rho, extra_error: float = 0.0) -> tuple[np.ndarray, float]:
         """ṡ_i = c e^(−α_i ρ_i) and ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a); ṡ0 = 0 at the path end.
 
         ``extra_error`` (m, ≥ 0) is added to ρ_a = Σ ρ_i, so anything else the formation must
-        wait for (a pushed crate off its course) slows the leader the same way.
+        wait for (a pushed crate off its course) slows the leader the same way. Under the
+        waiting rule (``holds``) both are 0.
         """
         rho = np.asarray(rho, dtype=float)
         if rho.shape != (self.num_robots,):
             rho = np.broadcast_to(rho, (self.num_robots,))
+        if self.hold_error is not None and self.holds(rho):
+            return np.zeros(self.num_robots), 0.0
         s_dot = self.c * np.exp(-self.alpha * rho)
         if self.at_end:
             return s_dot, 0.0
@@ -231,6 +262,7 @@ class Coordinator:
             formation_value=self._eval.value,
             rho=rho,
             extra_error=float(extra_error),
+            holding=self.holds(rho),
         )
 
     def descent_substeps(self, dt: float) -> int:
@@ -258,6 +290,8 @@ class Coordinator:
             s_dot, s0_dot = reference.s_dot, reference.s0_dot
         else:
             s_dot, s0_dot = self.rates(rho, extra_error)
+        if self.hold_error is not None:
+            self.holding = self.holds(rho)
         self.s0 = min(self.s0 + s0_dot * dt, self.path.length)
         self.offsets, self._eval, self.substeps_last = descend(self.formation, self.offsets, s_dot, dt, self._eval)
 

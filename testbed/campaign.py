@@ -56,7 +56,7 @@ def standard_faults(scenario: Scenario, rng: np.random.Generator) -> dict:
     m = scenario.robots.count
     heading = float(_path_heading(scenario))
     side = rng.choice([-1.0, 1.0])
-    across = 20.0 * side * np.array([-math.sin(heading), math.cos(heading), 0.0])
+    across = 10.0 * side * np.array([-math.sin(heading), math.cos(heading), 0.0])
     faults = [{"type": "wheel_noise", "robot": i, "std": 0.05, "bias": float(rng.uniform(-0.02, 0.02))}
               for i in range(m)]
     faults.append({"type": "stall", "robot": int(rng.integers(m)), "at": float(rng.uniform(3.0, 20.0)),

@@ -40,6 +40,9 @@ def paper_coordinator(
                                   "positive")] = 1.0,
     c0: Annotated[float, Param("leader speed c0 in ṡ0 = c0/‖∂p0/∂s0‖ e^(−α0 ρ_a)", "m/s", "positive")] = 0.2,
     alpha0: Annotated[float, Param("α0, how much the summed error ρ_a slows the leader", "1/m", "positive")] = 1.0,
+    hold_error: Annotated[Optional[float], Param(
+        "waiting rule (beyond the paper): the leader and virtual vehicles hold (ṡ0 = ṡ_i = 0) once any ρ_i "
+        "exceeds it, until every ρ_i is below 0.9 of it; null: the paper's law", "m", "positive")] = None,
     context: Context,
 ) -> C.Coordinator:
     """§II of the paper: a virtual leader on p0(s0) and virtual vehicles descending F.
@@ -49,7 +52,7 @@ def paper_coordinator(
     a step grows without bound with c × curvature × dt (at c = 1e9 a step never ends).
     """
     coordinator = C.Coordinator(context.formation, context.path, c=c, alpha=alpha, c0=c0, alpha0=alpha0,
-                                frame=context.frame, initial_offsets=context.initial_offsets)
+                                frame=context.frame, initial_offsets=context.initial_offsets, hold_error=hold_error)
     need = coordinator.descent_substeps(context.control_dt)
     if need > MAX_DESCENT_SUBSTEPS:
         largest = c * MAX_DESCENT_SUBSTEPS / need

@@ -22,7 +22,8 @@ pushing payload_contact (T,m) and course_error (T,); with a safety filter safety
 the scenario's ``faults`` in order); when the controllers do not see the truth estimate (T,m,3)
 (the pose they were given; ``pose`` is the truth); carrying payload_offset (T,2) (plate centre − the robots' centroid, world frame: its offset on
 the decks); with imperfect links reference_received
-(T,m,2) (the x_id the trackers used) and reference_age (T,m) (s since it was sent).
+(T,m,2) (the x_id the trackers used) and reference_age (T,m) (s since it was sent); with the
+waiting rule (``coordinator.hold_error``) holding (T,) bool (the leader and virtual vehicles held).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from testbed.loop import Outcome, Simulation, Step, StopRun
 
 
 # columns of one bool per step (or per robot and step)
-BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible", "fault_active"})
+BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible", "fault_active", "holding"})
 
 
 def estimate_logged(scenario) -> bool:
@@ -91,6 +92,8 @@ class Logger:
         if sim.links is not None:
             spec["reference_received"] = (m, 2)
             spec["reference_age"] = (m,)
+        if getattr(sim.coordinator, "hold_error", None) is not None:   # the waiting rule is on (paper coordinator)
+            spec["holding"] = ()
         if self.setup.safety is not None:   # without a filter the log keeps exactly its columns
             spec.update(safety_correction=(), safety_active=(), safety_infeasible=())
         self._spec = spec
@@ -130,6 +133,8 @@ class Logger:
         if "reference_age" in d:
             d["reference_received"][n] = step.reference_received
             d["reference_age"][n] = step.reference_age
+        if "holding" in d:
+            d["holding"][n] = step.reference.holding
         if "safety_correction" in d:
             report = step.safety
             d["safety_correction"][n] = report.correction

@@ -183,3 +183,19 @@ def test_the_batched_descent_stops_where_the_unbatched_one_does_at_a_constrained
         one, one_ev, one_steps = descend(f, x[b], s_dot[b], 1.8407271185183423)
         assert steps[b] <= 1000 and one_steps <= 1000
         np.testing.assert_allclose(out[b], one, rtol=0, atol=1e-9)
+
+
+def test_batched_envs_under_the_waiting_rule_equal_their_unbatched_runs():
+    """coordinator.hold_error: each copy holds on its own noisy ρ (the noise trips the rule now and
+    then) with the unbatched hysteresis, and steps as its unbatched run."""
+    overrides = {"duration": 10.0, "sensing.position_noise": 0.02, "coordinator.hold_error": 0.05}
+    batch = BatchedKinematic("paper_fig2", 3, overrides=overrides, seeds=[1, 2, 3])
+    holding = []
+    batch_for_holds = BatchedKinematic("paper_fig2", 3, overrides=overrides, seeds=[1, 2, 3])
+    for _ in range(batch_for_holds.max_steps):
+        step = batch_for_holds.step()
+        holding.append(step.reference.holding)
+        assert not step.reference.s0_dot[step.reference.holding].any()
+    holding = np.array(holding)
+    assert 0.02 < holding.mean() < 0.98 and (holding[:, 0] != holding[:, 1]).any()   # holds come and go, per copy
+    assert_each_env_is_its_unbatched_run(batch, "paper_fig2", overrides)

@@ -207,3 +207,74 @@ def test_descent_with_a_robot_held_by_a_tiny_rate_stops_at_the_constrained_minim
     assert ev.value <= f.value(x) and ev.value > 100 * f.rounding_floor
     np.testing.assert_array_equal(out[1], x[1])
     assert np.linalg.norm(ev.gradient[0]) < 1e-6 * np.linalg.norm(f.gradient(x)[0])
+
+
+# -- the waiting rule (coordinator.hold_error, beyond the paper) ------------------------------------
+
+
+def _held_coordinator(hold_error=0.1, **kwargs):
+    return C.Coordinator(C.paper_triangle(), C.straight([0, 0], [10, 0]), hold_error=hold_error, **kwargs)
+
+
+def test_without_hold_error_the_rates_are_the_papers_whatever_the_errors():
+    coord = C.Coordinator(C.paper_triangle(), C.straight([0, 0], [10, 0]), c=0.7, c0=0.3, alpha0=2.0)
+    rho = np.array([0.0, 5.0, 0.3])
+    s_dot, s0_dot = coord.rates(rho, 0.2)
+    assert np.array_equal(s_dot, 0.7 * np.exp(-rho)) and s0_dot == 0.3 * np.exp(-2.0 * 5.5)
+    assert coord.reference(rho).holding is False
+
+
+def test_a_robot_past_hold_error_holds_the_leader_and_the_virtual_vehicles():
+    coord = _held_coordinator(c0=0.3, initial_offsets=0.9 * C.paper_triangle().offsets)   # off its shape: F descends
+    s0, offsets = coord.s0, coord.offsets.copy()
+    rho = np.array([0.02, 0.1 + 1e-9, 0.0])
+    reference = coord.reference(rho)
+    assert reference.holding and reference.s0_dot == 0.0 and not reference.s_dot.any()
+    assert not np.abs(reference.velocity).any()             # the references stand still
+    coord.advance(rho, DT, reference=reference)
+    assert coord.holding and coord.s0 == s0 and np.array_equal(coord.offsets, offsets)
+    # exactly at hold_error it does not hold: the rule is ρ_i > hold_error
+    fresh = _held_coordinator()
+    assert not fresh.reference(np.array([0.1, 0.1, 0.1])).holding
+
+
+def test_the_hold_lasts_until_every_error_is_below_the_resume_fraction_of_hold_error():
+    from controllers.coordinator import RESUME_FRACTION
+
+    coord = _held_coordinator(0.1)
+    coord.advance(np.array([0.0, 0.2, 0.0]), DT)
+    assert coord.holding
+    between = np.array([0.0, RESUME_FRACTION * 0.1, 0.05])    # below hold_error, not below the resume level
+    coord.advance(between, DT)
+    assert coord.holding and coord.s0 == 0.0
+    below = np.array([0.0, 0.999 * RESUME_FRACTION * 0.1, 0.05])
+    s_dot, s0_dot = coord.rates(below)
+    assert np.array_equal(s_dot, np.exp(-below)) and s0_dot == 0.2 * np.exp(-below.sum())   # the paper's again
+    coord.advance(below, DT)
+    assert not coord.holding and coord.s0 > 0.0
+    coord.advance(between, DT)                                 # released: only past hold_error holds again
+    assert not coord.holding
+
+
+@pytest.mark.parametrize("value", [0.0, -0.1, float("nan"), float("inf")])
+def test_hold_error_must_be_a_positive_number(value):
+    with pytest.raises(ValueError, match="hold_error"):
+        _held_coordinator(value)
+
+
+def test_a_stalled_robot_under_hold_error_stops_the_leader_within_the_lag_it_had():
+    """Kinematic carry_triangle, robot 1 stalled 5 s: s0 moves only until ρ_1 passes hold_error,
+    then stands until the robot is back; ``holding`` is logged each step."""
+    from testbed.runner import run as run_scenario
+    from testbed.scenario import load_scenario
+
+    stall = {"type": "stall", "robot": 1, "at": 3.0, "duration": 5.0}
+    over = {"backend": "kinematic", "recorder.video": False, "duration": 20.0, "faults": [stall]}
+    log = run_scenario(scenario=load_scenario("carry_triangle", over)).log
+    on, holding = log["fault_active"][:, 0], log["holding"]
+    assert holding.dtype == bool and holding[on].mean() > 0.9 and not holding[: np.flatnonzero(on)[0]].any()
+    s0 = log["s0"]
+    assert (np.diff(s0)[holding[:-1]] == 0).all() and (np.diff(s0)[~holding[:-1]] > 0).all()   # held: no advance
+    assert not holding[np.flatnonzero(on)[-1] + 3 * 48:].any()                    # and it went on after
+    paper = run_scenario(scenario=load_scenario("carry_triangle", {**over, "coordinator.hold_error": None})).log
+    assert "holding" not in paper

@@ -23,7 +23,7 @@ def _rate(s0, dt):
 
 def test_stall_holds_the_robot_raises_its_rho_and_the_leader_waits_then_resumes():
     """§II: ṡ0 = c0 e^(−α0 ρ_a) — a robot that cannot move holds the formation back."""
-    base = {**KINEMATIC, "duration": 20}
+    base = {**KINEMATIC, "duration": 20, "coordinator.hold_error": None}   # the paper's law: it slows, never stops
     free = _run("carry_triangle", base).log
 
     class VirtualVehicleRates:       # an observer: reads the Step, changes nothing

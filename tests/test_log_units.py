@@ -69,8 +69,9 @@ class FakeWorld:
         return self.contacts
 
 
-def fake_sim(m=3, *, payload=False, links=False):
-    return SimpleNamespace(world=FakeWorld(m, payload), links=object() if links else None)
+def fake_sim(m=3, *, payload=False, links=False, hold_error=None):
+    return SimpleNamespace(world=FakeWorld(m, payload), links=object() if links else None,
+                           coordinator=SimpleNamespace(hold_error=hold_error))
 
 
 def make_step(k, m, rng, *, n_faults=0, links=False, safety=False, payload=False):
@@ -79,7 +80,8 @@ def make_step(k, m, rng, *, n_faults=0, links=False, safety=False, payload=False
         return rng.normal(size=shape)
     truth = RobotStates(r(m, 3), r(m, 2), r(m))
     measured = RobotStates(r(m, 3), r(m, 2), r(m))
-    reference = Reference(r(m, 2), r(m, 2), r(2), r(2), float(r()), float(r()), r(m), float(r()), r(m), float(r()))
+    reference = Reference(r(m, 2), r(m, 2), r(2), r(2), float(r()), float(r()), r(m), float(r()), r(m), float(r()),
+                          bool(k % 5 < 2))
     report = None
     if safety:
         report = SafetyResult(r(m), r(m), active=bool(k % 2), infeasible=bool(k % 3 == 0), correction=float(r()))
@@ -159,7 +161,7 @@ def test_every_column_holds_the_values_fed_in_with_its_dtype_and_shape(tmp_path)
     rng = np.random.default_rng(1)
     faults = [SimpleNamespace(type="stall"), SimpleNamespace(type="sensor_dropout")]
     setup = fake_setup(m, mode="push", faults=faults, safety=object(), obstacles=[[0.5, 0.5, 0.2]])
-    sim = fake_sim(m, payload=True, links=True)
+    sim = fake_sim(m, payload=True, links=True, hold_error=0.1)
     logger = Logger(setup)
     logger.on_start(sim)
     logger._block_rows = logger._filled = 5          # 23 rows: four full blocks and a partial one
@@ -182,11 +184,12 @@ def test_every_column_holds_the_values_fed_in_with_its_dtype_and_shape(tmp_path)
         "safety_correction": [s.safety.correction for s in steps],
         "safety_active": [s.safety.active for s in steps],
         "safety_infeasible": [s.safety.infeasible for s in steps],
+        "holding": [s.reference.holding for s in steps],
     }
     shapes = {"t": (), "s0": (), "leader": (2,), "pose": (m, 3), "reference": (m, 2), "rho": (m,), "v": (m,),
               "omega": (m,), "formation_value": (), "payload_pose": (7,), "payload_contact": (m,),
               "course_error": (), "fault_active": (n_faults,), "estimate": (m, 3), "reference_received": (m, 2),
-              "reference_age": (m,), "safety_correction": (), "safety_active": (), "safety_infeasible": ()}
+              "reference_age": (m,), "safety_correction": (), "safety_active": (), "safety_infeasible": (), "holding": ()}
     assert set(log) == set(expected) | {"shape_error", "separation", "clearance"}
     for key, values in expected.items():
         want = np.array(values, dtype=bool if key in BOOL_COLUMNS else float)

@@ -4,7 +4,7 @@ backend: pybullet
 duration: 60.0
 robots: {count: 3}
 formation: {shape: line, spacing: 0.6, axis: along, frame: path}
-coordinator: {c0: 0.15}
+coordinator: {c0: 0.15, hold_error: 0.065}   # the waiting rule: above the robots' 0.054 m lag
 # two rooms joined by a doorway x ∈ [3.5, 4.5] in the wall y ∈ [1.9, 2.1]; the plate is 1.5 m along
 # the column, so side-on it does not fit the doorway: the path has to turn the formation through the
 # door and back (the Dubins turning radius is corner_radius)

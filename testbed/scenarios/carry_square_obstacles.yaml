@@ -6,6 +6,7 @@ robots: {count: 4}
 formation:
   shape: offsets
   offsets: [[0.5, 0.5], [0.5, -0.5], [-0.5, -0.5], [-0.5, 0.5]]
+coordinator: {hold_error: 0.11}   # the waiting rule: above the 0.099 m the robots lag by beside the obstacles
 path:
   type: polyline
   points: [[0, 0], [5, 0], [9, 3]]

@@ -4,7 +4,7 @@ backend: pybullet
 duration: 60.0
 robots: {count: 2}
 formation: {shape: line, spacing: 0.45, axis: lateral, frame: path}
-coordinator: {c0: 0.15}
+coordinator: {c0: 0.15, hold_error: 0.085}   # the waiting rule: above the robots' 0.075 m lag
 # the corridor is 2 m wide: along +x to the corner, then up +y; the crate's path (the leader is
 # the crate's centre) is planned for the crate and the two robots behind it as one body
 path:

@@ -4,7 +4,7 @@ backend: pybullet
 duration: 90.0
 robots: {count: 2}
 formation: {shape: line, spacing: 0.6, axis: lateral, frame: path}
-coordinator: {c0: 0.12}
+coordinator: {c0: 0.12, hold_error: 0.07}   # the waiting rule: above the robots' 0.059 m lag
 path:
   type: polyline
   points: [[0, 0], [3, 0], [3, 3]]
