@@ -19,7 +19,8 @@ the success rate against it with the Wilson intervals. Trials run on the sweep's
 
 The standard fault set (``standard``, the issue's): Gaussian sensing noise (5 mm, 0.01 rad),
 wheel noise on every robot (std 5 %, bias drawn in ±2 %), one stall of a random robot for
-2–5 s, one 20 N × 0.5 s push across the path (on the payload, else on a robot), all starting
+2–5 s, one 10 N × 0.5 s push across the path (on the payload, else on a robot; below the
+shipped plate's friction limit on the decks, μ m g = 15.7 N), all starting
 at random times in [3, 20] s, 50 ms link delay and 5 % Bernoulli loss.
 """
 

@@ -15,7 +15,8 @@ NO_VIDEO = {"recorder.video": False}
 
 @pytest.fixture(scope="module")
 def free_s0():
-    return run(scenario=load_scenario("carry_triangle", NO_VIDEO)).log["s0"]
+    """s0 of the run without faults, to 20 s (past the latest stall's end, 15 s)."""
+    return run(scenario=load_scenario("carry_triangle", {**NO_VIDEO, "duration": 20.0})).log["s0"]
 
 
 @pytest.mark.parametrize("at", [2.0, 10.0], ids=["at2s", "at10s"])
