@@ -14,6 +14,14 @@ CLOCK = "/clock"                      # rosgraph_msgs/msg/Clock: sim time
 PAYLOAD_ODOM = "/payload/odom"        # nav_msgs/msg/Odometry: the payload's pose and velocity
 MARKERS = "/formation/markers"        # visualization_msgs/msg/MarkerArray: robots, payload, obstacles, path, goal
 
+# the scalar series a plot panel wants (issue #26), one message per control step
+FORMATION_VALUE = "/formation/value"          # std_msgs/msg/Float64: F(x̃_d), the formation constraint's value
+SHAPE_ERROR = "/formation/shape_error"        # std_msgs/msg/Float64: largest |edge length − its target|, m
+LEADER_S0 = "/formation/s0"                   # std_msgs/msg/Float64: the virtual leader's arc length s0, m
+SAFETY_ACTIVE = "/safety/active"              # std_msgs/msg/Bool: the safety filter changed the command (with a filter)
+SAFETY_CORRECTION = "/safety/correction"      # std_msgs/msg/Float64: ‖u − u_nominal‖ in the filter's metric
+FAULTS_ACTIVE = "/faults/active"              # std_msgs/msg/UInt8MultiArray: 1 per scenario fault active (with faults)
+
 
 def cmd_vel(i: int) -> str:
     """geometry_msgs/msg/Twist: robot i's command, linear.x = v (m/s), angular.z = ω (rad/s)."""
@@ -43,6 +51,9 @@ TYPES = {
     "rho": "geometry_msgs/msg/Vector3Stamped",
     "payload_odom": "nav_msgs/msg/Odometry",
     "markers": "visualization_msgs/msg/MarkerArray",
+    "float64": "std_msgs/msg/Float64",
+    "bool": "std_msgs/msg/Bool",
+    "uint8_array": "std_msgs/msg/UInt8MultiArray",
 }
 """Message type of each kind of topic, in the ``package/msg/Name`` form rosbags and MCAP use."""
 
