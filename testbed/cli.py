@@ -95,6 +95,12 @@ def _parser() -> argparse.ArgumentParser:
                           "each fault left out to find what broke them (default 10; the others name a suspect)")
     campaign.add_argument("--quiet", action="store_true", help="no line per finished trial on stderr")
 
+    export = sub.add_parser("export", help="write a run's log as run.mcap (Foxglove, ROS 2 tools) or run.rrd "
+                            "(Rerun); also from an interrupted or killed run")
+    export.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run's results directory")
+    export.add_argument("--to", required=True, metavar="FORMAT", help="mcap | rerun")
+    export.add_argument("--force", action="store_true", help="replace an existing run.mcap / run.rrd")
+
     sub.add_parser("list", help="the embedded scenarios, one line each")
     show = sub.add_parser("show", help="print a scenario as resolved YAML (every default filled in)")
     show.add_argument("scenario")
@@ -258,7 +264,18 @@ def cmd_campaign(args) -> int:
         return _fail(str(exc))
 
 
-COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "campaign": cmd_campaign, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
+def cmd_export(args) -> int:
+    from testbed.interop.export import ExportError, export
+
+    try:
+        path = export(args.run_dir, args.to, force=args.force)
+    except ExportError as exc:
+        return _fail(str(exc))
+    print(path)
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "export": cmd_export, "sweep": cmd_sweep, "campaign": cmd_campaign, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
 
 
 def main(argv=None) -> int:

@@ -166,6 +166,17 @@ class Logger:
     # -- access -----------------------------------------------------------------------------
 
     @property
+    def rows(self) -> int:
+        """Rows logged so far."""
+        return self._rows
+
+    @property
+    def saved_rows(self) -> int:
+        """Rows in the chunks written so far (a checkpoint raises it; observers after the logger
+        that write files of their own, like ``testbed.interop.mcap.McapRecorder``, follow it)."""
+        return self._saved
+
+    @property
     def parts_dir(self) -> Path:
         """Where the chunks go while the run lasts: ``log.parts`` beside ``log.npz``."""
         return parts_dir(self.path)

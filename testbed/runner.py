@@ -9,6 +9,7 @@ directory, writes the run's files there:
     log.npz         one row per control step (while the run lasts: chunks in log.parts/, see testbed.log)
     metrics.json    the end-of-run report (testbed.metrics)
     video.<fmt>, snapshot_*.png, formation_composite.png   (recorder, when video is on)
+    run.mcap        ROS 2 messages of every step (recorder.mcap: true; testbed.interop.mcap)
     *.png plots     (testbed.recording.plots)
 """
 
@@ -242,6 +243,8 @@ def run(
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    if scenario.recorder.mcap and out is not None:
+        _require_mcap()
     rng = np.random.default_rng(scenario.seed)   # the run's one generator
     setup = build.prepare(scenario, rng)
     for kind, obj in (("tracker", tracker), ("coordinator", coordinator)):
@@ -281,6 +284,9 @@ def run(
             chain.append(recorder)
         elif directory is not None and scenario.recorder.snapshots:
             chain.append(_stills(setup, directory))   # snapshots asked for without video
+        mcap = _mcap_recorder(setup, directory, logger) if directory is not None and scenario.recorder.mcap else None
+        if mcap is not None:
+            chain.append(mcap)
         if progress:
             chain.append(Progress(scenario.duration))
         if progress_lines:
@@ -307,6 +313,9 @@ def run(
             "renderer": recorder.renderer_kind, "error": recorder.error,
             "robots_visible": recorder.robots_visible,
         }
+    if mcap is not None:
+        metrics["mcap"] = {"file": mcap.path.name if mcap.path.exists() else None, "steps": mcap.steps,
+                           "error": mcap.error}
     if directory is not None:
         try:
             _write_json(directory / "metrics.json", metrics)
@@ -324,6 +333,22 @@ def _recorder(setup: build.Setup, directory: Path) -> Observer:
     from testbed.recording.recorder import VideoRecorder
 
     return VideoRecorder(setup, directory, setup.scenario.recorder)
+
+
+def _require_mcap() -> None:
+    from testbed.errors import ScenarioError
+    from testbed.interop.mcap import MissingExtra, _mcap
+
+    try:
+        _mcap()
+    except MissingExtra as exc:
+        raise ScenarioError("recorder.mcap", str(exc)) from None
+
+
+def _mcap_recorder(setup: build.Setup, directory: Path, logger: Logger) -> Observer:
+    from testbed.interop.mcap import McapRecorder
+
+    return McapRecorder(setup, directory, logger)
 
 
 def _stills(setup: build.Setup, directory: Path) -> Observer:

@@ -376,3 +376,70 @@ def write_mcap(record: RunRecord, path: str | Path, *, compression: str = "zstd"
         raise
     os.replace(tmp, path)
     return path
+
+
+class McapRecorder:
+    """Observer writing ``run.mcap`` while the run goes (``recorder.mcap: true``).
+
+    It follows the logger, which must come before it in the observers: whenever the logger has
+    written a checkpoint (``Logger.saved_rows`` grew), the rows since the last append are taken
+    from the logger (``Logger.arrays``, the same rows the chunk holds) and appended to the file
+    as chunks, so a killed run leaves ``run.mcap`` readable up to the checkpoint before the
+    log's last one or its last one. ``on_end`` appends the rest and writes the summary. It reads,
+    never changes, what the loop computed: a run gives the same log with or without it.
+
+    A write that fails (a full disk) stops the recording, not the run: ``error`` says why, the
+    file keeps what its last append wrote.
+    """
+
+    def __init__(self, setup, directory: str | Path, logger, *, compression: str = "lz4"):
+        _mcap()
+        self.setup = setup
+        self.path = Path(directory) / "run.mcap"
+        self.logger = logger
+        self.compression = compression
+        self.error: str | None = None
+        self.steps = 0
+        self._writer = None
+        self._previous = None
+
+    def on_start(self, sim) -> None:
+        self.scene = Scene.of(self.setup)
+        columns = self.logger.arrays(0, 0)
+        try:
+            self._writer = RecordWriter(self.path, self.scene, payload="payload_pose" in columns,
+                                        safety="safety_active" in columns, faults="fault_active" in columns,
+                                        compression=self.compression)
+        except OSError as exc:
+            self._failed(exc)
+
+    def on_step(self, step) -> None:
+        if self.logger.saved_rows > self.steps and self._writer is not None:
+            self._append(self.logger.saved_rows)
+
+    def on_end(self, sim, outcome) -> None:
+        if self._writer is None:
+            return
+        self._append(self.logger.rows)
+        if self._writer is not None:
+            try:
+                self._writer.close()
+            except OSError as exc:
+                self._failed(exc)
+
+    def _append(self, stop: int) -> None:
+        rows = self.logger.arrays(self.steps, stop)
+        try:
+            self._writer.write(RunRecord.of(rows, self.scene, self._previous))
+        except OSError as exc:
+            self._failed(exc)
+            return
+        if stop > self.steps:
+            self._previous = {key: rows[key][-1] for key in ("reference", "payload_pose") if key in rows}
+        self.steps = stop
+
+    def _failed(self, exc: OSError) -> None:
+        self.error = f"{self.path}: {exc.strerror or exc} (kept up to step {self.steps})"
+        if self._writer is not None:
+            self._writer.file.abandon()
+        self._writer = None

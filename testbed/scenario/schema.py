@@ -194,6 +194,8 @@ class Communication:
 @dataclass(frozen=True)
 class Recorder:
     video: bool = spec(True, doc="write video.<format> of the run")
+    mcap: bool = spec(False, doc="write run.mcap (ROS 2 messages for Foxglove, ros2 bag, rosbags) while the run "
+                      "goes, readable up to the log's last checkpoint if the run is killed; needs the [export] extra")
     camera: str = spec("follow", doc="follow (smoothed centroid, from behind and above) | overhead (straight down "
                        "over the smoothed centroid) | top (whole path) | fixed (eye, target)",
                        choices=("follow", "overhead", "top", "fixed"))
