@@ -1,0 +1,81 @@
+"""run.rrd read back with Rerun's own reader (rerun.chunk.RrdReader): the scene's entities and the
+series, on the sim_time timeline, equal the log."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from testbed.log import load_log
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def rrd(scene_run, tmp_path_factory):
+    """{entity path: (static record batch or None, sim_time ns (T,) , temporal batch)} of the scene run."""
+    import rerun as rr
+
+    from testbed.interop.record import load_run
+    from testbed.interop.rerun import write_rrd
+
+    path = write_rrd(load_run(scene_run.directory), tmp_path_factory.mktemp("rrd") / "run.rrd")
+    entities = {}
+    for chunk in rr.chunk.RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        entry = entities.setdefault(chunk.entity_path, {"static": None, "temporal": []})
+        if chunk.is_static:
+            entry["static"] = batch
+        else:
+            entry["temporal"].append(batch)
+    return entities
+
+
+def _column(batches, name):
+    return [value for batch in batches for value in batch.column(name).to_pylist()]
+
+
+def _times(batches):
+    return np.concatenate([batch.column("sim_time").cast("int64").to_numpy() for batch in batches])
+
+
+def test_the_scene_entities_are_there(rrd, scene_run):
+    m = scene_run.scenario.robots.count
+    expected = {"/world", "/world/path", "/world/goal", "/world/obstacles", "/world/boxes", "/world/robots",
+                "/world/references", "/series/formation_value", "/series/shape_error", "/series/s0",
+                "/series/safety_active", "/series/safety_correction", "/series/faults/0",
+                *(f"/series/rho/robot_{i}" for i in range(m))}
+    assert set(rrd) == expected
+    robots = rrd["/world/robots"]["static"]
+    assert robots.column("Cylinders3D:labels").to_pylist()[0] == [f"robot_{i}" for i in range(m)]
+    obstacles = rrd["/world/obstacles"]["static"]
+    assert obstacles.column("Cylinders3D:radii").to_pylist()[0] == [0.25]
+    walls = rrd["/world/boxes"]["static"].column("Boxes3D:half_sizes").to_pylist()[0]
+    assert np.allclose(walls[0][:2], [1.0, 0.1])
+
+
+def test_the_robots_move_as_logged_on_the_sim_time_timeline(rrd, scene_run):
+    log = load_log(scene_run.directory / "log.npz")
+    batches = rrd["/world/robots"]["temporal"]
+    assert np.array_equal(_times(batches), np.round(log["t"] * 1e9).astype(np.int64))
+    centers = np.array(_column(batches, "Cylinders3D:centers"))
+    assert centers.shape == log["pose"].shape
+    assert np.abs(centers[:, :, :2] - log["pose"][:, :, :2]).max() < 1e-5   # Rerun keeps float32
+
+
+def test_the_series_equal_the_log(rrd, scene_run):
+    log = load_log(scene_run.directory / "log.npz")
+    t = np.round(log["t"] * 1e9).astype(np.int64)
+    series = {"/series/formation_value": log["formation_value"], "/series/shape_error": log["shape_error"],
+              "/series/s0": log["s0"], "/series/safety_correction": log["safety_correction"],
+              "/series/safety_active": log["safety_active"].astype(float),
+              "/series/faults/0": log["fault_active"][:, 0].astype(float),
+              **{f"/series/rho/robot_{i}": log["rho"][:, i] for i in range(log["rho"].shape[1])}}
+    for entity, expected in series.items():
+        batches = rrd[entity]["temporal"]
+        assert np.array_equal(_times(batches), t), entity
+        assert np.array_equal(np.concatenate(_column(batches, "Scalars:scalars")), expected), entity
+    from testbed.faults import fault_label
+
+    names = rrd["/series/faults/0"]["static"].column("SeriesLines:names").to_pylist()[0]
+    assert names == [fault_label(scene_run.scenario.faults[0])]
