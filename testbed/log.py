@@ -67,6 +67,7 @@ class Logger:
         self._saved = 0         # rows in the chunks written so far
         self._chunks = 0
         self.error: str | None = None   # the first failed write, one line
+        self.last_checkpoint: tuple[int, dict] | None = None   # (first row, arrays) of the last chunk written
 
     # -- observer hooks ---------------------------------------------------------------------
 
@@ -173,7 +174,8 @@ class Logger:
     @property
     def saved_rows(self) -> int:
         """Rows in the chunks written so far (a checkpoint raises it; observers after the logger
-        that write files of their own, like ``testbed.interop.mcap.McapRecorder``, follow it)."""
+        that write files of their own, like ``testbed.interop.mcap.McapRecorder``, follow it and
+        take the chunk's rows from ``last_checkpoint`` instead of computing them again)."""
         return self._saved
 
     @property
@@ -210,7 +212,9 @@ class Logger:
             return
         directory = self.parts_dir
         directory.mkdir(exist_ok=True)
-        _atomic_savez(directory / f"{self._chunks:05d}.npz", self.arrays(self._saved, self._rows))
+        rows = self.arrays(self._saved, self._rows)
+        _atomic_savez(directory / f"{self._chunks:05d}.npz", rows)
+        self.last_checkpoint = (self._saved, rows)
         self._chunks += 1
         self._saved = self._rows
 

@@ -158,49 +158,83 @@ def marker(c: Cdr, ns: str, marker_id: int, kind: str, *, frame_id: str, pose_sl
 
 
 class Frame:
-    """The MCAP message records of one control step, end to end: a template of bytes and, per slot
-    name, the byte offsets of its values in the frame (every message's own, in the order added).
+    """The MCAP message records of one control step, end to end: a template of bytes and, per slot,
+    where its values go.
 
-    Each record's header holds the slots ``sequence`` (uint32: the step) and ``time`` (two
-    uint64: log and publish time, ns).
+    Slots are named (kind, name): ``kind`` the message's (``odom``, ``clock``, …, given to
+    ``add``), ``name`` the value's; each record's header holds the slots ``sequence`` (uint32:
+    the step) and ``time`` (two uint64: log and publish time, ns) and every header a ``stamp``.
+    ``fill`` looks values up by ``name``: an array broadcastable to (steps, instances, count),
+    instances in the order their messages were added (kinds that share a name, like ``stamp``,
+    take a value with one instance).
+
+    A slot's instances in messages of one size lie at equal distances: ``fill`` writes each such
+    run with one strided numpy assignment into a buffer kept from call to call, whose bytes
+    outside the slots are the template's and are never written again.
     """
 
     def __init__(self):
         self.template = bytearray()
-        self.offsets: dict[int, int] = {}                       # channel id → its record's offset
-        self.slots: dict[str, list[int]] = defaultdict(list)    # slot → byte offsets
-        self.kinds: dict[str, tuple[np.dtype, int]] = {}
+        self.offsets: dict[int, int] = {}                               # channel id → its record's offset
+        self.slots: dict[tuple[str, str], list[int]] = defaultdict(list)  # (kind, name) → byte offsets
+        self.kinds: dict[tuple[str, str], tuple[np.dtype, int]] = {}
+        self._buffer = np.empty((0, 0), dtype=np.uint8)
+        self._runs = None
 
-    def add(self, channel_id: int, message: Cdr) -> None:
+    def add(self, channel_id: int, message: Cdr, kind: str) -> None:
         data = message.data()
         start = len(self.template)
         self.offsets[channel_id] = start
         self.template += struct.pack("<BQHIQQ", MESSAGE_OPCODE, RECORD_HEADER - 9 + len(data), channel_id, 0, 0, 0)
-        self._slot("sequence", start + 11, np.dtype("<u4"), 1)
-        self._slot("time", start + 15, np.dtype("<u8"), 2)
+        self._slot((kind, "sequence"), start + 11, np.dtype("<u4"), 1)
+        self._slot((kind, "time"), start + 15, np.dtype("<u8"), 2)
         for name, places in message.slots.items():
             for offset, dtype, count in places:
-                self._slot(name, start + RECORD_HEADER + offset, dtype, count)
+                self._slot((kind, name), start + RECORD_HEADER + offset, dtype, count)
         self.template += data
+        self._runs = None
 
-    def _slot(self, name, offset, dtype, count):
-        if self.kinds.setdefault(name, (dtype, count)) != (dtype, count):
-            raise ValueError(f"slot {name!r}: {dtype}×{count}, earlier {self.kinds[name]}")
-        self.slots[name].append(offset)
+    def _slot(self, key, offset, dtype, count):
+        if self.kinds.setdefault(key, (dtype, count)) != (dtype, count):
+            raise ValueError(f"slot {key}: {dtype}×{count}, earlier {self.kinds[key]}")
+        self.slots[key].append(offset)
 
     @property
     def size(self) -> int:
         return len(self.template)
 
+    def _plan(self) -> list:
+        """(name, dtype, count, first instance, first offset, distance, instances) per run."""
+        runs, first = [], defaultdict(int)
+        for (kind, name), offsets in self.slots.items():
+            dtype, count = self.kinds[(kind, name)]
+            base = first[name]
+            first[name] += len(offsets)
+            i = 0
+            while i < len(offsets):
+                j = i + 1
+                step = offsets[j] - offsets[i] if j < len(offsets) else 0
+                while j < len(offsets) and offsets[j] - offsets[j - 1] == step:
+                    j += 1
+                runs.append((name, dtype, count, base + i, offsets[i], step or dtype.itemsize * count, j - i))
+                i = j
+        return runs
+
     def fill(self, values: dict[str, np.ndarray], steps: int) -> np.ndarray:
-        """(steps, size) uint8: the template with each slot's values, ``values[name]`` broadcastable
-        to (steps, instances, count) (instances in the order their messages were added)."""
-        out = np.empty((steps, self.size), dtype=np.uint8)
-        out[:] = np.frombuffer(bytes(self.template), dtype=np.uint8)
-        for name, offsets in self.slots.items():
-            dtype, count = self.kinds[name]
-            value = np.broadcast_to(np.asarray(values[name]).astype(dtype, copy=False),
-                                    (steps, len(offsets), count))
-            index = (np.asarray(offsets)[:, None] + np.arange(dtype.itemsize * count)).ravel()
-            out[:, index] = np.ascontiguousarray(value).view(np.uint8).reshape(steps, -1)
-        return out
+        """(steps, size) uint8: the records of ``steps`` steps, each slot's values in place. The
+        array is the frame's buffer: valid until the next call."""
+        if self._runs is None:
+            self._runs = self._plan()
+            self._buffer = np.empty((0, self.size), dtype=np.uint8)
+        if len(self._buffer) < steps:
+            self._buffer = np.empty((max(steps, 2 * len(self._buffer)), self.size), dtype=np.uint8)
+            self._buffer[:] = np.frombuffer(bytes(self.template), dtype=np.uint8)
+        buffer = self._buffer
+        for name, dtype, count, first, offset, step, n in self._runs:
+            value = np.asarray(values[name])
+            if value.ndim == 3 and value.shape[1] > 1:
+                value = value[:, first:first + n]
+            target = np.ndarray((steps, n, count), dtype=dtype, buffer=buffer, offset=offset,
+                                strides=(self.size, step, dtype.itemsize))
+            target[...] = value
+        return buffer[:steps]

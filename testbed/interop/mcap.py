@@ -125,6 +125,7 @@ def step_frame(scene: Scene, channel_list: list[tuple[str, str]]) -> cdr.Frame:
     world = topics.FRAME
     for cid, (topic, _) in enumerate(channel_list, start=1):
         c = cdr.Cdr()
+        kind = topic.rsplit("/", 1)[-1] if topic.startswith("/robot_") else topic
         if topic == topics.CLOCK:
             cdr.clock(c)
         elif topic == topics.PAYLOAD_ODOM:
@@ -149,7 +150,7 @@ def step_frame(scene: Scene, channel_list: list[tuple[str, str]]) -> cdr.Frame:
                 cdr.vector3_stamped(c, "rho", world)
             else:
                 raise ValueError(f"no message layout for {topic}")
-        frame.add(cid, c)
+        frame.add(cid, c, kind)
     return frame
 
 
@@ -383,8 +384,8 @@ class McapRecorder:
 
     It follows the logger, which must come before it in the observers: whenever the logger has
     written a checkpoint (``Logger.saved_rows`` grew), the rows since the last append are taken
-    from the logger (``Logger.arrays``, the same rows the chunk holds) and appended to the file
-    as chunks, so a killed run leaves ``run.mcap`` readable up to the checkpoint before the
+    from the logger (the chunk's own rows, ``Logger.last_checkpoint``, else ``Logger.arrays``)
+    and appended to the file as chunks, so a killed run leaves ``run.mcap`` readable up to the checkpoint before the
     log's last one or its last one. ``on_end`` appends the rest and writes the summary. It reads,
     never changes, what the loop computed: a run gives the same log with or without it.
 
@@ -428,7 +429,11 @@ class McapRecorder:
                 self._failed(exc)
 
     def _append(self, stop: int) -> None:
-        rows = self.logger.arrays(self.steps, stop)
+        last = self.logger.last_checkpoint   # the chunk just written: its rows, not computed again
+        if last is not None and last[0] == self.steps and len(last[1].get("t", ())) == stop - self.steps:
+            rows = last[1]
+        else:
+            rows = self.logger.arrays(self.steps, stop)
         try:
             self._writer.write(RunRecord.of(rows, self.scene, self._previous))
         except OSError as exc:
