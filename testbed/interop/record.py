@@ -40,7 +40,7 @@ class Scene:
     @classmethod
     def of(cls, setup) -> "Scene":
         """The scene of a ``testbed.build.Setup``."""
-        from testbed.faults import fault_label
+        from testbed.realism.faults import fault_label
 
         scenario = setup.scenario
         path = setup.path

@@ -75,7 +75,7 @@ def test_the_series_equal_the_log(rrd, scene_run):
         batches = rrd[entity]["temporal"]
         assert np.array_equal(_times(batches), t), entity
         assert np.array_equal(np.concatenate(_column(batches, "Scalars:scalars")), expected), entity
-    from testbed.faults import fault_label
+    from testbed.realism.faults import fault_label
 
     names = rrd["/series/faults/0"]["static"].column("SeriesLines:names").to_pylist()[0]
     assert names == [fault_label(scene_run.scenario.faults[0])]
