@@ -53,8 +53,8 @@ def test_the_live_file_holds_the_messages_an_export_of_the_log_writes(scene_run,
 
 def test_appends_at_every_checkpoint_give_the_same_messages(tmp_path):
     """A checkpoint every control step (every wall second 0): many small chunks, the same file content."""
-    often = make_run(tmp_path / "often", overrides={"recorder.mcap": True, "duration": 1.0}, checkpoint_s=0.0)
-    once = make_run(tmp_path / "once", overrides={"recorder.mcap": True, "duration": 1.0}, checkpoint_s=1e9)
+    often = make_run(tmp_path / "often", overrides={"recorder.mcap": True, "duration": 1.5}, checkpoint_s=0.0)
+    once = make_run(tmp_path / "once", overrides={"recorder.mcap": True, "duration": 1.5}, checkpoint_s=1e9)
     assert _raw(often.directory / "run.mcap") == _raw(once.directory / "run.mcap")
     assert len(_raw(once.directory / "run.mcap")[topics.CLOCK]) == len(once.log["t"])
 
