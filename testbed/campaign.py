@@ -13,15 +13,18 @@ ended in its goal region (no payload: completed). Reported:
   removal cures is "combined"). Only failures are rerun, so this costs little when the
   scheme is robust.
 
-A sweep (``--sweep communication.delay=0,0.05,0.1``) repeats the campaign per value and plots
-the success rate against it with the Wilson intervals. Trials run on the sweep's pools
-(``testbed.sweep.pools``: spawned local workers, or Ray).
+A sweep (``--sweep communication.delay=0,0.05,0.1``, or a fault set's parameter,
+``--sweep fault_set.push.force=0,10,20``) repeats the campaign per value and plots the success
+rate against it with the Wilson intervals (a push-force sweep marks the carried plate's friction
+limit μ m g). Trials run on the sweep's pools (``testbed.sweep.pools``: spawned local workers,
+or Ray).
 
-The standard fault set (``standard``, the issue's): Gaussian sensing noise (5 mm, 0.01 rad),
-wheel noise on every robot (std 5 %, bias drawn in ±2 %), one stall of a random robot for
-2–5 s, one 10 N × 0.5 s push across the path (on the payload, else on a robot; below the
-shipped plate's friction limit on the decks, μ m g = 15.7 N), all starting
-at random times in [3, 20] s, 50 ms link delay and 5 % Bernoulli loss.
+Fault sets (``testbed.realism.fault_sets``): ``standard``, ``none``, or a YAML file with ranges
+to draw from; ``--set fault_set.TYPE.FIELD=VALUE`` changes one. The standard set: Gaussian
+sensing noise (5 mm, 0.01 rad), wheel noise on every robot (std 5 %, bias drawn in ±2 %), one
+stall of a random robot for 2–5 s, one 10 N × 0.5 s push across the path (on the payload, else
+on a robot; below the shipped plate's friction limit on the decks, μ m g = 15.7 N), all
+starting at random times in [3, 20] s, 50 ms link delay and 5 % Bernoulli loss.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from testbed.realism.fault_sets import NAMED, PREFIX, STANDARD, draw, load_fault_set, with_parameters
 from testbed.scenario import Scenario, ScenarioError, load_scenario
 
 DRAW_SEED = 13_2026
@@ -54,34 +58,37 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
 
 def standard_faults(scenario: Scenario, rng: np.random.Generator) -> dict:
     """One draw of the standard fault set as scenario overrides (see the module docstring)."""
-    m = scenario.robots.count
-    heading = float(_path_heading(scenario))
-    side = rng.choice([-1.0, 1.0])
-    across = 10.0 * side * np.array([-math.sin(heading), math.cos(heading), 0.0])
-    faults = [{"type": "wheel_noise", "robot": i, "std": 0.05, "bias": float(rng.uniform(-0.02, 0.02))}
-              for i in range(m)]
-    faults.append({"type": "stall", "robot": int(rng.integers(m)), "at": float(rng.uniform(3.0, 20.0)),
-                   "duration": float(rng.uniform(2.0, 5.0))})
-    push = {"type": "push", "at": float(rng.uniform(3.0, 20.0)), "duration": 0.5,
-            "force": [float(f) for f in across]}
-    if scenario.payload.mode == "none":
-        push["robot"] = int(rng.integers(m))
-    if scenario.backend == "pybullet":
-        faults.append(push)
-    # a fault drawn past the end of a short run would never act (and is refused): left out, the
-    # draws themselves unchanged
-    faults = [f for f in faults if f.get("at", 0.0) < scenario.duration]
-    return {"faults": faults, "sensing.position_noise": 0.005, "sensing.heading_noise": 0.01,
-            "communication.delay": 0.05, "communication.loss": 0.05}
+    return draw(STANDARD, scenario, rng)
 
 
-def _path_heading(scenario: Scenario) -> float:
-    from testbed.build import build_path
-
-    return build_path(scenario).heading(0.0)
-
-
+# name → draw(scenario, rng) -> overrides. The sets named in ``testbed.realism.fault_sets.NAMED``
+# are drawn from their specs (and take fault_set.TYPE.FIELD parameters); a plain function added
+# here is a set without parameters
 FAULT_SETS = {"standard": standard_faults, "none": lambda scenario, rng: {}}
+
+
+def resolve_fault_set(fault_set: str, parameters: dict | None = None):
+    """``--faults`` (a name, or a YAML file of a fault set) and its ``fault_set.*`` parameters →
+    draw(scenario, rng)."""
+    parameters = parameters or {}
+    spec = None
+    if fault_set in FAULT_SETS and fault_set not in NAMED:   # a plain function
+        if not parameters:
+            return FAULT_SETS[fault_set]
+        raise ScenarioError(next(iter(parameters)), f"the fault set {fault_set!r} takes no parameters")
+    if fault_set in NAMED:
+        spec = NAMED[fault_set]
+    elif fault_set.endswith((".yaml", ".yml")) or Path(fault_set).is_file():
+        spec = load_fault_set(fault_set)
+    else:
+        raise ScenarioError("--faults", f"unknown fault set {fault_set!r}; known: {', '.join(FAULT_SETS)}, "
+                            "or a YAML file of one")
+    if parameters:
+        try:
+            spec = with_parameters(spec, parameters)
+        except ScenarioError as exc:
+            raise exc.with_source(fault_set) from None
+    return lambda scenario, rng: draw(spec, scenario, rng)
 
 
 @dataclass
@@ -111,12 +118,14 @@ def trial_success(metrics: dict) -> bool:
 
 
 def plan_trials(scenario: Scenario, draws: int, fault_set: str, extra: dict) -> list[Trial]:
-    if fault_set not in FAULT_SETS:
-        raise ScenarioError("--faults", f"unknown fault set {fault_set!r}; known: {', '.join(FAULT_SETS)}")
+    """The N trials; ``extra`` keys ``fault_set.*`` change the fault set, the others the scenario."""
+    parameters = {k: v for k, v in extra.items() if k.startswith(PREFIX)}
+    extra = {k: v for k, v in extra.items() if not k.startswith(PREFIX)}
+    faults_of = resolve_fault_set(fault_set, parameters)
     base = scenario.to_dict()
     trials = []
     for s in range(draws):
-        overrides = {**FAULT_SETS[fault_set](scenario, np.random.default_rng([DRAW_SEED, s])), **extra}
+        overrides = {**faults_of(scenario, np.random.default_rng([DRAW_SEED, s])), **extra}
         trials.append(Trial(s, overrides, _with(base, overrides, seed=s)))
     return trials
 
@@ -303,8 +312,17 @@ def sweep_campaign(scenario: Scenario, key: str, values: list, *, draws: int, fa
                          ray=ray, blame=blame, progress=progress) for v in values]
 
 
-def plot_sweep(summaries: list[dict], key: str, path: Path) -> Path:
-    """Success rate (with the 95 % Wilson interval) against the swept value, one line per scenario."""
+GRAVITY = 9.81
+
+
+def friction_limit_n(scenario: Scenario) -> float | None:
+    """μ m g (N): the largest horizontal force friction holds a carried plate against on the decks."""
+    return scenario.payload.friction * scenario.payload.mass * GRAVITY if scenario.payload.mode == "carry" else None
+
+
+def plot_sweep(summaries: list[dict], key: str, path: Path, marks: dict | None = None) -> Path:
+    """Success rate (with the 95 % Wilson interval) against the swept value, one line per scenario;
+    ``marks``: {label: x} drawn as vertical lines (e.g. the plate's friction limit)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -319,6 +337,9 @@ def plot_sweep(summaries: list[dict], key: str, path: Path) -> Path:
         high = np.array([s["wilson_95"][1] for s in rows])
         ax.errorbar(x, 100 * y, yerr=100 * np.vstack([y - low, high - y]), marker="o", capsize=3, label=name)
     ax.axhline(95, color="grey", lw=0.8, ls="--")
+    for label, x in (marks or {}).items():
+        ax.axvline(x, color="firebrick", lw=1.0, ls=":")
+        ax.annotate(label, (x, 50), rotation=90, ha="right", va="center", fontsize=8, color="firebrick")
     ax.set_xlabel(key)
     ax.set_ylabel("success rate, % (95 % Wilson)")
     ax.set_ylim(-2, 102)
@@ -348,14 +369,20 @@ def parse_sweep(text: str) -> tuple[str, list]:
 
 def main_campaign(args) -> int:
     """The ``campaign`` subcommand: tables on stdout, campaign.json (+ plot) in --out."""
-    scenarios = [load_scenario(name, args.overrides, backend=args.backend) for name in args.scenario]
-    extra = {}
+    from testbed.scenario import parse_overrides, scenario_from_dict
+
+    overrides = parse_overrides(args.overrides)
+    extra = {k: v for k, v in overrides.items() if k.startswith(PREFIX)}   # the fault set's parameters
+    overrides = {k: v for k, v in overrides.items() if not k.startswith(PREFIX)}
+    scenarios = [load_scenario(name, overrides, backend=args.backend) for name in args.scenario]
+    resolve_fault_set(args.faults, extra)   # a bad file or parameter fails before any trial runs
     sweep = parse_sweep(args.sweep) if args.sweep else None
     if sweep is not None:   # a swept key that is no field, or a bad value, fails here, naming it
-        from testbed.scenario import scenario_from_dict
-
-        for scenario in scenarios:
-            for value in sweep[1]:
+        for value in sweep[1]:
+            if sweep[0].startswith(PREFIX):
+                resolve_fault_set(args.faults, {**extra, sweep[0]: value})
+                continue
+            for scenario in scenarios:
                 scenario_from_dict(scenario.to_dict(), overrides={sweep[0]: value})
     if args.draws < 1:
         raise ScenarioError("--draws", f"must be at least 1, got {args.draws}")
@@ -380,7 +407,12 @@ def main_campaign(args) -> int:
         (out / "campaign.json").write_text(json.dumps(summaries, indent=2, default=_json_default) + "\n")
         (out / "campaign.md").write_text("\n\n".join(table(s) for s in summaries) + "\n")
         if sweep is not None:
-            path = plot_sweep(summaries, sweep[0], out / f"success_vs_{sweep[0].replace('.', '_')}.png")
+            marks = {}
+            if sweep[0] == f"{PREFIX}push.force":
+                for scenario in scenarios:
+                    if friction_limit_n(scenario) is not None:
+                        marks[f"{scenario.name}: μ m g = {friction_limit_n(scenario):.1f} N"] = friction_limit_n(scenario)
+            path = plot_sweep(summaries, sweep[0], out / f"success_vs_{sweep[0].replace('.', '_')}.png", marks)
             print(f"plot: {path}")
         print(f"results: {out}")
     return 0

@@ -82,14 +82,16 @@ def _parser() -> argparse.ArgumentParser:
                               "to goal, payload error, what broke each failed trial")
     campaign.add_argument("scenario", nargs="+", help="library names or YAML files")
     campaign.add_argument("--draws", type=int, default=50, help="trials per scenario (seeds 0..N-1; default 50)")
-    campaign.add_argument("--faults", default="standard", help="fault set: standard | none (default standard)")
+    campaign.add_argument("--faults", default="standard", help="fault set: standard | none, or a YAML file of one "
+                          "(ranges to draw from, e.g. force: [5, 15]; see docs/transport.md); default standard")
     campaign.add_argument("--sweep", metavar="KEY.PATH=V1,V2,...", help="repeat the campaign per value of one field "
                           "and plot the success rate against it, e.g. communication.delay=0,0.05,0.1")
     campaign.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     campaign.add_argument("--ray", nargs="?", const=True, metavar="ADDRESS", help="run the trials on Ray")
     campaign.add_argument("--out", type=Path, help="directory for campaign.json, campaign.md and the plot")
     campaign.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-                          help="override a field in every trial")
+                          help="override a field in every trial, or a fault set's parameter: "
+                          "fault_set.TYPE.FIELD (e.g. fault_set.push.force=20) or fault_set.communication.delay")
     campaign.add_argument("--backend", choices=("pybullet", "kinematic", "ideal"))
     campaign.add_argument("--blame", type=int, default=10, metavar="N", help="rerun the first N failed trials with "
                           "each fault left out to find what broke them (default 10; the others name a suspect)")
