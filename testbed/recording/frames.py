@@ -285,7 +285,7 @@ class FrameRenderer:
         covered by a body (the plate included)."""
         image, seg = self.world.renderer.render_layers(camera)
         empty = seg < 0
-        np.copyto(image, self.ground.paint(camera), where=empty[..., None])
+        cv2.copyTo(self.ground.paint(camera), empty.view(np.uint8), image)   # np.copyto(where=) is ~50× slower
         counts = np.bincount(seg.ravel() + 1, minlength=self._id_limit + 2)[1:]
         self.last_visible = float(np.mean(counts[self._robot_ids] >= VISIBLE_PIXELS))
         covered = ~empty
@@ -334,7 +334,7 @@ class FrameRenderer:
                       radius_px=2 if many else 4)
         if covered is not None:   # behind a body: translucent, not painted over it
             blend = cv2.addWeighted(layer, 0.35, image, 0.65, 0.0)
-            np.copyto(layer, blend, where=covered[..., None])
+            cv2.copyTo(blend, covered.view(np.uint8), layer)
         image[:] = layer
         scale = text_scale(image)
         if not many:

@@ -78,36 +78,66 @@ class GroundPainter:
         fog = np.clip((np.nan_to_num(distance, nan=FOG_END_M) - FOG_START_M) / (FOG_END_M - FOG_START_M), 0, 1)
         fog[~hit] = 1.0
         f32 = np.float32
-        self._rays = dict(ox=np.nan_to_num(offset[..., 0]).astype(f32), oy=np.nan_to_num(offset[..., 1]).astype(f32),
-                          fx=np.nan_to_num(fx, nan=1e3).astype(f32) + f32(1e-6),
-                          fy=np.nan_to_num(fy, nan=1e3).astype(f32) + f32(1e-6),
-                          fog=fog.astype(f32)[..., None])
+        self._offset = (np.nan_to_num(offset[..., 0]).astype(f32), np.nan_to_num(offset[..., 1]).astype(f32))
+        footprint = (np.nan_to_num(fx, nan=1e3).astype(f32) + f32(1e-6),
+                     np.nan_to_num(fy, nan=1e3).astype(f32) + f32(1e-6))
+        # per pixel and per line family (minor, major) × axis (x, y): the line's spacing, the
+        # factor turning |phase − round(phase)| into distance / (footprint · width), and the fade
+        major_m = self.grid_m * self.major_every
+        self._families = []
+        for spacing, width_px in ((self.grid_m, 0.5), (major_m, 0.8)):
+            self._families.append([(axis, f32(spacing), (spacing / (fp * width_px)).astype(f32),
+                                    np.clip(spacing / fp / 4.0 - 1.0, 0.0, 1.0).astype(f32))
+                                   for axis, fp in enumerate(footprint)])
+        self._fog = fog.astype(f32)
+        # the frame's work buffers, reused: no full-size temporary is allocated per frame
+        self._coordinate = [np.empty((height, width), f32) for _ in range(2)]
+        self._work = [np.empty((height, width), f32) for _ in range(4)]
+        self._channel = np.empty((height, width), f32)
+        self._channel_work = np.empty((height, width), f32)
+        self._planes = [np.empty((height, width), np.uint8) for _ in range(3)]
         self._key = key
         self._last = None
 
-    def _lines(self, coordinate, footprint, spacing, width_px):
-        """Coverage in [0, 1] of lines every ``spacing`` m, ``width_px`` wide, faded where
-        closer than 4 px apart."""
-        phase = coordinate / spacing
-        distance = np.abs(phase - np.round(phase)) * spacing
-        coverage = np.clip(1.0 - distance / (footprint * width_px), 0.0, 1.0)
-        fade = np.clip(spacing / footprint / 4.0 - 1.0, 0.0, 1.0)
-        return coverage * fade
+    def _coverage(self, family, out):
+        """Coverage in [0, 1] of one family of lines (every ``spacing`` m, ``width_px`` wide,
+        faded where closer than 4 px apart) along x or y, the larger of the two, into ``out``."""
+        phase, nearest, other = out, self._work[2], self._work[3]
+        for k, (axis, spacing, to_width, fade) in enumerate(family):
+            target = phase if k == 0 else other
+            np.divide(self._coordinate[axis], spacing, out=target)
+            np.round(target, out=nearest)
+            np.subtract(target, nearest, out=target)
+            np.abs(target, out=target)
+            np.multiply(target, to_width, out=target)
+            np.subtract(1.0, target, out=target)
+            np.clip(target, 0.0, 1.0, out=target)
+            np.multiply(target, fade, out=target)
+        np.maximum(phase, other, out=phase)
+        return phase
 
     def paint(self, camera) -> np.ndarray:
+        """The ground and sky under ``camera`` (a new array each call)."""
         self._prepare(camera)
         eye_xy = (float(camera.eye[0]), float(camera.eye[1]))
         if self._last is not None and self._last[0] == eye_xy:
             return self._last[1].copy()
-        r = self._rays
-        x = r["ox"] + np.float32(eye_xy[0])
-        y = r["oy"] + np.float32(eye_xy[1])
-        minor = np.maximum(self._lines(x, r["fx"], self.grid_m, 0.5), self._lines(y, r["fy"], self.grid_m, 0.5))
-        major_m = self.grid_m * self.major_every
-        major = np.maximum(self._lines(x, r["fx"], major_m, 0.8), self._lines(y, r["fy"], major_m, 0.8))
-        colour = GROUND_BGR + minor[..., None] * (MINOR_BGR - GROUND_BGR)
-        colour += major[..., None] * (MAJOR_BGR - colour)
-        colour += r["fog"] * (SKY_BGR - colour)
-        image = cv2.resize(colour.astype(np.uint8), self._size, interpolation=cv2.INTER_LINEAR)
+        for axis in (0, 1):
+            np.add(self._offset[axis], np.float32(eye_xy[axis]), out=self._coordinate[axis])
+        minor = self._coverage(self._families[0], self._work[0])
+        major = self._coverage(self._families[1], self._work[1])
+        # channel by channel: numpy broadcasting an (H, W, 1) array against 3 colours is ~50×
+        # slower than three plane operations
+        colour, work = self._channel, self._channel_work
+        for plane, ground, minor_c, major_c, sky in zip(self._planes, GROUND_BGR, MINOR_BGR, MAJOR_BGR, SKY_BGR):
+            np.multiply(minor, minor_c - ground, out=colour)
+            colour += ground
+            for weight, towards in ((major, major_c), (self._fog, sky)):   # colour += w (towards − colour)
+                np.subtract(towards, colour, out=work)
+                work *= weight
+                colour += work
+            np.copyto(plane, colour, casting="unsafe")
+        self._pixels = cv2.merge(self._planes)
+        image = cv2.resize(self._pixels, self._size, interpolation=cv2.INTER_LINEAR)
         self._last = (eye_xy, image)
         return image.copy()

@@ -238,11 +238,16 @@ def draw_payload(image, camera, pose, size_m, keep=None, color=PAYLOAD_BGR, alph
         return mask.astype(bool)
     hull = cv2.convexHull(_fixed(pixels).astype(np.int32).reshape(-1, 1, 2))
     cv2.fillConvexPoly(mask, hull, 1, cv2.LINE_8, _SHIFT)
-    silhouette = mask.astype(bool)
+    silhouette = mask.view(bool)
     if keep is not None:
         silhouette &= ~keep
-    tinted = (alpha * np.asarray(color, np.float32) + (1.0 - alpha) * image[silhouette]).astype(np.uint8)
-    image[silhouette] = tinted
+    # tint within the silhouette's bounding box only (boolean fancy indexing over the frame
+    # cost more than the rest of the frame's overlays)
+    x, y, w, h = cv2.boundingRect(mask)
+    if w and h:
+        roi, inside = image[y:y + h, x:x + w], mask[y:y + h, x:x + w]
+        tinted = cv2.addWeighted(roi, 1.0 - alpha, np.full_like(roi, color), alpha, 0.0)
+        cv2.copyTo(tinted, inside, roi)
     top = corners[:, 2] > np.asarray(pose[2])
     fixed = _fixed(pixels)
     for a, b in _BOX_EDGES:
