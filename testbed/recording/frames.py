@@ -37,9 +37,9 @@ from controllers.geometry import box_corners
 from testbed.build import payload_spec
 from testbed.recording.camera import Camera, Renderer
 from testbed.recording.ground import GRID_M, GroundPainter
-from testbed.recording.overlay import (LEGEND_CORNERS, OverlayStyle, draw_goal_region, draw_legend, draw_overlays,
-                                       draw_payload, draw_robot_ids, draw_segments, draw_text, draw_tracking,
-                                       legend_box, scale_bar)
+from testbed.recording.overlay import (FAULT_BGR, LEGEND_CORNERS, STATUS_SEPARATOR, OverlayStyle, draw_goal_region,
+                                       draw_legend, draw_overlays, draw_payload, draw_robot_ids, draw_segments,
+                                       draw_status, draw_text, draw_tracking, legend_box, scale_bar)
 from testbed.worlds.bullet import OBSTACLE_HEIGHT_M, BulletWorld, PayloadSpec
 
 _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (composite background)
@@ -212,14 +212,14 @@ def step_event(step) -> str:
         faults = [name for name, on in faults.items() if on]
     names = [str(getattr(f, "name", f)) for f in faults]
     if names:
-        parts.append("fault " + ", ".join(names))
+        parts.append("FAULT " + ", ".join(names))
     safety = getattr(step, "safety", None)
     if safety is not None:
         if getattr(safety, "infeasible", False):
             parts.append("safety: infeasible, braking")
         elif getattr(safety, "active", False):
-            parts.append(f"safety active ({float(getattr(safety, 'correction', 0.0)):.2f})")
-    return "   ".join(parts)
+            parts.append(f"safety filter: commands changed by {float(getattr(safety, 'correction', 0.0)):.2f} m/s")
+    return STATUS_SEPARATOR.join(parts)
 
 
 class FrameRenderer:
@@ -340,17 +340,17 @@ class FrameRenderer:
         if not many:
             self._draw_close_pairs(image, camera, sample.robot_pose[:, :2], scale)
             draw_robot_ids(image, camera, sample.robot_pose[:, :2], scene.robot_radius_m, colours, scale)
-        draw_text(image, self.status(sample), (int(8 * scale / 0.5), int(20 * scale / 0.5)), scale=scale)
+        status_bottom = draw_status(image, self.status_parts(sample), scale, (int(8 * scale / 0.5), int(20 * scale / 0.5)))
         items = self.legend_items(style)
         if camera.up != (0.0, 0.0, 1.0):   # straight down: a scale bar holds everywhere in the frame
             bar = scale_bar(camera, image.shape[1])
             if bar is not None:
                 items.append(("bar", f"{bar[0]:g} m", (255, 255, 255), bar[1]))
-        self._corner = self._legend_corner(image.shape, items, camera, sample, 0.8 * scale)
-        draw_legend(image, items, scale=0.8 * scale, corner=self._corner)
+        self._corner = self._legend_corner(image.shape, items, camera, sample, 0.8 * scale, status_bottom + 4)
+        draw_legend(image, items, scale=0.8 * scale, corner=self._corner, top_margin=status_bottom + 4)
         return image
 
-    def _legend_corner(self, shape, items, camera, sample, scale) -> str:
+    def _legend_corner(self, shape, items, camera, sample, scale, top_margin) -> str:
         """The legend's corner: the last one used while no robot, the leader or the goal is
         under it, else the first free one (the one covering fewest of them)."""
         points = [sample.robot_pose[:, :2], sample.leader_xy[None, :]]
@@ -361,7 +361,7 @@ class FrameRenderer:
         reach = 4.0 + 30.0 * scale
 
         def covered(corner):
-            x0, y0, w, h = legend_box(shape, items, scale, corner)
+            x0, y0, w, h = legend_box(shape, items, scale, corner, top_margin)
             inside = ((pixels[:, 0] > x0 - reach) & (pixels[:, 0] < x0 + w + reach)
                       & (pixels[:, 1] > y0 - reach) & (pixels[:, 1] < y0 + h + reach))
             return int(inside.sum())
@@ -388,22 +388,27 @@ class FrameRenderer:
                               scale=scale)
 
     def status(self, sample: Sample) -> str:
-        """The status line, in units a person reads."""
+        """The status line as one string."""
+        return STATUS_SEPARATOR.join(p if isinstance(p, str) else p[0] for p in self.status_parts(sample))
+
+    def status_parts(self, sample: Sample) -> list:
+        """The status line's parts, in units a person reads, each saying what it measures: the
+        robots' shape error (their pairwise distances against the formation's, omitted for a
+        formation without edges) and the largest robot-to-reference distance ρ_i."""
         scene = self.scene
         parts = [f"t {sample.t:5.1f} s"]
         if scene.path_length_m > 0:
             parts.append(f"path {100.0 * min(sample.s0 / scene.path_length_m, 1.0):3.0f} %")
-        if np.isfinite(sample.shape_error_m):
-            parts.append(f"shape err {100.0 * sample.shape_error_m:.1f} cm")
+        if np.isfinite(sample.shape_error_m) and len(scene.edges):
+            parts.append(f"robots' shape err {100.0 * sample.shape_error_m:.1f} cm")
         if np.isfinite(sample.rho_max_m):
-            parts.append(f"max rho {100.0 * sample.rho_max_m:.1f} cm")
+            parts.append(f"robot-to-ref max {100.0 * sample.rho_max_m:.1f} cm")
         if scene.goal_xy is not None and sample.payload_pose is not None:
             parts.append(f"payload {np.hypot(*(sample.payload_pose[:2] - scene.goal_xy)):.2f} m to goal")
         if self.speed != 1.0:
             parts.append(f"x{self.speed:g}")
-        if sample.event:
-            parts.append(sample.event)
-        return "   ".join(parts)
+        parts.extend((event, FAULT_BGR) for event in sample.event.split(STATUS_SEPARATOR) if event)
+        return parts
 
     def legend_items(self, style) -> list:
         scene = self.scene

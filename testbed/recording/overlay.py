@@ -157,6 +157,73 @@ def draw_text(image, text, origin_px=(10, 24), color=(255, 255, 255), scale=0.6,
     return image
 
 
+STATUS_SEPARATOR = "   "
+FAULT_BGR = (60, 110, 255)     # the status line's fault and safety parts: orange-red, read first
+STATUS_MIN_SCALE = 0.3
+
+
+def _text_width(text, scale) -> int:
+    return cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0]
+
+
+def status_layout(parts, width_px, scale=0.5, origin_px=(8, 20)) -> list[tuple[str, tuple[int, int], float, tuple]]:
+    """Where ``draw_status`` puts each line of a status: the parts (a string, or (string, BGR
+    colour)) packed left to right on as many lines as the frame's ``width_px`` needs, a part
+    never split across lines unless it is wider than the frame on its own (then at spaces, and
+    the font shrunk down to ``STATUS_MIN_SCALE`` first). Returns (text, baseline-left origin,
+    scale, colour) for every run of parts drawn; each run fits in [origin x, width_px − 4)."""
+    x0, y0 = (int(v) for v in origin_px)
+    room = max(width_px - x0 - 4, 1)   # draw_text's box reaches 4 px right of the text
+    parts = [(p, (255, 255, 255)) if isinstance(p, str) else (str(p[0]), tuple(p[1])) for p in parts if p]
+    widest = max((_text_width(text, scale) for text, _ in parts), default=0)
+    if widest > room:
+        scale = max(STATUS_MIN_SCALE, scale * room / widest)
+    pieces = []   # parts wider than the frame even at the smallest scale: split at spaces
+    for text, colour in parts:
+        words, current = text.split(" "), ""
+        for word in words:
+            trial = f"{current} {word}" if current else word
+            if current and _text_width(trial, scale) > room:
+                pieces.append((current, colour))
+                current = word
+            else:
+                current = trial
+        pieces.append((current, colour))
+    (_, height), baseline = cv2.getTextSize("Ay", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    line_h = height + baseline + 8
+    runs, x, line = [], x0, 0
+    gap = _text_width(STATUS_SEPARATOR, scale)
+    for text, colour in pieces:
+        width = _text_width(text, scale)
+        if x > x0 and x + gap + width > x0 + room:
+            x, line = x0, line + 1
+        elif x > x0:
+            x += gap
+        runs.append((text, (x, y0 + line * line_h), scale, colour))
+        x += width
+    return runs
+
+
+def draw_status(image, parts, scale=0.5, origin_px=(8, 20), width_px=None) -> int:
+    """The status line (``status_layout`` for ``width_px``, default the image's width), wrapped
+    so no part is cut at the frame's edge, each line on a dark box; returns the row just below
+    it (where overlays in the top corners may start)."""
+    runs = status_layout(parts, image.shape[1] if width_px is None else width_px, scale, origin_px)
+    bottom = 0
+    for line_y in sorted({origin[1] for _, origin, _, _ in runs}):
+        on_line = [r for r in runs if r[1][1] == line_y]
+        text_scale = on_line[0][2]
+        (_, height), baseline = cv2.getTextSize("Ay", cv2.FONT_HERSHEY_SIMPLEX, text_scale, 1)
+        left, right = max(on_line[0][1][0] - 4, 0), min(on_line[-1][1][0] + _text_width(on_line[-1][0], text_scale) + 4,
+                                                        image.shape[1])
+        top, low = max(line_y - height - 4, 0), min(line_y + baseline + 4, image.shape[0])
+        image[top:low, left:right] = image[top:low, left:right] // 3
+        for text, origin, text_scale, colour in on_line:
+            cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, text_scale, colour, 1, cv2.LINE_AA)
+        bottom = max(bottom, low)
+    return bottom
+
+
 @dataclass(frozen=True)
 class OverlayStyle:
     """Which items ``draw_overlays`` draws, and their BGR colours."""
@@ -289,14 +356,15 @@ def legend_box(image_shape, items, scale=0.5, corner="bottom-left", top_margin=3
     return x0, y0, box_w, box_h
 
 
-def draw_legend(image, items, scale=0.5, corner="bottom-left"):
+def draw_legend(image, items, scale=0.5, corner="bottom-left", top_margin=34):
     """A key to the overlays: ``items`` are (symbol, label, colour) with symbol one of
     "leader", "ring", "dot", "disc", "line", "grid", or ("bar", label, colour, length_px) a
-    scale bar; drawn in a dark box in ``corner`` (one of ``LEGEND_CORNERS``)."""
+    scale bar; drawn in a dark box in ``corner`` (one of ``LEGEND_CORNERS``; the top corners
+    start ``top_margin`` px down, below the status line)."""
     if not items:
         return image
     line_h = int(round(22 * scale / 0.5))
-    x0, y0, box_w, box_h = legend_box(image.shape, items, scale, corner)
+    x0, y0, box_w, box_h = legend_box(image.shape, items, scale, corner, top_margin)
     region = image[max(y0, 0):y0 + box_h, x0:x0 + box_w]
     region[:] = region // 3
     for k, (symbol, label, color, *more) in enumerate(items):
