@@ -37,18 +37,16 @@ from controllers.geometry import box_corners
 from testbed.build import payload_spec
 from testbed.recording.camera import Camera, Renderer
 from testbed.recording.ground import GRID_M, GroundPainter
-from testbed.recording.overlay import (FAULT_BGR, LEGEND_CORNERS, STATUS_SEPARATOR, OverlayStyle, draw_goal_region,
-                                       draw_legend, draw_overlays, draw_payload, draw_robot_ids, draw_segments,
-                                       draw_status, draw_text, draw_tracking, legend_box, scale_bar)
+from testbed.recording.overlay import (FAULT_BGR, HEADING_BGR, LEGEND_CORNERS, ROBOT_BGR, STATUS_SEPARATOR,
+                                       OverlayStyle, draw_goal_region, draw_headings, draw_legend, draw_overlays,
+                                       draw_payload, draw_robot_ids, draw_segments, draw_status, draw_text,
+                                       draw_tracking, legend_box, scale_bar)
 from testbed.worlds.bullet import OBSTACLE_HEIGHT_M, BulletWorld, PayloadSpec
 
 _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (composite background)
 OBSTACLE_RGBA = (0.32, 0.33, 0.38, 1.0)
 CLOSE_GAP_M = 0.10                # robots whose rims come this close are marked in the frame
 VISIBLE_PIXELS = 100              # a robot counts as visible in a frame with this many pixels
-# robot colours, BGR: saturated, told apart from each other and from the grey ground and tan plate
-ROBOT_BGR = ((200, 110, 30), (40, 40, 210), (60, 160, 40), (160, 50, 160), (20, 140, 230), (170, 160, 20),
-             (90, 90, 90), (120, 60, 200))
 
 
 # -- what is drawn ---------------------------------------------------------------------------
@@ -79,6 +77,7 @@ class RenderScene:
     goal_xy: np.ndarray | None = None     # (2,) where the payload should end, or None
     goal_radius_m: float = 0.0
     boxes: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))   # (B, 5) walls: x, y, lx, ly, yaw rad
+    legend_corner: str | None = None   # the legend's corner for the whole run (None: the first frame's free one)
 
     @classmethod
     def from_setup(cls, setup) -> "RenderScene":
@@ -339,14 +338,18 @@ class FrameRenderer:
         scale = text_scale(image)
         if not many:
             self._draw_close_pairs(image, camera, sample.robot_pose[:, :2], scale)
-            draw_robot_ids(image, camera, sample.robot_pose[:, :2], scene.robot_radius_m, colours, scale)
+            draw_headings(image, camera, sample.robot_pose, scene.robot_radius_m, scene.deck_height_m)
+            draw_robot_ids(image, camera, sample.robot_pose[:, :2], scene.robot_radius_m, colours, scale,
+                           scene.deck_height_m)
         status_bottom = draw_status(image, self.status_parts(sample), scale, (int(8 * scale / 0.5), int(20 * scale / 0.5)))
         items = self.legend_items(style)
         if camera.up != (0.0, 0.0, 1.0):   # straight down: a scale bar holds everywhere in the frame
             bar = scale_bar(camera, image.shape[1])
             if bar is not None:
                 items.append(("bar", f"{bar[0]:g} m", (255, 255, 255), bar[1]))
-        self._corner = self._legend_corner(image.shape, items, camera, sample, 0.8 * scale, status_bottom + 4)
+        if getattr(self, "_corner", None) is None:   # chosen once: a legend that jumps corners is not read
+            self._corner = self.scene.legend_corner or self._legend_corner(image.shape, items, camera, sample,
+                                                                           0.8 * scale, status_bottom + 4)
         draw_legend(image, items, scale=0.8 * scale, corner=self._corner, top_margin=status_bottom + 4)
         return image
 
@@ -411,23 +414,59 @@ class FrameRenderer:
         return parts
 
     def legend_items(self, style) -> list:
-        scene = self.scene
-        items = [("leader", "virtual leader x0", style.leader_color),
-                 ("ring", "reference x_id", style.reference_color),
-                 ("dot", "robot i (its colour)", robot_bgr(0)),
-                 ("line", "tracking error", style.reference_color)]
-        if len(scene.edges):
-            items.append(("line", "formation edge", style.edge_color))
-        items.append(("line", "path p0(s)", style.path_color))
-        if len(scene.obstacles):
-            items.append(("ring", "obstacle d_OA", style.circle_color))
-        if scene.goal_xy is not None and scene.goal_radius_m > 0:
-            items.append(("disc", "goal region", style.goal_color))
-        items.append(("grid", f"grid {GRID_M:g} m", (110, 116, 118)))
-        return items
+        return legend_items(self.scene, style)
 
     def close(self) -> None:
         self.world.close()
+
+
+def legend_items(scene: RenderScene, style) -> list:
+    """The legend's rows for ``scene`` (``draw_legend`` items)."""
+    items = [("leader", "virtual leader x0", style.leader_color),
+             ("ring", "reference x_id", style.reference_color),
+             ("dot", "robot i (its colour)", robot_bgr(0)),
+             ("line", "tracking error", style.reference_color),
+             ("line", "heading", HEADING_BGR)]
+    if len(scene.edges):
+        items.append(("line", "formation edge", style.edge_color))
+    items.append(("line", "path p0(s)", style.path_color))
+    if len(scene.obstacles):
+        items.append(("ring", "obstacle d_OA", style.circle_color))
+    if scene.goal_xy is not None and scene.goal_radius_m > 0:
+        items.append(("disc", "goal region", style.goal_color))
+    items.append(("grid", f"grid {GRID_M:g} m", (110, 116, 118)))
+    return items
+
+
+def quiet_legend_corner(scene: RenderScene, camera: Camera, *, moving: bool) -> str:
+    """The legend's corner for a whole run: the one (``LEGEND_CORNERS`` order on a tie) whose box
+    covers fewest of the robots' start positions, the leader's and, for a camera that does not
+    move, the path, the goal and the obstacles, seen through the run's first camera (a moving
+    camera keeps the formation where it starts in the image); on a tie, the one farthest from
+    them. Chosen before the first frame, so
+    every render process draws it in the same place."""
+    points = [scene.start_pose[:, :2], scene.path_xy[:1]]
+    if not moving:
+        points += [scene.path_xy, scene.obstacles[:, :2]]
+        if scene.goal_xy is not None:
+            points.append(scene.goal_xy[None, :])
+    points = np.vstack(points)
+    pixels, ok = camera.project(np.c_[points, np.zeros(len(points))])
+    pixels = pixels[ok]
+    scale = 0.8 * text_scale(np.zeros((camera.height_px, 1)))
+    items = legend_items(scene, OverlayStyle())
+    reach = 4.0 + 30.0 * scale
+    top_margin = int(2 * 40 * scale)   # two status lines
+
+    def covered(corner):
+        """(points under the box grown by ``reach``, − the distance in px from the box to the nearest point)"""
+        x0, y0, w, h = legend_box((camera.height_px, camera.width_px), items, scale, corner, top_margin)
+        dx = np.maximum(np.maximum(x0 - pixels[:, 0], pixels[:, 0] - (x0 + w)), 0.0)
+        dy = np.maximum(np.maximum(y0 - pixels[:, 1], pixels[:, 1] - (y0 + h)), 0.0)
+        gap = np.hypot(dx, dy)
+        return int((gap < reach).sum()), -float(gap.min(initial=np.inf))
+
+    return min(LEGEND_CORNERS, key=lambda c: (*covered(c), LEGEND_CORNERS.index(c)))
 
 
 def robot_bgr(i: int) -> tuple[int, int, int]:

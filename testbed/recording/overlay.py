@@ -324,19 +324,119 @@ def draw_payload(image, camera, pose, size_m, keep=None, color=PAYLOAD_BGR, alph
     return silhouette
 
 
-def draw_robot_ids(image, camera, robot_xy, radius_m, colors, scale=0.5):
-    """Each robot's index beside it (up and right of its rim, in the image), on a dark box in
-    the robot's colour."""
-    points = _as_xyz(robot_xy)
-    pixels, in_front = camera.project(points)
-    rim, _ = camera.project(points + [radius_m, 0.0, 0.0])
-    for i, (pixel, edge, ok) in enumerate(zip(pixels, rim, in_front)):
-        if not ok:
+# robot colours, BGR: the first six the earlier ones, the rest chosen greedily for the largest
+# smallest CIELAB distance to the others and to the ground, grid, sky, plate, obstacle and overlay
+# colours (tests/recording/test_robot_marks.py holds the distances)
+ROBOT_BGR = ((200, 110, 30), (40, 40, 210), (60, 160, 40), (160, 50, 160), (20, 140, 230), (170, 160, 20),
+             (255, 0, 0), (0, 225, 195), (180, 150, 255), (0, 75, 90), (60, 30, 120), (135, 0, 255),
+             (210, 60, 0), (195, 240, 0), (135, 210, 195), (0, 240, 0))
+
+
+def relative_luminance(bgr) -> float:
+    """WCAG 2 relative luminance of an sRGB colour given as BGR 0–255."""
+    channels = np.asarray(bgr, dtype=float)[::-1] / 255.0
+    linear = np.where(channels <= 0.03928, channels / 12.92, ((channels + 0.055) / 1.055) ** 2.4)
+    return float(linear @ [0.2126, 0.7152, 0.0722])
+
+
+def contrast_ratio(a_bgr, b_bgr) -> float:
+    """WCAG 2 contrast ratio (1–21) of two colours."""
+    la, lb = sorted((relative_luminance(a_bgr), relative_luminance(b_bgr)), reverse=True)
+    return (la + 0.05) / (lb + 0.05)
+
+
+def label_text_bgr(fill_bgr) -> tuple[int, int, int]:
+    """Black or white, whichever reads better on ``fill_bgr``."""
+    black, white = (0, 0, 0), (255, 255, 255)
+    return black if contrast_ratio(black, fill_bgr) >= contrast_ratio(white, fill_bgr) else white
+
+
+def robot_boxes(camera, robot_xy, radius_m, height_m=0.0) -> np.ndarray:
+    """(N, 4) pixel boxes (x0, y0, x1, y1) around each robot's cylinder (rim from the ground to
+    ``height_m``); NaN rows for robots behind the camera."""
+    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    rim = np.c_[np.cos(angles), np.sin(angles)] * radius_m
+    xy = np.asarray(robot_xy, dtype=float).reshape(-1, 2)
+    points = (xy[:, None, :] + rim[None]).reshape(-1, 2)
+    ring = np.vstack([np.c_[points, np.zeros(len(points))], np.c_[points, np.full(len(points), height_m)]])
+    pixels, in_front = camera.project(ring)
+    pixels = pixels.reshape(2, len(xy), len(angles), 2).transpose(1, 0, 2, 3).reshape(len(xy), -1, 2)
+    ok = in_front.reshape(2, len(xy), len(angles)).all(axis=(0, 2))
+    boxes = np.full((len(xy), 4), np.nan)
+    boxes[ok] = np.c_[pixels[ok].min(axis=1), pixels[ok].max(axis=1)]
+    return boxes
+
+
+def _overlap(box, others) -> float:
+    if not len(others):
+        return 0.0
+    others = np.asarray(others, dtype=float)
+    w = np.clip(np.minimum(box[2], others[:, 2]) - np.maximum(box[0], others[:, 0]), 0, None)
+    h = np.clip(np.minimum(box[3], others[:, 3]) - np.maximum(box[1], others[:, 1]), 0, None)
+    return float(np.nansum(w * h))
+
+
+def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame_shape=(480, 640)) -> list:
+    """Where each robot's index label goes: (text, baseline-left origin, box (x0, y0, x1, y1))
+    beside its silhouette — right of it, else left, above, below or at a corner, the first
+    place that covers no robot and no label placed before and lies in the frame (else the one
+    covering least) — or None for a robot behind the camera."""
+    boxes = robot_boxes(camera, robot_xy, radius_m, height_m)
+    height, width = frame_shape[:2]
+    placed, out = [], []
+    pad, gap = 3, 3
+    for i, b in enumerate(boxes):
+        if not np.isfinite(b).all():
+            out.append(None)
             continue
-        reach = max(abs(edge[0] - pixel[0]), 6.0)
-        x, y = int(pixel[0] + 0.8 * reach), int(pixel[1] - 0.8 * reach)
-        draw_text(image, str(i), (x, y), color=colors[i], scale=scale)
+        text = str(i)
+        (w, h), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        bw, bh = w + 2 * pad, h + baseline + 2 * pad
+        cx, cy = 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])
+        candidates = [(b[2] + gap, cy - bh / 2), (b[0] - gap - bw, cy - bh / 2), (cx - bw / 2, b[1] - gap - bh),
+                      (cx - bw / 2, b[3] + gap), (b[2] + gap, b[1] - bh), (b[0] - gap - bw, b[1] - bh),
+                      (b[2] + gap, b[3]), (b[0] - gap - bw, b[3])]
+        others = [o for o in boxes if np.isfinite(o).all()] + placed
+
+        def cost(corner):
+            x, y = corner
+            box = (x, y, x + bw, y + bh)
+            outside = (x < 0) or (y < 0) or (x + bw > width) or (y + bh > height)
+            return (_overlap(box, others), outside)
+
+        costs = [cost(c) for c in candidates]
+        best = next((c for c, k in zip(candidates, costs) if k == (0.0, False)),
+                    min(zip(candidates, costs), key=lambda ck: (ck[1][1], ck[1][0]))[0])
+        x, y = int(round(best[0])), int(round(best[1]))
+        box = (x, y, x + bw, y + bh)
+        placed.append(box)
+        out.append((text, (x + pad, y + pad + h), box))
+    return out
+
+
+def draw_robot_ids(image, camera, robot_xy, radius_m, colors, scale=0.5, height_m=0.0):
+    """Each robot's index beside it (``robot_label_boxes``), on a box filled with the robot's
+    colour, in black or white, whichever contrasts more."""
+    for label, colour in zip(robot_label_boxes(camera, robot_xy, radius_m, scale, height_m, image.shape), colors):
+        if label is None:
+            continue
+        text, origin, (x0, y0, x1, y1) = label
+        cv2.rectangle(image, (x0, y0), (x1 - 1, y1 - 1), colour, -1)
+        cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, label_text_bgr(colour), 1, cv2.LINE_AA)
     return image
+
+
+HEADING_BGR = (120, 255, 255)   # light yellow
+
+
+def draw_headings(image, camera, robot_pose, radius_m, height_m=0.0, color=HEADING_BGR):
+    """Each robot's heading: a line on its top (at ``height_m``) from its centre to 1.6 radii
+    ahead, light on a dark outline so it reads on any chassis colour."""
+    pose = np.asarray(robot_pose, dtype=float).reshape(-1, 3)
+    centre = np.c_[pose[:, :2], np.full(len(pose), height_m)]
+    ahead = centre + np.c_[1.6 * radius_m * np.cos(pose[:, 2]), 1.6 * radius_m * np.sin(pose[:, 2]), np.zeros(len(pose))]
+    draw_segments(image, camera, centre, ahead, (20, 20, 20), thickness=4)
+    return draw_segments(image, camera, centre, ahead, color, thickness=2)
 
 
 LEGEND_CORNERS = ("bottom-left", "bottom-right", "top-right", "top-left")

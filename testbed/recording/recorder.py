@@ -40,7 +40,7 @@ import numpy as np
 
 from testbed.quiet import native_output
 from testbed.recording.camera import Camera
-from testbed.recording.frames import FrameRenderer, RenderScene, Sample, text_scale
+from testbed.recording.frames import FrameRenderer, RenderScene, Sample, quiet_legend_corner, text_scale
 from testbed.recording.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
 from testbed.recording.pools import InlinePool, ProcessPool, RecorderError
 from testbed.recording.rig import CameraRig
@@ -71,6 +71,8 @@ class _Sampler:
         self.options = options
         self.scene = RenderScene.from_setup(setup)
         self.rig = CameraRig(self.scene, options)
+        self.scene = replace(self.scene, legend_corner=quiet_legend_corner(self.scene, self.rig.camera(),
+                                                                          moving=self.rig._smoother is not None))
         self._previous: Sample | None = None
 
     def _next_time(self) -> float | None:
