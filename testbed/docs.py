@@ -7,7 +7,8 @@ results directories given with ``--carry`` / ``--push`` — decodes each video a
     docs/push_turn_<t>s.png         2 frames of push_turn
     docs/strip.png                  the six frames at half size, 3 × 2, for the top of the README
 
-and prints each run's end, frame count and ``video.robots_visible``. Nothing here is drawn
+and prints each run's end, frame count and ``video.robots_visible``. With ``--cameras`` it
+writes ``docs/cameras/<scenario>_<camera>.png`` instead (``camera_frames``). Nothing here is drawn
 for the picture: the frames are the videos' own, as a user's run writes them.
 """
 
@@ -69,13 +70,58 @@ def make(out: Path, carry: Path | None = None, push: Path | None = None) -> list
     return written
 
 
+# recorder.camera choices, one frame each of three scenarios at a moment worth seeing; fixed
+# needs an eye and a target (m), given per scenario
+CAMERA_FRAMES = {"carry_triangle": (20.0, {"eye": (-2.0, -3.0, 3.0), "target": (4.0, 1.5, 0.0)}),
+                 "swap": (6.0, {"eye": (0.0, -9.0, 6.0), "target": (0.0, 0.0, 0.0)}),
+                 "carry_doorway": (25.0, {"eye": (4.0, -4.0, 5.0), "target": (4.0, 2.0, 0.0)})}
+CAMERAS = ("follow", "overhead", "top", "overview", "fixed")
+
+
+def camera_frames(out: Path) -> list[Path]:
+    """``out/cameras/<scenario>_<camera>.png``: the frame each ``recorder.camera`` choice shows
+    at the scenario's moment (``CAMERA_FRAMES``), one run per scenario watched by one stills
+    recorder per camera; PNGs quantized to 256 colours to stay small."""
+    import dataclasses
+
+    from PIL import Image
+
+    from testbed.build import prepare
+    from testbed.recording.recorder import StillsRecorder, snapshot_name
+    from testbed.runner import run
+    from testbed.scenario import load_scenario
+
+    directory = out / "cameras"
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for name, (t_s, fixed) in CAMERA_FRAMES.items():
+            scenario = load_scenario(name, {"duration": t_s + 0.5, "completion.tolerance": 1e-9})
+            setup = prepare(scenario, np.random.default_rng(scenario.seed))   # as run() prepares it
+            stills = []
+            for camera in CAMERAS:
+                options = dataclasses.replace(scenario.recorder, camera=camera, snapshots=(t_s,),
+                                              **(fixed if camera == "fixed" else {}))
+                (Path(scratch) / camera).mkdir(exist_ok=True)
+                stills.append((camera, StillsRecorder(setup, Path(scratch) / camera, options, composite=False)))
+            run(scenario=scenario, observers=[s for _, s in stills], plots=False)
+            for camera, _ in stills:
+                image = cv2.imread(str(Path(scratch) / camera / snapshot_name(t_s)))
+                path = directory / f"{name}_{camera}.png"
+                Image.fromarray(image[..., ::-1]).quantize(256, dither=Image.Dither.NONE).save(path, optimize=True)
+                written.append(path)
+    return written
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m testbed.docs", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs"), help="where the pictures go (default docs/)")
     parser.add_argument("--carry", type=Path, help="a carry_triangle results directory to use instead of a new run")
     parser.add_argument("--push", type=Path, help="a push_turn results directory to use instead of a new run")
+    parser.add_argument("--cameras", action="store_true", help="write docs/cameras/: each recorder.camera's frame "
+                        "of carry_triangle, swap and carry_doorway, instead of the README's pictures")
     args = parser.parse_args(argv)
-    for path in make(args.out, args.carry, args.push):
+    for path in (camera_frames(args.out) if args.cameras else make(args.out, args.carry, args.push)):
         print(path)
     return 0
 

@@ -100,7 +100,7 @@ def _as_point(v, name) -> tuple[float, float, float]:
 class Camera:
     """A pinhole camera: image size, vertical field of view, clip planes and a look-at pose.
 
-    Build one with ``Camera.fixed``, ``Camera.top`` or ``Camera.follow``; in follow mode move it
+    Build one with ``Camera.fixed``, ``Camera.top``, ``Camera.overview`` or ``Camera.follow``; in follow mode move it
     every frame with ``moved_to(smoothed_centroid)``.
     """
 
@@ -173,6 +173,53 @@ class Camera:
         centre = (0.5 * (x_min + x_max), 0.5 * (y_min + y_max))
         return cls(width_px, height_px, fov_deg, near_m, max(far_m, 2.0 * height_m),
                    (*centre, ground_z_m + height_m), (*centre, ground_z_m), (0.0, 1.0, 0.0))
+
+    @classmethod
+    def overview(cls, points_xyz, *, azimuth_deg=-90.0, elevation_deg=50.0, margin_px=(12, 12, 64, 12),
+                 width_px=640, height_px=480, fov_deg=60.0, near_m=0.05, far_m=100.0) -> Camera:
+        """An oblique camera, seen from ``azimuth_deg`` and ``elevation_deg`` (as ``follow``),
+        as close as it can be with every one of ``points_xyz`` (N, 3) inside the image less
+        ``margin_px`` (left, right, top, bottom: the top keeps room for the status line), the
+        points' image centred in that room. For a talk: the whole path, obstacles and goal in
+        one still frame."""
+        points = np.asarray(points_xyz, dtype=float).reshape(-1, 3)
+        if not len(points) or not np.isfinite(points).all():
+            raise ValueError("overview needs finite points (N, 3)")
+        left, right, top, bottom = margin_px
+        room = np.array([[left, top], [width_px - 1 - right, height_px - 1 - bottom]], dtype=float)
+        if (room[1] <= room[0]).any():
+            raise ValueError(f"overview margins {margin_px} leave no room in a {width_px}×{height_px} image")
+        spread = float(np.max(np.ptp(points, axis=0))) or 1.0
+
+        def camera(target, distance):
+            return cls.follow(target, distance_m=distance, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg,
+                              width_px=width_px, height_px=height_px, fov_deg=fov_deg, near_m=near_m,
+                              far_m=max(far_m, 4.0 * distance + 2.0 * spread))
+
+        def fits(target, distance):
+            pixels, ok = camera(target, distance).project(points)
+            return ok.all() and (pixels >= room[0]).all() and (pixels <= room[1]).all(), pixels
+
+        target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+        target[2] = 0.0
+        az = math.radians(azimuth_deg)
+        side = np.array([-math.sin(az), math.cos(az), 0.0])        # image right, on the ground
+        away = -np.array([math.cos(az), math.sin(az), 0.0])        # image up, on the ground
+        for _ in range(6):   # fit the distance, then centre the points' image in the room; repeat
+            near, far = 1e-3, 10.0 * spread + 1.0
+            while not fits(target, far)[0]:
+                far *= 2.0
+            for _ in range(40):
+                mid = 0.5 * (near + far)
+                near, far = (near, mid) if fits(target, mid)[0] else (mid, far)
+            _, pixels = fits(target, far)
+            shift_px = 0.5 * (pixels.min(axis=0) + pixels.max(axis=0)) - room.mean(axis=0)
+            metres_per_px = 2.0 * far * math.tan(math.radians(fov_deg) / 2.0) / height_px
+            if np.all(np.abs(shift_px) < 0.5):
+                break
+            target = target + metres_per_px * (shift_px[0] * side
+                                               - shift_px[1] * away / math.sin(math.radians(elevation_deg)))
+        return camera(target, far)
 
     def moved_to(self, target) -> Camera:
         """The same camera translated so that it looks at ``target`` (follow mode)."""

@@ -125,6 +125,17 @@ class RenderScene:
         allxy = np.vstack(points)
         return (*allxy.min(axis=0), *allxy.max(axis=0))
 
+    def extent_points(self) -> np.ndarray:
+        """(8, 3) the corners of ``bbox_xy`` (grown to hold the goal region) on the ground and at
+        the tallest body's height: what the ``overview`` camera frames."""
+        x0, y0, x1, y1 = self.bbox_xy()
+        if self.goal_xy is not None:
+            r = self.goal_radius_m
+            x0, y0 = min(x0, self.goal_xy[0] - r), min(y0, self.goal_xy[1] - r)
+            x1, y1 = max(x1, self.goal_xy[0] + r), max(y1, self.goal_xy[1] + r)
+        top = OBSTACLE_HEIGHT_M if len(self.obstacles) or len(self.boxes) else self.deck_height_m
+        return np.array([[x, y, z] for z in (0.0, top) for x in (x0, x1) for y in (y0, y1)])
+
     def formation_radius_m(self) -> float:
         """Radius about the start centroid that holds every robot and the payload."""
         centre = self.start_pose[:, :2].mean(axis=0)

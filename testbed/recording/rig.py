@@ -1,4 +1,4 @@
-"""The camera rig: the camera at each sampled time, for the four camera modes.
+"""The camera rig: the camera at each sampled time, for the five camera modes.
 
 Camera. ``follow`` looks at the robots' centroid, low-pass filtered (``FollowSmoother``, time
 constant ``FOLLOW_TIME_CONSTANT_S`` of video time) in time order in the main process; the
@@ -10,7 +10,9 @@ looks straight down on the same smoothed centroid, +y up in the image; its image
 which holds the formation whichever way it turns), so a large formation can be shown at a
 scale where each robot is readable without framing the whole path. ``top`` looks straight down
 on everywhere the formation can go (the path grown by the robots' reach from the leader) and
-the obstacles; ``fixed`` uses the scenario's eye and target.
+the obstacles; ``overview`` frames the same ground (and the goal region) obliquely, from behind
+and above as ``follow`` does, still for the whole run (``Camera.overview``); ``fixed`` uses the
+scenario's eye and target.
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ class CameraRig:
             self._camera = Camera.top(scene.bbox_xy(), **size)
         elif self.mode == "fixed":
             self._camera = Camera.fixed(options.eye, options.target, **size)
+        elif self.mode == "overview":
+            self._camera = Camera.overview(scene.extent_points(), **size)
         elif self.mode == "follow":
             tan_half = math.tan(math.radians(30.0))   # Camera.follow's 60° vertical field of view
             if view_height is None:
@@ -70,7 +74,7 @@ class CameraRig:
             self._camera = Camera.top((start_xy[0] - half_x, start_xy[1] - half_y, start_xy[0] + half_x,
                                        start_xy[1] + half_y), margin=0.0, min_half_extent_m=0.0, **size)
         else:
-            raise ValueError(f"camera must be follow, overhead, top or fixed, got {self.mode!r}")
+            raise ValueError(f"camera must be follow, overhead, top, overview or fixed, got {self.mode!r}")
         if self.mode in ("follow", "overhead"):
             self._smoother = FollowSmoother(FOLLOW_TIME_CONSTANT_S)
 

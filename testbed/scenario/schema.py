@@ -197,8 +197,9 @@ class Recorder:
     mcap: bool = spec(False, doc="write run.mcap (ROS 2 messages for Foxglove, ros2 bag, rosbags) while the run "
                       "goes, readable up to the log's last checkpoint if the run is killed; needs the [export] extra")
     camera: str = spec("follow", doc="follow (smoothed centroid, from behind and above) | overhead (straight down "
-                       "over the smoothed centroid) | top (whole path) | fixed (eye, target)",
-                       choices=("follow", "overhead", "top", "fixed"))
+                       "over the smoothed centroid) | top (whole path, straight down) | overview (whole path, "
+                       "obstacles and goal, from behind and above) | fixed (eye, target)",
+                       choices=("follow", "overhead", "top", "overview", "fixed"))
     width: int = spec(640, doc="frame width", unit="px", check="integer≥1")
     height: int = spec(480, doc="frame height", unit="px", check="integer≥1")
     fps: float = spec(30.0, doc="video frame rate", unit="1/s", check="positive")

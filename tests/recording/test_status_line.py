@@ -9,7 +9,7 @@ import pytest
 from testbed import build
 from testbed.faults import fault_label
 from testbed.recording.overlay import STATUS_SEPARATOR, draw_status, draw_text, status_layout
-from testbed.recording.recorder import FrameRenderer, RenderScene, Sample, _text_scale, step_event
+from testbed.recording.frames import FrameRenderer, RenderScene, Sample, step_event, text_scale
 from testbed.scenario import FAULT_TYPES, Fault, load_scenario
 
 
@@ -53,7 +53,7 @@ def test_the_longest_status_line_is_wrapped_inside_the_frame_and_loses_nothing(r
     texts = [p if isinstance(p, str) else p[0] for p in parts]
     assert any("FAULT" in t and "stall r11" in t for t in texts) and "x4" in texts
     assert any("commands changed by 0.64 m/s" in t for t in texts)
-    scale = _text_scale(np.zeros((height, width)))
+    scale = text_scale(np.zeros((height, width)))
     origin = (int(8 * scale / 0.5), int(20 * scale / 0.5))
 
     blank = np.full((height, 2 * width, 3), 200, np.uint8)
