@@ -23,6 +23,12 @@ Definitions (also in the README):
   with the crate (after its first contact).
 * estimation_error_mean, estimation_error_max — ‖estimated − true position‖ of the robots over
   the run, m (0 when the controllers see the truth).
+* shape_error_max — the worst shape error of the run, m (settled or not: a fault that broke the
+  formation shows here even when the run ends a success).
+* payload_offset_max — the worst payload offset, m: how far the payload's centre got from where
+  the robots' rigid motion would have carried it (``payload_offset``; a plate that slid).
+* faults — the scenario's faults as run, each with its window and effects; warnings — faults
+  never active or without effect (``fault_effects``).
 """
 
 from __future__ import annotations
@@ -104,9 +110,91 @@ def compute_metrics(log: dict, setup: Setup, outcome: Outcome, *, wall_time: flo
         "safety_infeasible_steps": int(log["safety_infeasible"].sum()) if "safety_infeasible" in log else None,
     }
     metrics.update(_estimation_metrics(log))
+    offset = payload_offset(log, setup)
+    metrics["shape_error_max"] = _num(shape.max()) if rows else None
+    metrics["payload_offset_max"] = _num(offset.max()) if offset is not None and len(offset) else None
+    metrics["faults"], metrics["warnings"] = fault_effects(log, setup, offset, outcome.sim_time)
     payload = metrics["payload"]
     metrics["success"] = bool(outcome.completed and not payload["dropped"] and payload["in_goal"] is not False)
     return finite_json(metrics)
+
+
+def payload_offset(log: dict, setup: Setup) -> np.ndarray | None:
+    """(T,) how far the payload's centre is from where the robots would have carried it, m: the
+    robots' rigid motion since the first step (the least-squares rotation and translation of
+    their positions, Kabsch) applied to the payload's first position, against where it is. 0
+    while the plate rides the decks or the crate moves with the pushers; it grows as the plate
+    slides or the crate is left behind. None without a payload."""
+    pose, robots = log.get("payload_pose"), log.get("pose")
+    if setup.scenario.payload.mode == "none" or pose is None or robots is None or not len(pose):
+        return None
+    xy = np.asarray(robots, dtype=float)[..., :2]
+    start = xy[0] - xy[0].mean(axis=0)
+    now = xy - xy.mean(axis=1, keepdims=True)
+    # 2-D Kabsch: the rotation angle maximizing Σ ⟨R start_i, now_i⟩
+    cross = np.einsum("i,ti->t", start[:, 0], now[..., 1]) - np.einsum("i,ti->t", start[:, 1], now[..., 0])
+    dot = np.einsum("ij,tij->t", start, now)
+    angle = np.arctan2(cross, dot) if len(start) > 1 else np.zeros(len(xy))
+    c, s = np.cos(angle), np.sin(angle)
+    lever = np.asarray(pose[0, :2], dtype=float) - xy[0].mean(axis=0)
+    carried = xy.mean(axis=1) + np.c_[c * lever[0] - s * lever[1], s * lever[0] + c * lever[1]]
+    return np.hypot(*(np.asarray(pose[:, :2], dtype=float) - carried).T)
+
+
+def fault_effects(log: dict, setup: Setup, offset: np.ndarray | None, sim_time: float) -> tuple[list, list]:
+    """``faults``: each scenario fault as run — type, robot, label, window (``at``, ``until``:
+    null for the end of the run), ``active_s`` (simulated seconds it was on) — and its effects
+    while active: the worst shape error, payload offset (``payload_offset``) and ρ_i, m, and
+    how much each rose over its value at the fault's start (``*_rise``). ``warnings``: one line
+    per fault that was never active or had no effect (every rise below a fifth of
+    ``completion.tolerance``), e.g. a push below the payload's friction limit."""
+    from testbed.faults import fault_label
+
+    scenario = setup.scenario
+    faults = scenario.faults
+    active = log.get("fault_active")
+    shape = np.asarray(log.get("shape_error", np.zeros(0)), dtype=float)
+    rho = np.asarray(log.get("rho", np.zeros((0, 0))), dtype=float)
+    dt = 1.0 / scenario.rates.control_hz
+    small = 0.2 * scenario.completion.tolerance
+    out, warnings = [], []
+    for k, fault in enumerate(faults):
+        label = fault_label(fault)
+        until = None if fault.duration is None or fault.type == "fail" else fault.at + fault.duration
+        on = np.zeros(0, bool) if active is None else np.asarray(active[:, k], dtype=bool)
+        entry = {"type": fault.type, "robot": fault.robot, "label": label, "at": fault.at, "until": until,
+                 "active_s": float(on.sum() * dt), "shape_error_max": None, "payload_offset_max": None,
+                 "rho_max": None, "shape_error_rise": None, "payload_offset_rise": None, "rho_rise": None}
+        if fault.type == "push":
+            entry["force"] = list(fault.force)
+        rows = np.flatnonzero(on)
+        if not len(rows):
+            warnings.append(f"fault {k} ({label}) was never active: it starts at {fault.at:g} s and the run ended at "
+                            f"{sim_time:g} s")
+            out.append(entry)
+            continue
+        first = max(rows[0] - 1, 0)   # the step before it switched on
+        series = {"shape_error": shape, "rho": rho.max(axis=1) if rho.size else None, "payload_offset": offset}
+        rises = []
+        for name, values in series.items():
+            if values is None or not len(values):
+                continue
+            worst = float(np.nanmax(values[rows]))
+            entry[f"{name}_max"] = _num(worst)
+            entry[f"{name}_rise"] = _num(worst - float(values[first]))
+            rises.append(worst - float(values[first]))
+        if rises and max(rises) < small:
+            detail = ""
+            if fault.type == "push" and fault.robot is None and scenario.payload.mode != "none":
+                horizontal = float(np.hypot(fault.force[0], fault.force[1]))
+                limit = scenario.payload.friction * scenario.payload.mass * 9.81
+                if horizontal < limit:
+                    detail = (f"; its {horizontal:g} N is below the payload's friction limit "
+                              f"(about μ m g = {limit:.3g} N)")
+            warnings.append(f"fault {k} ({label}) had no effect: the shape error, ρ_i and the payload offset rose "
+                            f"less than {100 * small:g} cm while it was active{detail}")
+        out.append(entry)
+    return out, warnings
 
 
 def _estimation_metrics(log: dict) -> dict:
