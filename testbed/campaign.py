@@ -336,11 +336,13 @@ def plot_sweep(summaries: list[dict], key: str, path: Path, marks: dict | None =
         low = np.array([s["wilson_95"][0] for s in rows])
         high = np.array([s["wilson_95"][1] for s in rows])
         ax.errorbar(x, 100 * y, yerr=100 * np.vstack([y - low, high - y]), marker="o", capsize=3, label=name)
-    ax.axhline(95, color="grey", lw=0.8, ls="--")
+    ax.axhline(95, color="grey", lw=0.8, ls="--", label="95 % success")
     for label, x in (marks or {}).items():
         ax.axvline(x, color="firebrick", lw=1.0, ls=":")
         ax.annotate(label, (x, 50), rotation=90, ha="right", va="center", fontsize=8, color="firebrick")
-    ax.set_xlabel(key)
+    from testbed.sweep.run import field_unit, labelled_with_unit
+
+    ax.set_xlabel(labelled_with_unit(key, field_unit(key)))
     ax.set_ylabel("success rate, % (95 % Wilson)")
     ax.set_ylim(-2, 102)
     ax.set_title(f"success vs {key}, {summaries[0]['draws']} draws of '{summaries[0]['fault_set']}' each")

@@ -26,6 +26,7 @@ the results table rewritten after each run are one procedure over the sweep dire
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib.util
 import io
 import json
@@ -446,10 +447,48 @@ def _number(value) -> float | None:
     return None
 
 
+# units of the metrics.json figures a sweep plots (those without one are counts, rates or flags)
+METRIC_UNITS = {"sim_time": "s", "wall_time": "s", "settled_time": "s", "formation_error_final": "m²",
+                "shape_error_final": "m", "shape_error_max_settled": "m", "shape_error_max": "m",
+                "tracking_error_max": "m", "tracking_error_mean": "m", "min_obstacle_clearance": "m",
+                "min_robot_separation": "m", "payload_offset_max": "m", "estimation_error_mean": "m",
+                "estimation_error_max": "m", "payload.final_position_error": "m", "payload.distance_moved": "m",
+                "payload.max_tilt_deg": "°", "payload.max_contact_loss_s": "s", "leader_progress": "fraction of the path",
+                "safety_active_fraction": "fraction of the steps", "payload.contact_fraction": "fraction of the steps"}
+
+
+def field_unit(key: str) -> str:
+    """The unit of a scenario field given by its dotted path (``communication.delay`` → "s"),
+    "" when it has none or is not a plain field (a list element, a plug-in's parameter)."""
+    import typing
+
+    from testbed.scenario import Scenario
+
+    cls = Scenario
+    *head, last = key.split(".")
+    for name in head:
+        hints = typing.get_type_hints(cls)
+        inner = hints.get(name)
+        inner = next((a for a in (inner, *typing.get_args(inner)) if dataclasses.is_dataclass(a)), None)
+        if inner is None:
+            return ""
+        cls = inner
+    for f in dataclasses.fields(cls):
+        if f.name == last:
+            return f.metadata.get("unit", "")
+    return ""
+
+
+def labelled_with_unit(name: str, unit: str) -> str:
+    return f"{name} ({unit})" if unit else name
+
+
 def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str], path: Path,
                 size_px=(1000, 700)) -> Path:
     """PNG of ``metric`` against grid parameter ``param``: the mean over seeds (line) and the
-    min–max band, one line per combination of the other grid parameters. Failed runs and
+    min–max band, one line per combination of the other grid parameters; for a categorical
+    ``param`` (tracker types) a dot and a min–max bar per category, not joined. Axes carry the
+    field's and the metric's units. Failed runs and
     missing values are left out; booleans count as 0/1 (so ``completed`` plots a rate)."""
     from testbed.recording.plots import new_figure, write_figure
 
@@ -479,17 +518,24 @@ def plot_metric(rows: list[dict], metric: str, param: str, grid_keys: list[str],
         values = [by_x[k] for k in xs]
         counts += [len(v) for v in values]
         mean = [sum(v) / len(v) for v in values]
-        line, = ax.plot(at, mean, marker="o", label=labels[key] or None)
-        ax.fill_between(at, [min(v) for v in values], [max(v) for v in values], color=line.get_color(), alpha=0.2,
-                        linewidth=0)
+        if numeric:
+            line, = ax.plot(at, mean, marker="o", label=labels[key] or None)
+            ax.fill_between(at, [min(v) for v in values], [max(v) for v in values], color=line.get_color(),
+                            alpha=0.2, linewidth=0)
+        else:   # categories: no line between them (nothing lies between two tracker types), min–max as bars
+            offset = 0.08 * (list(groups).index(key) - 0.5 * (len(groups) - 1))   # groups side by side
+            spread = [[m - min(v) for m, v in zip(mean, values)], [max(v) - m for m, v in zip(mean, values)]]
+            ax.errorbar([x + offset for x in at], mean, yerr=spread, marker="o", ls="none", capsize=4,
+                        label=labels[key] or None)
     if not numeric:
         ax.set_xticks([position[_canonical(x)] for x in xs_seen], [_format_value(x) for x in xs_seen])
     if not groups:
         ax.text(0.5, 0.5, "no finished run has a value", transform=ax.transAxes, ha="center", va="center")
     n = "0" if not counts else str(counts[0]) if min(counts) == max(counts) else f"{min(counts)}–{max(counts)}"
-    ax.set_title(f"{metric} against {param}: mean over seeds (line), min–max (band); {n} runs per point")
-    ax.set_xlabel(param)
-    ax.set_ylabel(metric)
+    shown = "line, min–max band" if numeric else "dot, min–max bar"
+    ax.set_title(f"{metric} against {param}: mean over seeds ({shown}); {n} runs per point")
+    ax.set_xlabel(labelled_with_unit(param, field_unit(param)))
+    ax.set_ylabel(labelled_with_unit(metric, METRIC_UNITS.get(metric, "")))
     ax.grid(True, alpha=0.3)
     if others and groups:
         ax.legend(title=", ".join(others) if len(others) > 1 else None, fontsize="small")
