@@ -148,7 +148,7 @@ def fault_effects(log: dict, setup: Setup, offset: np.ndarray | None, sim_time: 
     how much each rose over its value at the fault's start (``*_rise``). ``warnings``: one line
     per fault that was never active or had no effect (every rise below a fifth of
     ``completion.tolerance``), e.g. a push below the payload's friction limit."""
-    from testbed.faults import fault_label
+    from testbed.realism.faults import fault_label
 
     scenario = setup.scenario
     faults = scenario.faults
