@@ -61,10 +61,31 @@ def standard_faults(scenario: Scenario, rng: np.random.Generator) -> dict:
     return draw(STANDARD, scenario, rng)
 
 
+def task_path(scenario: Scenario):
+    """p0(s) of the scenario (a planned path as its own seed plans it: ``testbed.build.prepare``)."""
+    from testbed.build import build_path, prepare
+
+    return prepare(scenario).path if scenario.path.type == "planned" else build_path(scenario)
+
+
+def robot_fails(scenario: Scenario, rng: np.random.Generator) -> dict:
+    """One robot, drawn, fails for good (``fail``) at a time drawn uniformly in the middle third
+    of the leader's nominal traverse T = L / c0 (L the path's length, c0 the coordinator's leader
+    speed): [T/3, 2T/3] s. Timed, not triggered by the leader's progress, so that every controller
+    meets the same failure at the same time in trial s."""
+    c0 = scenario.coordinator.get("c0")
+    if not c0:
+        raise ScenarioError("coordinator.c0", f"robot_fails times the failure by the leader's speed c0; coordinator "
+                            f"type {scenario.coordinator.type!r} has none")
+    traverse_s = task_path(scenario).length / c0
+    robot = int(rng.integers(scenario.robots.count))
+    return {"faults": [{"type": "fail", "robot": robot, "at": float(rng.uniform(traverse_s / 3, 2 * traverse_s / 3))}]}
+
+
 # name → draw(scenario, rng) -> overrides. The sets named in ``testbed.realism.fault_sets.NAMED``
 # are drawn from their specs (and take fault_set.TYPE.FIELD parameters); a plain function added
 # here is a set without parameters
-FAULT_SETS = {"standard": standard_faults, "none": lambda scenario, rng: {}}
+FAULT_SETS = {"standard": standard_faults, "none": lambda scenario, rng: {}, "robot_fails": robot_fails}
 
 
 def resolve_fault_set(fault_set: str, parameters: dict | None = None):

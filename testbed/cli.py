@@ -82,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
                               "to goal, payload error, what broke each failed trial")
     campaign.add_argument("scenario", nargs="+", help="library names or YAML files")
     campaign.add_argument("--draws", type=int, default=50, help="trials per scenario (seeds 0..N-1; default 50)")
-    campaign.add_argument("--faults", default="standard", help="fault set: standard | none, or a YAML file of one "
+    campaign.add_argument("--faults", default="standard", help="fault set: standard | robot_fails | none, or a YAML file of one "
                           "(ranges to draw from, e.g. force: [5, 15]; see docs/transport.md); default standard")
     campaign.add_argument("--sweep", metavar="KEY.PATH=V1,V2,...", help="repeat the campaign per value of one field "
                           "and plot the success rate against it, e.g. communication.delay=0,0.05,0.1")
@@ -102,6 +102,25 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run's results directory")
     export.add_argument("--to", required=True, metavar="FORMAT", help="mcap | rerun")
     export.add_argument("--force", action="store_true", help="replace an existing run.mcap / run.rrd")
+
+    bench = sub.add_parser("benchmark", help="score controllers on a frozen suite of tasks × conditions: results.json, "
+                           "leaderboard.md and plots in --out; resumable (docs/benchmark.md)")
+    bench.add_argument("--suite", default="v1", help="a shipped suite (v1, v1-lite) or a suite YAML file (default v1)")
+    bench.add_argument("--coordinator", nargs="+", action="extend", metavar="TYPE", help="coordinator types to score "
+                       "(built-in names or package.module:factory; default every built-in)")
+    bench.add_argument("--tracker", nargs="+", action="extend", metavar="TYPE", help="tracker types to score (default "
+                       "every built-in); each coordinator is scored with each tracker")
+    bench.add_argument("--draws", type=int, help="trials per cell instead of the suite's")
+    pools = bench.add_mutually_exclusive_group()
+    pools.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+    pools.add_argument("--ray", nargs="?", const=True, metavar="ADDRESS", help="run the trials on Ray: a local "
+                       "instance, or join the cluster at ADDRESS")
+    bench.add_argument("--out", type=Path, required=True, help="benchmark directory; the same benchmark into it "
+                       "resumes, another controller into it adds its rows")
+    bench.add_argument("--merge", nargs="+", action="extend", default=[], metavar="DIR", help="put these benchmarks' "
+                       "cells (same suite_hash) on the leaderboard too; alone, without --coordinator/--tracker, runs "
+                       "nothing")
+    bench.add_argument("--quiet", action="store_true", help="no progress or summary")
 
     sub.add_parser("list", help="the embedded scenarios, one line each")
     show = sub.add_parser("show", help="print a scenario as resolved YAML (every default filled in)")
@@ -277,7 +296,19 @@ def cmd_export(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "export": cmd_export, "sweep": cmd_sweep, "campaign": cmd_campaign, "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
+def cmd_benchmark(args) -> int:
+    from testbed.benchmark import BenchmarkError
+    from testbed.benchmark.run import main_benchmark
+    from testbed.sweep import SweepError
+
+    try:
+        return main_benchmark(args)
+    except (BenchmarkError, SweepError) as exc:
+        return _fail(str(exc))
+
+
+COMMANDS = {"run": cmd_run, "export": cmd_export, "sweep": cmd_sweep, "campaign": cmd_campaign, "benchmark": cmd_benchmark,
+            "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
 
 
 def main(argv=None) -> int:

@@ -214,6 +214,8 @@ def _push_force(entry: dict, scenario, rng) -> list[float]:
 
 
 def _path_heading(scenario) -> float:
-    from testbed.build import build_path
+    """p0's first heading; a planned path as the scenario's own seed plans it (``testbed.build.prepare``)."""
+    from testbed.build import build_path, prepare
 
-    return float(build_path(scenario).heading(0.0))
+    path = prepare(scenario).path if scenario.path.type == "planned" else build_path(scenario)
+    return float(path.heading(0.0))

@@ -3,7 +3,7 @@ processes or Ray), ``run`` (the sweep directory, resuming, the results table and
 
 from testbed.sweep.planning import Plan, Run, SweepError, parse_grid, parse_seeds, plan
 from testbed.sweep.pools import LocalPool, RayPool, execute
-from testbed.sweep.run import MEASURED, SweepResult, default_sweep_dir, plot_metric, sweep
+from testbed.sweep.run import MEASURED, SweepResult, default_sweep_dir, plot_metric, run_many, sweep
 
 __all__ = ["LocalPool", "MEASURED", "Plan", "RayPool", "Run", "SweepError", "SweepResult", "default_sweep_dir",
-           "execute", "parse_grid", "parse_seeds", "plan", "plot_metric", "sweep"]
+           "execute", "parse_grid", "parse_seeds", "plan", "plot_metric", "run_many", "sweep"]

@@ -170,8 +170,25 @@ def sweep(
             lock.close()
 
 
+def run_many(runs: Sequence[Run], out: str | Path, *, workers: int | None = None, ray: bool | str | None = None,
+             progress: bool = False, run_timeout: float | None = None) -> SweepResult:
+    """Ready runs, each with its own id and scenario (a benchmark's trials), into ``out/runs/<id>/``,
+    resumable as a sweep is: complete runs are skipped, unfinished ones cleared and run again.
+
+    The caller decides what the runs are and holds the lock of the directory they belong to; no
+    ``sweep.json`` is written and no table (``rows`` come back in ``runs`` order). SIGINT and
+    SIGTERM stop it as they stop a sweep (``interrupted``).
+    """
+    started = time.monotonic()
+    directory = Path(out)
+    directory.mkdir(parents=True, exist_ok=True)
+    the_plan = Plan(None, str(directory), {}, [], list(runs))
+    return _sweep_in(directory, the_plan, [], [], workers=workers, ray=ray, run_plots=False, progress=progress,
+                     started=started, run_timeout=run_timeout, table=False)
+
+
 def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_plots, progress, started,
-              run_timeout=None):
+              run_timeout=None, table=True):
     runs = the_plan.runs
     runs_dir = directory / "runs" if directory is not None else None
     rows: dict[str, dict] = {}
@@ -193,7 +210,7 @@ def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_
     columns = _merge_columns(columns, rows.values())
 
     def save():
-        if directory is not None:
+        if directory is not None and table:
             _write_table(directory, columns, _ordered(runs, rows))
 
     save()
@@ -308,7 +325,7 @@ def _lock(path: Path):
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
         handle.close()
-        raise SweepError(f"{path}: another sweep is working in this directory") from None
+        raise SweepError(f"{path}: another sweep or benchmark is working in this directory") from None
     return handle
 
 
