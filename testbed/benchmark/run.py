@@ -108,9 +108,12 @@ def _open(path: Path, suite: Suite):
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise R.BenchmarkError(f"--out {path}: cannot create the benchmark directory: {exc.strerror or exc}") from None
+    spec = path / DEFINITION
+    if not spec.exists() and any(p.name != ".lock" for p in path.iterdir()):   # before the lock: leave nothing
+        raise R.BenchmarkError(f"--out {path}: is not empty and is not a benchmark directory; results are never "
+                               "overwritten")
     lock = _lock(path)
     try:
-        spec = path / DEFINITION
         if spec.exists():
             try:
                 old = json.loads(spec.read_text())

@@ -1,0 +1,47 @@
+"""A killed benchmark resumes as a sweep does: the trials it finished are kept, the rest run, and
+the results are those of a run that was never stopped."""
+
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.benchmark.conftest import write_suite
+
+
+def _benchmark(suite, out, *extra):
+    return [sys.executable, "-m", "testbed", "benchmark", "--suite", str(suite), "--coordinator", "paper",
+            "--tracker", "kanayama", "--workers", "1", "--out", str(out), "--quiet", *extra]
+
+
+def _done(out):
+    runs = out / "trials" / "runs"
+    return {p.parent.name: p.stat().st_mtime_ns for p in runs.glob("*/metrics.json")} if runs.is_dir() else {}
+
+
+@pytest.mark.slow
+def test_a_killed_benchmark_resumes_without_running_its_finished_trials_again(tmp_path):
+    suite = write_suite(tmp_path)
+    fresh = subprocess.run(_benchmark(suite, tmp_path / "fresh"), capture_output=True, text=True, timeout=600)
+    assert fresh.returncode == 0, fresh.stderr
+    total = json.loads((tmp_path / "fresh" / "results.json").read_text())["times"]["trials"]
+
+    out = tmp_path / "killed"
+    process = subprocess.Popen(_benchmark(suite, out), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 600
+    while len(_done(out)) < 3 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.kill()
+    process.wait()
+    kept = _done(out)
+    assert 3 <= len(kept) < total and not (out / "results.json").exists()
+
+    resumed = subprocess.run(_benchmark(suite, out), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    results = json.loads((out / "results.json").read_text())
+    assert results["times"]["trials"] == total and results["times"]["trials_run"] == total - len(kept)
+    assert all(_done(out)[name] == mtime for name, mtime in kept.items())   # not run again
+    expected = json.loads((tmp_path / "fresh" / "results.json").read_text())
+    assert {k: v for k, v in results.items() if k != "times"} == {k: v for k, v in expected.items() if k != "times"}
