@@ -111,6 +111,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--tracker", nargs="+", action="extend", metavar="TYPE", help="tracker types to score (default "
                        "every built-in); each coordinator is scored with each tracker")
     bench.add_argument("--draws", type=int, help="trials per cell instead of the suite's")
+    bench.add_argument("--max-duration", type=float, metavar="S", help="a smoke run: every trial cut at S s of "
+                       "simulated time (its own suite_hash: never merged with the suite's full results)")
     pools = bench.add_mutually_exclusive_group()
     pools.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
     pools.add_argument("--ray", nargs="?", const=True, metavar="ADDRESS", help="run the trials on Ray: a local "

@@ -26,7 +26,7 @@ from pathlib import Path
 from testbed.benchmark import results as R
 from testbed.benchmark.plots import plot_controller, plot_name
 from testbed.benchmark.provenance import machine, versions
-from testbed.benchmark.suite import Controller, Suite, Trial, controllers, load_suite, plan
+from testbed.benchmark.suite import Controller, Suite, Trial, controllers, load_suite, plan, smoke
 from testbed.files import atomic_write
 from testbed.sweep.planning import _jsonable
 from testbed.sweep.run import _lock, run_many
@@ -46,12 +46,13 @@ class BenchmarkResult:
 
 
 def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controllers_: list[Controller] | None = None,
-                  draws: int | None = None, workers: int | None = None, ray=None, merge=(), progress: bool = False,
-                  log=None) -> BenchmarkResult:
+                  draws: int | None = None, max_duration: float | None = None, workers: int | None = None, ray=None,
+                  merge=(), progress: bool = False, log=None) -> BenchmarkResult:
     """Run (or resume) the suite's trials for ``controllers_`` (default: every built-in
     combination) into ``out`` and write results.json, leaderboard.md and the plots.
 
     draws: trials per cell instead of the suite's.  workers / ray: the sweep's pools.
+    max_duration: a smoke run, every trial cut at this simulated time (``suite.smoke``: its own suite_hash).
     merge: other benchmarks' results (directories or results.json) of the same suite_hash whose
     cells join this leaderboard (this run's cells replace theirs of the same key).
     log: a stream for one line at the start and one at the end (None: quiet).
@@ -59,6 +60,8 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
     """
     started, clock = time.monotonic(), _cpu_s()
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
+    if max_duration is not None:
+        suite = smoke(suite, max_duration)
     controllers_ = controllers() if controllers_ is None else controllers_
     if draws is not None and (isinstance(draws, bool) or not isinstance(draws, int) or draws < 1):
         raise SweepError(f"--draws: must be an integer ≥ 1, got {draws!r}")
@@ -85,7 +88,7 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
         # this run's cells replace the directory's earlier ones and the merged ones of the same key
         earlier = [*sources, *([previous] if previous is not None else [])]
         merged = R.merge([*earlier, {"suite_hash": suite.hash, "cells": cells}])
-        results = _results(suite, merged, missing, sources, started, clock, workers, ray,
+        results = _results(suite, draws, merged, missing, sources, started, clock, workers, ray,
                            len(trials), len(trials) - (swept.skipped if swept is not None else 0))
         files = _write(directory, results, suite)
     finally:
@@ -168,7 +171,7 @@ def _cells(trials: list[Trial], rows: dict) -> tuple[list[dict], int]:
     return cells, missing
 
 
-def _results(suite: Suite, cells, missing, sources, started, clock, workers, ray, trials, run_now) -> dict:
+def _results(suite: Suite, draws, cells, missing, sources, started, clock, workers, ray, trials, run_now) -> dict:
     tasks, conditions = list(suite.tasks), list(suite.conditions)
     order = {name: i for i, name in enumerate(tasks)}, {name: i for i, name in enumerate(conditions)}
     cells = sorted(cells, key=lambda c: (c["coordinator"], c["tracker"], order[0].get(c["task"], len(tasks)),
@@ -178,7 +181,8 @@ def _results(suite: Suite, cells, missing, sources, started, clock, workers, ray
         "format": R.FORMAT,
         "suite": suite.name, "suite_hash": suite.hash, "description": suite.description,
         "tasks": tasks, "conditions": conditions,
-        "draws": {name: suite.draws_of(name) for name in conditions},
+        "draws": {name: suite.draws_of(name, draws) for name in conditions},   # this invocation's
+        "max_duration": suite.max_duration,
         "versions": versions(), "machine": machine(),
         "complete": missing == 0, "missing_trials": missing,
         "cells": cells,
@@ -219,7 +223,8 @@ def main_benchmark(args) -> int:
     else:
         chosen = []   # --merge alone: one leaderboard of the given results, nothing run
     log = None if args.quiet else sys.stderr
-    result = run_benchmark(args.suite, out=args.out, controllers_=chosen, draws=args.draws, workers=args.workers,
+    result = run_benchmark(args.suite, out=args.out, controllers_=chosen, draws=args.draws,
+                           max_duration=args.max_duration, workers=args.workers,
                            ray=args.ray, merge=args.merge, progress=not args.quiet and sys.stdout.isatty(), log=log)
     r = result.results
     if not args.quiet:

@@ -33,6 +33,7 @@ hashes are not put on one leaderboard.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.resources
 import inspect
@@ -78,12 +79,31 @@ class Suite:
     conditions: dict       # name → Condition, in the file's order
     hash: str
     source: str            # how error lines name the file
+    max_duration: float | None = None   # a smoke run's cap on every trial's simulated time (``smoke``)
 
     def draws_of(self, condition: str, override: int | None = None) -> int:
         """Trials per cell of ``condition``: ``override`` (``--draws``), else the condition's, else the suite's."""
         if override is not None:
             return override
         return self.conditions[condition].draws or self.draws
+
+
+def smoke(suite: Suite, max_duration: float) -> Suite:
+    """The suite with every trial cut at ``max_duration`` s of simulated time (``--max-duration``):
+    each trial is the first ``max_duration`` s of the suite's (its faults drawn as the suite draws
+    them, those starting later left out: they would never happen). Another benchmark: its own
+    suite_hash, so its results never join the full suite's."""
+    if isinstance(max_duration, bool) or not isinstance(max_duration, (int, float)) or not max_duration > 0 \
+            or max_duration == float("inf"):
+        raise ScenarioError("--max-duration", f"must be a finite number of seconds > 0, got {max_duration!r}")
+    digest = hashlib.sha256(f"{suite.hash}:max_duration={float(max_duration)!r}".encode()).hexdigest()
+    return dataclasses.replace(suite, hash=digest[:16], max_duration=float(max_duration))
+
+
+def _cut(scenario: Scenario, max_duration: float | None) -> Scenario:
+    if max_duration is None or scenario.duration <= max_duration:
+        return scenario
+    return scenario.replace(duration=max_duration, faults=tuple(f for f in scenario.faults if f.at < max_duration))
 
 
 @dataclass(frozen=True)
@@ -267,6 +287,7 @@ def plan(suite: Suite, controllers_: list[Controller], draws: int | None = None)
                 point = {"task": task.name, "condition": condition.name, "coordinator": controller.coordinator,
                          "tracker": controller.tracker}
                 for t in planned:
-                    run = Run(_run_id({k: k for k in point}, point, t.seed), point, t.seed, t.scenario)
+                    run = Run(_run_id({k: k for k in point}, point, t.seed), point, t.seed,
+                              _cut(t.scenario, suite.max_duration))
                     trials.append(Trial(task.name, condition.name, controller, t.seed, run))
     return trials

@@ -1,5 +1,13 @@
-"""A benchmark run gives every cell of the suite for every controller, each with the Wilson
-interval of its counts, and the same results.json (apart from its times) when run again."""
+"""``formation-testbed benchmark --suite v1-lite`` for two controllers gives every cell of the
+suite for each, with the Wilson interval of its counts, and the same results.json (apart from its
+times) when run again.
+
+v1-lite in full is a few minutes of CPU (too long for the test suite), so the command runs with
+``--draws 1 --max-duration 2``: v1-lite's own trials (every task, condition and drawn fault),
+each cut at 2 s of simulated time, which is another benchmark with its own suite_hash. The
+intervals are also checked on a small kinematic suite whose trials run to their end, where the
+counts are neither all 0 nor all n.
+"""
 
 import json
 import math
@@ -7,86 +15,103 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 from testbed.benchmark import Controller, load_suite, run_benchmark
-from testbed.campaign import Z_95
+from testbed.benchmark.suite import smoke
 
 from tests.benchmark.conftest import write_suite
 
-CONTROLLERS = [Controller("paper", "paper"), Controller("leader_follower", "kanayama")]
+CONTROLLERS = [Controller("paper", "paper"), Controller("paper", "kanayama")]
+CUT_S = 2.0
+Z = 1.959963984540054   # the standard normal's 97.5 % quantile
+
+
+def _cli(out, workers):
+    return subprocess.run([sys.executable, "-m", "testbed", "benchmark", "--suite", "v1-lite", "--coordinator", "paper",
+                           "--tracker", "paper", "kanayama", "--draws", "1", "--max-duration", str(CUT_S), "--workers",
+                           str(workers), "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=1200)
 
 
 @pytest.fixture(scope="module")
-def two_runs(tmp_path_factory):
-    """The tiny suite for two controllers twice: in-process on 2 workers, and by the CLI on 1."""
-    root = tmp_path_factory.mktemp("bench")
-    suite = write_suite(root)
-    first = run_benchmark(suite, out=root / "a", controllers_=CONTROLLERS, workers=2)
-    # the CLI scores each coordinator with each tracker: one invocation per controller, into one directory
-    cli = [sys.executable, "-m", "testbed", "benchmark", "--suite", str(suite), "--workers", "1", "--out",
-           str(root / "b"), "--quiet"]
-    runs = []
-    for controller in CONTROLLERS:
-        runs.append(subprocess.run([*cli, "--coordinator", controller.coordinator, "--tracker", controller.tracker],
-                                   capture_output=True, text=True, timeout=900))
-    return root, suite, first, runs
+def v1_lite(tmp_path_factory):
+    """v1-lite by the command, twice: on 2 workers and on 1."""
+    root = tmp_path_factory.mktemp("v1-lite")
+    runs = [_cli(root / "a", 2), _cli(root / "b", 1)]
+    assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
+    return root
 
 
-def _without_times(results: dict) -> dict:
-    return {k: v for k, v in results.items() if k != "times"}
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny")
+    run_benchmark(write_suite(root), out=root / "a", controllers_=CONTROLLERS, workers=2)
+    return json.loads((root / "a" / "results.json").read_text())
+
+
+def _wilson(k: int, n: int) -> tuple[float, float]:
+    """Wilson (1927): the p with (k/n − p)² = z² p (1 − p) / n, solved as the quadratic
+    (1 + z²/n) p² − (2k/n + z²/n) p + (k/n)² = 0 (written here from the equation, not the package's code)."""
+    a, b, c = 1 + Z * Z / n, -(2 * k / n + Z * Z / n), (k / n) ** 2
+    root = math.sqrt(b * b - 4 * a * c)
+    return (-b - root) / (2 * a), (-b + root) / (2 * a)
+
+
+def _assert_wilson(cells):
+    for cell in cells:
+        low, high = _wilson(cell["successes"], cell["draws"])
+        assert cell["wilson_low"] == pytest.approx(low, abs=1e-12), cell
+        assert cell["wilson_high"] == pytest.approx(high, abs=1e-12), cell
 
 
 @pytest.mark.slow
-def test_every_cell_of_the_suite_is_there_for_each_controller_with_its_draws(two_runs):
-    root, suite_path, first, _ = two_runs
-    suite = load_suite(suite_path)
-    results = json.loads((root / "a" / "results.json").read_text())
-    assert results["suite"] == "tiny" and results["suite_hash"] == suite.hash and results["complete"]
+def test_v1_lite_has_every_cell_for_each_controller(v1_lite):
+    suite = load_suite("v1-lite")
+    results = json.loads((v1_lite / "a" / "results.json").read_text())
+    assert results["suite"] == "v1-lite" and results["complete"] and results["max_duration"] == CUT_S
+    assert results["suite_hash"] == smoke(suite, CUT_S).hash != suite.hash   # a cut run is another benchmark
     keys = [(c["task"], c["condition"], c["coordinator"], c["tracker"]) for c in results["cells"]]
     wanted = {(t, c, k.coordinator, k.tracker) for t in suite.tasks for c in suite.conditions for k in CONTROLLERS}
-    assert len(keys) == len(set(keys)) and set(keys) == wanted
+    assert len(wanted) == 8 * 4 * 2 and len(keys) == len(set(keys)) and set(keys) == wanted
     for cell in results["cells"]:
-        assert cell["draws"] == suite.draws_of(cell["condition"])
-        assert cell["errors"] == 0 and sum(cell["end_reasons"].values()) == cell["draws"]
-        assert cell["successes"] == cell["draws"] - len(cell["failed_draws"])
+        assert cell["draws"] == 1 and cell["errors"] == 0 and sum(cell["end_reasons"].values()) == 1
         assert set(cell) >= {"task", "condition", "coordinator", "tracker", "draws", "successes", "wilson_low",
                              "wilson_high", "time_to_goal_mean", "payload_error_mean", "min_separation",
                              "safety_active_fraction"}
+    # the trials are v1-lite's, cut: each ran to CUT_S at most, the task's duration otherwise
+    for run in (v1_lite / "a" / "trials" / "runs").iterdir():
+        scenario = yaml.safe_load((run / "scenario.yaml").read_text())
+        assert scenario["duration"] == CUT_S and all(f["at"] < CUT_S for f in scenario["faults"])
+        assert json.loads((run / "metrics.json").read_text())["sim_time"] <= CUT_S
+    board = (v1_lite / "a" / "leaderboard.md").read_text()
+    assert results["suite_hash"] in board.splitlines()[0]
+    for controller in CONTROLLERS:
+        assert f"| {controller.coordinator} / {controller.tracker} |" in board
+        assert (v1_lite / "a" / f"success_{controller.coordinator}_{controller.tracker}.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_the_intervals_are_wilsons_for_the_counts(v1_lite, tiny):
+    _assert_wilson(json.loads((v1_lite / "a" / "results.json").read_text())["cells"])
+    # trials run to their end: counts between 0 and n too (robot_fails breaks the swap, the rest succeed)
+    assert any(c["successes"] > 0 for c in tiny["cells"]) and any(c["successes"] < c["draws"] for c in tiny["cells"])
+    _assert_wilson(tiny["cells"])
+
+
+@pytest.mark.slow
+def test_two_runs_of_v1_lite_give_the_same_results_apart_from_their_times(v1_lite):
+    a = json.loads((v1_lite / "a" / "results.json").read_text())
+    b = json.loads((v1_lite / "b" / "results.json").read_text())
+    assert a["times"]["workers"] == 2 and b["times"]["workers"] == 1
+    assert {k: v for k, v in a.items() if k != "times"} == {k: v for k, v in b.items() if k != "times"}
+
+
+@pytest.mark.slow
+def test_a_cells_numbers_say_what_its_trials_did(tiny):
+    for cell in tiny["cells"]:
+        assert cell["errors"] == 0 and sum(cell["end_reasons"].values()) == cell["draws"]
+        assert cell["successes"] == cell["draws"] - len(cell["failed_draws"])
         # swap is the task with a safety filter (and 12 robots); the kinematic triangle has no payload
         assert (cell["safety_active_fraction"] is not None) == (cell["task"] == "swap")
         assert cell["payload_error_mean"] is None
         assert (cell["time_to_goal_mean"] is None) == (cell["successes"] == 0)
-    board = (root / "a" / "leaderboard.md").read_text()
-    assert results["suite_hash"] in board
-    for controller in CONTROLLERS:
-        assert f"| {controller.coordinator} / {controller.tracker} |" in board
-        assert (root / "a" / f"success_{controller.coordinator}_{controller.tracker}.png").stat().st_size > 0
-
-
-@pytest.mark.slow
-def test_the_intervals_are_wilsons_for_the_counts(two_runs):
-    """Wilson's bounds are the p where the score statistic |k/n − p| / sqrt(p (1 − p) / n) equals
-    z = 1.96: checked as that equation (not by calling the implementation), 0 and 1 at the ends."""
-    root = two_runs[0]
-    cells = json.loads((root / "a" / "results.json").read_text())["cells"]
-    assert {c["successes"] for c in cells} >= {0}   # at least one failed cell (robot_fails on swap)
-    assert any(0 < c["successes"] for c in cells)
-    for cell in cells:
-        k, n = cell["successes"], cell["draws"]
-        for bound, end in ((cell["wilson_low"], 0.0), (cell["wilson_high"], 1.0)):
-            if bound == end:
-                assert k == n * end, cell   # only k = 0 (low) or k = n (high) reach the end
-                continue
-            assert 0 < bound < 1
-            assert math.isclose((k / n - bound) ** 2, Z_95 ** 2 * bound * (1 - bound) / n, rel_tol=1e-9), cell
-        assert cell["wilson_low"] <= k / n <= cell["wilson_high"]
-
-
-@pytest.mark.slow
-def test_two_runs_of_one_benchmark_give_the_same_results_apart_from_their_times(two_runs):
-    root, _, first, runs = two_runs
-    assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
-    a = json.loads((root / "a" / "results.json").read_text())
-    b = json.loads((root / "b" / "results.json").read_text())   # two CLI runs into one directory: both controllers
-    assert _without_times(a) == _without_times(b)
-    assert a["times"] != b["times"]
