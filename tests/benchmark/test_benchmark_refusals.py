@@ -29,6 +29,8 @@ def test_a_bad_suite_file_is_one_line_naming_the_field(tmp_path, capsys, change,
     (["--coordinator", "no_such_lab.laws:make"], "--coordinator: cannot import 'no_such_lab.laws'"),
     (["--draws", "0"], "--draws: must be an integer ≥ 1, got 0"),
     (["--workers", "0"], "--workers: must be an integer ≥ 1, got 0"),
+    (["--max-duration", "0"], "--max-duration: must be a finite number of seconds > 0, got 0.0"),
+    (["--max-duration", "nan"], "--max-duration: must be a finite number of seconds > 0, got nan"),
     (["--workers", "2", "--ray"], "not allowed with argument"),
 ])
 def test_bad_benchmark_arguments_are_one_line_and_write_nothing(tmp_path, capsys, argv, words):
