@@ -45,7 +45,7 @@ from pathlib import Path
 import yaml
 
 from testbed import registry
-from testbed.campaign import FAULT_SETS, plan_trials
+from testbed.campaign import FAULT_SETS, plan_trials, task_path
 from testbed.errors import ScenarioError
 from testbed.scenario import Scenario, load_scenario, resolve_source, safe_load_yaml
 from testbed.sweep.planning import Run, _run_id
@@ -193,10 +193,20 @@ def _suite(data, path: Path, label: str) -> Suite:
         draws_here = None if spec.get("draws") is None else _count(spec["draws"], f"{where}.draws")
         conditions[condition_name] = Condition(condition_name, faults, _mapping(spec.get("set") or {}, f"{where}.set"),
                                                draws_here)
-    fault_sources = {c.faults: inspect.getsource(FAULT_SETS[c.faults]) for c in conditions.values() if c.faults != "none"}
+    fault_sources = {c.faults: _fault_set_source(c.faults) for c in conditions.values() if c.faults != "none"}
     content = {"suite": data, "scenario_files": scenario_files, "fault_sets": fault_sources}
     digest = hashlib.sha256(json.dumps(content, sort_keys=True, separators=(",", ":"), default=str).encode()).hexdigest()
     return Suite(name, str(data.get("description") or ""), draws, carry_over, tasks, conditions, digest[:16], label)
+
+
+def _fault_set_source(name: str) -> dict:
+    """What a fault set's draws depend on: its function's source, its spec when it is one of
+    ``testbed.realism.fault_sets.NAMED`` (the standard set's push force...), and the source of
+    the module that draws specs and of ``campaign.task_path`` (the path the draws are placed on)."""
+    from testbed.realism import fault_sets
+
+    return {"function": inspect.getsource(FAULT_SETS[name]), "spec": fault_sets.NAMED.get(name),
+            "drawn_by": inspect.getsource(fault_sets), "task_path": inspect.getsource(task_path)}
 
 
 def _mapping(value, where: str) -> dict:

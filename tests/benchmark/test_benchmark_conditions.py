@@ -9,6 +9,7 @@ from testbed.benchmark import Controller, controllers, load_suite
 from testbed.benchmark.suite import controller_overrides, plan
 from testbed.campaign import DRAW_SEED, robot_fails, standard_faults, task_path
 from testbed.errors import ScenarioError
+from testbed.realism.fault_sets import STANDARD
 from testbed.scenario import load_scenario
 
 from tests.benchmark.conftest import write_suite
@@ -35,7 +36,8 @@ def test_the_standard_fault_set_draws_on_a_planned_path_along_its_heading():
     (push,) = [f for f in draw["faults"] if f["type"] == "push"]
     heading = task_path(scenario).heading(0.0)
     assert abs(np.dot(push["force"][:2], [np.cos(heading), np.sin(heading)])) < 1e-9   # across the path
-    assert np.hypot(*push["force"][:2]) == pytest.approx(20.0)
+    (spec,) = [f for f in STANDARD["faults"] if f["type"] == "push"]
+    assert np.hypot(*push["force"][:2]) == pytest.approx(spec["force"])
 
 
 def test_without_flags_every_builtin_coordinator_meets_every_builtin_tracker():

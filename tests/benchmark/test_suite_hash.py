@@ -75,3 +75,20 @@ def test_results_of_different_hashes_refuse_to_merge_in_one_line_naming_both(tmp
     assert {p: p.read_bytes() for p in (tmp_path / "a").iterdir() if p.is_file()} == before
     assert not (tmp_path / "c").exists()
     json.loads((tmp_path / "a" / "results.json").read_text())
+
+
+def test_a_changed_fault_set_changes_the_hash_of_the_suites_drawing_from_it(tmp_path, monkeypatch):
+    from testbed.realism import fault_sets
+
+    path = write_suite(tmp_path)
+    base = load_suite(path).hash
+    harder = {**fault_sets.STANDARD, "faults": [{**f, "force": 20.0} if f["type"] == "push" else f
+                                               for f in fault_sets.STANDARD["faults"]]}
+    monkeypatch.setitem(fault_sets.NAMED, "standard", harder)
+    assert load_suite(path).hash != base
+    # a suite whose conditions draw no standard faults does not depend on it
+    nominal_only = write_suite(tmp_path / "n", TINY.split("conditions:")[0] + "conditions:\n  nominal: {}\n")
+    monkeypatch.setitem(fault_sets.NAMED, "standard", fault_sets.STANDARD)
+    before = load_suite(nominal_only).hash
+    monkeypatch.setitem(fault_sets.NAMED, "standard", harder)
+    assert load_suite(nominal_only).hash == before
