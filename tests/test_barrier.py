@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from controllers.barrier import _TIGHTEN, BarrierFilter, arena_clearance, disc_clearance, neighbour_pairs
 from controllers.protocols import SafetyFilter
 from testbed.worlds.kinematic import unicycle_step
@@ -413,3 +412,27 @@ def test_the_deadlock_rule_takes_a_robot_held_at_an_obstacle_round_it():
     assert np.hypot(*(passed[-1, 0, :2] - (3.0, 0.0))) < 0.05
     assert clearance.min() >= R + f.margin - 1e-9
     assert passed[:, 0, 1].min() < -0.3 and passed[:, 0, 1].max() < 0.05   # round its right-hand side (−y)
+
+
+# -- every row of the QP has a key of its own -------------------------------------------------------
+# The barrier filter's row keys (controllers.barrier): the warm start looks each row's multiplier of
+# the last step up by its key, so no two rows of a step may share one. Checked where every kind of
+# row is present at once: robot pairs, and robots against obstacles from all three sources (discs,
+# the arena's four walls, an extra clearance function), with more robots than obstacle columns.
+
+
+def test_every_barrier_row_has_a_key_of_its_own():
+    m = 12
+    rng = np.random.default_rng(4)
+    pose = np.column_stack([rng.uniform(-3.0, 3.0, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+    f = BarrierFilter(robot_radius=0.15, max_speed=0.5, max_turn_rate=2.0, control_dt=1 / 30,
+                      sensing_radius=100.0,   # every pair and every robot–obstacle row is in range
+                      obstacles=[[8.0, 0.0, 0.5], [-8.0, 1.0, 0.3]], boundary=[-10.0, -10.0, 10.0, 10.0],
+                      clearances=[disc_clearance([[0.0, 8.0, 0.4], [0.0, -8.0, 0.4], [5.0, 5.0, 0.2]])])
+    robot_i, robot_j, _, _, _, keys = f._rows(pose)
+    columns = 2 + 4 + 3
+    pairs = robot_j >= 0
+    assert pairs.sum() == m * (m - 1) // 2 and (~pairs).sum() == m * columns   # all rows present
+    assert len(np.unique(keys)) == len(keys)
+    # and a robot's rows against obstacles are one per obstacle column
+    assert np.bincount(robot_i[~pairs], minlength=m).tolist() == [columns] * m

@@ -1,9 +1,8 @@
 """The coordination layer of §II: Theorem II.1, Corollary II.1, integration, frames."""
 
+import controllers as C
 import numpy as np
 import pytest
-
-import controllers as C
 from controllers.coordinator import descend
 from testbed.loop import Simulation
 from testbed.worlds import IdealWorld, KinematicWorld
@@ -278,3 +277,12 @@ def test_a_stalled_robot_under_hold_error_stops_the_leader_within_the_lag_it_had
     assert not holding[np.flatnonzero(on)[-1] + 3 * 48:].any()                    # and it went on after
     paper = run_scenario(scenario=load_scenario("carry_triangle", {**over, "coordinator.hold_error": None})).log
     assert "holding" not in paper
+
+
+def test_tracking_errors_are_the_distances_to_the_references():
+    formation = C.regular_polygon(5, 1.0)
+    for frame in ("translating", "path"):
+        coord = C.Coordinator(formation, C.arc([0, 0], 2.0, 0.0, 1.0), frame=frame, s0=0.7)
+        positions = coord.positions() + np.random.default_rng(6).normal(0.0, 0.3, (5, 2))
+        offset = positions - coord.positions()
+        assert np.allclose(coord.tracking_errors(positions), np.hypot(offset[:, 0], offset[:, 1]), rtol=1e-15, atol=0)

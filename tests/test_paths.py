@@ -1,9 +1,8 @@
 """Reference paths: arc-length parameterization, tangent continuity, degenerate input."""
 
+import controllers as C
 import numpy as np
 import pytest
-
-import controllers as C
 
 
 def paths():
@@ -80,3 +79,25 @@ def test_positions_clamp_to_the_ends():
 def test_degenerate_paths_raise_clear_errors(build, match):
     with pytest.raises(C.PathError, match=match):
         build()
+
+
+def test_scalar_path_queries_equal_the_array_queries_bitwise():
+    paths = [C.straight([0, 0], [3, 4]), C.arc([1, 1], 2.0, 0.3, -2.0), C.circle([0, 0], 1.5),
+             C.polyline([[0, 0], [4, 0], [4, 4], [0, 6], [1, 9]], 0.8)]
+    for path in paths:
+        s_values = np.concatenate([np.linspace(-1.0, path.length + 1.0, 301), path._s])
+        for name in ("position", "heading", "derivative", "curvature"):
+            query = getattr(path, name)
+            batch = query(s_values)
+            for s, expected in zip(s_values, batch):
+                got = query(float(s))
+                assert np.shape(got) == np.shape(expected)
+                assert np.array_equal(got, expected)
+        assert np.array_equal(path.position(2), path.position(np.asarray(2.0)))
+        # the coordinator's one-lookup frame is the four array queries at once
+        for s, point, tangent, heading, curvature in zip(
+                s_values, path.position(s_values), path.derivative(s_values), path.heading(s_values),
+                path.curvature(s_values)):
+            got = path.frame_at(float(s))
+            assert np.array_equal(got[0], point) and np.array_equal(got[1], tangent)
+            assert got[2] == heading and got[3] == curvature

@@ -1,9 +1,9 @@
 """The tracking layer: Algorithm III.1 (Theorem III.1), the ε-smoothed heading, and §IV.A avoidance."""
 
+import controllers as C
 import numpy as np
 import pytest
-
-import controllers as C
+from controllers.tracking import clearance, obstacle_avoidance
 from testbed.loop import Simulation
 from testbed.worlds import KinematicWorld, unicycle_step
 
@@ -210,3 +210,70 @@ def test_the_trackers_clearance_is_the_rim_to_surface_distance_to_discs_then_box
     only_discs = C.Tracker(obstacles=discs[:, :2], obstacle_radius=discs[:, 2], robot_radius=radius,
                            obstacle_distance=1.0)
     np.testing.assert_array_equal(only_discs.clearance(poses), got[:, :2])
+
+
+# -- avoidance and clearances per robot -------------------------------------------------------------
+# The eq. (1) avoidance term and the clearances (controllers.tracking) are per robot: for a group of
+# robots near discs and boxes, each robot's row is what it gets alone, and a pose (x, y, φ) may be
+# given wherever a position is read.
+
+
+DISCS = np.array([[1.0, 0.0], [0.0, 2.0]])
+
+
+RADII = np.array([0.3, 0.2])
+
+
+BOXES = np.array([[2.0, 1.5, 1.0, 0.4, 0.3], [-1.0, -1.0, 0.5, 2.0, 0.0]])
+
+
+POSE = np.array([[0.4, 0.2, 0.1], [1.4, 1.0, 2.0], [-0.4, -0.8, -1.2], [0.1, 1.4, 0.7]])
+
+
+V = np.array([0.3, 0.2, -0.1, 0.4])
+
+
+def test_a_group_s_avoidance_is_each_robot_s_own():
+    kw = dict(robot_radius=0.15, obstacle_distance=0.8, min_obstacle_distance=0.02, brake=True, boxes=BOXES)
+    steer, brake = obstacle_avoidance(POSE, V, DISCS, RADII, **kw)
+    assert np.count_nonzero(steer) >= 3 and np.any(brake < 1.0)   # the obstacles act on most robots
+    for i in range(len(POSE)):
+        alone_steer, alone_brake = obstacle_avoidance(POSE[i:i + 1], V[i:i + 1], DISCS, RADII, **kw)
+        assert steer[i] == alone_steer[0] and brake[i] == alone_brake[0]
+
+
+def test_clearance_reads_the_positions_of_poses():
+    obstacles = np.column_stack([DISCS, RADII])
+    from_poses = clearance(POSE, obstacles, 0.15, boxes=BOXES)
+    assert from_poses.shape == (4, 4)
+    np.testing.assert_array_equal(from_poses, clearance(POSE[:, :2], obstacles, 0.15, boxes=BOXES))
+
+
+def test_tracker_treats_each_robot_alone():
+    """Robots inside the ε-ball, obstacles, saturation or a NaN elsewhere in the batch change nothing
+    for a robot: the batch command equals the one-robot commands bitwise."""
+    rng = np.random.default_rng(4)
+    m = 12
+    pose = np.column_stack([rng.uniform(-1, 1, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+    ref = pose[:, :2] + rng.normal(0.0, 0.2, (m, 2))
+    ref[:4] = pose[:4, :2] + rng.normal(0.0, 0.01, (4, 2))   # inside the ε-ball
+    ref[4] = pose[4, :2]                                        # exactly on the reference
+    ref[11] = np.nan                                            # a broken measurement
+    velocity, ref_velocity = rng.normal(0, 0.2, (m, 2)), rng.normal(0, 0.2, (m, 2))
+    for kwargs in ({}, dict(max_speed=0.2, max_turn_rate=1.5),
+                   dict(obstacle_distance=0.5, obstacles=[[0.0, 0.0], [0.5, 0.5]], obstacle_radius=0.1)):
+        tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05, **kwargs)
+        batch = tracker.command(pose, velocity, ref, ref_velocity)
+        for i in range(m):
+            one = tracker.command(pose[i:i + 1], velocity[i:i + 1], ref[i:i + 1], ref_velocity[i:i + 1])
+            for field in ("v", "omega", "rho", "delta_phi", "heading_ref", "avoidance"):
+                assert np.array_equal(getattr(one, field)[0], getattr(batch, field)[i], equal_nan=True)
+
+
+def test_tracker_without_limits_is_the_unsaturated_law():
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05)
+    pose = np.array([[0.0, 0.0, 0.3], [1.0, 1.0, -2.5]])
+    ref = np.array([[1.0, 0.5], [0.0, 3.0]])
+    cmd = tracker.command(pose, np.zeros((2, 2)), ref, np.zeros((2, 2)))
+    assert np.array_equal(cmd.v, 2.0 * cmd.rho * np.cos(cmd.delta_phi))
+    assert np.all(np.abs(cmd.delta_phi) <= np.pi)

@@ -1,11 +1,11 @@
 """The simulator-free worlds and the package boundary."""
 
+import math
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-
 from testbed.worlds import IdealWorld, KinematicWorld, unicycle_step
 
 
@@ -58,3 +58,12 @@ def test_ideal_world_puts_robots_exactly_on_their_targets():
     assert np.array_equal(state.position, target)
     assert np.allclose(state.heading, [0.0, -np.pi / 2])
     assert np.allclose(state.velocity, target / 0.5)
+
+
+def test_unicycle_step_without_turning_is_a_straight_line_and_takes_scalars():
+    pose = np.array([[1.0, 2.0, 0.7]])
+    straight = unicycle_step(pose, np.array([0.5]), np.array([0.0]), 0.2)
+    assert np.array_equal(straight[0, :2], [1.0 + 0.1 * math.cos(0.7), 2.0 + 0.1 * math.sin(0.7)])
+    assert np.array_equal(unicycle_step(pose, 0.5, 0.0, 0.2), straight)
+    tiny = unicycle_step(pose, np.array([0.5]), np.array([1e-12]), 0.2)
+    assert np.allclose(tiny[0, :2], straight[0, :2], rtol=0, atol=1e-13)   # turned by ω dt / 2 = 1e-13 rad
