@@ -4,7 +4,7 @@ B independent copies of one scenario — same formation, path, gains structure a
 each with its own state — are advanced as one array program: every array carries a leading
 axis of B environments, so one numpy call does the work of B Python-level calls. The
 formulas are those of ``controllers.coordinator`` and ``controllers.tracking``, applied to
-(B, m, ...) arrays; ``tests/test_batched.py`` checks that each environment's trajectory
+(B, m, ...) arrays; ``tests/envs/test_batched.py`` checks that each environment's trajectory
 equals the unbatched run of the same scenario and seed (to 1e-12: F's sums are grouped
 differently here, so they round differently in the last bits). That holds wherever the
 closed loop itself does not amplify rounding: a robot chattering against an obstacle at

@@ -3,9 +3,9 @@
 * ``ci`` (the default): few examples, derandomized, so every run of the suite draws the same
   cases and a failure reproduces bit for bit; no per-example deadline (the machine is shared).
 * ``thorough``: many more random examples, for a run by hand:
-  ``HYPOTHESIS_PROFILE=thorough python -m pytest tests/test_properties.py``
+  ``HYPOTHESIS_PROFILE=thorough python -m pytest tests/controllers/test_properties.py``
   or ``python -m pytest --hypothesis-profile=thorough ...`` (Hypothesis' own pytest option).
-* ``mutation``: what ``python -m tests.mutation`` runs once per mutant, fewer examples still.
+* ``mutation``: what ``python -m tools.mutation`` runs once per mutant, fewer examples still.
 """
 
 import os
@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, Phase, settings
 
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])
-# mutation testing (python -m tests.mutation) runs the tests once per mutant: fewer examples
+# mutation testing (python -m tools.mutation) runs the tests once per mutant: fewer examples
 # (and no shrinking: a mutant is killed by the first failing example, its smallest form is not needed)
 settings.register_profile("mutation", max_examples=12, deadline=None, derandomize=True,
                           phases=[Phase.explicit, Phase.generate], suppress_health_check=[HealthCheck.too_slow])

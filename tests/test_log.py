@@ -69,3 +69,16 @@ def test_a_checkpoint_appends_only_the_new_rows_and_load_log_joins_the_chunks(tm
     assert not (tmp_path / "log.parts").exists()
     final = load_log(tmp_path / "log.npz")
     assert all(np.array_equal(final[k], whole[k]) for k in whole)
+
+
+def test_the_log_is_checkpointed_every_5_s_by_default_as_documented_and_as_run_passes_it_on():
+    """README: "checkpointed every 5 s of wall time"; ``runner.run`` and ``--checkpoint`` default
+    to 5 too, and a Logger made without the argument must agree with them."""
+    import inspect
+
+    from testbed.log import Logger
+    from testbed.runner import run
+
+    assert Logger(None).checkpoint_s == 5.0
+    assert inspect.signature(run).parameters["checkpoint_s"].default == Logger(None).checkpoint_s
+    assert Logger(None, checkpoint_s=2).checkpoint_s == 2.0

@@ -317,3 +317,12 @@ def test_a_log_with_no_rows_and_no_columns_reports_nothing_measured_and_warns_of
     for field in ("shape_error_final", "shape_error_max_settled", "settled_time", "tracking_error_max",
                   "tracking_error_mean", "min_robot_separation", "estimation_error_mean"):
         assert m[field] is None, field
+
+
+def test_a_half_turn_about_a_diagonal_axis_tilts_by_pi_not_nan():
+    """q = (√½, √½, 0, 0) turns the body z axis to −z. In floating point √½² = 0.5000000000000001,
+    so 1 − 2 (x² + y²) is −1.0000000000000004: without the clip at −1, arccos gives NaN."""
+    h = math.sqrt(0.5)
+    assert 1.0 - 2.0 * (h * h + h * h) < -1.0              # the rounding the clip is there for
+    tilt = quaternion_tilt_rad(np.array([[h, h, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0]]))
+    assert tilt.tolist() == [math.pi, 0.0, math.pi]

@@ -5,7 +5,7 @@ own seeded sensor noise) → coordinate → track → actuate → unicycle step 
 the coordinator and the tracker vectorized over a leading axis of B environments
 (``controllers.batched``). Environment b's trajectory equals the unbatched run of the same
 scenario with seed ``seeds[b]`` (and tracker gains ``gamma[b]``, ``k[b]`` when given), to
-1e-12 (``tests/test_batched.py``).
+1e-12 (``tests/envs/test_batched.py``).
 
 What is batched: the paper's coordinator and tracker (``type: paper``), no safety filter;
 other plug-in types are refused. Not batched: payloads (the kinematic world carries none, as

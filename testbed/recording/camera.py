@@ -7,7 +7,7 @@ overlay drawn with ``Camera.project`` lands on the rendered geometry.
 Conventions (PyBullet's, and OpenGL's):
 
 - matrices are column-major 16-tuples, exactly what ``computeViewMatrix`` and
-  ``computeProjectionMatrixFOV`` return (``tests/test_camera.py`` checks they agree);
+  ``computeProjectionMatrixFOV`` return (``tests/recording/test_camera.py`` checks they agree);
 - ``fov_deg`` is the vertical field of view; aspect is width / height;
 - pixel coordinates are (column, row) with (0, 0) the centre of the top-left pixel, row 0 at
   the top of the image as in ``getCameraImage`` and OpenCV.

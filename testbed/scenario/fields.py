@@ -26,7 +26,7 @@ _SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 # spec and _section run when this module is imported (the dataclasses below call them), before
 # mutation testing chooses a mutant, so mutmut cannot test them: "no mutate" (what they build,
-# every field's default and metadata, is tested in tests/test_scenario_validation.py).
+# every field's default and metadata, is tested in tests/scenario/test_scenario_validation.py).
 def spec(default=dataclasses.MISSING, *, doc: str, unit: str = "", check: str = "", choices=(), shape=None,  # pragma: no mutate
          factory=dataclasses.MISSING, kind: str | None = None):  # pragma: no mutate
     """A scenario field: its default, unit, description and the check its value must pass.

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import cv2
 
-EXAMPLES = Path(__file__).parents[1] / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 
 
 def load(name):

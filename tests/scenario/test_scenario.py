@@ -3,7 +3,7 @@
 import pytest
 import yaml
 
-from testbed.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_library
+from testbed.scenario import Scenario, ScenarioError, Section, load_scenario, scenario_from_dict, scenario_library
 
 LIBRARY = ["paper_fig1", "paper_fig2", "carry_triangle", "carry_square_obstacles", "push_line", "push_turn", "swarm"]
 
@@ -64,3 +64,23 @@ def test_unknown_field_suggests_the_close_name():
 def test_unknown_scenario_name_suggests_the_close_name():
     with pytest.raises(ScenarioError, match="did you mean 'push_line'"):
         load_scenario("push_lin")
+
+
+def test_a_missing_section_parameter_is_named_with_the_kind_and_type():
+    tracker = Scenario().tracker
+    with pytest.raises(AttributeError, match=r"^tracker type 'paper' has no parameter 'bogus'$"):
+        tracker.bogus
+    safety = scenario_from_dict({"safety": {"type": "barrier", "boundary": [0, 0, 2, 2]}}).safety
+    with pytest.raises(AttributeError, match=r"^safety type 'barrier' has no parameter 'epsilon'$"):
+        safety.epsilon
+    assert getattr(safety, "epsilon", 7) == 7 and not hasattr(tracker, "bogus")
+
+
+def test_a_section_whose_fields_are_not_set_yet_still_answers_a_probe_with_attribute_error():
+    """Made by ``__new__`` (as unpickling does before it sets the state) a Section has no
+    ``kind``, ``type`` or ``params`` yet: a probe of a parameter must still be an AttributeError
+    (hasattr / getattr with a default rely on it), with stand-ins for the kind and the type."""
+    blank = Section.__new__(Section)
+    with pytest.raises(AttributeError, match=r"^section type None has no parameter 'gamma'$"):
+        blank.gamma
+    assert not hasattr(blank, "gamma") and getattr(blank, "k", 3) == 3

@@ -15,7 +15,7 @@ subprocess whose address space is limited to ``MEMORY_LIMIT_BYTES``, each case u
 taking the suite down. A few cases also go through ``python -m testbed validate`` to check
 the exit code and the single stderr line end to end.
 
-Run as a script (``python tests/test_fuzz_scenarios.py DIR``) this file is that worker.
+Run as a script (``python tests/scenario/test_fuzz_scenarios.py DIR``) this file is that worker.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ SEED = 20261215
 MUTATIONS_PER_SCENARIO = 16
 CASE_SECONDS = 2.0   # CPU seconds (a timer on CPU time: a busy machine does not trip it)
 MEMORY_LIMIT_BYTES = 2 << 30
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "testbed" / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "testbed" / "scenarios"
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.yaml"))
 
 # -- mutations of parsed scenarios ---------------------------------------------------------------

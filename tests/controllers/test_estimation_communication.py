@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controllers.communication import Channel
+from controllers.communication import Channel, Links
 from controllers.estimation import PoseEKF
 
 DT = 1.0 / 48
@@ -126,3 +126,53 @@ def test_receiver_holds_the_last_value_and_ages_it_when_out_of_range():
     ch.transmit(np.array([1.0, 1.0]), link_length_m=np.array([1.0, 1.0]))
     got, age = ch.transmit(np.array([2.0, 2.0]), link_length_m=np.array([1.0, 4.0]))
     assert got.tolist() == [2.0, 1.0] and np.allclose(age, [0.0, DT])
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(model="markov"), r"^model must be one of \('bernoulli', 'gilbert_elliott'\), got 'markov'$"),
+    (dict(delay_steps=-1), r"^delay_steps must be a whole number ≥ 0, got -1$"),
+    (dict(delay_steps=2.5), r"^delay_steps must be a whole number ≥ 0, got 2\.5$"),
+    (dict(loss=1.0, rng=np.random.default_rng(0)), r"^loss must be in \[0, 1\), got 1\.0$"),
+    (dict(burst=0.5), r"^burst must be ≥ 1 message, got 0\.5$"),
+    (dict(loss=0.1), r"^a lossy channel needs the run's random generator$"),
+], ids=["model", "negative_delay", "fractional_delay", "loss_one", "short_burst", "no_generator"])
+def test_the_channel_refusals_state_the_limit_and_the_value_given(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Channel(np.zeros(2), dt=0.1, **kwargs)
+
+
+def _lost_steps(channel, steps):
+    """(steps, m) True where this step's message did not arrive (delay 0: it arrives at once or never)."""
+    lost = []
+    for k in range(steps):
+        received, age = channel.transmit(np.full(channel.num_links, float(k)))
+        lost.append(received != k)
+        assert np.array_equal(age > 0, received != k)
+    return np.array(lost)
+
+
+def test_the_gilbert_elliott_default_burst_is_one_message_so_no_two_losses_in_a_row():
+    """burst = 1: the bad state is left with probability 1/burst = 1 after each lost message.
+
+    With loss 0.4 the good → bad probability is 0.4 / (1 · 0.6) = 2/3, so losses are frequent;
+    a burst of 2 (stay bad with 1/2) gives back-to-back losses in the same draws.
+    """
+    channel = Channel(np.zeros(6), dt=0.1, loss=0.4, model="gilbert_elliott", rng=np.random.default_rng(5))
+    assert channel.burst == 1.0
+    lost = _lost_steps(channel, 300)
+    assert lost.mean() == pytest.approx(0.4, abs=0.05)     # 1800 messages: σ ≈ 0.012
+    assert not (lost[1:] & lost[:-1]).any()
+    longer = Channel(np.zeros(6), dt=0.1, loss=0.4, model="gilbert_elliott", burst=2.0,
+                     rng=np.random.default_rng(5))
+    lost = _lost_steps(longer, 300)
+    assert (lost[1:] & lost[:-1]).any()
+
+
+def test_reports_from_robots_out_of_range_do_not_reach_the_coordinator_on_a_lossless_link():
+    """The range cut-off applies to the ρ_i going up as to the references coming down."""
+    links = Links(np.zeros((3, 2)), np.zeros((3, 2)), dt=0.1, range_m=1.0)
+    lengths = np.array([0.5, 1.0, 1.5])
+    assert links.report([4.0, 5.0, 6.0], lengths).tolist() == [4.0, 5.0, 0.0]
+    assert links.report([7.0, 8.0, 9.0], lengths).tolist() == [7.0, 8.0, 0.0]
+    assert links.up.delivered_total == 4 and links.up.sent_total == 6
+    assert links.report([1.0, 2.0, 3.0]).tolist() == [1.0, 2.0, 3.0]     # no lengths: no cut-off

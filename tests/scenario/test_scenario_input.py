@@ -43,7 +43,7 @@ def test_loading_and_preparing_a_bad_scenario_raises_naming_the_field(path):
 
 
 def test_validate_reports_each_bad_file_and_passes_good_ones(tmp_path):
-    good = Path(__file__).parents[1] / "testbed" / "scenarios" / "paper_fig2.yaml"
+    good = Path(__file__).parents[2] / "testbed" / "scenarios" / "paper_fig2.yaml"
     bad = CORPUS[:3]
     proc = subprocess.run([sys.executable, "-m", "testbed", "validate", str(good), *map(str, bad)],
                           capture_output=True, text=True, timeout=120)

@@ -1,9 +1,9 @@
-"""Mutation testing (issue 18): ``python -m tests.mutation [PATTERN ...]`` from the repository root.
+"""Mutation testing (issue 18): ``python -m tools.mutation [PATTERN ...]`` from the repository root.
 
 Runs mutmut 3 (``pip install -e .[mutation]``) as configured in pyproject.toml's [tool.mutmut]
 — which modules are mutated and which fast tests judge them — with the ``mutation``
 Hypothesis profile, then prints the score: killed / (mutants − equivalents), the equivalent
-mutants being those listed in tests/mutation_equivalents.md with the reason each cannot be
+mutants being those listed in tools/mutation_equivalents.md with the reason each cannot be
 killed. PATTERNs (fnmatch on mutant names, e.g. ``'controllers.tracking*'``) run a subset;
 ``--score [PATTERN ...]`` prints the score of the last run without running anything.
 mutmut keeps its results in mutants/ and reruns only what changed; delete mutants/ for a
@@ -20,7 +20,7 @@ from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.md"
+EQUIVALENTS = ROOT / "tools" / "mutation_equivalents.md"
 
 
 def equivalents() -> set[str]:

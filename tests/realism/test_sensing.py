@@ -7,7 +7,7 @@ against the Kalman gain by hand) and the channel (``controllers.communication``:
 reconstruction of delay / loss / hold / age, Gilbert–Elliott against a scalar chain, the loss
 rate and burst length against their expectations with tolerances from the standard deviation,
 the range cut-off on both sides of the boundary, the ``Links`` pair). The closed-loop
-behaviour is in tests/test_estimation_communication.py and tests/test_faults.py.
+behaviour is in tests/controllers/test_estimation_communication.py and tests/realism/test_faults.py.
 """
 
 from fractions import Fraction

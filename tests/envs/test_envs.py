@@ -183,7 +183,7 @@ def test_rgb_array_frames_go_into_record_video(tmp_path):
 
 
 def test_the_gymnasium_entry_point_hook_registers_the_environment():
-    entry = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["entry-points"]
+    entry = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())["project"]["entry-points"]
     module, name = entry["gymnasium.envs"]["formation_testbed"].split(":")
     hook = getattr(__import__(module, fromlist=[name]), name)
     gymnasium.registry.pop(testbed.envs.ENV_ID)
@@ -192,7 +192,7 @@ def test_the_gymnasium_entry_point_hook_registers_the_environment():
 
 
 def test_the_readme_learning_example_runs_as_written():
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
     code = readme.split("## Learning", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
     namespace = {}
     exec(compile(code, "README.md (Learning)", "exec"), namespace)

@@ -14,7 +14,7 @@ import yaml
 from testbed.log import load_log
 from testbed.scenario import load_scenario, scenario_from_dict
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 METRIC_KEYS = {"scenario", "seed", "backend", "sim_time", "wall_time", "real_time_factor", "completed", "interrupted",
                "formation_error_final", "shape_error_final", "shape_error_max_settled", "tracking_error_max",
                "tracking_error_mean", "leader_progress", "min_obstacle_clearance", "min_robot_separation", "payload"}

@@ -1007,6 +1007,25 @@ def test_replace_changes_only_the_given_fields():
     assert dataclasses.replace(t, seed=7, name="rich") == s
 
 
+def _description_lines(description: str) -> list[str]:
+    text = Scenario(description=description).to_yaml()
+    assert yaml.safe_load(text)["description"] == description        # folding never changes the value
+    lines = text.split("\n")
+    start = next(i for i, line in enumerate(lines) if line.startswith("description: "))
+    end = next(i for i in range(start + 1, len(lines)) if not lines[i].startswith("  "))
+    return lines[start:end]
+
+
+def test_to_yaml_folds_lines_at_100_columns():
+    """yaml breaks a plain scalar at a space once the column is past the width: a first word
+    ending at column 100 stays on the line, one ending at column 101 sends the rest on."""
+    prefix = len("description: ")
+    at_100 = "x" * (100 - prefix) + " tail"
+    assert _description_lines(at_100) == ["description: " + at_100]               # 105 characters, one line
+    at_101 = "x" * (101 - prefix) + " tail"
+    assert _description_lines(at_101) == ["description: " + "x" * (101 - prefix), "  tail"]
+
+
 # -- the README's field table ---------------------------------------------------------------------
 
 
