@@ -1,5 +1,5 @@
 """Bad input: every broken scenario gives exit code 2, one stderr line naming the field, no traceback,
-and no results directory. The corpus is tests/bad_scenarios/*.yaml; each file's first line names the field."""
+and no results directory. The corpus is tests/scenario/bad_scenarios/*.yaml; each file's first line names the field."""
 
 import subprocess
 import sys
