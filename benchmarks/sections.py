@@ -496,3 +496,41 @@ SECTIONS = {
     "safety": safety,
     "safety_cost": safety_cost,
 }
+
+
+# -- run.mcap and run.rrd (issue 26) ------------------------------------------------------------
+
+
+def mcap_recorder(quick: bool):
+    """recorder.mcap: true at 100 kinematic robots: the extra loop time, wall and CPU (fresh
+    processes, alternating; the fastest of each)."""
+    from benchmarks.bench_interop import recorder_cost
+
+    seconds, repeats = (40.0, 2) if quick else (120.0, 3)
+    f = recorder_cost(_grid_scenario(100, "kinematic", 30), seconds, repeats=repeats)
+    per_step = lambda key: 1e6 * f[key] / f["steps"]   # noqa: E731
+    yield row("recorder.mcap: extra loop wall time, m = 100 kinematic robots",
+              100.0 * (f["mcap_s"] / f["plain_s"] - 1.0), "%", "≤ 5",
+              f"{f['steps']} steps of 100 robots, {per_step('plain_s'):.0f} µs a step without, "
+              f"{per_step('mcap_s'):.0f} µs with; {f['frame_bytes'] / 1e3:.0f} kB of messages a step, {f['chunks']} chunks, {f['bytes'] / 1e6:.1f} MB (checkpoints every "
+              f"1 s of wall time, zstd level 1); fastest of {f['repeats']} runs each")
+    yield row("recorder.mcap: extra CPU time (all threads), m = 100 kinematic robots",
+              100.0 * (f["mcap_cpu_s"] / f["plain_cpu_s"] - 1.0), "%", None,
+              f"{per_step('plain_cpu_s'):.0f} µs of CPU a step without, {per_step('mcap_cpu_s'):.0f} µs with: the "
+              "writer thread's work, beside the loop when a core is free")
+
+
+def export(quick: bool):
+    """formation-testbed export of the default run (carry_triangle, 90 s, PyBullet) to MCAP and Rerun."""
+    from benchmarks.bench_interop import export_times
+
+    with tempfile.TemporaryDirectory() as tmp:
+        result = run(scenario=load_scenario(overrides={"recorder.video": False}), out=Path(tmp) / "run", plots=False)
+        steps = len(result.log["t"])
+        times = export_times(result.directory, 2 if quick else 5)
+        for to, (best, cli) in times.items():
+            yield row(f"export --to {to}, default run", best, "s", "≤ 2",
+                      f"{steps} steps; best of repeats in-process (imports done); the CLI in a fresh process {cli:.2f} s")
+
+
+SECTIONS.update(mcap_recorder=mcap_recorder, export=export)

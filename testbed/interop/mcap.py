@@ -20,6 +20,8 @@ installation is needed.
 from __future__ import annotations
 
 import os
+import queue
+import threading
 import zlib
 from pathlib import Path
 
@@ -54,17 +56,17 @@ def _mcap():
     return records, RecordBuilder
 
 
-def _compressor(name: str):
+def _compressor(name: str, level: int = 1):
     if name == "zstd":
         import zstandard
 
-        return zstandard.ZstdCompressor(level=1).compress
+        return zstandard.ZstdCompressor(level=level).compress
     if name == "lz4":
         import lz4.frame
 
         return lambda data: lz4.frame.compress(data, block_linked=False)
     if name == "":
-        return bytes
+        return lambda data: data
     raise ValueError(f"compression: zstd, lz4 or '' (none), got {name!r}")
 
 
@@ -210,13 +212,15 @@ class McapFile:
         channel_list: (topic, ROS 2 type) per channel; channel ids are 1, 2, … in this order,
             schema ids 1, 2, … per distinct type.
         compression: of the chunks, ``zstd`` (default), ``lz4`` or ``""``.
+        level: zstd's (1 by default; negative levels are faster and compress less).
     """
 
-    def __init__(self, path: str | Path, channel_list: list[tuple[str, str]], *, compression: str = "zstd"):
+    def __init__(self, path: str | Path, channel_list: list[tuple[str, str]], *, compression: str = "zstd",
+                 level: int = 1):
         records, self._Builder = _mcap()
         self._records = records
         self.path = Path(path)
-        self._compress = _compressor(compression)
+        self._compress = _compressor(compression, level)
         self._compression = compression
         types = list(dict.fromkeys(kind for _, kind in channel_list))
         self._schemas = [records.Schema(id=k, name=kind, encoding="ros2msg", data=definition(kind).encode())
@@ -233,7 +237,7 @@ class McapFile:
         records.Header(profile="ros2", library=LIBRARY).write(b)
         for record in (*self._schemas, *self._channels):
             record.write(b)
-        self._commit(MAGIC + b.end())
+        self._commit([MAGIC + b.end()])
 
     def _tail(self) -> bytes:
         b = self._Builder()
@@ -241,26 +245,35 @@ class McapFile:
         self._records.Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
         return b.end() + MAGIC
 
-    def _commit(self, data: bytes, tail: bytes | None = None) -> None:
-        """Write ``data`` and after it the provisional end, in one pwrite (the file is never
-        without an end the readers accept, except inside that call)."""
-        whole = data + (self._tail() if tail is None else tail)
-        written = os.pwrite(self._fd, whole, self._offset)
-        while written < len(whole):
-            written += os.pwrite(self._fd, whole[written:], self._offset + written)
-        self._offset += len(data)
+    def _commit(self, parts: list, tail: bytes | None = None) -> None:
+        """Write ``parts`` (bytes-like, in order) and after them the provisional end, in one
+        pwritev (the file is never without an end the readers accept, except inside that call)."""
+        buffers = [memoryview(part).cast("B") for part in parts] + [memoryview(self._tail() if tail is None else tail)]
+        size = sum(len(b) for b in parts)
+        total = size + len(buffers[-1])
+        written = os.pwritev(self._fd, buffers, self._offset)
+        if written < total:   # short write: the rest as one piece
+            rest = b"".join(bytes(b) for b in buffers)[written:]
+            while rest:
+                n = os.pwrite(self._fd, rest, self._offset + written)
+                written += n
+                rest = rest[n:]
+        self._offset += size
 
     def append(self, frames: np.ndarray, t_ns: np.ndarray, frame: cdr.Frame) -> None:
         """The steps ``frames`` ((T, frame.size) uint8 from ``Frame.fill``) logged at ``t_ns`` (T,),
         as chunks of at most ``CHUNK_BYTES`` with their message indexes."""
         per_chunk = max(1, CHUNK_BYTES // frame.size)
-        data = bytearray()
+        parts, pending = [], 0
         for start in range(0, len(frames), per_chunk):
-            data += self._chunk(frames[start:start + per_chunk], t_ns[start:start + per_chunk], frame, len(data))
-        if data:
-            self._commit(bytes(data))
+            for part in self._chunk(frames[start:start + per_chunk], t_ns[start:start + per_chunk], frame, pending):
+                parts.append(part)
+                pending += len(part)
+        if parts:
+            self._commit(parts)
 
-    def _chunk(self, frames: np.ndarray, t_ns: np.ndarray, frame: cdr.Frame, pending: int) -> bytes:
+    def _chunk(self, frames: np.ndarray, t_ns: np.ndarray, frame: cdr.Frame, pending: int) -> tuple[bytes, ...]:
+        """The chunk record of ``frames`` and its message indexes, as pieces to write in order."""
         T = len(frames)
         raw = np.ascontiguousarray(frames).reshape(-1).data
         packed = self._compress(raw)
@@ -268,7 +281,8 @@ class McapFile:
         compression = self._compression.encode()
         body = (np.array([start, end, len(raw)], "<u8").tobytes() + np.uint32(0).tobytes()
                 + np.uint32(len(compression)).tobytes() + compression + np.uint64(len(packed)).tobytes())
-        chunk = bytes([0x06]) + np.uint64(len(body) + len(packed)).tobytes() + body + packed
+        head = bytes([0x06]) + np.uint64(len(body) + len(packed)).tobytes() + body
+        chunk_length = len(head) + len(packed)
         chunk_start = self._offset + pending
         # message indexes: every channel has one message per step, at the same place in each frame
         ids = np.array(list(frame.offsets), dtype=np.uint16)
@@ -283,16 +297,16 @@ class McapFile:
         index["entries"][:, :, 1] = where[:, None] + np.arange(T, dtype=np.uint64)[None] * np.uint64(frame.size)
         indexes = index.tobytes()
         record_size = index.dtype.itemsize
-        index_start = chunk_start + len(chunk)
+        index_start = chunk_start + chunk_length
         self._chunk_indexes.append(self._records.ChunkIndex(
-            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start, chunk_length=len(chunk),
+            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start, chunk_length=chunk_length,
             message_index_offsets={int(c): index_start + k * record_size for k, c in enumerate(ids)},
             message_index_length=len(indexes), compression=self._compression, compressed_size=len(packed),
             uncompressed_size=len(raw)))
         self._counts += T
         self._start = start if self._start is None else self._start
         self._end = end
-        return chunk + indexes
+        return head, packed, indexes
 
     def close(self) -> None:
         """Write the summary and the footer; the file then has its final length."""
@@ -321,7 +335,7 @@ class McapFile:
         footer_head = bytes([0x02]) + np.uint64(20).tobytes() + np.array([summary_start, summary_offset_start],
                                                                           "<u8").tobytes()
         crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self._commit(data_end + summary, footer_head + np.uint32(crc).tobytes() + MAGIC)
+        self._commit([data_end, summary], footer_head + np.uint32(crc).tobytes() + MAGIC)
         os.ftruncate(self._fd, self._offset + 20 + 9 + 8)
         os.close(self._fd)
         self._fd = None
@@ -344,10 +358,11 @@ class McapFile:
 class RecordWriter:
     """A run's channels and step layout, and an ``McapFile`` fed ``RunRecord``s of its steps."""
 
-    def __init__(self, path, scene: Scene, *, payload: bool, safety: bool, faults: bool, compression: str = "zstd"):
+    def __init__(self, path, scene: Scene, *, payload: bool, safety: bool, faults: bool, compression: str = "zstd",
+                 level: int = 1):
         self.channel_list = channels(scene, payload=payload, safety=safety, faults=faults)
         self.frame = step_frame(scene, self.channel_list)
-        self.file = McapFile(path, self.channel_list, compression=compression)
+        self.file = McapFile(path, self.channel_list, compression=compression, level=level)
         self.steps = 0
 
     def write(self, record: RunRecord) -> None:
@@ -383,26 +398,33 @@ class McapRecorder:
     """Observer writing ``run.mcap`` while the run goes (``recorder.mcap: true``).
 
     It follows the logger, which must come before it in the observers: whenever the logger has
-    written a checkpoint (``Logger.saved_rows`` grew), the rows since the last append are taken
-    from the logger (the chunk's own rows, ``Logger.last_checkpoint``, else ``Logger.arrays``)
-    and appended to the file as chunks, so a killed run leaves ``run.mcap`` readable up to the checkpoint before the
-    log's last one or its last one. ``on_end`` appends the rest and writes the summary. It reads,
-    never changes, what the loop computed: a run gives the same log with or without it.
+    written a checkpoint (``Logger.saved_rows`` grew), the rows since the last hand-over (the
+    chunk's own rows, ``Logger.last_checkpoint``, else ``Logger.arrays``) go to a writer thread
+    that lays them out, compresses them (zstd) and appends them to the file, in order. The loop's thread only hands the rows over; the work runs beside it (its CPU time is
+    not gone: docs/logs.md gives both figures). ``on_end`` hands over the rest, waits
+    for the thread and writes the summary. A killed run leaves ``run.mcap`` readable up to the
+    last append the thread finished: the log's last checkpoint, or the one before while an
+    append is under way. It reads, never changes, what the loop computed: a run gives the same
+    log with or without it.
 
     A write that fails (a full disk) stops the recording, not the run: ``error`` says why, the
     file keeps what its last append wrote.
     """
 
-    def __init__(self, setup, directory: str | Path, logger, *, compression: str = "lz4"):
+    def __init__(self, setup, directory: str | Path, logger, *, compression: str = "zstd", level: int = 1):
         _mcap()
         self.setup = setup
         self.path = Path(directory) / "run.mcap"
         self.logger = logger
         self.compression = compression
+        self.level = level
         self.error: str | None = None
-        self.steps = 0
+        self.steps = 0          # steps in the file (the thread's last append)
+        self._handed = 0        # steps handed to the thread
         self._writer = None
         self._previous = None
+        self._queue: queue.SimpleQueue | None = None
+        self._thread: threading.Thread | None = None
 
     def on_start(self, sim) -> None:
         self.scene = Scene.of(self.setup)
@@ -410,41 +432,60 @@ class McapRecorder:
         try:
             self._writer = RecordWriter(self.path, self.scene, payload="payload_pose" in columns,
                                         safety="safety_active" in columns, faults="fault_active" in columns,
-                                        compression=self.compression)
+                                        compression=self.compression, level=self.level)
         except OSError as exc:
             self._failed(exc)
+            return
+        self._queue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._work, name="mcap-recorder", daemon=True)
+        self._thread.start()
 
     def on_step(self, step) -> None:
-        if self.logger.saved_rows > self.steps and self._writer is not None:
-            self._append(self.logger.saved_rows)
+        if self.logger.saved_rows > self._handed and self._thread is not None:
+            self._hand_over(self.logger.saved_rows)
 
     def on_end(self, sim, outcome) -> None:
-        if self._writer is None:
+        if self._thread is None:
             return
-        self._append(self.logger.rows)
+        self._hand_over(self.logger.rows)
+        self._queue.put(None)
+        self._thread.join()
+        self._thread = None
         if self._writer is not None:
             try:
                 self._writer.close()
             except OSError as exc:
                 self._failed(exc)
 
-    def _append(self, stop: int) -> None:
+    def _hand_over(self, stop: int) -> None:
         last = self.logger.last_checkpoint   # the chunk just written: its rows, not computed again
-        if last is not None and last[0] == self.steps and len(last[1].get("t", ())) == stop - self.steps:
+        if last is not None and last[0] == self._handed and len(last[1].get("t", ())) == stop - self._handed:
             rows = last[1]
         else:
-            rows = self.logger.arrays(self.steps, stop)
-        try:
-            self._writer.write(RunRecord.of(rows, self.scene, self._previous))
-        except OSError as exc:
-            self._failed(exc)
-            return
-        if stop > self.steps:
-            self._previous = {key: rows[key][-1] for key in ("reference", "payload_pose") if key in rows}
-        self.steps = stop
+            rows = self.logger.arrays(self._handed, stop)
+        self._queue.put((stop, rows))
+        self._handed = stop
 
-    def _failed(self, exc: OSError) -> None:
-        self.error = f"{self.path}: {exc.strerror or exc} (kept up to step {self.steps})"
+    def _work(self) -> None:
+        while (item := self._queue.get()) is not None:
+            if self._writer is None:   # failed: the rest is dropped
+                continue
+            stop, rows = item
+            try:
+                self._writer.write(RunRecord.of(rows, self.scene, self._previous))
+            except OSError as exc:
+                self._failed(exc)
+                continue
+            except Exception as exc:   # a bug must not pass silently: the recording stops, saying why
+                self._failed(exc)
+                continue
+            if stop > self.steps:
+                self._previous = {key: rows[key][-1] for key in ("reference", "payload_pose") if key in rows}
+            self.steps = stop
+
+    def _failed(self, exc: Exception) -> None:
+        what = exc.strerror if isinstance(exc, OSError) and exc.strerror else f"{type(exc).__name__}: {exc}"
+        self.error = f"{self.path}: {what} (kept up to step {self.steps})"
         if self._writer is not None:
             self._writer.file.abandon()
         self._writer = None

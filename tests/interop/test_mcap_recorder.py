@@ -108,3 +108,26 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_up_to_its_last_append(tmp_pat
     assert main(["export", str(out), "--to", "mcap", "--force"]) == 0
     _, counts = read_mcap(out / "run.mcap", only=())
     assert set(counts.values()) == {len(log["t"])}
+
+
+def test_a_failed_write_stops_the_recording_not_the_run(tmp_path, monkeypatch):
+    """The disk fills after the first append: the run ends as it would, metrics say what happened,
+    run.mcap keeps that first append and rosbags reads it."""
+    import errno
+
+    real, calls = os.pwritev, []
+
+    def pwritev(fd, buffers, offset):
+        calls.append(offset)
+        if len(calls) > 2:   # the header, then one append
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd, buffers, offset)
+
+    monkeypatch.setattr(os, "pwritev", pwritev)
+    result = make_run(tmp_path / "full", overrides={"recorder.mcap": True, "duration": 1.5}, checkpoint_s=0.0)
+    report = result.metrics["mcap"]
+    steps = len(result.log["t"])
+    assert result.outcome.reason == "duration" and result.outcome.steps == steps
+    assert "No space left on device" in report["error"] and 0 < report["steps"] < steps
+    _, counts = read_mcap(result.directory / "run.mcap", only=())
+    assert set(counts.values()) == {report["steps"]}
