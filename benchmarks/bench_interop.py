@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -111,10 +112,12 @@ def export_times(run_dir: Path, repeats: int) -> dict:
             t0 = time.perf_counter()
             export(run_dir, to, force=True)
             best = min(best, time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        t0, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run([sys.executable, "-m", "testbed", "export", str(run_dir), "--to", to, "--force"], check=True,
                        stdout=subprocess.DEVNULL)
-        out[to] = (best, time.perf_counter() - t0)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        out[to] = (best, time.perf_counter() - t0, cpu)
     return out
 
 

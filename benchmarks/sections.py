@@ -528,9 +528,10 @@ def export(quick: bool):
         result = run(scenario=load_scenario(overrides={"recorder.video": False}), out=Path(tmp) / "run", plots=False)
         steps = len(result.log["t"])
         times = export_times(result.directory, 2 if quick else 5)
-        for to, (best, cli) in times.items():
+        for to, (best, cli, cpu) in times.items():
             yield row(f"export --to {to}, default run", best, "s", "≤ 2",
-                      f"{steps} steps; best of repeats in-process (imports done); the CLI in a fresh process {cli:.2f} s")
+                      f"{steps} steps; best of repeats in-process (imports done); the CLI in a fresh process "
+                      f"{cli:.2f} s wall, {cpu:.2f} s CPU (interpreter start and imports included)")
 
 
 SECTIONS.update(mcap_recorder=mcap_recorder, export=export)

@@ -12,14 +12,14 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def rrd(scene_run, tmp_path_factory):
+def rrd(scene_run):
     """{entity path: (static record batch or None, sim_time ns (T,) , temporal batch)} of the scene run."""
     import rerun as rr
 
-    from testbed.interop.record import load_run
-    from testbed.interop.rerun import write_rrd
+    from testbed.cli import main
 
-    path = write_rrd(load_run(scene_run.directory), tmp_path_factory.mktemp("rrd") / "run.rrd")
+    assert main(["export", str(scene_run.directory), "--to", "rerun"]) == 0   # a finished run's export
+    path = scene_run.directory / "run.rrd"
     entities = {}
     for chunk in rr.chunk.RrdReader(path).stream():
         batch = chunk.to_record_batch()
