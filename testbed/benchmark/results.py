@@ -153,6 +153,15 @@ def _rate(k: int, n: int, low: float, high: float) -> str:
     return f"{k}/{n} ({100 * k / n:.0f} %, {100 * low:.0f}–{100 * high:.0f})" if n else "—"
 
 
+def _took(times: dict | None) -> str:
+    if not times or times.get("elapsed_s_total") is None:
+        return ""
+    n = len(times.get("invocations") or [None])
+    cpu = times.get("cpu_s_total")
+    return (f" Wall time {times['elapsed_s_total'] / 60:.1f} min" + (f" in {n} invocations" if n > 1 else "")
+            + (f", CPU {cpu / 60:.1f} min" if cpu is not None else "") + f", workers {times.get('workers')}.")
+
+
 def leaderboard(results: dict, tasks: list[str], conditions: list[str]) -> str:
     """leaderboard.md: one row per controller, success per condition (pooled over the tasks) with
     its 95 % Wilson interval, and the overall score; then success per task."""
@@ -165,7 +174,7 @@ def leaderboard(results: dict, tasks: list[str], conditions: list[str]) -> str:
         f"{len(tasks)} tasks × {len(conditions)} conditions; {', '.join(map(str, draws)) or 'no'} draws per cell; "
         f"formation-testbed {v.get('formation-testbed')}" + (f" ({v['commit'][:10]}{', modified' if v.get('dirty') else ''})"
                                                              if v.get("commit") else "")
-        + f", {m['cpu']}, {m['cores']} cores.",
+        + f", {m['cpu']}, {m['cores']} cores." + _took(results.get("times")),
         "Success per condition: successes/draws over the tasks (per cent, 95 % Wilson interval). Overall: the mean "
         "of the cells' success rates, per cent (docs/benchmark.md); in brackets the mean of their Wilson lower bounds.",
         "",

@@ -89,7 +89,7 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
         earlier = [*sources, *([previous] if previous is not None else [])]
         merged = R.merge([*earlier, {"suite_hash": suite.hash, "cells": cells}])
         results = _results(suite, draws, merged, missing, sources, started, clock, workers, ray,
-                           len(trials), len(trials) - (swept.skipped if swept is not None else 0))
+                           len(trials), len(trials) - (swept.skipped if swept is not None else 0), previous)
         files = _write(directory, results, suite)
     finally:
         lock.close()
@@ -171,7 +171,8 @@ def _cells(trials: list[Trial], rows: dict) -> tuple[list[dict], int]:
     return cells, missing
 
 
-def _results(suite: Suite, draws, cells, missing, sources, started, clock, workers, ray, trials, run_now) -> dict:
+def _results(suite: Suite, draws, cells, missing, sources, started, clock, workers, ray, trials, run_now,
+             previous=None) -> dict:
     tasks, conditions = list(suite.tasks), list(suite.conditions)
     order = {name: i for i, name in enumerate(tasks)}, {name: i for i, name in enumerate(conditions)}
     cells = sorted(cells, key=lambda c: (c["coordinator"], c["tracker"], order[0].get(c["task"], len(tasks)),
@@ -188,12 +189,28 @@ def _results(suite: Suite, draws, cells, missing, sources, started, clock, worke
         "cells": cells,
         "merged": [{"from": s["_source"], "versions": s.get("versions"), "machine": s.get("machine"),
                     "cells": len(s["cells"])} for s in sources],
-        # what this invocation took: the only part of the file that differs between two runs of one benchmark
-        "times": {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                  "elapsed_s": round(time.monotonic() - started, 3), "cpu_s": cpu,
-                  "workers": "ray" if ray else (workers or os.cpu_count()),
-                  "trials": trials, "trials_run": run_now},
+        # what it took: the only part of the file that differs between two runs of one benchmark
+        "times": _times(previous, {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                                   "elapsed_s": round(time.monotonic() - started, 3), "cpu_s": cpu,
+                                   "workers": "ray" if ray else (workers or os.cpu_count()),
+                                   "trials": trials, "trials_run": run_now}),
     }
+
+
+_INVOCATION = ("started_utc", "elapsed_s", "cpu_s", "workers", "trials", "trials_run")
+
+
+def _times(previous: dict | None, now: dict) -> dict:
+    """This invocation's times, the list of every invocation that wrote the directory's results
+    (``invocations``: a resumed or extended benchmark's earlier ones first) and their sums
+    (``elapsed_s_total``, ``cpu_s_total``: null when one is unknown, e.g. on Ray)."""
+    before = (previous or {}).get("times") or {}
+    earlier = before.get("invocations") or ([{k: before.get(k) for k in _INVOCATION}] if before else [])
+    every = [*earlier, now]
+    cpu = [i.get("cpu_s") for i in every]
+    return {**now, "invocations": every,
+            "elapsed_s_total": round(sum(i.get("elapsed_s") or 0.0 for i in every), 3),
+            "cpu_s_total": None if any(c is None for c in cpu) else round(sum(cpu), 3)}
 
 
 def _cpu_s() -> float:

@@ -45,3 +45,27 @@ def test_a_killed_benchmark_resumes_without_running_its_finished_trials_again(tm
     assert all(_done(out)[name] == mtime for name, mtime in kept.items())   # not run again
     expected = json.loads((tmp_path / "fresh" / "results.json").read_text())
     assert {k: v for k, v in results.items() if k != "times"} == {k: v for k, v in expected.items() if k != "times"}
+
+
+@pytest.mark.slow
+def test_more_draws_into_the_same_directory_run_only_the_new_trials_and_add_up_the_times(tmp_path):
+    from testbed.benchmark import Controller, run_benchmark
+
+    from tests.benchmark.conftest import TINY
+
+    suite = write_suite(tmp_path / "s", TINY.split("conditions:")[0] + "conditions:\n  nominal: {}\n")
+    one = [Controller("paper", "paper")]
+    first = run_benchmark(suite, out=tmp_path / "board", controllers_=one, draws=1, workers=1)
+    kept = _done(tmp_path / "board")
+    second = run_benchmark(suite, out=tmp_path / "board", controllers_=one, draws=2, workers=1)
+    assert len(kept) == 2 and first.run_now == 2 and second.run_now == 2 and second.trials == 4
+    assert all(_done(tmp_path / "board")[name] == mtime for name, mtime in kept.items())   # trial 0 kept as it was
+    assert {c["draws"] for c in second.results["cells"]} == {2}
+    times = json.loads((tmp_path / "board" / "results.json").read_text())["times"]
+    assert [i["trials_run"] for i in times["invocations"]] == [2, 2]
+    assert times["elapsed_s_total"] == pytest.approx(sum(i["elapsed_s"] for i in times["invocations"]), abs=2e-3)
+    assert times["invocations"][0] == {k: first.results["times"][k] for k in times["invocations"][0]}
+    fresh = run_benchmark(suite, out=tmp_path / "fresh", controllers_=one, draws=2, workers=1)
+    assert fresh.results["cells"] == second.results["cells"]   # as if run with 2 draws from the start
+    assert f"Wall time {times['elapsed_s_total'] / 60:.1f} min in 2 invocations" in \
+        (tmp_path / "board" / "leaderboard.md").read_text()
