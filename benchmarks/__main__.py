@@ -14,7 +14,6 @@ import sys
 import time
 from pathlib import Path
 
-
 from benchmarks import sections
 from testbed.benchmark.provenance import machine
 

@@ -15,8 +15,8 @@ import numpy as np
 
 from testbed import build
 from testbed.envs.batched import BatchedKinematic
-from testbed.realism.estimators import Sensing
 from testbed.loop import Simulation
+from testbed.realism.estimators import Sensing
 from testbed.scenario import load_scenario
 
 SCENARIO = "paper_fig2"

@@ -70,6 +70,7 @@ class _StepCase:
 
     def __init__(self, graph, rows, cols):
         import numpy as np
+
         import controllers as C
         self.np, self.C = np, C
         rng = np.random.default_rng(0)
@@ -113,6 +114,7 @@ class _LoopCase:
 
     def __init__(self, graph, rows, cols):
         import numpy as np
+
         import controllers as C
         from testbed.loop import Simulation
         from testbed.worlds import KinematicWorld

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from testbed.build import make_world, prepare
-from testbed.recording.camera import egl_plugin_path
 from testbed.loop import Simulation
+from testbed.recording.camera import egl_plugin_path
 from testbed.recording.recorder import VideoRecorder
 from testbed.scenario import load_scenario
 

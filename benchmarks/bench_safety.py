@@ -75,8 +75,8 @@ def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
     """
     from testbed import build
     from testbed.completion import CompletionCheck
-    from testbed.realism.estimators import Sensing
     from testbed.loop import Simulation
+    from testbed.realism.estimators import Sensing
     from testbed.scenario import load_scenario
 
     sims, done = {}, None

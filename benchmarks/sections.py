@@ -16,8 +16,8 @@ import numpy as np
 from benchmarks.bench_bullet import final_state, run_bare
 from testbed import build
 from testbed.log import Logger
-from testbed.realism.estimators import Sensing
 from testbed.loop import Simulation
+from testbed.realism.estimators import Sensing
 from testbed.runner import run
 from testbed.scenario import load_scenario, scenario_from_dict
 

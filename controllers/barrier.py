@@ -685,8 +685,9 @@ class BarrierFilter:
 
     def _solve_daqp(self, weight, q, triplets, shape, b, upper, x0, y0):
         # a dense active-set method: warm-started from last step's active barriers
-        import daqp
         from ctypes import c_int
+
+        import daqp
 
         nrows, n = shape
         r, c, a = triplets

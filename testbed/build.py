@@ -189,6 +189,7 @@ def plan_for(scenario: Scenario, footprint):
         try:
             import ompl.geometric  # noqa: F401  (the planner's two dependencies, imported lazily below)
             import shapely.prepared  # noqa: F401
+
             from testbed.planning import plan_path
         except ImportError as exc:
             raise ScenarioError("path.type", f"planned paths need OMPL and shapely (pip install "

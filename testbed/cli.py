@@ -19,7 +19,6 @@ import sys
 import warnings
 from pathlib import Path
 
-from testbed.worlds.kinematic import BACKENDS
 from testbed.scenario import (
     DEFAULT_SCENARIO,
     ScenarioError,
@@ -27,6 +26,7 @@ from testbed.scenario import (
     scenario_library,
     source_label,
 )
+from testbed.worlds.kinematic import BACKENDS
 
 EXIT_BAD_INPUT = 2
 EXIT_WRITE_FAILED = 3

@@ -38,7 +38,6 @@ from testbed.build import Setup, min_separation
 from testbed.files import atomic_file
 from testbed.loop import Outcome, Simulation, Step, StopRun
 
-
 # columns of one bool per step (or per robot and step)
 BOOL_COLUMNS = frozenset({"payload_contact", "safety_active", "safety_infeasible", "fault_active", "holding"})
 

@@ -30,9 +30,9 @@ from testbed import build, realism
 from testbed.completion import CompletionCheck, payload_drop_check
 from testbed.files import atomic_write
 from testbed.log import Logger
-from testbed.realism.estimators import Sensing
 from testbed.loop import Observer, Outcome, Simulation, Step
 from testbed.metrics import compute_metrics
+from testbed.realism.estimators import Sensing
 from testbed.scenario import Scenario, load_scenario
 
 

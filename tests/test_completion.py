@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from testbed import build
 from testbed.completion import CompletionCheck, payload_drop_check
 from testbed.scenario import load_scenario

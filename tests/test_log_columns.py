@@ -20,8 +20,7 @@ from controllers.coordinator import Reference
 from controllers.formation import FormationConstraint
 from controllers.geometry import box_distance
 from controllers.protocols import SafetyResult
-from testbed.log import (BOOL_COLUMNS, Logger, _remove_parts, derived_columns, estimate_logged, load_log,
-                         parts_dir)
+from testbed.log import BOOL_COLUMNS, Logger, _remove_parts, derived_columns, estimate_logged, load_log, parts_dir
 from testbed.loop import Command, Step, StopRun
 from testbed.scenario import load_scenario
 from testbed.worlds.kinematic import RobotStates

@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
+
 from testbed import build
 from testbed.loop import Outcome
 from testbed.metrics import compute_metrics, finite_json, longest_run, quaternion_tilt_rad

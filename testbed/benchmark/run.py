@@ -28,9 +28,8 @@ from testbed.benchmark.plots import plot_controller, plot_name
 from testbed.benchmark.provenance import machine, versions
 from testbed.benchmark.suite import Controller, Suite, Trial, controllers, load_suite, plan, smoke
 from testbed.files import atomic_write
-from testbed.sweep.planning import _jsonable
+from testbed.sweep.planning import SweepError, _jsonable
 from testbed.sweep.run import _lock, run_many
-from testbed.sweep.planning import SweepError
 
 DEFINITION = "benchmark.json"
 

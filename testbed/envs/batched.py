@@ -20,8 +20,14 @@ from typing import Callable
 
 import numpy as np
 
-from controllers.batched import (BatchedCommand, BatchedCoordinator, BatchedReference, BatchedTracker, saturate,
-                                 unicycle_step)
+from controllers.batched import (
+    BatchedCommand,
+    BatchedCoordinator,
+    BatchedReference,
+    BatchedTracker,
+    saturate,
+    unicycle_step,
+)
 from testbed import build
 from testbed.scenario import Scenario, load_scenario
 

@@ -40,12 +40,13 @@ from gymnasium import spaces
 
 from controllers.tracking import saturate
 from testbed import build
+from testbed.completion import CompletionCheck, payload_drop_check
 from testbed.envs import observe as O
 from testbed.log import derived_columns
-from testbed.realism.estimators import Sensing
 from testbed.loop import Diverged, Simulation
-from testbed.completion import CompletionCheck, payload_drop_check
+from testbed.realism.estimators import Sensing
 from testbed.scenario import Scenario, load_scenario, scenario_from_dict
+
 
 def load(scenario: Scenario | str | None, backend: str | None = None, overrides=None, residual=None) -> Scenario:
     """A scenario object, library name or file, with overrides and the backend applied; with a

@@ -25,8 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.interop.mcap import GOAL_COLOR, OBSTACLE_COLOR, OBSTACLE_HEIGHT_M, PATH_COLOR, PAYLOAD_COLOR, \
-    ROBOT_COLOR, MissingExtra
+from testbed.interop.mcap import (
+    GOAL_COLOR,
+    OBSTACLE_COLOR,
+    OBSTACLE_HEIGHT_M,
+    PATH_COLOR,
+    PAYLOAD_COLOR,
+    ROBOT_COLOR,
+    MissingExtra,
+)
 from testbed.interop.record import RunRecord, yaw_quaternion
 
 TIMELINE = "sim_time"

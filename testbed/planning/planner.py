@@ -33,9 +33,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers.paths import PathError, ReferencePath, polyline
+from testbed.errors import ScenarioError
 from testbed.planning.dubins import dubins_segments
 from testbed.planning.footprint import Footprint, ShapelyChecker, clearance
-from testbed.errors import ScenarioError
 
 PLANNERS = ("rrtconnect", "rrtstar", "bitstar", "prm")
 # forward Dubins curves are not symmetric: RRT-Connect's goal tree and PRM's undirected roadmap
@@ -123,7 +123,9 @@ def _bounds(footprint, discs, boxes, start, goal):
 
 
 def _ompl():
-    from ompl import base as ob, geometric as og, util as ou
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
 
     ou.setLogLevel(ou.LOG_NONE)   # OMPL reports a re-seed after earlier plans as an error; it is intended
     return ob, og, ou

@@ -44,6 +44,7 @@ from functools import cached_property
 
 import cv2
 import numpy as np
+
 from testbed.quiet import import_pybullet, native_output
 
 pybullet = import_pybullet()

@@ -37,10 +37,26 @@ from controllers.geometry import box_corners
 from testbed.build import payload_spec
 from testbed.recording.camera import Camera, Renderer
 from testbed.recording.ground import GRID_M, GroundPainter
-from testbed.recording.overlay import (FAULT_BGR, HEADING_BGR, LEGEND_CORNERS, ROBOT_BGR, STATUS_SEPARATOR,
-                                       OverlayStyle, draw_goal_region, draw_headings, draw_legend, draw_overlays,
-                                       draw_payload, draw_robot_ids, draw_segments, draw_status, draw_text,
-                                       draw_tracking, legend_box, scale_bar)
+from testbed.recording.overlay import (
+    FAULT_BGR,
+    HEADING_BGR,
+    LEGEND_CORNERS,
+    ROBOT_BGR,
+    STATUS_SEPARATOR,
+    OverlayStyle,
+    draw_goal_region,
+    draw_headings,
+    draw_legend,
+    draw_overlays,
+    draw_payload,
+    draw_robot_ids,
+    draw_segments,
+    draw_status,
+    draw_text,
+    draw_tracking,
+    legend_box,
+    scale_bar,
+)
 from testbed.worlds.bullet import OBSTACLE_HEIGHT_M, BulletWorld, PayloadSpec
 
 _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (composite background)

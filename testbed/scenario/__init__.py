@@ -23,12 +23,36 @@ Everything is importable from ``testbed.scenario`` itself.
 
 from testbed.errors import ScenarioError
 from testbed.scenario.fields import Section, element_type, spec
-from testbed.scenario.load import (DEFAULT_SCENARIO, load_scenario, resolve_source, scenario_from_dict,
-                                   scenario_library, source_label)
+from testbed.scenario.load import (
+    DEFAULT_SCENARIO,
+    load_scenario,
+    resolve_source,
+    scenario_from_dict,
+    scenario_library,
+    source_label,
+)
 from testbed.scenario.overrides import _types_first, apply_override, parse_overrides
-from testbed.scenario.schema import (ELEMENT_TYPES, ESTIMATORS, FAULT_TYPES, MAX_ROBOTS, PLANNERS, Box, Communication,
-                                     Completion, Fault, Formation, Obstacle, PathSpec, Payload, Rates, Recorder,
-                                     RobotJoints, Robots, Scenario, Sensing)
+from testbed.scenario.schema import (
+    ELEMENT_TYPES,
+    ESTIMATORS,
+    FAULT_TYPES,
+    MAX_ROBOTS,
+    PLANNERS,
+    Box,
+    Communication,
+    Completion,
+    Fault,
+    Formation,
+    Obstacle,
+    PathSpec,
+    Payload,
+    Rates,
+    Recorder,
+    RobotJoints,
+    Robots,
+    Scenario,
+    Sensing,
+)
 from testbed.scenario.validate import BULLET_ONLY_FAULTS, ROBOT_FAULTS, field_reference, validate
 from testbed.scenario.yaml_limits import MAX_YAML_ALIAS_NODES, MAX_YAML_DEPTH, YAMLLimitError, safe_load_yaml
 

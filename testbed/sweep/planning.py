@@ -13,10 +13,16 @@ from typing import Mapping, Sequence
 import yaml
 
 from testbed.build import prepare
-from testbed.scenario import (Scenario, ScenarioError, YAMLLimitError, apply_override, load_scenario, parse_overrides,
-                              safe_load_yaml, scenario_from_dict)
-
-
+from testbed.scenario import (
+    Scenario,
+    ScenarioError,
+    YAMLLimitError,
+    apply_override,
+    load_scenario,
+    parse_overrides,
+    safe_load_yaml,
+    scenario_from_dict,
+)
 
 FORMAT = 1
 

@@ -12,11 +12,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-
-
 from testbed.processes import become_worker, spawn_context, start_workers
 from testbed.sweep.planning import SweepError, _failed, _one_line
-
 
 POLL_S = 0.5
 

@@ -44,13 +44,20 @@ from datetime import datetime
 from pathlib import Path
 from typing import Mapping, Sequence
 
-
 from testbed.files import atomic_file, atomic_write
 from testbed.scenario import Scenario
-
-from testbed.sweep.planning import FORMAT, Plan, Run, SweepError, _canonical, _format_value, _jsonable, _short_names, plan
+from testbed.sweep.planning import (
+    FORMAT,
+    Plan,
+    Run,
+    SweepError,
+    _canonical,
+    _format_value,
+    _jsonable,
+    _short_names,
+    plan,
+)
 from testbed.sweep.pools import POLL_S, RAY_MISSING, LocalPool, RayPool
-
 
 # measurements of the machine, not results of the run: they differ between two runs of one seed
 MEASURED = ("wall_time", "real_time_factor")

@@ -38,14 +38,15 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+
 from testbed.errors import DisplayUnavailableError
 from testbed.quiet import import_pybullet, native_output
 
 pybullet = import_pybullet()
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402 (after the quiet import)
 
-from testbed.worlds.robot import Fleet, RobotGeometry, RobotModel, default_model, read_geometry
 from testbed.worlds.kinematic import RobotStates
+from testbed.worlds.robot import Fleet, RobotGeometry, RobotModel, default_model, read_geometry
 
 GRAVITY_M_S2 = 9.81
 GROUND_FRICTION = 1.0

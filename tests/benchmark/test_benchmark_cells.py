@@ -19,7 +19,6 @@ import yaml
 
 from testbed.benchmark import Controller, load_suite, run_benchmark
 from testbed.benchmark.suite import smoke
-
 from tests.benchmark.conftest import write_suite
 
 CONTROLLERS = [Controller("paper", "paper"), Controller("paper", "kanayama")]

@@ -11,7 +11,6 @@ from testbed.campaign import DRAW_SEED, robot_fails, standard_faults, task_path
 from testbed.errors import ScenarioError
 from testbed.realism.fault_sets import STANDARD
 from testbed.scenario import load_scenario
-
 from tests.benchmark.conftest import write_suite
 
 

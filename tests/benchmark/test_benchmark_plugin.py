@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 from testbed.benchmark import load_suite
-
 from tests.benchmark.conftest import TINY, write_suite
 
 EXAMPLES = Path(__file__).parents[2] / "examples"

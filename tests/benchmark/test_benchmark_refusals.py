@@ -3,7 +3,6 @@
 import pytest
 
 from testbed import cli
-
 from tests.benchmark.conftest import TINY, write_suite
 
 

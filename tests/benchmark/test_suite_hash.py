@@ -7,7 +7,6 @@ import pytest
 
 from testbed import cli
 from testbed.benchmark import BenchmarkError, Controller, load_suite, merge, read_results, run_benchmark
-
 from tests.benchmark.conftest import TINY, write_suite
 
 V1_TASKS = ["carry_triangle", "carry_square_obstacles", "carry_doorway", "push_line", "push_turn", "push_corridor",

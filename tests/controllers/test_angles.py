@@ -6,6 +6,7 @@ from decimal import Decimal, localcontext
 
 import numpy as np
 import pytest
+
 from controllers.angles import wrap_angle
 
 # found by checking the mutants of the final fold: just above an odd multiple of π, arctan2 rounds to −π

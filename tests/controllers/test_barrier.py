@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from controllers.barrier import _TIGHTEN, BarrierFilter, arena_clearance, disc_clearance, neighbour_pairs
 from controllers.protocols import SafetyFilter
 from testbed.worlds.kinematic import unicycle_step

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import controllers as C
-from controllers.batched import BatchedCoordinator, BatchedFormation, BatchedTracker, descend as batched_descend
+from controllers.batched import BatchedCoordinator, BatchedFormation, BatchedTracker
+from controllers.batched import descend as batched_descend
 from controllers.batched import saturate as batched_saturate
 
 FIELDS = ("v", "omega", "rho", "delta_phi", "heading_ref", "avoidance")

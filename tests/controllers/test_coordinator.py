@@ -1,8 +1,9 @@
 """The coordination layer of §II: Theorem II.1, Corollary II.1, integration, frames."""
 
-import controllers as C
 import numpy as np
 import pytest
+
+import controllers as C
 from controllers.coordinator import descend
 from testbed.loop import Simulation
 from testbed.worlds import IdealWorld, KinematicWorld

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import controllers as C
-from controllers.batched import BatchedFormation, descend as batched_descend
-
+from controllers.batched import BatchedFormation
+from controllers.batched import descend as batched_descend
 
 
 def held_triangle(seed):

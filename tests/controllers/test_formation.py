@@ -3,9 +3,10 @@
 import math
 import re
 
-import controllers as C
 import numpy as np
 import pytest
+
+import controllers as C
 from controllers.formation import (
     FormationError,
     check_realizable,

@@ -3,9 +3,13 @@ differences (the normal is the gradient) and by brute force over densely sampled
 
 import math
 
-import controllers as C
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from shapely.geometry import Point, Polygon
+
+import controllers as C
 from controllers.geometry import (
     box_box_distance,
     box_corners,
@@ -14,9 +18,6 @@ from controllers.geometry import (
     disc_disc_distance,
     disc_distance,
 )
-from hypothesis import given
-from hypothesis import strategies as st
-from shapely.geometry import Point, Polygon
 
 
 def test_box_distance_hand_cases():

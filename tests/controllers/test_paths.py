@@ -1,8 +1,9 @@
 """Reference paths: arc-length parameterization, tangent continuity, degenerate input."""
 
-import controllers as C
 import numpy as np
 import pytest
+
+import controllers as C
 
 
 def paths():

@@ -15,8 +15,14 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import controllers as C
-from controllers.formation import (FormationError, grid_edges, grid_offsets, line_offsets, nearest_neighbour_graph,
-                                   polygon_offsets)
+from controllers.formation import (
+    FormationError,
+    grid_edges,
+    grid_offsets,
+    line_offsets,
+    nearest_neighbour_graph,
+    polygon_offsets,
+)
 
 finite = dict(allow_nan=False, allow_infinity=False)
 

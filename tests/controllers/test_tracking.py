@@ -1,8 +1,9 @@
 """The tracking layer: Algorithm III.1 (Theorem III.1), the ε-smoothed heading, and §IV.A avoidance."""
 
-import controllers as C
 import numpy as np
 import pytest
+
+import controllers as C
 from controllers.tracking import clearance, obstacle_avoidance
 from testbed.loop import Simulation
 from testbed.worlds import KinematicWorld, unicycle_step

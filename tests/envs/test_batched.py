@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import controllers as C
-from controllers.batched import BatchedFormation, descend as batched_descend
+from controllers.batched import BatchedFormation
+from controllers.batched import descend as batched_descend
 from testbed.envs.batched import BatchedKinematic
 from testbed.runner import run
 from testbed.scenario import load_scenario

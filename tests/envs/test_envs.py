@@ -1,13 +1,13 @@
 """The learning environments: Gymnasium's and PettingZoo's own checks, determinism, residual
 control that reproduces the controller's run bit for bit, the vector env against the single one."""
 
-import tomllib
 import warnings
 from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
+import tomllib
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 

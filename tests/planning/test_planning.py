@@ -9,9 +9,9 @@ import pytest
 from ompl import base as ob
 
 from controllers.geometry import box_box_distance, disc_box_distance, disc_disc_distance
+from testbed.errors import ScenarioError
 from testbed.planning import Footprint, plan_path
 from testbed.planning.dubins import dubins_segments
-from testbed.errors import ScenarioError
 
 # three robots in a column under a 1.5 × 0.4 m plate; a wall at y = 2 with a 0.8 m doorway at x = 4,
 # a floor and a ceiling wall: the plate (1.5 m along) only passes the door turned across the wall

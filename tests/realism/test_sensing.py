@@ -18,7 +18,6 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers.angles import wrap_angle
 from controllers.communication import Channel, Links, delay_steps
 from controllers.estimation import PoseEKF
 from testbed.realism.estimators import Ekf, Held, Sensing, make_estimator

@@ -11,11 +11,26 @@ import pytest
 
 from testbed import build
 from testbed.recording.camera import Camera
+from testbed.recording.frames import (
+    OBSTACLE_RGBA,
+    FrameRenderer,
+    RenderScene,
+    Sample,
+    legend_items,
+    robot_bgr,
+    text_scale,
+)
 from testbed.recording.ground import GROUND_BGR, MAJOR_BGR, MINOR_BGR, SKY_BGR
-from testbed.recording.overlay import (PAYLOAD_BGR, ROBOT_BGR, OverlayStyle, contrast_ratio, draw_headings,
-                                       label_text_bgr, legend_box, robot_label_boxes)
-from testbed.recording.frames import (OBSTACLE_RGBA, FrameRenderer, RenderScene, Sample, legend_items, robot_bgr,
-                                      text_scale)
+from testbed.recording.overlay import (
+    PAYLOAD_BGR,
+    ROBOT_BGR,
+    OverlayStyle,
+    contrast_ratio,
+    draw_headings,
+    label_text_bgr,
+    legend_box,
+    robot_label_boxes,
+)
 from testbed.recording.recorder import StillsRecorder
 from testbed.recording.rig import CameraRig
 from testbed.scenario import load_scenario

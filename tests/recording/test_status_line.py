@@ -8,8 +8,8 @@ import pytest
 
 from testbed import build
 from testbed.realism.faults import fault_label
-from testbed.recording.overlay import STATUS_SEPARATOR, draw_status, draw_text, status_layout
 from testbed.recording.frames import FrameRenderer, RenderScene, Sample, step_event, text_scale
+from testbed.recording.overlay import STATUS_SEPARATOR, draw_status, draw_text, status_layout
 from testbed.scenario import FAULT_TYPES, Fault, load_scenario
 
 

@@ -8,8 +8,8 @@ import pytest
 
 from testbed import build
 from testbed.recording.camera import Camera
-from testbed.recording.overlay import OverlayStyle, legend_box
 from testbed.recording.frames import FrameRenderer, RenderScene, Sample
+from testbed.recording.overlay import OverlayStyle, legend_box
 from testbed.recording.video import probe_video
 from testbed.runner import run
 from testbed.scenario import load_scenario, scenario_library

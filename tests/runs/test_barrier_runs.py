@@ -5,8 +5,8 @@ import pytest
 
 from testbed import build
 from testbed.runner import run
-from testbed.shapes import swap_layout
 from testbed.scenario import load_scenario
+from testbed.shapes import swap_layout
 
 TWO_RADII = 2 * build.robot_geometry().body_radius_m   # 0.30 m
 

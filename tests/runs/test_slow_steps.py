@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from testbed.scenario import ScenarioError, load_scenario
 from testbed import build
+from testbed.scenario import ScenarioError, load_scenario
 
 # a tracker plug-in that stalls in Python once it has been called ``after`` times (a stand-in
 # for a stiff descent or a slow controller), touching a file when it starts stalling

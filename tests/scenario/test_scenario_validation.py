@@ -38,7 +38,6 @@ from testbed.scenario import (
     MAX_YAML_DEPTH,
     ROBOT_FAULTS,
     Box,
-    Fault,
     Obstacle,
     Payload,
     Robots,

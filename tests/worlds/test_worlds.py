@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+
 from testbed.worlds import IdealWorld, KinematicWorld, unicycle_step
 
 
