@@ -50,7 +50,6 @@ def test_a_killed_benchmark_resumes_without_running_its_finished_trials_again(tm
 @pytest.mark.slow
 def test_more_draws_into_the_same_directory_run_only_the_new_trials_and_add_up_the_times(tmp_path):
     from testbed.benchmark import Controller, run_benchmark
-
     from tests.benchmark.conftest import TINY
 
     suite = write_suite(tmp_path / "s", TINY.split("conditions:")[0] + "conditions:\n  nominal: {}\n")
