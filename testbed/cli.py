@@ -130,6 +130,9 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE")
     validate = sub.add_parser("validate", help="check scenario files; one error line per bad file")
     validate.add_argument("files", nargs="+")
+    from testbed.ros2.cli import add_parser as add_ros2   # the ROS 2 nodes (imports no ROS until run)
+
+    add_ros2(sub)
     return parser
 
 
@@ -287,6 +290,12 @@ def cmd_campaign(args) -> int:
         return _fail(str(exc))
 
 
+def cmd_ros2(args) -> int:
+    from testbed.ros2.cli import cmd_ros2 as ros2
+
+    return ros2(args, _fail)
+
+
 def cmd_export(args) -> int:
     from testbed.interop.export import ExportError, export
 
@@ -309,7 +318,7 @@ def cmd_benchmark(args) -> int:
         return _fail(str(exc))
 
 
-COMMANDS = {"run": cmd_run, "export": cmd_export, "sweep": cmd_sweep, "campaign": cmd_campaign, "benchmark": cmd_benchmark,
+COMMANDS = {"ros2": cmd_ros2, "run": cmd_run, "export": cmd_export, "sweep": cmd_sweep, "campaign": cmd_campaign, "benchmark": cmd_benchmark,
             "list": cmd_list, "show": cmd_show, "validate": cmd_validate}
 
 

@@ -156,8 +156,10 @@ def _command(section: str, what: str, pair, m: int) -> tuple:
 
 
 class StopRun(Exception):
-    """Raised by an observer that cannot go on (e.g. its file could not be written): the loop
-    stops in order, as after an interruption, and ends with reason ``error`` and this message."""
+    """Raised by an observer that cannot go on (e.g. its file could not be written), or inside the
+    step by a law that cannot (a ROS 2 tracker stand-in whose robot node died): the loop stops in
+    order, as after an interruption, and ends with reason ``error`` and this message (a step
+    stopped this way is not logged)."""
 
 
 class _StepAbandoned(BaseException):
@@ -377,6 +379,9 @@ class Simulation:
                     break
                 except PluginFailed as exc:
                     outcome = Outcome("error", self.t, self.steps, detail=str(exc), section=exc.section)
+                    break
+                except StopRun as exc:   # a stage of the step cannot go on (a remote robot is gone)
+                    outcome = Outcome("error", self.t, self.steps, detail=str(exc))
                     break
                 except _StepAbandoned:
                     outcome = Outcome("interrupted", self.t, self.steps, caught[0])

@@ -1,0 +1,141 @@
+"""The standard messages of a run (``testbed.interop.topics`` names them), built and read here.
+
+Imports rclpy's message packages: import this module only after
+``testbed.ros2.environment.ensure_loadable()``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
+
+from testbed.interop import topics
+from testbed.ros2.encoding import heading_quaternion, to_world, yaw
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+"""Every topic of a run: reliable, the last 10 (lockstep has one message in flight per topic)."""
+
+
+def stamp(t_s: float) -> Time:
+    """A builtin_interfaces/Time of ``t_s`` seconds (sim time, or wall time in real time)."""
+    sec = math.floor(t_s)
+    return Time(sec=int(sec), nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
+
+
+def seconds(time: Time) -> float:
+    return time.sec + 1e-9 * time.nanosec
+
+
+def robot_frame(i: int) -> str:
+    return f"robot_{int(i)}"
+
+
+def odometry(t_s: float, i: int, pose, velocity, omega: float) -> tuple[Odometry, bool]:
+    """(robot i's odom, exact): pose (x m, y m, θ rad), world-frame velocity (m/s) and yaw rate (rad/s).
+
+    The twist is given in the world frame (``child_frame_id`` = the world frame, see
+    ``testbed.ros2.encoding``) and the heading as the quaternion that decodes to θ exactly;
+    ``exact`` is False when none does.
+    """
+    msg = Odometry()
+    msg.header.stamp = stamp(t_s)
+    msg.header.frame_id = topics.FRAME
+    msg.child_frame_id = topics.FRAME
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(pose[0]), float(pose[1])
+    (qx, qy, qz, qw), exact = heading_quaternion(float(pose[2]))
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = qx, qy, qz, qw
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y = float(velocity[0]), float(velocity[1])
+    msg.twist.twist.angular.z = float(omega)
+    return msg, exact
+
+
+def read_odometry(msg: Odometry) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """((x, y, θ), (ẋ, ẏ)) in the world frame from any robot's odometry: a real robot's twist is
+    in its own frame (``child_frame_id`` its base frame) and is turned with θ; the testbed
+    world's is in the world frame already (``child_frame_id`` equal to ``header.frame_id``)."""
+    p, o, lin = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+    theta = yaw(o.x, o.y, o.z, o.w)
+    if msg.child_frame_id and msg.child_frame_id == msg.header.frame_id:
+        velocity = (lin.x, lin.y)
+    else:
+        velocity = to_world(theta, lin.x, lin.y)
+    return (p.x, p.y, theta), velocity
+
+
+def reference(t_s: float, i: int, position, velocity) -> Odometry:
+    """Robot i's reference: x_id in pose.position, ẋ_id (world frame, m/s) in twist.linear."""
+    msg = Odometry()
+    msg.header.stamp = stamp(t_s)
+    msg.header.frame_id = topics.FRAME
+    msg.child_frame_id = topics.FRAME   # the twist is in the world frame
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(position[0]), float(position[1])
+    msg.pose.pose.orientation.w = 1.0
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y = float(velocity[0]), float(velocity[1])
+    return msg
+
+
+def read_reference(msg: Odometry) -> tuple[tuple[float, float], tuple[float, float]]:
+    p, lin = msg.pose.pose.position, msg.twist.twist.linear
+    return (p.x, p.y), (lin.x, lin.y)
+
+
+def twist(v: float, omega: float) -> Twist:
+    """cmd_vel: linear.x = v (m/s), angular.z = ω (rad/s)."""
+    msg = Twist()
+    msg.linear.x, msg.angular.z = float(v), float(omega)
+    return msg
+
+
+def rho(stamp_msg: Time, value_m: float) -> Vector3Stamped:
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp_msg
+    msg.header.frame_id = topics.FRAME
+    msg.vector.x = float(value_m)
+    return msg
+
+
+def clock(t_s: float) -> Clock:
+    return Clock(clock=stamp(t_s))
+
+
+def payload_odometry(t_s: float, pose) -> Odometry:
+    """The payload's odometry from the world's (7,) pose: position (m) and quaternion (x, y, z, w)."""
+    msg = Odometry()
+    msg.header.stamp = stamp(t_s)
+    msg.header.frame_id = topics.FRAME
+    msg.child_frame_id = "payload"
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    p.x, p.y, p.z = (float(a) for a in pose[:3])
+    o.x, o.y, o.z, o.w = (float(a) for a in pose[3:7])
+    return msg
+
+
+def markers(t_s: float, positions, references, radius_m: float) -> MarkerArray:
+    """RViz / Foxglove markers: each robot a cylinder (namespace ``robots``), each reference x_id a
+    small sphere (``references``), both with id = the robot's index."""
+    out = MarkerArray()
+    when = stamp(t_s)
+    for ns, points, size, colour in (("robots", positions, 2.0 * radius_m, (0.2, 0.4, 0.9)),
+                                      ("references", references, 0.5 * radius_m, (0.9, 0.3, 0.2))):
+        for i, (x, y) in enumerate(points):
+            m = Marker()
+            m.header.stamp = when
+            m.header.frame_id = topics.FRAME
+            m.ns, m.id = ns, i
+            m.type = Marker.CYLINDER if ns == "robots" else Marker.SPHERE
+            m.action = Marker.ADD
+            m.pose.position.x, m.pose.position.y = float(x), float(y)
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = float(size)
+            m.scale.z = 0.1 if ns == "robots" else float(size)
+            m.color.r, m.color.g, m.color.b = colour
+            m.color.a = 1.0
+            out.markers.append(m)
+    return out

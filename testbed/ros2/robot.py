@@ -1,0 +1,150 @@
+"""The robot node: the scenario's tracker on one robot, the unit a user deploys on a real robot.
+
+It subscribes to ``/robot_I/odom`` (its measured pose: the world's, or a real robot's odometry
+remapped there) and ``/robot_I/reference`` (x_Id, ẋ_Id from the world or the coordinator node),
+and answers each reference with one ``/robot_I/cmd_vel`` — the tracker's ``command`` called on
+its own row, the same call the in-process loop makes on all rows — and its ρ_I = ‖x_I − x_Id‖ on
+``/robot_I/rho``, stamped with the reference's stamp.
+
+Lockstep (default): a reference is answered with the odometry of the same stamp (the world sends
+both for each step; whichever comes second triggers the answer). Real time (``realtime=True``,
+with a real robot or ``--realtime`` worlds): each reference is answered at once with the newest
+odometry, and the command is saturated to the scenario's robot limits (no world does it).
+
+Imports rclpy: import only after ``testbed.ros2.environment.ensure_loadable()``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+
+from controllers.tracking import saturate
+from testbed.interop import topics
+from testbed.ros2 import messages as M
+
+
+class RowTracker:
+    """The scenario's tracker on row ``i`` alone: ``command(pose, velocity, ref_position, ref_velocity)``
+    with (1, 3), (1, 2), (1, 2), (1, 2) arrays; returns (v m/s, ω rad/s) floats.
+
+    Every tracker the testbed ships computes each robot's row from that row alone, so the one-row
+    call gives the batched call's numbers bit for bit (tests/ros2/test_row_tracker.py checks it);
+    a plug-in tracker that couples robots cannot be split this way.
+    """
+
+    def __init__(self, tracker, i: int):
+        self.tracker, self.i = tracker, int(i)
+
+    def command(self, pose, velocity, ref_position, ref_velocity) -> tuple[float, float]:
+        v, omega = self.tracker.command(np.array([pose], dtype=float), np.array([velocity], dtype=float),
+                                        np.array([ref_position], dtype=float), np.array([ref_velocity], dtype=float))
+        return float(np.asarray(v)[0]), float(np.asarray(omega)[0])
+
+
+def scenario_tracker(scenario, i: int) -> RowTracker:
+    """Robot i's tracker, made as the in-process run makes it (the registry, the scenario's seed)."""
+    from testbed import build
+
+    setup = build.prepare(scenario, np.random.default_rng(scenario.seed))
+    if not 0 <= i < scenario.robots.count:
+        raise ValueError(f"--robot: {i} is not a robot of {scenario.name} (0 … {scenario.robots.count - 1})")
+    return RowTracker(setup.tracker, i), setup.limits
+
+
+class RobotNode:
+    """Wires robot i's topics to its ``RowTracker``; ``realtime`` see the module notes."""
+
+    def __init__(self, node, i: int, tracker: RowTracker, limits=(math.inf, math.inf), *, realtime: bool = False):
+        self.node, self.i, self.tracker, self.limits, self.realtime = node, int(i), tracker, limits, realtime
+        self.cmd_vel = node.create_publisher(Twist, topics.cmd_vel(i), M.RELIABLE)
+        self.rho = node.create_publisher(Vector3Stamped, topics.rho(i), M.RELIABLE)
+        node.create_subscription(Odometry, topics.odom(i), self.on_odom, M.RELIABLE)
+        node.create_subscription(Odometry, topics.reference(i), self.on_reference, M.RELIABLE)
+        self.odom = None          # the newest odometry message
+        self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
+        self.answered = None      # (sec, nanosec) of the last reference answered
+        self.queue = []           # commands waiting for the world's cmd_vel subscription to match
+        node.create_timer(0.05, self.flush)
+
+    @staticmethod
+    def _key(msg) -> tuple[int, int]:
+        return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+    def on_odom(self, msg: Odometry) -> None:
+        self.odom = msg
+        if self.pending is not None and self._key(msg) == self._key(self.pending):
+            self._answer(self.pending)
+
+    def on_reference(self, msg: Odometry) -> None:
+        if self._key(msg) == self.answered:   # the world sent a step again: answered already
+            return
+        if self.realtime or (self.odom is not None and self._key(self.odom) == self._key(msg)):
+            self._answer(msg)
+        else:
+            self.pending = msg
+
+    def _answer(self, ref: Odometry) -> None:
+        self.pending = None
+        self.answered = self._key(ref)
+        position, ref_velocity = M.read_reference(ref)
+        if self.odom is None:   # real time before the first odometry: stand still
+            v = omega = 0.0
+            rho = math.nan
+        else:
+            pose, velocity = M.read_odometry(self.odom)
+            v, omega = self.tracker.command(pose, velocity, position, ref_velocity)
+            rho = math.hypot(pose[0] - position[0], pose[1] - position[1])
+            if self.realtime:
+                sv, so = saturate(np.array([v]), np.array([omega]), *self.limits)
+                v, omega = float(sv[0]), float(so[0])
+        self.queue.append((M.twist(v, omega), M.rho(ref.header.stamp, rho)))
+        self.flush()
+
+    def flush(self) -> None:
+        if self.queue and self.cmd_vel.get_subscription_count():
+            for command, rho in self.queue:
+                self.cmd_vel.publish(command)
+                self.rho.publish(rho)
+            self.queue.clear()
+
+
+def spin(node, *, watch_parent: bool = False) -> None:
+    """Spin until SIGINT / SIGTERM (KeyboardInterrupt) or, with ``watch_parent``, until the
+    process that started this one is gone (the launcher: no robot outlives its run)."""
+    parent = os.getppid()
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.2)
+        if watch_parent and os.getppid() != parent:
+            return
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False) -> int:
+    """``formation-testbed ros2 robot SCENARIO --robot I``."""
+    import signal
+
+    from rclpy.signals import SignalHandlerOptions
+
+    tracker, limits = scenario_tracker(scenario, i)
+    signal.signal(signal.SIGTERM, _interrupt)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node(f"formation_robot_{i}")
+        RobotNode(node, i, tracker, limits, realtime=realtime)
+        spin(node, watch_parent=watch_parent)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return 0

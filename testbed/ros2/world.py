@@ -1,0 +1,235 @@
+"""The world node: the testbed's own loop (``testbed.runner.run``) with the trackers on the robots.
+
+``RemoteTrackers`` stands in for the scenario's tracker in ``testbed.loop.Simulation``: its
+``command`` sends each robot node its measured pose (``/robot_I/odom``) and its reference
+(``/robot_I/reference``), then waits for every robot's ``/robot_I/cmd_vel`` and returns them as
+the tracker's (v, ω). Everything else of a step (sensing, the coordinator, saturation, the
+safety filter, the plant, the log, the video, completion) is the in-process run's, unchanged;
+with the robots computing the same numbers on their own rows, a lockstep run's log equals the
+in-process run's (docs/ros2.md says when and why it can differ).
+
+Lockstep (default): the step waits until every robot has answered this step (re-sending the
+step's messages to a robot silent for ``resend_s``); a robot process that died (``watch``) or
+stays silent for ``timeout_s`` ends the run in order (``StopRun``: end_reason error, the detail
+names the robot). Real time: steps start on the wall clock every control period; a robot's
+command that has not arrived within half a period is late: its last command applies again and
+the late command is counted; every command's latency (from the step's messages to its arrival)
+goes into metrics.json.
+
+Imports rclpy: import only after ``testbed.ros2.environment.ensure_loadable()``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Callable
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+from testbed.interop import topics
+from testbed.loop import StopRun
+from testbed.ros2 import messages as M
+
+MARKER_PERIOD_S = 0.1   # markers at ≤ 10 Hz of sim time: enough for RViz, cheap for 30 robots
+
+
+class RemoteTrackers:
+    """A ``controllers.protocols.TrackerLaw`` whose rows are computed by robot nodes over ROS 2.
+
+    node: the world's rclpy node; m: robots; dt: control period (s); realtime: step on the wall
+    clock; timeout_s: lockstep wait for a silent robot before the run ends; watch: called while
+    waiting, returns a one-line reason when a robot process is gone (the launcher's), else None.
+    """
+
+    def __init__(self, node, m: int, dt: float, *, realtime: bool = False, timeout_s: float = 10.0,
+                 resend_s: float = 1.0, watch: Callable[[], str | None] | None = None):
+        self.node, self.m, self.dt = node, int(m), float(dt)
+        self.realtime, self.timeout_s, self.resend_s, self.watch = realtime, float(timeout_s), float(resend_s), watch
+        self.executor = rclpy.executors.SingleThreadedExecutor()
+        self.executor.add_node(node)
+        self.odom = [node.create_publisher(Odometry, topics.odom(i), M.RELIABLE) for i in range(m)]
+        self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE) for i in range(m)]
+        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE)
+                        for i in range(m)]
+        self.answers = np.zeros(m, dtype=int)         # cmd_vel messages received from each robot
+        self.v, self.omega = np.zeros(m), np.zeros(m)  # the last command of each robot
+        self.sent: list[float] = []                   # wall time (monotonic s) each step's messages went out
+        self.latency_s: list[float] = []              # arrival − sending of every command
+        self.late = 0                                 # commands not there within the window (real time)
+        self.inexact = 0                              # headings sent without an exact quaternion
+        self.resent = 0
+        self.overruns = 0                             # real-time steps that started more than a period late
+        self._start = None
+        self.sim = None                               # the Simulation, set by Broadcast.on_start
+
+    def _answer(self, i: int):
+        def on_cmd_vel(msg: Twist) -> None:
+            j = int(self.answers[i])   # the j-th command answers the j-th step sent (reliable, in order)
+            if j < len(self.sent):
+                self.latency_s.append(time.monotonic() - self.sent[j])
+            self.answers[i] = j + 1
+            self.v[i], self.omega[i] = msg.linear.x, msg.angular.z
+        return on_cmd_vel
+
+    def wait_for_robots(self, timeout_s: float) -> None:
+        """Until every robot node's subscriptions and publisher are matched (discovery); StopRun naming
+        the robots still missing after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            missing = [i for i in range(self.m) if not (self.odom[i].get_subscription_count()
+                                                          and self.reference[i].get_subscription_count()
+                                                          and self.cmd_vel[i].get_publisher_count())]
+            if not missing:
+                return
+            self._check()
+            if time.monotonic() > deadline:
+                raise StopRun(f"robot {missing[0]}: its node did not appear within {timeout_s:g} s "
+                              f"({len(missing)} of {self.m} robots missing)")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _check(self) -> None:
+        reason = self.watch() if self.watch is not None else None
+        if reason:
+            raise StopRun(reason)
+
+    def _send(self, k: int, t: float, pose, velocity, omega, ref_position, ref_velocity, robots) -> None:
+        for i in robots:
+            msg, exact = M.odometry(t, i, pose[i], velocity[i], omega[i])
+            self.inexact += not exact
+            self.odom[i].publish(msg)
+            self.reference[i].publish(M.reference(t, i, ref_position[i], ref_velocity[i]))
+
+    def command(self, pose, velocity, ref_position, ref_velocity):
+        k = len(self.sent)
+        t = k * self.dt
+        # the yaw rate is not an input of the tracker protocol: the odometry gets the plant's (read-only)
+        omega = self.sim.world.sense().omega if self.sim is not None else np.zeros(self.m)
+        if self.realtime:
+            now = time.monotonic()
+            if self._start is None:
+                self._start = now
+            due = self._start + k * self.dt
+            if now < due:
+                time.sleep(due - now)
+            elif now - due > self.dt:
+                self.overruns += 1
+        self.sent.append(time.monotonic())
+        self._send(k, t, pose, velocity, omega, ref_position, ref_velocity, range(self.m))
+        if self.realtime:
+            self._collect_realtime(k)
+        else:
+            self._collect_lockstep(k, t, pose, velocity, omega, ref_position, ref_velocity)
+        return self.v.copy(), self.omega.copy()
+
+    def _collect_lockstep(self, k, t, pose, velocity, omega, ref_position, ref_velocity) -> None:
+        start = last_sent = time.monotonic()
+        while True:
+            waiting = np.flatnonzero(self.answers <= k)
+            if not len(waiting):
+                return
+            self._check()
+            now = time.monotonic()
+            if now - start > self.timeout_s:
+                raise StopRun(f"robot {waiting[0]}: no cmd_vel for step {k} (t = {t:.3f} s) within "
+                              f"{self.timeout_s:g} s (lockstep timeout)")
+            if now - last_sent > self.resend_s:   # a message sent before its reader matched: send again
+                self._send(k, t, pose, velocity, omega, ref_position, ref_velocity, waiting)
+                self.resent += len(waiting)
+                last_sent = now
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _collect_realtime(self, k: int) -> None:
+        deadline = self.sent[k] + 0.5 * self.dt
+        while (self.answers <= k).any():
+            self._check()
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            self.executor.spin_once(timeout_sec=left)
+        self.late += int((self.answers <= k).sum())   # these robots' last commands apply again
+
+    def report(self) -> dict:
+        """The ``ros2`` section of metrics.json."""
+        lat = np.asarray(self.latency_s) * 1e3
+        pct = (lambda q: float(np.percentile(lat, q))) if len(lat) else (lambda q: None)
+        out = {"mode": "realtime" if self.realtime else "lockstep", "robots": self.m, "steps": len(self.sent),
+               "commands": int(self.answers.sum()),
+               "latency_ms": {"p50": pct(50), "p99": pct(99), "max": float(lat.max()) if len(lat) else None},
+               "inexact_headings": self.inexact}
+        if self.realtime:
+            out.update(late_commands=self.late, overruns=self.overruns)
+        else:
+            out.update(resent=self.resent)
+        return out
+
+
+class Broadcast:
+    """An observer publishing what a step did: ``/clock`` (sim time), ``/payload/odom``,
+    ``/formation/markers``. Reads the ``Step``, changes nothing."""
+
+    def __init__(self, node, scenario, robot_radius_m: float, trackers: RemoteTrackers):
+        self.node, self.trackers, self.radius = node, trackers, float(robot_radius_m)
+        self.clock = node.create_publisher(Clock, topics.CLOCK, 10)
+        self.payload = node.create_publisher(Odometry, topics.PAYLOAD_ODOM, 10)
+        self.markers = node.create_publisher(MarkerArray, topics.MARKERS, 10)
+        self.every = max(1, int(round(MARKER_PERIOD_S * scenario.rates.control_hz)))
+
+    def on_start(self, sim) -> None:
+        self.trackers.sim = sim
+
+    def on_step(self, step) -> None:
+        t = step.t   # the step's start time: the stamp of its odom and reference messages
+        self.clock.publish(M.clock(t))
+        if step.payload_pose is not None:
+            self.payload.publish(M.payload_odometry(t, step.payload_pose))
+        if step.index % self.every == 0:
+            self.markers.publish(M.markers(t, step.truth.position, step.reference.position, self.radius))
+
+    def on_end(self, sim, outcome) -> None:
+        pass
+
+
+def run_world(scenario, *, out=None, unique_dir: bool = False, realtime: bool = False, timeout_s: float = 10.0,
+              discovery_s: float = 120.0, watch: Callable[[], str | None] | None = None,
+              progress_lines: bool = False):
+    """Run ``scenario`` (a resolved ``testbed.scenario.Scenario``) as the world node, with the
+    trackers on robot nodes; returns ``testbed.runner.RunResult`` (metrics with a ``ros2``
+    section), or raises ``StopRun`` when the robot nodes never appear (nothing written then).
+
+    Results go to ``out`` as ``testbed.runner.run`` writes them (log.npz, metrics.json, plots,
+    video); the coordinator runs here, in the world's loop, as in the in-process run.
+    """
+    import json
+
+    from rclpy.signals import SignalHandlerOptions
+
+    from testbed import build
+    from testbed.files import atomic_write
+    from testbed.runner import run
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)   # the loop handles SIGINT / SIGTERM
+    try:
+        node = rclpy.create_node("formation_world")
+        trackers = RemoteTrackers(node, scenario.robots.count, 1.0 / scenario.rates.control_hz, realtime=realtime,
+                                  timeout_s=timeout_s, watch=watch)
+        trackers.wait_for_robots(discovery_s)
+        print(f"ros2: {trackers.m} robot nodes matched, running {'in real time' if realtime else 'in lockstep'}",
+              file=sys.stderr, flush=True)
+        radius = build.robot_geometry(build.robot_model(scenario)).body_radius_m
+        result = run(scenario=scenario, out=out, unique_dir=unique_dir, tracker=trackers,
+                     observers=[Broadcast(node, scenario, radius, trackers)], progress_lines=progress_lines)
+        tracker_type = scenario.tracker.type
+        result.metrics["controllers"]["tracker"] = f"{tracker_type} (on {trackers.m} ROS 2 robot nodes)"
+        result.metrics["ros2"] = trackers.report()
+        if result.directory is not None and (result.directory / "metrics.json").exists():
+            atomic_write(result.directory / "metrics.json", json.dumps(result.metrics, indent=2, allow_nan=False) + "\n")
+        node.destroy_node()
+        return result
+    finally:
+        rclpy.try_shutdown()
