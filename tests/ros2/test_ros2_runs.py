@@ -1,0 +1,155 @@
+"""``formation-testbed ros2 ...`` end to end: a world, robot processes, DDS in between.
+
+Slow (each run starts several Python processes and waits for DDS discovery); every wait is
+generous, since the machine running them may be loaded (discovery alone took ~2 s under load).
+"""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from testbed import build
+from testbed.runner import run
+from testbed.scenario import load_scenario
+
+from tests.ros2.conftest import CLI, HERE, start, stop
+
+pytestmark = pytest.mark.slow
+
+SHORT = ["--set", "payload.mode=none", "--set", "path.points=[[0,0],[2,0]]"]   # ~13 s of sim time, kinematic
+TEN = ["--set", "payload.mode=none", "--set", "robots.count=10", "--set", "formation.side=0.8",
+       "--set", "path.points=[[0,0],[3,0],[3,2]]", "--set", "path.corner_radius=1.0"]
+
+
+def _scenario(name, args):
+    overrides = [args[k + 1] for k, a in enumerate(args) if a == "--set"]
+    backend = args[args.index("--backend") + 1] if "--backend" in args else None
+    return load_scenario(name, [*overrides, "recorder.video=false"], backend=backend)
+
+
+def _launch(env, tmp_path, name, args, *extra, timeout=900):
+    out = tmp_path / "ros2"
+    proc = subprocess.run(CLI + ["ros2", "launch", name, *args, "--no-video", "--out", str(out), *extra],
+                          env=env, capture_output=True, text=True, timeout=timeout)
+    return proc, out
+
+
+@pytest.mark.parametrize("name, args", [
+    ("carry_triangle", ["--backend", "kinematic"]),
+    ("carry_triangle", ["--backend", "pybullet"]),
+    ("carry_triangle", ["--backend", "kinematic", *TEN]),
+], ids=["carry_triangle-kinematic", "carry_triangle-pybullet", "ten-robots-kinematic"])
+def test_lockstep_launch_log_equals_the_in_process_run(ros_domain, tmp_path, name, args):
+    proc, out = _launch(ros_domain, tmp_path, name, args)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    scenario = _scenario(name, args)
+    reference = run(scenario=scenario, out=tmp_path / "in_process", handle_signals=False)
+    assert reference.outcome.completed
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end_reason"] == "completed" and metrics["ros2"]["mode"] == "lockstep"
+    assert metrics["ros2"]["robots"] == scenario.robots.count and metrics["ros2"]["inexact_headings"] == 0
+    log = np.load(out / "log.npz")
+    assert sorted(log.files) == sorted(reference.log)
+    for key, expected in reference.log.items():   # bit for bit
+        assert log[key].shape == expected.shape and log[key].tobytes() == expected.tobytes(), key
+    # the same results directory as `run` (the same files, plots included)
+    assert {p.name for p in out.iterdir()} == {p.name for p in reference.directory.iterdir()}
+
+
+def _running(proc, timeout=300):
+    """Read the launcher's stderr until the run is under way; the robots' pids by index."""
+    pids, deadline = {}, time.monotonic() + timeout
+    for line in proc.stderr:
+        if m := re.match(r"ros2: robot (\d+): pid (\d+)", line):
+            pids[int(m[1])] = int(m[2])
+        if "matched, running" in line:
+            return pids
+        assert time.monotonic() < deadline
+    raise AssertionError(f"the launcher ended before the run started (exit {proc.wait()})")
+
+
+def _gone(pid) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f"/proc/{pid}/stat") as fh:   # a zombie is gone too
+        return fh.read().split(") ")[-1].startswith("Z")
+
+
+def test_a_killed_robot_ends_the_run_in_order_naming_it(ros_domain, tmp_path):
+    out = tmp_path / "killed"
+    proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out)],
+                 ros_domain, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        pids = _running(proc)
+        time.sleep(1.0)
+        os.kill(pids[1], signal.SIGKILL)
+        killed = time.monotonic()
+        proc.wait(timeout=60)
+        ended = time.monotonic() - killed
+        stderr = proc.stderr.read()
+    finally:
+        stop(proc)
+    assert proc.returncode == 1, stderr
+    assert ended < 5.0, f"the run ended {ended:.1f} s after the kill"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end_reason"] == "error"
+    assert metrics["end_detail"].startswith(f"robot 1 (pid {pids[1]}) killed by SIGKILL")
+    log = np.load(out / "log.npz")
+    assert 0 < len(log["t"]) == metrics["steps"]   # the steps before the kill, logged
+    assert all(_gone(pid) for pid in pids.values())   # the other robots were stopped
+
+
+def test_sigterm_stops_the_launch_and_every_robot(ros_domain, tmp_path):
+    out = tmp_path / "stopped"
+    proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out)],
+                 ros_domain, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        pids = _running(proc)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+    finally:
+        stop(proc)
+    assert proc.returncode == 128 + signal.SIGTERM
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end_reason"] == "interrupted" and len(np.load(out / "log.npz")["t"]) > 0
+    assert all(_gone(pid) for pid in pids.values())
+
+
+def test_realtime_launch_reports_latency_and_late_commands(ros_domain, tmp_path):
+    proc, out = _launch(ros_domain, tmp_path, "carry_triangle", ["--backend", "kinematic", *SHORT], "--realtime")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads((out / "metrics.json").read_text())["ros2"]
+    assert r["mode"] == "realtime"
+    lat = r["latency_ms"]
+    assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    # every robot-step had a command in time or was counted late (its last command held)
+    assert r["late_commands"] >= 0 and r["steps"] * r["robots"] - r["late_commands"] <= r["commands"]
+
+
+def test_robot_nodes_drive_a_standin_hardware_to_a_formation(ros_domain):
+    """No world node: a plain unicycle integrator outside the package speaks cmd_vel and odom; the
+    coordinator node and the robot nodes (real-time) drive it until the formation is complete."""
+    args = ["carry_triangle", "--backend", "kinematic", *SHORT]
+    scenario = _scenario("carry_triangle", args[1:])
+    start_pose = build.prepare(scenario, np.random.default_rng(scenario.seed)).start_pose
+    hardware = start([sys.executable, str(HERE / "hardware_standin.py"), "--start", json.dumps(start_pose.tolist())],
+                     ros_domain)
+    robots = [start(CLI + ["ros2", "robot", *args, "--robot", str(i), "--realtime"], ros_domain)
+              for i in range(scenario.robots.count)]
+    try:
+        coordinator = subprocess.run(CLI + ["ros2", "coordinator", *args], env=ros_domain, capture_output=True,
+                                     text=True, timeout=600)
+    finally:
+        stop(hardware, *robots)
+    assert coordinator.returncode == 0, coordinator.stderr[-2000:]
+    assert "carry_triangle: completed" in coordinator.stderr
