@@ -482,6 +482,12 @@ def safety_cost(quick: bool):
               f"max {f['max'] * 1e3:.1f} ms; closest pair {f['closest']:.3f} m; load average {load:.1f}")
 
 
+def ros2(quick: bool):
+    from benchmarks.bench_ros2 import ros2_nodes
+
+    yield from ros2_nodes(quick)
+
+
 SECTIONS = {
     "loop_overhead": loop_overhead,
     "real_time_factor": real_time_factor,
@@ -495,6 +501,7 @@ SECTIONS = {
     "log_checkpoint": log_checkpoint,
     "safety": safety,
     "safety_cost": safety_cost,
+    "ros2": ros2,
 }
 
 

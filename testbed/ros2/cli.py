@@ -50,7 +50,13 @@ def add_parser(sub) -> None:
     robot.add_argument("--robot", type=int, required=True, metavar="I", help="the robot's index (0 …)")
     robot.add_argument("--realtime", action="store_true", help="answer each reference at once with the newest "
                        "odometry, saturated to the robot limits (real robots, --realtime worlds)")
+    robot.add_argument("--odom-best-effort", action="store_true", help="subscribe to odom best effort (a robot "
+                       "base publishing it with the sensor QoS); default reliable")
     robot.add_argument("--watch-parent", action="store_true", help=argparse.SUPPRESS)
+    for p in (robot, coordinator):
+        p.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[], metavar="ARG",
+                       help="the rest goes to ROS (e.g. --ros-args -r /robot_0/odom:=/odom -r "
+                       "/robot_0/cmd_vel:=/cmd_vel); last on the line")
 
 
 def _node_args(args) -> list[str]:
@@ -83,11 +89,12 @@ def cmd_ros2(args, fail) -> int:
     if args.part == "robot":
         from testbed.ros2.robot import main
 
-        return main(scenario, args.robot, realtime=args.realtime, watch_parent=args.watch_parent)
+        return main(scenario, args.robot, realtime=args.realtime, watch_parent=args.watch_parent,
+                    odom_best_effort=args.odom_best_effort, ros_args=args.ros_args)
     if args.part == "coordinator":
         from testbed.ros2.coordinator import main
 
-        return main(scenario, quiet=args.quiet)
+        return main(scenario, quiet=args.quiet, ros_args=args.ros_args)
     return _world(args, scenario, fail)
 
 

@@ -95,7 +95,7 @@ class CoordinatorNode:
         return bool(self.complete(_Step()))
 
 
-def main(scenario, *, quiet: bool = False) -> int:
+def main(scenario, *, quiet: bool = False, ros_args=()) -> int:
     """``formation-testbed ros2 coordinator SCENARIO``: 0 when complete, 1 after ``duration`` s without."""
     import signal
 
@@ -104,7 +104,7 @@ def main(scenario, *, quiet: bool = False) -> int:
     from testbed.ros2.robot import _interrupt
 
     signal.signal(signal.SIGTERM, _interrupt)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=["formation_coordinator", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     reason = "interrupted"
     try:
         node = rclpy.create_node("formation_coordinator")

@@ -20,6 +20,8 @@ from testbed.ros2.encoding import heading_quaternion, to_world, yaw
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 """Every topic of a run: reliable, the last 10 (lockstep has one message in flight per topic)."""
+BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+"""A robot base's odometry published with the sensor QoS (``ros2 robot --odom-best-effort``)."""
 
 
 def stamp(t_s: float) -> Time:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 import numpy as np
 import rclpy
@@ -33,11 +34,12 @@ from testbed.ros2.rows import RowTracker, scenario_tracker
 class RobotNode:
     """Wires robot i's topics to its ``RowTracker``; ``realtime`` see the module notes."""
 
-    def __init__(self, node, i: int, tracker: RowTracker, limits=(math.inf, math.inf), *, realtime: bool = False):
+    def __init__(self, node, i: int, tracker: RowTracker, limits=(math.inf, math.inf), *, realtime: bool = False,
+                 odom_qos=M.RELIABLE):
         self.node, self.i, self.tracker, self.limits, self.realtime = node, int(i), tracker, limits, realtime
         self.cmd_vel = node.create_publisher(Twist, topics.cmd_vel(i), M.RELIABLE)
         self.rho = node.create_publisher(Vector3Stamped, topics.rho(i), M.RELIABLE)
-        node.create_subscription(Odometry, topics.odom(i), self.on_odom, M.RELIABLE)
+        node.create_subscription(Odometry, topics.odom(i), self.on_odom, odom_qos)
         node.create_subscription(Odometry, topics.reference(i), self.on_reference, M.RELIABLE)
         self.odom = None          # the newest odometry message
         self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
@@ -103,7 +105,8 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False) -> int:
+def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False, odom_best_effort: bool = False,
+         ros_args=()) -> int:
     """``formation-testbed ros2 robot SCENARIO --robot I``."""
     import signal
 
@@ -111,10 +114,11 @@ def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False
 
     tracker, limits = scenario_tracker(scenario, i)
     signal.signal(signal.SIGTERM, _interrupt)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=["formation_robot", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node(f"formation_robot_{i}")
-        RobotNode(node, i, tracker, limits, realtime=realtime)
+        RobotNode(node, i, tracker, limits, realtime=realtime, odom_qos=M.BEST_EFFORT if odom_best_effort else M.RELIABLE)
+        print(f"ros2: robot {i} up ({'real time' if realtime else 'lockstep'})", file=sys.stderr, flush=True)
         spin(node, watch_parent=watch_parent)
     except KeyboardInterrupt:
         pass

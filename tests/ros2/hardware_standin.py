@@ -5,7 +5,7 @@ rad/s), integrates x' = v cos θ, y' = v sin θ, θ' = ω at ``--rate`` Hz on th
 publishes ``/robot_i/odom`` (nav_msgs/Odometry) as a robot base does: the pose in ``odom``, the
 twist in the robot's own frame ``robot_i/base_link``. It imports nothing of the testbed.
 
-    python tests/ros2/hardware_standin.py --start '[[x, y, theta], ...]' [--rate 30]
+    python tests/ros2/hardware_standin.py --start '[[x, y, theta], ...]' [--rate 30] [--name tb]
 """
 
 import argparse
@@ -26,6 +26,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--start", required=True, help="JSON list of [x, y, theta] per robot")
     parser.add_argument("--rate", type=float, default=30.0)
+    parser.add_argument("--name", default="robot", help="robot i's topics: /<name>_i/cmd_vel, /<name>_i/odom")
     args = parser.parse_args(argv)
     state = [list(map(float, p)) for p in json.loads(args.start)]
     command = [[0.0, 0.0] for _ in state]
@@ -37,7 +38,7 @@ def main(argv=None) -> int:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("hardware_standin")
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    odom = [node.create_publisher(Odometry, f"/robot_{i}/odom", qos) for i in range(len(state))]
+    odom = [node.create_publisher(Odometry, f"/{args.name}_{i}/odom", qos) for i in range(len(state))]
 
     def listener(i):
         def on_cmd_vel(msg):
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
         return on_cmd_vel
 
     for i in range(len(state)):
-        node.create_subscription(Twist, f"/robot_{i}/cmd_vel", listener(i), qos)
+        node.create_subscription(Twist, f"/{args.name}_{i}/cmd_vel", listener(i), qos)
     dt = 1.0 / args.rate
     last = time.monotonic()
 

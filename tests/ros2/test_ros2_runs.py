@@ -137,18 +137,25 @@ def test_realtime_launch_reports_latency_and_late_commands(ros_domain, tmp_path)
 
 
 def test_robot_nodes_drive_a_standin_hardware_to_a_formation(ros_domain):
-    """No world node: a plain unicycle integrator outside the package speaks cmd_vel and odom; the
-    coordinator node and the robot nodes (real-time) drive it until the formation is complete."""
+    """No world node: a plain unicycle integrator outside the package speaks cmd_vel and odom on its
+    own topic names (/tb_i/...), remapped onto the nodes' as a real robot's are; the coordinator
+    node and the robot nodes (real time) drive it until the formation is complete."""
     args = ["carry_triangle", "--backend", "kinematic", *SHORT]
     scenario = _scenario("carry_triangle", args[1:])
+    m = scenario.robots.count
     start_pose = build.prepare(scenario, np.random.default_rng(scenario.seed)).start_pose
-    hardware = start([sys.executable, str(HERE / "hardware_standin.py"), "--start", json.dumps(start_pose.tolist())],
-                     ros_domain)
-    robots = [start(CLI + ["ros2", "robot", *args, "--robot", str(i), "--realtime"], ros_domain)
-              for i in range(scenario.robots.count)]
+    hardware = start([sys.executable, str(HERE / "hardware_standin.py"), "--name", "tb",
+                      "--start", json.dumps(start_pose.tolist())], ros_domain)
+
+    def remap(i, kinds):
+        return [a for kind in kinds for a in ("-r", f"/robot_{i}/{kind}:=/tb_{i}/{kind}")]
+
+    robots = [start(CLI + ["ros2", "robot", *args, "--robot", str(i), "--realtime",
+                           "--ros-args", *remap(i, ("odom", "cmd_vel"))], ros_domain) for i in range(m)]
     try:
-        coordinator = subprocess.run(CLI + ["ros2", "coordinator", *args], env=ros_domain, capture_output=True,
-                                     text=True, timeout=600)
+        coordinator = subprocess.run(CLI + ["ros2", "coordinator", *args, "--ros-args",
+                                            *(a for i in range(m) for a in remap(i, ("odom",)))],
+                                     env=ros_domain, capture_output=True, text=True, timeout=600)
     finally:
         stop(hardware, *robots)
     assert coordinator.returncode == 0, coordinator.stderr[-2000:]
