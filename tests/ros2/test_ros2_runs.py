@@ -84,20 +84,25 @@ def _gone(pid) -> bool:
         return fh.read().split(") ")[-1].startswith("Z")
 
 
-def test_a_killed_robot_ends_the_run_in_order_naming_it(ros_domain, tmp_path):
-    out = tmp_path / "killed"
+def _stopped_launch(env, out, stop_it):
+    """Launch kinematic carry_triangle, call ``stop_it(proc, pids)`` 1 s into the run; (proc, pids,
+    seconds from that call to the launcher's exit, its stderr)."""
     proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out)],
-                 ros_domain, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                 env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         pids = _running(proc)
         time.sleep(1.0)
-        os.kill(pids[1], signal.SIGKILL)
-        killed = time.monotonic()
+        stop_it(proc, pids)
+        stopped = time.monotonic()
         proc.wait(timeout=60)
-        ended = time.monotonic() - killed
-        stderr = proc.stderr.read()
+        return proc, pids, time.monotonic() - stopped, proc.stderr.read()
     finally:
         stop(proc)
+
+
+def test_a_killed_robot_ends_the_run_in_order_naming_it(ros_domain, tmp_path):
+    out = tmp_path / "killed"
+    proc, pids, ended, stderr = _stopped_launch(ros_domain, out, lambda proc, pids: os.kill(pids[1], signal.SIGKILL))
     assert proc.returncode == 1, stderr
     assert ended < 5.0, f"the run ended {ended:.1f} s after the kill"
     metrics = json.loads((out / "metrics.json").read_text())
@@ -110,16 +115,8 @@ def test_a_killed_robot_ends_the_run_in_order_naming_it(ros_domain, tmp_path):
 
 def test_sigterm_stops_the_launch_and_every_robot(ros_domain, tmp_path):
     out = tmp_path / "stopped"
-    proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out)],
-                 ros_domain, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    try:
-        pids = _running(proc)
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=60)
-    finally:
-        stop(proc)
-    assert proc.returncode == 128 + signal.SIGTERM
+    proc, pids, _, stderr = _stopped_launch(ros_domain, out, lambda proc, pids: proc.send_signal(signal.SIGTERM))
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["end_reason"] == "interrupted" and len(np.load(out / "log.npz")["t"]) > 0
     assert all(_gone(pid) for pid in pids.values())
