@@ -11,6 +11,7 @@ twist in the robot's own frame ``robot_i/base_link``. It imports nothing of the 
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -49,9 +50,12 @@ def main(argv=None) -> int:
         node.create_subscription(Twist, f"/{args.name}_{i}/cmd_vel", listener(i), qos)
     dt = 1.0 / args.rate
     last = time.monotonic()
+    parent = os.getppid()   # the test that started it: no stand-in outlives its test
 
     def tick():
         nonlocal last
+        if os.getppid() != parent:
+            raise KeyboardInterrupt
         now = time.monotonic()
         h, last = now - last, now
         stamp = node.get_clock().now().to_msg()

@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -23,9 +24,13 @@ from tests.ros2.conftest import CLI, HERE, start, stop
 
 pytestmark = pytest.mark.slow
 
-SHORT = ["--set", "payload.mode=none", "--set", "path.points=[[0,0],[2,0]]"]   # ~13 s of sim time, kinematic
+# short runs (the suite's time): a path with one corner for carry_triangle (payload carried, ~15 s of
+# sim time, ~700 steps), a straight metre for the 10 robots and the real-time runs (~7-9 s)
+CORNER = ["--set", "path.points=[[0,0],[1.5,0],[1.5,1]]", "--set", "path.corner_radius=0.5"]
+SHORT = ["--set", "payload.mode=none", "--set", "path.points=[[0,0],[1,0]]"]
 TEN = ["--set", "payload.mode=none", "--set", "robots.count=10", "--set", "formation.side=0.8",
-       "--set", "path.points=[[0,0],[3,0],[3,2]]", "--set", "path.corner_radius=1.0"]
+       "--set", "path.points=[[0,0],[1,0]]"]
+LAUNCH_TIMEOUT_S = 300   # a hung launch fails the test (subprocess.run kills it; its robots watch it and exit)
 
 
 def _scenario(name, args):
@@ -34,7 +39,7 @@ def _scenario(name, args):
     return load_scenario(name, [*overrides, "recorder.video=false"], backend=backend)
 
 
-def _launch(env, tmp_path, name, args, *extra, timeout=900):
+def _launch(env, tmp_path, name, args, *extra, timeout=LAUNCH_TIMEOUT_S):
     out = tmp_path / "ros2"
     proc = subprocess.run(CLI + ["ros2", "launch", name, *args, "--no-video", "--out", str(out), *extra],
                           env=env, capture_output=True, text=True, timeout=timeout)
@@ -42,8 +47,8 @@ def _launch(env, tmp_path, name, args, *extra, timeout=900):
 
 
 @pytest.mark.parametrize("name, args", [
-    ("carry_triangle", ["--backend", "kinematic"]),
-    ("carry_triangle", ["--backend", "pybullet"]),
+    ("carry_triangle", ["--backend", "kinematic", *CORNER]),
+    ("carry_triangle", ["--backend", "pybullet", *CORNER]),
     ("carry_triangle", ["--backend", "kinematic", *TEN]),
 ], ids=["carry_triangle-kinematic", "carry_triangle-pybullet", "ten-robots-kinematic"])
 def test_lockstep_launch_log_equals_the_in_process_run(ros_domain, tmp_path, name, args):
@@ -63,16 +68,25 @@ def test_lockstep_launch_log_equals_the_in_process_run(ros_domain, tmp_path, nam
     assert {p.name for p in out.iterdir()} == {p.name for p in reference.directory.iterdir()}
 
 
-def _running(proc, timeout=300):
-    """Read the launcher's stderr until the run is under way; the robots' pids by index."""
-    pids, deadline = {}, time.monotonic() + timeout
-    for line in proc.stderr:
-        if m := re.match(r"ros2: robot (\d+): pid (\d+)", line):
-            pids[int(m[1])] = int(m[2])
-        if "matched, running" in line:
-            return pids
-        assert time.monotonic() < deadline
-    raise AssertionError(f"the launcher ended before the run started (exit {proc.wait()})")
+def _running(proc, timeout=120):
+    """Read the launcher's stderr (on a thread: a silent launcher cannot block the test) until the run
+    is under way; the robots' pids by index. The rest of stderr is left in ``proc.rest`` (a list)."""
+    lines, started = [], threading.Event()
+
+    def read():
+        for line in proc.stderr:
+            lines.append(line)
+            if "matched, running" in line:
+                started.set()
+        started.set()   # the launcher ended (or closed stderr)
+
+    proc.reader = threading.Thread(target=read, daemon=True)
+    proc.reader.start()
+    assert started.wait(timeout), f"the run did not start within {timeout} s: {''.join(lines)[-2000:]}"
+    text = "".join(lines)
+    assert "matched, running" in text, f"the launcher ended before the run started (exit {proc.wait()}): {text[-2000:]}"
+    proc.rest = lines
+    return {int(m[1]): int(m[2]) for m in re.finditer(r"ros2: robot (\d+): pid (\d+)", text)}
 
 
 def _gone(pid) -> bool:
@@ -95,7 +109,9 @@ def _stopped_launch(env, out, stop_it):
         stop_it(proc, pids)
         stopped = time.monotonic()
         proc.wait(timeout=60)
-        return proc, pids, time.monotonic() - stopped, proc.stderr.read()
+        ended = time.monotonic() - stopped
+        proc.reader.join(timeout=10)
+        return proc, pids, ended, "".join(proc.rest)
     finally:
         stop(proc)
 
@@ -147,12 +163,12 @@ def test_robot_nodes_drive_a_standin_hardware_to_a_formation(ros_domain):
     def remap(i, kinds):
         return [a for kind in kinds for a in ("-r", f"/robot_{i}/{kind}:=/tb_{i}/{kind}")]
 
-    robots = [start(CLI + ["ros2", "robot", *args, "--robot", str(i), "--realtime",
+    robots = [start(CLI + ["ros2", "robot", *args, "--robot", str(i), "--realtime", "--watch-parent",
                            "--ros-args", *remap(i, ("odom", "cmd_vel"))], ros_domain) for i in range(m)]
     try:
         coordinator = subprocess.run(CLI + ["ros2", "coordinator", *args, "--ros-args",
                                             *(a for i in range(m) for a in remap(i, ("odom",)))],
-                                     env=ros_domain, capture_output=True, text=True, timeout=600)
+                                     env=ros_domain, capture_output=True, text=True, timeout=LAUNCH_TIMEOUT_S)
     finally:
         stop(hardware, *robots)
     assert coordinator.returncode == 0, coordinator.stderr[-2000:]
