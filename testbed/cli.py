@@ -130,7 +130,7 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE")
     validate = sub.add_parser("validate", help="check scenario files; one error line per bad file")
     validate.add_argument("files", nargs="+")
-    from testbed.ros2.cli import add_parser as add_ros2   # the ROS 2 nodes (imports no ROS until run)
+    from testbed.ros2.cli import add_parser as add_ros2  # the ROS 2 nodes (imports no ROS until run)
 
     add_ros2(sub)
     return parser

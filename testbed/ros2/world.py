@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Twist, Vector3Stamped
+from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray

@@ -19,7 +19,6 @@ import pytest
 from testbed import build
 from testbed.runner import run
 from testbed.scenario import load_scenario
-
 from tests.ros2.conftest import CLI, HERE, start, stop
 
 pytestmark = pytest.mark.slow
