@@ -158,8 +158,11 @@ def _took(times: dict | None) -> str:
         return ""
     n = len(times.get("invocations") or [None])
     cpu = times.get("cpu_s_total")
+    ran = list(dict.fromkeys(str(i.get("commit"))[:10] for i in times.get("invocations") or []
+                             if i.get("trials_run") and i.get("commit")))
     return (f" Wall time {times['elapsed_s_total'] / 60:.1f} min" + (f" in {n} invocations" if n > 1 else "")
-            + (f", CPU {cpu / 60:.1f} min" if cpu is not None else "") + f", workers {times.get('workers')}.")
+            + (f", CPU {cpu / 60:.1f} min" if cpu is not None else "") + f", workers {times.get('workers')}"
+            + (f"; trials run by commit {', '.join(ran)}" if n > 1 and ran else "") + ".")
 
 
 def leaderboard(results: dict, tasks: list[str], conditions: list[str]) -> str:

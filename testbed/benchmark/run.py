@@ -192,19 +192,22 @@ def _results(suite: Suite, draws, cells, missing, sources, started, clock, worke
         "times": _times(previous, {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                                    "elapsed_s": round(time.monotonic() - started, 3), "cpu_s": cpu,
                                    "workers": "ray" if ray else (workers or os.cpu_count()),
-                                   "trials": trials, "trials_run": run_now}),
+                                   "trials": trials, "trials_run": run_now, "commit": versions().get("commit")}),
     }
 
 
-_INVOCATION = ("started_utc", "elapsed_s", "cpu_s", "workers", "trials", "trials_run")
+_INVOCATION = ("started_utc", "elapsed_s", "cpu_s", "workers", "trials", "trials_run", "commit")
 
 
 def _times(previous: dict | None, now: dict) -> dict:
     """This invocation's times, the list of every invocation that wrote the directory's results
-    (``invocations``: a resumed or extended benchmark's earlier ones first) and their sums
+    (``invocations``, each with the git commit that ran it: a resumed or extended benchmark's
+    earlier ones first) and their sums
     (``elapsed_s_total``, ``cpu_s_total``: null when one is unknown, e.g. on Ray)."""
     before = (previous or {}).get("times") or {}
-    earlier = before.get("invocations") or ([{k: before.get(k) for k in _INVOCATION}] if before else [])
+    commit = ((previous or {}).get("versions") or {}).get("commit")
+    earlier = before.get("invocations") or ([{**{k: before.get(k) for k in _INVOCATION}, "commit": commit}]
+                                            if before else [])
     every = [*earlier, now]
     cpu = [i.get("cpu_s") for i in every]
     return {**now, "invocations": every,
