@@ -148,6 +148,13 @@ class Coordinator:
 
     # -- state ----------------------------------------------------------------------------
 
+    def replan(self, path: ReferencePath, s0: float = 0.0) -> None:
+        """Put the virtual leader on a new path p0 at s0 (beyond the paper: a pushed crate's
+        recovery, ``testbed.planning.recovery``); the virtual vehicles x̃_d keep their offsets."""
+        self.path = path
+        self.s0 = float(np.clip(s0, 0.0, path.length))
+        self._frame_cache = None
+
     @property
     def at_end(self) -> bool:
         """The virtual leader has reached the end of its path."""

@@ -23,7 +23,9 @@ the scenario's ``faults`` in order); when the controllers do not see the truth e
 (the pose they were given; ``pose`` is the truth); carrying payload_offset (T,2) (plate centre − the robots' centroid, world frame: its offset on
 the decks); with imperfect links reference_received
 (T,m,2) (the x_id the trackers used) and reference_age (T,m) (s since it was sent); with the
-waiting rule (``coordinator.hold_error``) holding (T,) bool (the leader and virtual vehicles held).
+waiting rule (``coordinator.hold_error``) holding (T,) bool (the leader and virtual vehicles held);
+with a knocked crate's recovery (``payload.replan_error``) replans (T,) (the leader's path
+re-planned so far, a count).
 """
 
 from __future__ import annotations
@@ -94,6 +96,8 @@ class Logger:
             spec["reference_age"] = (m,)
         if getattr(sim.coordinator, "hold_error", None) is not None:   # the waiting rule is on (paper coordinator)
             spec["holding"] = ()
+        if getattr(sim, "recovery", None) is not None:   # payload.replan_error: a knocked crate's recovery
+            spec["replans"] = ()
         if self.setup.safety is not None:   # without a filter the log keeps exactly its columns
             spec.update(safety_correction=(), safety_active=(), safety_infeasible=())
         self._spec = spec
@@ -135,6 +139,8 @@ class Logger:
             d["reference_age"][n] = step.reference_age
         if "holding" in d:
             d["holding"][n] = step.reference.holding
+        if "replans" in d:
+            d["replans"][n] = step.replans
         if "safety_correction" in d:
             report = step.safety
             d["safety_correction"][n] = report.correction

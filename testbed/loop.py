@@ -66,6 +66,7 @@ class Step:
     reference_age: np.ndarray | None = None        # (m,) s since that reference was sent
     wheel_command: tuple | None = None             # (v, omega) the wheels got after the actuation faults, or None: command
     faults: tuple = ()                             # labels of the faults active at t (the video's status line)
+    replans: int = 0                               # the leader's path re-planned so far (a knocked crate's recovery)
 
 
 class Observer(Protocol):
@@ -209,6 +210,7 @@ class Simulation:
     faults: object | None = None
     links: object | None = None
     goal_shift: Callable | None = None
+    recovery: Callable | None = None   # (t, payload pose) at each step's start: may re-plan the leader's path
 
     def __post_init__(self):
         self.dt = float(self.world.control_dt)
@@ -242,6 +244,8 @@ class Simulation:
         else:
             measured = self.estimator(truth, self.world, self.rng, self.steps, faults.dropout() if faults else None)
         payload_pose = self.world.payload_pose()
+        if self.recovery is not None:
+            self.recovery(self.t, payload_pose)
         extra = 0.0 if self.extra_error is None else float(self.extra_error(payload_pose))
 
         # carrying: a plate that slid on the decks moves the formation's goal (testbed.realism.payload)
@@ -294,7 +298,8 @@ class Simulation:
 
         step = Step(self.steps, self.t, truth, measured, measured_rho, reference, nominal, command, report,
                     payload_pose, extra, active, received, age, None if v is command.v else (v, omega),
-                    () if active is None else tuple(label for label, on in zip(faults.labels, active) if on))
+                    () if active is None else tuple(label for label, on in zip(faults.labels, active) if on),
+                    0 if self.recovery is None else self.recovery.replans)
         self.steps += 1
         self.t = self.steps * self.dt
         return step

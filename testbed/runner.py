@@ -275,6 +275,7 @@ def run(
             safety=setup.safety,
             extra_error=build.course_error(setup) if scenario.payload.mode == "push" else None,
             is_failed=payload_drop_check(world),
+            recovery=_recovery(setup, world),
             **stages,
         )
         logger = Logger(setup, directory / "log.npz" if directory is not None else None, checkpoint_s=checkpoint_s)
@@ -303,8 +304,12 @@ def run(
     if logger.error is not None and outcome.reason != "error":   # the final write of the log failed
         outcome = Outcome("error", outcome.sim_time, outcome.steps, outcome.signal_number, logger.error)
     log = logger.arrays()
+    # after a re-plan the leader is on a new path: its progress is what is left of that, in the original length
+    s0_final = setup.coordinator.s0 if sim.recovery is None else sim.recovery.progress_s0()
     metrics = compute_metrics(log, setup, outcome, wall_time=wall, payload_dropped=dropped,
-                              formation_value_final=setup.coordinator.formation_value, s0_final=setup.coordinator.s0)
+                              formation_value_final=setup.coordinator.formation_value, s0_final=s0_final)
+    if sim.recovery is not None:
+        metrics["replans"] = sim.recovery.replans
     files = []
     if recorder is not None:
         metrics["video"] = {
@@ -327,6 +332,21 @@ def run(
                               f"{outcome.detail}; {what}" if outcome.reason == "error" else what)
         files = sorted(p for p in directory.iterdir() if p.is_file())
     return RunResult(scenario, metrics, log, outcome, directory, files)
+
+
+def _recovery(setup: build.Setup, world):
+    """A knocked crate's recovery (``testbed.planning.recovery``) when the push scenario asks for it
+    (``payload.replan_error``), the world simulates the crate and the coordinator can take a new
+    path; else None."""
+    scenario = setup.scenario
+    threshold = scenario.payload.replan_error
+    if (scenario.payload.mode != "push" or threshold is None or world.payload_pose() is None
+            or not hasattr(setup.coordinator, "replan")):
+        return None
+    from testbed.planning.recovery import CrateRecovery
+
+    return CrateRecovery(setup.coordinator, threshold, scenario.path.corner_radius, scenario.payload.goal_radius,
+                         setup.goal)
 
 
 def _recorder(setup: build.Setup, directory: Path) -> Observer:

@@ -239,6 +239,9 @@ def step_event(step) -> str:
     names = [str(getattr(f, "name", f)) for f in faults]
     if names:
         parts.append("FAULT " + ", ".join(names))
+    replans = int(getattr(step, "replans", 0) or 0)
+    if replans:
+        parts.append(f"replans {replans}")
     safety = getattr(step, "safety", None)
     if safety is not None:
         if getattr(safety, "infeasible", False):

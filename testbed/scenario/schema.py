@@ -131,6 +131,10 @@ class Payload:
     gap: float = spec(0.02, doc="push: start gap between the robots' rims and the crate", unit="m",
                       check="nonnegative")
     course_weight: float = spec(1.0, doc="push: weight of the crate's course error added to ρ_a", check="nonnegative")
+    replan_error: Optional[float] = spec(None, doc="push (beyond the paper): once the crate is this far across the "
+                                         "leader's path, re-plan the leader's path (Dubins, radius path.corner_radius) "
+                                         "from the crate's pose to the goal; omitted: never", unit="m",
+                                         check="positive")
     offset_correction: bool = spec(True, doc="carry: when the plate has slid on the decks, shift the formation's "
                                    "goal over the path's last metre so the plate ends on its goal")
 
