@@ -1,0 +1,67 @@
+"""The documentation site (issue 29): its generated pages are today's, and it builds strictly.
+
+docs/scenario-fields.md holds the field reference made from the scenario schema and docs/performance.md
+the table made from benchmarks/results.json (``python -m tools.docs_pages`` rewrites both); a page whose
+generated block differs from what the code and the data give now is stale and fails here. The site
+itself is built with ``mkdocs build --strict`` (a broken link, a missing page or an API entry that no
+longer resolves fails it), into a temporary directory.
+"""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from testbed.scenario import field_reference
+from tools import docs_pages
+
+ROOT = docs_pages.ROOT
+
+
+def _block(page, name):
+    return docs_pages.split((docs_pages.DOCS / page).read_text(), name)[1]
+
+
+def test_the_scenario_fields_page_is_the_field_reference_of_the_schema():
+    assert _block("scenario-fields.md", "fields") == field_reference(), \
+        "docs/scenario-fields.md is stale: python -m tools.docs_pages"
+
+
+def test_the_performance_page_is_the_table_of_results_json():
+    assert _block("performance.md", "results") == docs_pages.results_block(), \
+        "docs/performance.md is stale: python -m tools.docs_pages"
+
+
+def test_the_results_table_has_one_row_per_figure_with_its_value_unit_target_and_note():
+    report = {"machine": {"cpu": "cpu x", "cores": 2, "python": "3.11"}, "quick": True, "seconds": 12.4,
+              "rows": [{"section": "a", "name": "ratio | one", "value": 1.23456, "unit": "ratio", "target": "≤ 1.2",
+                        "note": "n1"},
+                       {"section": "b", "name": "rate", "value": 2970000.0, "unit": "steps/s", "target": None,
+                        "note": ""}]}
+    lines = docs_pages.results_block(report).split("\n")
+    assert lines[0] == "Machine: cpu x, 2 cores, Python 3.11; the full run took 12 s (a quick run)."
+    assert lines[4:] == ["| a | ratio / one | 1.23 | ratio | ≤ 1.2 | n1 |", "| b | rate | 2,970,000 | steps/s |  |  |"]
+
+
+def test_the_generator_rewrites_only_the_block_between_its_markers(tmp_path, monkeypatch):
+    page = tmp_path / "p.md"
+    page.write_text("# Title\n\nprose\n<!-- fields:begin -->\nold\n<!-- fields:end -->\nmore prose\n")
+    monkeypatch.setattr(docs_pages, "PAGES", {page: {"fields": lambda: "new\nrows"}})
+    assert docs_pages.rendered(page) == "# Title\n\nprose\n<!-- fields:begin -->\nnew\nrows\n<!-- fields:end -->\nmore prose\n"
+
+
+@pytest.mark.slow
+def test_mkdocs_builds_the_site_strictly_with_every_page_of_docs(tmp_path):
+    site = tmp_path / "site"
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)], cwd=ROOT,
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    home = (site / "index.html").read_text()
+    for page in docs_pages.DOCS.rglob("*.md"):     # each page is built and in the nav (by name, or under "Topics")
+        relative = page.relative_to(docs_pages.DOCS).with_suffix("")
+        url = relative.parent.as_posix() + "/" if relative.name == "index" else relative.as_posix() + "/"
+        assert (site / url / "index.html").exists(), f"{page} was not built"
+        assert url == "./" or f'href="{url}"' in home, f"{page} is not in the nav"
+    assert "FormationConstraint" in (site / "api" / "controllers" / "index.html").read_text()   # API from docstrings
