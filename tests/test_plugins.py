@@ -211,8 +211,8 @@ def test_context_hands_the_run_facts_to_a_factory():
     assert np.array_equal(context.start_pose, setup.start_pose)
 
 
-def test_every_builtin_factory_is_importable_and_its_parameters_are_in_the_readme():
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
+def test_every_builtin_factory_is_importable_and_its_parameters_are_in_the_field_reference():
+    readme = (Path(__file__).parents[1] / "docs" / "scenario-fields.md").read_text()
     for kind in registry.DEFAULT_TYPES:
         for name in registry.builtin_names(kind):
             if name.startswith("_"):

@@ -191,11 +191,11 @@ def test_the_gymnasium_entry_point_hook_registers_the_environment():
     assert gymnasium.spec(testbed.envs.ENV_ID).entry_point == "testbed.envs.formation:FormationEnv"
 
 
-def test_the_readme_learning_example_runs_as_written():
-    readme = (Path(__file__).parents[2] / "README.md").read_text()
-    code = readme.split("## Learning", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+def test_the_learning_guide_example_runs_as_written():
+    page = (Path(__file__).parents[2] / "docs" / "guide" / "learning.md").read_text()
+    code = page.split("```python\n", 1)[1].split("```", 1)[0]
     namespace = {}
-    exec(compile(code, "README.md (Learning)", "exec"), namespace)
+    exec(compile(code, "docs/guide/learning.md", "exec"), namespace)
     assert namespace["obs"].shape == namespace["env"].observation_space.shape
     assert isinstance(namespace["batch"], FormationVectorEnv) and namespace["batch"].num_envs == 256
     assert namespace["team"].possible_agents == ["robot_0", "robot_1", "robot_2"]

@@ -4,8 +4,8 @@ Each error branch is reached with an input that names one field, and the test as
 field's dotted path (``ScenarioError.field_path``) exactly: the wording of a message is not
 checked, except where a word is the point (the kind of a file, a line number). The numeric
 checks are tested at their edge on both sides, with the fields and their checks read from the
-dataclass specs and the plug-in factories' schemas, not listed by hand; the README's field table
-is checked against the same specs.
+dataclass specs and the plug-in factories' schemas, not listed by hand; the field reference
+(docs/scenario-fields.md) is checked against the same specs.
 """
 
 import copy
@@ -1025,7 +1025,7 @@ def test_to_yaml_folds_lines_at_100_columns():
     assert _description_lines(at_101) == ["description: " + "x" * (101 - prefix), "  tail"]
 
 
-# -- the README's field table ---------------------------------------------------------------------
+# -- the field reference (docs/scenario-fields.md) ---------------------------------------------
 
 
 def expected_rows():
