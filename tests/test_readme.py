@@ -69,11 +69,3 @@ def test_every_relative_link_in_the_readme_names_a_file_that_exists():
     assert relative and all((ROOT / link).exists() for link in relative), \
         [link for link in relative if not (ROOT / link).exists()]
 
-
-if __name__ == "__main__":   # the old way to regenerate the field table: the generated pages are now tools.docs_pages
-    import sys
-
-    sys.path.insert(0, str(ROOT))
-    from tools.docs_pages import main
-
-    sys.exit(main())
