@@ -128,10 +128,12 @@ def test_a_killed_robot_ends_the_run_in_order_naming_it(ros_domain, tmp_path):
     assert all(_gone(pid) for pid in pids.values())   # the other robots were stopped
 
 
-def test_sigterm_stops_the_launch_and_every_robot(ros_domain, tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_launch_and_every_robot(ros_domain, tmp_path, signum):
     out = tmp_path / "stopped"
-    proc, pids, _, stderr = _stopped_launch(ros_domain, out, lambda proc, pids: proc.send_signal(signal.SIGTERM))
-    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    proc, pids, ended, stderr = _stopped_launch(ros_domain, out, lambda proc, pids: proc.send_signal(signum))
+    assert proc.returncode == 128 + signum, stderr
+    assert ended < 10.0, f"the launch ended {ended:.1f} s after the signal"   # robots get SIGTERM, SIGKILL after 5 s
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["end_reason"] == "interrupted" and len(np.load(out / "log.npz")["t"]) > 0
     assert all(_gone(pid) for pid in pids.values())
