@@ -26,8 +26,13 @@ BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, hi
 
 def stamp(t_s: float) -> Time:
     """A builtin_interfaces/Time of ``t_s`` seconds (sim time, or wall time in real time)."""
+    return _set_stamp(Time(), t_s)
+
+
+def _set_stamp(time: Time, t_s: float) -> Time:
     sec = math.floor(t_s)
-    return Time(sec=int(sec), nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
+    time.sec, time.nanosec = int(sec), min(int(round((t_s - sec) * 1e9)), 999_999_999)
+    return time
 
 
 def seconds(time: Time) -> float:
@@ -38,17 +43,16 @@ def robot_frame(i: int) -> str:
     return f"robot_{int(i)}"
 
 
-def odometry(t_s: float, i: int, pose, velocity, omega: float) -> tuple[Odometry, bool]:
+def odometry(t_s: float, i: int, pose, velocity, omega: float, into: Odometry | None = None) -> tuple[Odometry, bool]:
     """(robot i's odom, exact): pose (x m, y m, θ rad), world-frame velocity (m/s) and yaw rate (rad/s).
 
     The twist is given in the world frame (``child_frame_id`` = the world frame, see
     ``testbed.ros2.encoding``) and the heading as the quaternion that decodes to θ exactly;
-    ``exact`` is False when none does.
+    ``exact`` is False when none does. ``into``: a message of an earlier step to fill instead of a
+    new one (publishing copies it; a new Odometry costs ~0.1 ms, its covariance arrays included).
     """
-    msg = Odometry()
-    msg.header.stamp = stamp(t_s)
-    msg.header.frame_id = topics.FRAME
-    msg.child_frame_id = topics.FRAME
+    msg = into if into is not None else world_odometry()
+    _set_stamp(msg.header.stamp, t_s)
     msg.pose.pose.position.x, msg.pose.pose.position.y = float(pose[0]), float(pose[1])
     (qx, qy, qz, qw), exact = heading_quaternion(float(pose[2]))
     o = msg.pose.pose.orientation
@@ -71,12 +75,19 @@ def read_odometry(msg: Odometry) -> tuple[tuple[float, float, float], tuple[floa
     return (p.x, p.y, theta), velocity
 
 
-def reference(t_s: float, i: int, position, velocity) -> Odometry:
-    """Robot i's reference: x_id in pose.position, ẋ_id (world frame, m/s) in twist.linear."""
+def world_odometry() -> Odometry:
+    """An Odometry in the world frame, its twist too (``child_frame_id`` = ``header.frame_id``)."""
     msg = Odometry()
-    msg.header.stamp = stamp(t_s)
     msg.header.frame_id = topics.FRAME
     msg.child_frame_id = topics.FRAME   # the twist is in the world frame
+    return msg
+
+
+def reference(t_s: float, i: int, position, velocity, into: Odometry | None = None) -> Odometry:
+    """Robot i's reference: x_id in pose.position, ẋ_id (world frame, m/s) in twist.linear.
+    ``into``: as ``odometry``'s."""
+    msg = into if into is not None else world_odometry()
+    _set_stamp(msg.header.stamp, t_s)
     msg.pose.pose.position.x, msg.pose.pose.position.y = float(position[0]), float(position[1])
     msg.pose.pose.orientation.w = 1.0
     msg.twist.twist.linear.x, msg.twist.twist.linear.y = float(velocity[0]), float(velocity[1])
@@ -88,16 +99,16 @@ def read_reference(msg: Odometry) -> tuple[tuple[float, float], tuple[float, flo
     return (p.x, p.y), (lin.x, lin.y)
 
 
-def twist(v: float, omega: float) -> Twist:
-    """cmd_vel: linear.x = v (m/s), angular.z = ω (rad/s)."""
-    msg = Twist()
+def twist(v: float, omega: float, into: Twist | None = None) -> Twist:
+    """cmd_vel: linear.x = v (m/s), angular.z = ω (rad/s). ``into``: as ``odometry``'s."""
+    msg = into if into is not None else Twist()
     msg.linear.x, msg.angular.z = float(v), float(omega)
     return msg
 
 
-def rho(stamp_msg: Time, value_m: float) -> Vector3Stamped:
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp_msg
+def rho(stamp_msg: Time, value_m: float, into: Vector3Stamped | None = None) -> Vector3Stamped:
+    msg = into if into is not None else Vector3Stamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_msg.sec, stamp_msg.nanosec
     msg.header.frame_id = topics.FRAME
     msg.vector.x = float(value_m)
     return msg

@@ -45,6 +45,7 @@ class RobotNode:
         self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
         self.answered = None      # (sec, nanosec) of the last reference answered
         self.queue = []           # commands waiting for the world's cmd_vel subscription to match
+        self._spare, self._spare_rho = [], []   # messages published already, to fill again (a new one costs ~0.1 ms)
         node.create_timer(0.05, self.flush)
 
     @staticmethod
@@ -78,7 +79,8 @@ class RobotNode:
             if self.realtime:
                 sv, so = saturate(np.array([v]), np.array([omega]), *self.limits)
                 v, omega = float(sv[0]), float(so[0])
-        self.queue.append((M.twist(v, omega), M.rho(ref.header.stamp, rho)))
+        self.queue.append((M.twist(v, omega, into=self._spare.pop() if self._spare else None),
+                           M.rho(ref.header.stamp, rho, into=self._spare_rho.pop() if self._spare_rho else None)))
         self.flush()
 
     def flush(self) -> None:
@@ -86,6 +88,8 @@ class RobotNode:
             for command, rho in self.queue:
                 self.cmd_vel.publish(command)
                 self.rho.publish(rho)
+                self._spare.append(command)   # published (copied): filled again next time
+                self._spare_rho.append(rho)
             self.queue.clear()
 
 

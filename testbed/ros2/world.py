@@ -57,6 +57,8 @@ class RemoteTrackers:
         self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE) for i in range(m)]
         self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE)
                         for i in range(m)]
+        self._odom_msg = [M.world_odometry() for _ in range(m)]        # filled and published again every step
+        self._reference_msg = [M.world_odometry() for _ in range(m)]
         self.answers = np.zeros(m, dtype=int)         # cmd_vel messages received from each robot
         self.v, self.omega = np.zeros(m), np.zeros(m)  # the last command of each robot
         self.sent: list[float] = []                   # wall time (monotonic s) each step's messages went out
@@ -100,10 +102,10 @@ class RemoteTrackers:
 
     def _send(self, k: int, t: float, pose, velocity, omega, ref_position, ref_velocity, robots) -> None:
         for i in robots:
-            msg, exact = M.odometry(t, i, pose[i], velocity[i], omega[i])
+            msg, exact = M.odometry(t, i, pose[i], velocity[i], omega[i], into=self._odom_msg[i])
             self.inexact += not exact
             self.odom[i].publish(msg)
-            self.reference[i].publish(M.reference(t, i, ref_position[i], ref_velocity[i]))
+            self.reference[i].publish(M.reference(t, i, ref_position[i], ref_velocity[i], into=self._reference_msg[i]))
 
     def command(self, pose, velocity, ref_position, ref_velocity):
         k = len(self.sent)
