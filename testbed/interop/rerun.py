@@ -60,12 +60,37 @@ def write_rrd(record: RunRecord, path: str | Path, *, recording_id: str | None =
     rec = rr.RecordingStream(APPLICATION, recording_id=recording_id or path.parent.name, send_properties=False)
     rec.save(tmp)
     try:
+        rec.send_blueprint(blueprint(record))
         _log(rr, rec, record)
         rec.flush()
     finally:
         rec.disconnect()
     os.replace(tmp, path)
     return path
+
+
+def blueprint(record: RunRecord):
+    """The recording's default layout: the 3D scene beside the series, ρ_i of every robot in one plot; the eye above and behind the path, looking
+    at its middle."""
+    import rerun.blueprint as rrb
+
+    scene = record.scene
+    points = scene.path if len(scene.obstacles) == 0 else np.vstack([scene.path, scene.obstacles[:, :2]])
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, span = 0.5 * (low + high), max(float(np.max(high - low)), 2.0)
+    eye = rrb.EyeControls3D(position=[centre[0] - 0.35 * span, centre[1] - 0.75 * span, 0.7 * span],
+                            look_target=[centre[0], centre[1], 0.0], eye_up=[0.0, 0.0, 1.0])
+    world = rrb.Spatial3DView(origin="/world", name="formation", eye_controls=eye)
+    plots = [rrb.TimeSeriesView(origin="/series/rho", name="tracking error ρ_i (m)"),
+             rrb.TimeSeriesView(name="F and shape error (m)", contents=["/series/formation_value", "/series/shape_error"]),
+             rrb.TimeSeriesView(origin="/series/s0", name="leader arc length s0 (m)")]
+    if record.safety_active is not None:
+        plots.append(rrb.TimeSeriesView(name="safety filter", contents=["/series/safety_active",
+                                                                         "/series/safety_correction"]))
+    if record.fault_active is not None:
+        plots.append(rrb.TimeSeriesView(origin="/series/faults", name="faults active"))
+    return rrb.Blueprint(rrb.Horizontal(world, rrb.Vertical(*plots), column_shares=[3, 2]),
+                         rrb.TimePanel(timeline=TIMELINE), collapse_panels=True)
 
 
 def _log(rr, rec, record: RunRecord) -> None:

@@ -79,3 +79,21 @@ def test_the_series_equal_the_log(rrd, scene_run):
 
     names = rrd["/series/faults/0"]["static"].column("SeriesLines:names").to_pylist()[0]
     assert names == [fault_label(scene_run.scenario.faults[0])]
+
+
+def test_the_recording_carries_its_layout(scene_run, rrd):
+    """A blueprint store of the application: the 3D view of /world beside one plot per group of series."""
+    import rerun as rr
+
+    reader = rr.chunk.RrdReader(scene_run.directory / "run.rrd")
+    (store,) = reader.blueprints()
+    assert store.application_id == "formation-testbed"
+    views = {}
+    for chunk in reader.stream(store=store):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            kind = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
+            views[batch.column("ViewBlueprint:display_name").to_pylist()[0][0]] = kind
+    assert views == {"formation": "3D", "tracking error ρ_i (m)": "TimeSeries", "F and shape error (m)": "TimeSeries",
+                     "leader arc length s0 (m)": "TimeSeries", "safety filter": "TimeSeries",
+                     "faults active": "TimeSeries"}
