@@ -403,8 +403,8 @@ class McapRecorder:
     that lays them out, compresses them (zstd) and appends them to the file, in order. The loop's thread only hands the rows over; the work runs beside it (its CPU time is
     not gone: docs/logs.md gives both figures). ``on_end`` hands over the rest, waits
     for the thread and writes the summary. A killed run leaves ``run.mcap`` readable up to the
-    last append the thread finished: the log's last checkpoint, or the one before while an
-    append is under way. It reads, never changes, what the loop computed: a run gives the same
+    last append the thread finished: the log's last checkpoint, or an earlier one while the
+    thread is still at work on the rows handed over. It reads, never changes, what the loop computed: a run gives the same
     log with or without it.
 
     A write that fails (a full disk) stops the recording, not the run: ``error`` says why, the

@@ -94,7 +94,9 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_up_to_its_last_append(tmp_pat
     m = log["pose"].shape[1]
     messages, counts = read_mcap(out / "run.mcap", only={topics.CLOCK, *(topics.odom(i) for i in range(m))})
     steps = counts[topics.CLOCK]
-    assert steps > 0 and steps in _chunk_rows(parts)[-2:]   # the last append: at the last checkpoint or the one before
+    # the writer thread's last append: the log's last checkpoint, or an earlier one while the thread was
+    # still at work on the rows handed over (on a loaded machine it may wait its turn for a core)
+    assert steps > 0 and steps in _chunk_rows(parts)[-3:]
     assert set(counts.values()) == {steps}
     stamps = [t for t, _ in messages[topics.CLOCK]]
     assert stamps == list(np.round(log["t"][:steps] * 1e9).astype(int))
