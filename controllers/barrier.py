@@ -86,6 +86,10 @@ velocity is turned ``DEADLOCK_TURN_RAD`` to its right for the next ``deadlock_s`
 right-hand rule: two robots head-on both veer right and pass; a robot at a wall slides along
 it); the QP then filters the turned command as any other, so the guarantee is unchanged. The rule
 is deterministic (no random draw) and off while nothing holds a robot.
+
+One module of about 700 lines on purpose (a quarter of it this docstring): the rows, their
+components, the three solvers and the checks and repairs of their answers are one algorithm over
+the row layout ``_rows`` builds; split, each part would reach into the others' arrays.
 """
 
 from __future__ import annotations

@@ -10,6 +10,10 @@ behind the camera are left out.
 
 ``draw_overlays`` draws any subset of the items, each switched off by passing None for its data
 or False for its flag in ``OverlayStyle``.
+
+One module (a little over 500 lines): many short drawing functions sharing the projection
+helpers (``_as_xyz``, ``_visible_runs``) and the colour constants; the frame renderer
+(``testbed.recording.frames``) composes them.
 """
 
 from __future__ import annotations
