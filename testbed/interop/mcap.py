@@ -399,13 +399,13 @@ class McapRecorder:
 
     It follows the logger, which must come before it in the observers: whenever the logger has
     written a checkpoint (``Logger.saved_rows`` grew), the rows since the last hand-over (the
-    chunk's own rows, ``Logger.last_checkpoint``, else ``Logger.arrays``) go to a writer thread
-    that lays them out, compresses them (zstd) and appends them to the file, in order. The loop's thread only hands the rows over; the work runs beside it (its CPU time is
-    not gone: docs/logs.md gives both figures). ``on_end`` hands over the rest, waits
-    for the thread and writes the summary. A killed run leaves ``run.mcap`` readable up to the
-    last append the thread finished: the log's last checkpoint, or an earlier one while the
-    thread is still at work on the rows handed over. It reads, never changes, what the loop computed: a run gives the same
-    log with or without it.
+    chunk's own rows, ``Logger.last_checkpoint``, else ``Logger.arrays``) go to a writer thread that
+    lays them out, compresses them (zstd) and appends them to the file, in order. The loop's thread
+    only hands the rows over; the work runs beside it (its CPU time is not gone: docs/logs.md gives
+    both figures). ``on_end`` hands over the rest, waits for the thread and writes the summary. A
+    killed run leaves ``run.mcap`` readable up to the last append the thread finished: the log's
+    last checkpoint, or an earlier one while the thread is still at work on the rows handed over. It
+    reads, never changes, what the loop computed: a run gives the same log with or without it.
 
     A write that fails (a full disk) stops the recording, not the run: ``error`` says why, the
     file keeps what its last append wrote.

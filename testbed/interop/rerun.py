@@ -70,8 +70,8 @@ def write_rrd(record: RunRecord, path: str | Path, *, recording_id: str | None =
 
 
 def blueprint(record: RunRecord):
-    """The recording's default layout: the 3D scene beside the series, ρ_i of every robot in one plot; the eye above and behind the path, looking
-    at its middle."""
+    """The recording's default layout: the 3D scene beside the series, ρ_i of every robot in one
+    plot; the eye above and behind the path, looking at its middle."""
     import rerun.blueprint as rrb
 
     scene = record.scene
