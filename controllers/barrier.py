@@ -106,12 +106,14 @@ from controllers.protocols import SafetyResult
 #: outward unit normal at the nearest point (n, K, 2)); distance must be convex in the point.
 Clearance = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
-SOLVERS = ("auto", "osqp", "clarabel", "daqp")
-# auto: DAQP (dense active set) up to this many QP variables (2 per robot in the QP), OSQP (sparse
-# ADMM) above. Measured on the swap task (benchmarks/bench_safety.py), CPU ms per step while the
-# filter acts, every plus sign crossing at once, best of 3 repeats: 50 robots DAQP 1.18, OSQP 2.28,
-# Clarabel 1.54; 100 robots 3.62 / 2.54 / 2.31; 1000 robots OSQP 15.7, Clarabel 17.4 (DAQP, dense,
-# took minutes).
+SOLVERS = ("auto", "active_set", "osqp", "clarabel", "daqp")
+# auto: DAQP (dense active set) up to this many QP variables (2 per robot in the QP, 1 per slack), above
+# it the vectorised active-set method (``_active_set``), what it leaves unsettled by DAQP or OSQP.
+# Measured on the swap task (benchmarks/bench_safety.py), CPU ms per step while the filter acts,
+# every plus sign crossing at once, best of 3 repeats: 50 robots DAQP 1.18, OSQP 2.28, Clarabel 1.54;
+# 100 robots 3.62 / 2.54 / 2.31; 1000 robots OSQP 15.7, Clarabel 17.4 (DAQP, dense, took minutes).
+# Issue 28, the swap scenario's acting steps replayed on a loaded machine: 10 robots DAQP 1.25, the
+# active-set method 2.6; 50 robots 1.13 / 1.88; 100 robots 3.86 / 2.79 (OSQP 4.5).
 AUTO_DENSE_VARIABLES = 120
 
 # extra radius of the neighbour (Verlet) list, m: the cell-grid search reruns once a point moved half of it
@@ -128,8 +130,18 @@ _HOOK_ROUNDS = 12
 _SLACK_CHECK = 1e-9
 # price of the slack s (m/s) of a row with h < 0, against Δv² + l² Δω²: s ≈ multiplier / weight
 RECOVERY_WEIGHT = 1e4
-# the solver tried when the first one's answer is rejected
-SECOND_SOLVER = {"daqp": "osqp", "osqp": "clarabel", "clarabel": "osqp"}
+# the solver tried when the first one's answer is rejected (auto: the active-set method, then by size)
+SECOND_SOLVER = {"daqp": "osqp", "osqp": "clarabel", "clarabel": "osqp", "active_set": "osqp"}
+# the active-set method: rounds before it gives the QP to the next solver, and of them the rounds of
+# simultaneous switching before one change per component and round
+ACTIVE_SET_ROUNDS = 40
+ACTIVE_SET_PLAIN_ROUNDS = 4
+# added to the diagonal of G_S W⁻¹ G_Sᵀ: dependent binding rows (a robot at both a barrier and its speed
+# limit, a symmetric crossing) share their multiplier instead of making the system singular; each row is
+# then met to about this times its multiplier (m/s), far inside the tightening _TIGHTEN
+ACTIVE_SET_REGULARIZATION = 1e-9
+# the active-set method's answer meets every constraint to this (m/s, rad/s), or its component is unsettled
+ACTIVE_SET_TOL = 1e-8
 # the deadlock rule (module notes): held = less than this share of the nominal progress ...
 DEADLOCK_PROGRESS = 0.1
 # ... with a nominal look-ahead speed of at least this, m/s; turned by this angle to the right, rad
@@ -289,7 +301,7 @@ class BarrierFilter:
         # import the solvers now: a missing package fails here, and no control step pays for the import
         try:
             import scipy.sparse.csgraph  # noqa: F401
-            for name in (("daqp", "osqp") if solver == "auto" else (solver,)):
+            for name in {"auto": ("daqp", "osqp"), "active_set": ("osqp",)}.get(solver, (solver,)):
                 __import__(name)
         except ImportError as exc:
             raise ImportError(f"the barrier filter needs {exc.name}: pip install 'formation-testbed[safety]'") from None
@@ -554,28 +566,8 @@ class BarrierFilter:
         """min ½ Σ Δv² + l² Δω² + RECOVERY_WEIGHT Σ s² s.t. the rows (those standing still does not meet
         with a slack s) and the velocity limits; the solution (k, 2), or None when no solver answered."""
         k, nrows = len(robots), len(ri)
-        soft = np.flatnonzero(rhs > 0)   # u = 0 meets every other row: these are the h < 0 (recovery) rows
-        ns = len(soft)
-        n = 2 * k + ns
-        weight = np.concatenate([np.tile([1.0, self.look_ahead ** 2], k), np.full(ns, RECOVERY_WEIGHT)])
-        x_nominal = u0[robots].reshape(-1)
-        q = np.concatenate([-weight[:2 * k] * x_nominal, np.zeros(ns)])
         ii, jj = local[ri], local[rj]
-        # the rows as triplets (row, column, value); a static row's second robot has zero coefficients
-        rows = np.repeat(np.arange(nrows), 4)
-        cols = np.column_stack([2 * ii, 2 * ii + 1, 2 * jj, 2 * jj + 1]).reshape(-1)
-        data = np.column_stack([ci, cj]).reshape(-1)
-        nonzero = data != 0
-        rows, cols, data = rows[nonzero], cols[nonzero], data[nonzero]
-        if ns:
-            rows = np.concatenate([rows, soft])
-            cols = np.concatenate([cols, 2 * k + np.arange(ns)])
-            data = np.concatenate([data, np.ones(ns)])
-        triplets = (rows, cols, data)
-        limit = np.tile([self.max_speed, self.max_turn_rate], k)
-        # a slack needs no bound: one below 0 would only tighten its row and cost more, so the optimum has s ≥ 0
-        upper = np.concatenate([limit, np.full(ns, np.inf)])
-
+        x_nominal = u0[robots].reshape(-1)
         # warm start: last solution for robots that were in the last QP, else the nominal command
         x0u = x_nominal.copy()
         if self._last_u is not None and len(self._last_u) == len(local):
@@ -586,14 +578,113 @@ class BarrierFilter:
             at = np.minimum(np.searchsorted(self._last_keys, keys), len(self._last_keys) - 1)
             found = self._last_keys[at] == keys
             y0[found] = self._last_duals[at[found]]
-        x0 = np.concatenate([x0u, np.maximum(rhs[soft] - _row_values(triplets, x0u, nrows, 2 * k)[soft], 0.0)])
 
         t0 = time.process_time()
-        first = self.solver if self.solver != "auto" else "daqp" if n <= AUTO_DENSE_VARIABLES else "osqp"
+        if self.solver == "auto" and 2 * k + int(np.sum(rhs > 0)) <= AUTO_DENSE_VARIABLES:
+            x, duals, _ = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, ("daqp", "osqp"))
+        elif self.solver == "auto":
+            x, duals, unsettled = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, ("active_set",))
+            if unsettled is not None:
+                x, duals = self._finish(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, pair, x, duals, unsettled)
+        else:
+            x, duals, _ = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0,
+                                   (self.solver, SECOND_SOLVER[self.solver]))
+        self.last_solve_s = time.process_time() - t0
+        if x is None:
+            self._forget()
+            return None
+        last = np.full((len(local), 2), np.nan)
+        last[robots] = x.reshape(k, 2)
+        order = np.argsort(keys)
+        self._last_u, self._last_keys = last, keys[order]
+        self._last_duals = (np.zeros(nrows) if duals is None else np.asarray(duals, dtype=float))[order]
+        return x.reshape(k, 2)
+
+    def _finish(self, k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, pair, x, duals, unsettled):
+        """auto on a large QP, after the active-set method: the components of the pair graph holding a robot it left
+        unsettled (all of them when it gave no answer) solved by DAQP (small) or OSQP (large), then the
+        whole answer checked again; one that fails the check is solved whole by those solvers."""
+        def by_size(n):
+            return "daqp" if n <= AUTO_DENSE_VARIABLES else "osqp"
+
+        label = components(k, ii[pair], jj[pair])
+        hit = np.zeros(k, bool)
+        hit[label[unsettled]] = True
+        redo = hit[label]
+        if x is not None and not redo.all():
+            sub = np.flatnonzero(redo)
+            rows = redo[ii]
+            sub_local = np.full(k, -1)
+            sub_local[sub] = np.arange(len(sub))
+            take = np.column_stack([2 * sub, 2 * sub + 1]).reshape(-1)
+            n_sub = 2 * len(sub) + int(np.sum(rhs[rows] > 0))
+            part, part_duals, _ = self._qp(len(sub), sub_local[ii[rows]], sub_local[jj[rows]], ci[rows], cj[rows],
+                                           rhs[rows], x_nominal[take], x0u[take], y0[rows],
+                                           (by_size(n_sub), SECOND_SOLVER[by_size(n_sub)]))
+            if part is not None:
+                x, duals = x.copy(), np.asarray(duals, dtype=float).copy()
+                x[take] = part
+                duals[rows] = 0.0 if part_duals is None else part_duals
+                # the merged answer: the rows and bounds of the whole QP, checked as any solver's
+                triplets, upper, _ = self._qp_form(k, ii, jj, ci, cj, rhs)
+                soft = np.flatnonzero(rhs > 0)
+                full = np.concatenate([x, np.maximum(rhs[soft] - _row_values(triplets, x, len(rhs), 2 * k)[soft], 0.0)])
+                if self._accepted(full, triplets, rhs, upper, len(rhs)):
+                    return x, duals
+        n = 2 * k + int(np.sum(rhs > 0))
+        x, duals, _ = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, (by_size(n), SECOND_SOLVER[by_size(n)]))
+        return x, duals
+
+    def _qp_form(self, k, ii, jj, ci, cj, rhs):
+        """The QP's rows as (row, column, value) triplets (a slack column per soft row, after the 2k
+        command columns), its bounds, and its weights."""
+        nrows = len(rhs)
+        soft = np.flatnonzero(rhs > 0)   # u = 0 meets every other row: these are the h < 0 (recovery) rows
+        ns = len(soft)
+        weight = np.concatenate([np.tile([1.0, self.look_ahead ** 2], k), np.full(ns, RECOVERY_WEIGHT)])
+        # the rows as triplets (row, column, value); a static row's second robot has zero coefficients
+        rows = np.repeat(np.arange(nrows), 4)
+        cols = np.column_stack([2 * ii, 2 * ii + 1, 2 * jj, 2 * jj + 1]).reshape(-1)
+        data = np.column_stack([ci, cj]).reshape(-1)
+        nonzero = data != 0
+        rows, cols, data = rows[nonzero], cols[nonzero], data[nonzero]
+        if ns:
+            rows = np.concatenate([rows, soft])
+            cols = np.concatenate([cols, 2 * k + np.arange(ns)])
+            data = np.concatenate([data, np.ones(ns)])
+        limit = np.tile([self.max_speed, self.max_turn_rate], k)
+        # a slack needs no bound: one below 0 would only tighten its row and cost more, so the optimum has s ≥ 0
+        upper = np.concatenate([limit, np.full(ns, np.inf)])
+        return (rows, cols, data), upper, weight
+
+    def _qp(self, k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, order):
+        """The QP over k robots (local indices ii, jj) by the solvers of ``order``, each answer checked
+        (``_accepted``), a second rejected one repaired: (u (2k,), multipliers of the rows or None,
+        None), or (None, None, None) when no solver answered. The active-set method may instead return a
+        partial answer: (x, multipliers, the local robots whose components it left unsettled)."""
+        nrows = len(rhs)
+        triplets, upper, weight = self._qp_form(k, ii, jj, ci, cj, rhs)
+        n = len(weight)
+        soft = np.flatnonzero(rhs > 0)
+        q = np.concatenate([-weight[:2 * k] * x_nominal, np.zeros(n - 2 * k)])
+        x0 = np.concatenate([x0u, np.maximum(rhs[soft] - _row_values(triplets, x0u, nrows, 2 * k)[soft], 0.0)])
+        limit = upper[:2 * k]
         hard = np.ones(nrows, bool)
         hard[soft] = False
         x = duals = None
-        for solver in (first, SECOND_SOLVER[first]):   # a rejected answer is solved again by another solver
+        for solver in order:   # a rejected answer is solved again by another solver
+            if solver == "active_set" and len(order) == 1:
+                x, duals, unsettled_vars = self._active_set(weight, q, triplets, (nrows, n), rhs, upper, y0)
+                if x is not None and not unsettled_vars.any():
+                    if self._accepted(x, triplets, rhs, upper, nrows):
+                        return np.clip(x[:2 * k], -limit, limit), duals, None
+                    return None, None, np.arange(k)
+                if x is None or unsettled_vars.all():
+                    return None, None, np.arange(k)
+                # the robots of the unsettled variables (a command column's robot, a slack column's row's);
+                # the settled part is exact, and _finish checks the merged answer
+                robot = np.concatenate([np.arange(2 * k) // 2, ii[soft]])
+                return x[:2 * k], duals, np.unique(robot[unsettled_vars])
             try:
                 x, duals = getattr(self, "_solve_" + solver)(weight, q, triplets, (nrows, n), rhs, upper, x0, y0)
             except ImportError:
@@ -608,17 +699,9 @@ class BarrierFilter:
             if x is not None:   # finite but rejected twice: scaled towards standing still, which meets the hard rows
                 x = self._repaired(x, triplets, rhs, hard, limit, nrows, 2 * k)
                 duals = None
-        self.last_solve_s = time.process_time() - t0
         if x is None:
-            self._forget()
-            return None
-        u = np.clip(x[:2 * k], -limit, limit)
-        last = np.full((len(local), 2), np.nan)
-        last[robots] = u.reshape(k, 2)
-        order = np.argsort(keys)
-        self._last_u, self._last_keys = last, keys[order]
-        self._last_duals = (np.zeros(nrows) if duals is None else np.asarray(duals, dtype=float))[order]
-        return u.reshape(k, 2)
+            return None, None, None
+        return np.clip(x[:2 * k], -limit, limit), duals, None
 
     @staticmethod
     def _accepted(x, triplets, rhs, upper, nrows) -> bool:
@@ -687,6 +770,97 @@ class BarrierFilter:
             return None, None
         return np.asarray(solution.x), np.asarray(solution.z)[:nrows]
 
+    def _solve_active_set(self, weight, q, triplets, shape, b, upper, x0, y0):
+        # a primal-dual active-set method (``_active_set``); an answer only when every component settled
+        x, duals, unsettled = self._active_set(weight, q, triplets, shape, b, upper, y0)
+        if x is None or unsettled.any():
+            return None, None
+        return x, duals
+
+    @staticmethod
+    def _active_set(weight, q, triplets, shape, b, upper, y0):
+        """The primal-dual active-set method (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2003) on
+        min ½ xᵀ diag(w) x + qᵀx, A x ≥ b, |x| ≤ upper, all components at once.
+
+        Guess the binding constraints S (rows and bounds: last step's rows, y0 > 0, and what the
+        unconstrained optimum breaks); solve the equality QP on S, which with diag(w) is one linear system
+        G_S W⁻¹ G_Sᵀ λ = h_S + G_S W⁻¹ q, block diagonal by the components of S (solved block by block,
+        batched by size: small blocks, no threaded BLAS call, which crawls on a loaded machine); move to
+        S' = {λ > 0} ∪ {broken}.
+        Where S' = S the point meets KKT, so it is the optimum (the QP is convex), and since the QP is
+        separable over its components that holds component by component. After ACTIVE_SET_PLAIN_ROUNDS
+        rounds (the simultaneous switch can cycle) each component changes one constraint per round.
+
+        Returns (x, multipliers of A x ≥ b, (n,) bool: the variables of components that had not settled
+        after ACTIVE_SET_ROUNDS or break a constraint by more than ACTIVE_SET_TOL), or (None, None, None)
+        when a block is singular.
+        """
+        nrows, n = shape
+        r, c, a = triplets
+        bounded = np.flatnonzero(np.isfinite(upper))
+        nb = len(bounded)
+        # G x ≥ h as entries: the rows, then x ≥ −upper, then −x ≥ −upper (finite bounds only)
+        g_rows = np.concatenate([r, nrows + np.arange(nb), nrows + nb + np.arange(nb)])
+        g_cols = np.concatenate([c, bounded, bounded])
+        g_vals = np.concatenate([a, np.ones(nb), -np.ones(nb)])
+        h = np.concatenate([b, -upper[bounded], -upper[bounded]])
+        total = nrows + 2 * nb
+        inv_w = 1.0 / weight
+        free = -q * inv_w   # the unconstrained optimum
+
+        def residual(x):   # G x − h
+            return np.bincount(g_rows, weights=g_vals * x[g_cols], minlength=total) - h
+
+        # the entries sorted by variable, for the Gram matrix of the active constraints
+        by_var = np.argsort(g_cols, kind="stable")
+        label = _constraint_components(n, g_rows, g_cols, total)
+        slack_free = residual(free)
+        active = slack_free < 0
+        active[:nrows] |= y0 > 0
+        lam = np.zeros(total)
+        x = free
+        changed = np.ones(total, bool)
+        for round_ in range(ACTIVE_SET_ROUNDS):
+            on = np.flatnonzero(active)
+            gram = _gram(active, g_rows, g_cols, g_vals, inv_w, by_var)
+            # blocks: the components of the active constraints (linked where they share a variable)
+            lam_on = _block_solve(gram, -slack_free[on], components(total, gram[0], gram[1])[on], on, total)
+            if lam_on is None or not np.all(np.isfinite(lam_on)):
+                return None, None, None
+            lam[:] = 0.0
+            lam[on] = lam_on
+            x = free + inv_w * np.bincount(g_cols, weights=g_vals * lam[g_rows], minlength=n)
+            slack = residual(x)
+            broken = slack < 0
+            broken[on] = False
+            settled = active.copy()
+            settled[on] = lam_on > 0
+            settled |= broken
+            changed = settled != active
+            if not changed.any():
+                break
+            if round_ >= ACTIVE_SET_PLAIN_ROUNDS:
+                # one change per component and round, as a primal active-set method: the most broken
+                # constraint added, or, where none is broken, the most negative multiplier dropped
+                add = _most_per_label(label, -slack, broken)
+                blocked = np.zeros(n + 1, bool)
+                blocked[label[broken]] = True
+                drop = _most_per_label(label, -lam, active & (lam <= 0) & ~blocked[label])
+                settled = active.copy()
+                settled[add] = True
+                settled[drop] = False
+            active = settled
+        else:
+            slack = residual(x)
+        # a binding constraint met only to the regularization's error is met; one broken beyond
+        # ACTIVE_SET_TOL (dependent rows asking for the impossible) is as unsettled as one that changed
+        changed |= slack < -ACTIVE_SET_TOL
+        # the variables of those constraints, and (by the caller) their components
+        unsettled = np.zeros(n, bool)
+        if changed.any():
+            unsettled[g_cols[changed[g_rows]]] = True
+        return x, lam[:nrows], unsettled
+
     def _solve_daqp(self, weight, q, triplets, shape, b, upper, x0, y0):
         # a dense active-set method: warm-started from last step's active barriers
         from ctypes import c_int
@@ -705,6 +879,83 @@ class BarrierFilter:
         if exitflag < 1:
             return None, None
         return np.asarray(x), -np.asarray(info["lam"])[n:]   # DAQP's multipliers of active lower bounds are < 0
+
+
+def _constraint_components(n, g_rows, g_cols, total):
+    """(total,) a label per constraint in [0, n], equal exactly within a connected component of the QP
+    (variables linked by the constraints they share); constraints with no entry share the label n."""
+    order = np.argsort(g_rows, kind="stable")
+    r, c = g_rows[order], g_cols[order]
+    same = r[1:] == r[:-1]
+    var_label = components(n, c[:-1][same], c[1:][same])
+    label = np.full(total, n)
+    label[r] = var_label[c]
+    return label
+
+
+def _gram(active, g_rows, g_cols, g_vals, inv_w, by_var):
+    """The entries (row, column, value) of G_S W⁻¹ G_Sᵀ, S = ``active`` (duplicates to be summed), from G's
+    entries: every two entries of active constraints on the same variable give one, g_a g_b / w_v."""
+    keep = by_var[active[g_rows[by_var]]]
+    rows, cols, vals = g_rows[keep], g_cols[keep], g_vals[keep]
+    if not len(keep):
+        return rows, rows, vals
+    starts = np.flatnonzero(np.concatenate([[True], cols[1:] != cols[:-1]]))
+    counts = np.diff(np.append(starts, len(keep)))
+    size = np.repeat(counts, counts)   # per entry, how many entries share its variable
+    first = np.repeat(starts, counts)
+    a = np.repeat(np.arange(len(keep)), size)
+    offset = np.arange(len(a)) - np.repeat(np.cumsum(size) - size, size)
+    b = np.repeat(first, size) + offset
+    return rows[a], rows[b], vals[a] * vals[b] * inv_w[cols[a]]
+
+
+def _block_solve(entries, rhs, label, on, total):
+    """Solve (M + ACTIVE_SET_REGULARIZATION I) y = rhs for the active constraints ``on``, M given by its
+    entries (row, column, value; constraint indices, duplicates summed), block diagonal by ``label``: the
+    blocks of each size as one batched dense solve. None when a block is singular."""
+    k = len(on)
+    if not k:
+        return np.empty(0)
+    rows, cols, vals = entries
+    order = np.argsort(label, kind="stable")
+    sorted_label = label[order]
+    starts = np.flatnonzero(np.concatenate([[True], sorted_label[1:] != sorted_label[:-1]]))
+    sizes = np.diff(np.append(starts, k))
+    block_of = np.repeat(np.arange(len(starts)), sizes)   # by sorted position
+    position = np.arange(k) - starts[block_of]
+    rank = np.full(total, -1)
+    rank[on[order]] = np.arange(k)   # constraint → sorted position
+    r, c = rank[rows], rank[cols]
+    out = np.empty(k)
+    sorted_rhs = rhs[order]
+    for size in np.unique(sizes):
+        these = np.flatnonzero(sizes == size)
+        slot = np.full(len(starts), -1)
+        slot[these] = np.arange(len(these))
+        entry = slot[block_of[r]] >= 0
+        blocks = np.zeros((len(these), size, size))
+        np.add.at(blocks, (slot[block_of[r[entry]]], position[r[entry]], position[c[entry]]), vals[entry])
+        blocks[:, np.arange(size), np.arange(size)] += ACTIVE_SET_REGULARIZATION
+        at = (starts[these][:, None] + np.arange(size)).reshape(-1)
+        try:
+            out[at] = np.linalg.solve(blocks, sorted_rhs[at].reshape(len(these), size, 1)).reshape(-1)
+        except np.linalg.LinAlgError:
+            return None
+    y = np.empty(k)
+    y[order] = out
+    return y
+
+
+def _most_per_label(label, score, mask):
+    """Indices of the constraints in ``mask`` with the highest ``score``, one per label."""
+    idx = np.flatnonzero(mask)
+    if not len(idx):
+        return idx
+    idx = idx[np.lexsort((-score[idx], label[idx]))]
+    first = np.ones(len(idx), bool)
+    first[1:] = label[idx][1:] != label[idx][:-1]
+    return idx[first]
 
 
 def _row_values(triplets, x, nrows, ncols):

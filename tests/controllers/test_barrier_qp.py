@@ -14,7 +14,7 @@ from controllers.barrier import _ACCEPT, _TIGHTEN, AUTO_DENSE_VARIABLES, Barrier
 from testbed.worlds.kinematic import unicycle_step
 
 R, V_MAX, W_MAX, DT = 0.15, 0.5, 2.0, 1 / 30
-SOLVERS = ("daqp", "osqp", "clarabel")
+SOLVERS = ("daqp", "osqp", "clarabel", "active_set")
 
 
 def make(**kw):
@@ -386,19 +386,118 @@ def test_a_named_solver_is_the_one_that_runs(solver):
     assert [name for name, _, _ in calls] == ["_solve_" + solver]
 
 
-@pytest.mark.parametrize("count, extra, expected", [(1, False, "daqp"), (AUTO_DENSE_VARIABLES // 4, False, "daqp"),
-                                                    (AUTO_DENSE_VARIABLES // 4, True, "osqp")])
-def test_auto_takes_daqp_up_to_the_dense_limit_and_osqp_above(count, extra, expected):
-    """``auto``: DAQP for QPs of up to AUTO_DENSE_VARIABLES variables (60 robots: exactly 120), OSQP above
-    (61 robots, 122 variables)."""
+@pytest.mark.parametrize("count, extra, expected", [(1, False, "_solve_daqp"),
+                                                    (AUTO_DENSE_VARIABLES // 4, False, "_solve_daqp"),
+                                                    (AUTO_DENSE_VARIABLES // 4, True, "_active_set")])
+def test_auto_takes_daqp_up_to_the_dense_limit_and_the_active_set_method_above(count, extra, expected):
+    """``auto``: DAQP for QPs of up to AUTO_DENSE_VARIABLES variables (60 robots: exactly 120), the
+    vectorised active-set method above (61 robots, 122 variables), its answer taken when it settles."""
     pose, discs, v, omega = _head_on_pairs(count, extra)
     f = make(obstacles=discs)
     calls = _calls(f)
-    assert f.filter(pose, None, v, omega).active
-    assert len(calls) == 1
+    spy(f, "_active_set", calls)
+    result = f.filter(pose, None, v, omega)
+    assert result.active and not result.infeasible
+    assert [name for name, _, _ in calls] == [expected]
     n = len(calls[0][1][1])   # q
-    assert n == 2 * len(pose) and (n <= AUTO_DENSE_VARIABLES) == (expected == "daqp")
-    assert [name for name, _, _ in calls] == ["_solve_" + expected]
+    assert n == 2 * len(pose) and (n <= AUTO_DENSE_VARIABLES) == (expected == "_solve_daqp")
+
+
+def test_what_the_active_set_method_leaves_unsettled_osqp_solves():
+    """Stubbed to settle nothing (x None), the active-set method's QP goes whole to OSQP (61 robots:
+    above the dense limit), and the answer is the one the active-set method gives unstubbed."""
+    pose, discs, v, omega = _head_on_pairs(AUTO_DENSE_VARIABLES // 4, True)
+    f = make(obstacles=discs)
+    reference = f.filter(pose, None, v, omega)
+    f = make(obstacles=discs)
+    calls = _calls(f)
+    f._active_set = lambda *qp: (calls.append(("_active_set", qp, None)), (None, None, None))[1]
+    again = f.filter(pose, None, v, omega)
+    assert again.active and not again.infeasible
+    assert [name for name, _, _ in calls] == ["_active_set", "_solve_osqp"]
+    np.testing.assert_allclose(again.v, reference.v, atol=2e-5)
+    np.testing.assert_allclose(again.omega, reference.omega, atol=2e-5 / f.look_ahead)
+
+
+def test_the_components_the_active_set_method_left_unsettled_are_solved_alone_and_merged():
+    """The active-set method stubbed to leave one head-on pair unsettled (its answer there garbled): only
+    that pair's component goes to the next solver (DAQP: 2 robots, 4 variables), the rest of its answer is
+    kept, and the merged command is the one the unstubbed method gives."""
+    count = AUTO_DENSE_VARIABLES // 4
+    pose, discs, v, omega = _head_on_pairs(count, True)
+    f = make(obstacles=discs)
+    reference = f.filter(pose, None, v, omega)
+    f = make(obstacles=discs)
+    calls = _calls(f)
+    real = f._active_set
+
+    def partial(*qp):
+        x, duals, unsettled = real(*qp)
+        x = x.copy()
+        pair_vars = [0, 1, 2 * count, 2 * count + 1]   # robots 0 and count (local = global: all are in the QP)
+        x[pair_vars] = 0.0
+        unsettled = unsettled.copy()
+        unsettled[pair_vars] = True
+        calls.append(("_active_set", qp, None))
+        return x, duals, unsettled
+
+    f._active_set = partial
+    again = f.filter(pose, None, v, omega)
+    assert [name for name, _, _ in calls] == ["_active_set", "_solve_daqp"]
+    assert len(calls[1][1][1]) == 4   # the sub-QP: q of two robots
+    assert again.active and not again.infeasible
+    np.testing.assert_allclose(again.v, reference.v, atol=2e-5)
+    np.testing.assert_allclose(again.omega, reference.omega, atol=2e-5 / f.look_ahead)
+
+
+@pytest.mark.parametrize("rounds, settles", [(0, False), (1, False), (2, True)])
+def test_the_active_set_method_gives_no_answer_when_it_has_not_settled(monkeypatch, rounds, settles):
+    """min ½ ‖x − (1, 1)‖² s.t. x0 + x1 ≥ 3, x0 ≥ 1.2: the unconstrained optimum breaks both; on both,
+    x = (1.2, 1.8) with the second multiplier −0.6 < 0, so round 2 drops it and settles at (1.5, 1.5), λ = (½, 0).
+    With fewer rounds the method returns no answer rather than an unverified point."""
+    monkeypatch.setattr(barrier, "ACTIVE_SET_ROUNDS", rounds)
+    triplets = (np.array([0, 0, 1]), np.array([0, 1, 0]), np.array([1.0, 1.0, 1.0]))
+    x, duals = make()._solve_active_set(np.ones(2), -np.ones(2), triplets, (2, 2), np.array([3.0, 1.2]),
+                                        np.full(2, 5.0), np.zeros(2), np.zeros(2))
+    if not settles:
+        assert x is None and duals is None
+        return
+    np.testing.assert_allclose(x, [1.5, 1.5], atol=1e-12)
+    np.testing.assert_allclose(duals, [0.5, 0.0], atol=1e-12)
+
+
+def test_the_active_set_method_agrees_with_slsqp_on_random_qps():
+    """Random QPs of the filter's form (diagonal weights, rows of ±1-scale coefficients, bounds on some
+    variables, b ≤ 0 so x = 0 is feasible): the active-set method gives the optimum SLSQP finds, and
+    nonnegative multipliers meeting stationarity and complementarity."""
+    rng = np.random.default_rng(5)
+    f = make()
+    settled = 0
+    for trial in range(30):
+        n, nrows = 6, 5
+        weight = rng.uniform(0.01, 1.0, n)
+        q = -weight * rng.uniform(-1.0, 1.0, n)
+        A = rng.uniform(-1.0, 1.0, (nrows, n)) * (rng.uniform(size=(nrows, n)) < 0.5)
+        b = -rng.uniform(0.0, 0.3, nrows)
+        upper = np.where(rng.uniform(size=n) < 0.7, rng.uniform(0.2, 1.0, n), np.inf)
+        r, c = np.nonzero(A)
+        x, duals = f._solve_active_set(weight, q, (r, c, A[r, c]), (nrows, n), b, upper, np.zeros(n), np.zeros(nrows))
+        if x is None:
+            continue
+        settled += 1
+        expected = minimize(lambda x: 0.5 * np.sum(weight * x * x) + q @ x, np.zeros(n), jac=lambda x: weight * x + q,
+                            constraints=[{"type": "ineq", "fun": lambda x: A @ x - b, "jac": lambda x: A}],
+                            bounds=[(-u, u) if np.isfinite(u) else (None, None) for u in upper], method="SLSQP",
+                            options={"ftol": 1e-12, "maxiter": 500}).x
+        np.testing.assert_allclose(x, expected, atol=1e-5)   # SLSQP's own accuracy; the KKT checks below are exact
+        cost = lambda x: 0.5 * np.sum(weight * x * x) + q @ x   # noqa: E731
+        assert cost(x) <= cost(expected) + 1e-12
+        assert np.all(A @ x >= b - barrier.ACTIVE_SET_TOL) and np.all(np.abs(x) <= upper + barrier.ACTIVE_SET_TOL)
+        assert np.all(duals >= 0) and np.all(duals[A @ x > b + 1e-9] == 0)
+        gradient = weight * x + q - A.T @ duals   # what is left must be held by the bounds alone
+        inside = np.abs(x) < upper - 1e-9
+        np.testing.assert_allclose(gradient[inside], 0.0, atol=1e-9)
+    assert settled >= 20   # most: on a general QP the method may cycle (then the next solver takes it)
 
 
 def test_the_solve_time_is_the_cpu_time_of_the_solve():
