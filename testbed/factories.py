@@ -177,7 +177,8 @@ def barrier(
                                                shape=(4,))] = None,
     deadlock_s: Annotated[Optional[float], Param("deadlock rule: a robot the filter has held this long turns its "
                                                  "nominal course to the right for as long (null: no rule)", "s")] = 1.0,
-    solver: Annotated[str, Param("QP solver: auto (DAQP for small QPs, OSQP for large) | osqp | clarabel | daqp",
+    solver: Annotated[str, Param("QP solver: auto (DAQP for small QPs, the vectorised active-set method for large) "
+                                 "| active_set | osqp | clarabel | daqp",
                                  choices=SOLVERS)] = "auto",
     context: Context,
 ) -> BarrierFilter:
