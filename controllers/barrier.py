@@ -124,8 +124,13 @@ VERLET_SKIN = 0.2
 _TIGHTEN = 2e-5
 # a solution violating a row itself (not tightened) by more than this (m/s) is not accepted
 _ACCEPT = 1e-6
-# rounds of hooking before ``components`` hands a deep graph to SciPy
+# rounds of hooking before ``components`` hands a deep graph to SciPy, and the most edges it hooks
+# (above, SciPy's compiled search is cheaper than ``np.minimum.at``)
 _HOOK_ROUNDS = 12
+_HOOK_EDGES = 2000
+# above this many entries of the constraints the Gram matrix of the active-set method is SciPy's sparse
+# product (compiled) rather than numpy's pairing of entries by variable
+_GRAM_SPARSE = 4000
 # the quick all-slack check leaves a row this close to binding (m/s) to the full rows
 _SLACK_CHECK = 1e-9
 # price of the slack s (m/s) of a row with h < 0, against Δv² + l² Δω²: s ≈ multiplier / weight
@@ -136,6 +141,8 @@ SECOND_SOLVER = {"daqp": "osqp", "osqp": "clarabel", "clarabel": "osqp", "active
 # simultaneous switching before one change per component and round
 ACTIVE_SET_ROUNDS = 40
 ACTIVE_SET_PLAIN_ROUNDS = 4
+# the largest block of active constraints solved as one without looking for smaller ones inside it
+ACTIVE_SET_BLOCK = 24
 # added to the diagonal of G_S W⁻¹ G_Sᵀ: dependent binding rows (a robot at both a barrier and its speed
 # limit, a symmetric crossing) share their multiplier instead of making the system singular; each row is
 # then met to about this times its multiplier (m/s), far inside the tightening _TIGHTEN
@@ -231,11 +238,11 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(n,) a label per node of the undirected graph with edges (a_k, b_k), equal exactly within a
     connected component (the least node of it), by vectorised hooking and pointer jumping: a few rounds
     of array operations for the small, shallow graphs of binding barriers; SciPy's ``connected_components``
-    when that has not settled after ``_HOOK_ROUNDS``."""
+    for a graph of more than ``_HOOK_EDGES`` edges or one that has not settled after ``_HOOK_ROUNDS``."""
     label = np.arange(n)
     if not len(a):
         return label
-    for _ in range(_HOOK_ROUNDS):
+    for _ in range(_HOOK_ROUNDS if len(a) <= _HOOK_EDGES else 0):
         low = np.minimum(label[a], label[b])
         new = label.copy()
         np.minimum.at(new, a, low)
@@ -405,21 +412,27 @@ class BarrierFilter:
                 np.concatenate(rhss), np.concatenate(all_keys))
 
     def _pairs_within_sensing_radius(self, p: np.ndarray):
-        """The pairs i < j of look-ahead points closer than the sensing radius, through a Verlet list.
-
-        The cell-grid search runs with the radius plus ``VERLET_SKIN`` and its pairs are kept until
-        some point has moved half the skin: until then every pair now within the radius is among
-        them (neither end moved more than half the skin), so a distance check of those few is the
-        whole search. About one search every VERLET_SKIN / (2 v_max) seconds instead of each step.
-        """
-        if (self._verlet_points is None or len(self._verlet_points) != len(p)
-                or np.max(np.abs(p - self._verlet_points).sum(axis=1)) > 0.5 * VERLET_SKIN):   # |dx|+|dy| ≥ distance
-            self._verlet_points = p.copy()
-            self._verlet_pairs = neighbour_pairs(p, self.sensing_radius + VERLET_SKIN)
-        i, j = self._verlet_pairs
-        d = p[i] - p[j]
-        near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] < self.sensing_radius ** 2
+        """The pairs i < j of look-ahead points ((m, 2), m) closer than the sensing radius (``_verlet``)."""
+        z = p[:, 0] + 1j * p[:, 1]
+        i, j = self._verlet(z)
+        d = np.abs(z[i] - z[j])
+        near = d < self.sensing_radius
         return i[near], j[near]
+
+    def _verlet(self, z: np.ndarray):
+        """The pairs i < j of look-ahead points z (complex, m) within the sensing radius plus ``VERLET_SKIN``
+        of where they were at the last search: a superset of the pairs now within the sensing radius.
+
+        The cell-grid search runs with the radius plus the skin and its pairs are kept until some point
+        has moved half the skin: until then every pair now within the radius is among them (neither end
+        moved more than half the skin), so a distance check of those few is the whole search. About one
+        search every VERLET_SKIN / (2 v_max) seconds instead of each step.
+        """
+        if (self._verlet_points is None or len(self._verlet_points) != len(z)
+                or np.abs(z - self._verlet_points).max() > 0.5 * VERLET_SKIN):
+            self._verlet_points = z.copy()
+            self._verlet_pairs = neighbour_pairs(np.column_stack([z.real, z.imag]), self.sensing_radius + VERLET_SKIN)
+        return self._verlet_pairs
 
     # -- the filter ----------------------------------------------------------------------------
 
@@ -467,7 +480,7 @@ class BarrierFilter:
         local = np.full(m, -1)
         local[robots] = np.arange(len(robots))
 
-        u = self._solve(robots, local, u0, ri, rj_safe, ci, cj, rhs + _TIGHTEN, keys, pair)
+        u = self._solve(robots, local, u0, ri, rj_safe, ci, cj, rhs + _TIGHTEN, keys, pair, label[robots])
         infeasible = u is None
         new = u0.copy()
         new[robots] = 0.0 if infeasible else u
@@ -478,30 +491,29 @@ class BarrierFilter:
 
     def _all_slack(self, pose, v, omega) -> bool:
         """True when every row clearly holds at the nominal command: the common step, priced at a few
-        dozen array operations (no coefficients built). Conservative by ``_SLACK_CHECK``: a row within it
-        of binding, or a pair at one point, leaves the decision to the full rows, so the filter's answer
-        is the same with or without this check."""
+        dozen array operations (no coefficients built; points and velocities as complex numbers).
+        Conservative by ``_SLACK_CHECK``: a row within it of binding, or a pair at one point, leaves the
+        decision to the full rows, so the filter's answer is the same with or without this check."""
         l = self.look_ahead
-        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        px, py = pose[:, 0] + l * c, pose[:, 1] + l * s
-        lw = l * omega
-        dx_dt, dy_dt = v * c - lw * s, v * s + lw * c   # ṗ = J(φ) u
+        e = np.exp(1j * pose[:, 2])
+        z = pose[:, 0] + 1j * pose[:, 1] + l * e   # look-ahead points
+        rate = e * (v + 1j * l * omega)            # ṗ = J(φ) u
         if self._failed is not None and len(self._failed) == len(pose):
-            dx_dt, dy_dt = np.where(self._failed, 0.0, dx_dt), np.where(self._failed, 0.0, dy_dt)
-        i, j = self._pairs_within_sensing_radius(np.column_stack([px, py]))
+            rate = np.where(self._failed, 0.0, rate)
+        i, j = self._verlet(z)
         if len(i):
-            dx, dy = px[i] - px[j], py[i] - py[j]
-            dist = np.sqrt(dx * dx + dy * dy)
-            # n·(ṗ_i − ṗ_j) ≥ −γ (dist − D), both sides times dist > 0
-            closing = dx * (dx_dt[i] - dx_dt[j]) + dy * (dy_dt[i] - dy_dt[j])
-            if not np.all(closing > (-self.gamma * (dist - self.pair_distance) + _SLACK_CHECK) * dist) or not dist.all():
+            d = z[i] - z[j]
+            dist = np.abs(d)
+            # n·(ṗ_i − ṗ_j) ≥ −γ (dist − D), both sides times dist > 0; pairs beyond the sensing radius have no row
+            closing = (d.conj() * (rate[i] - rate[j])).real
+            if (not np.all((closing > (self.gamma * (self.pair_distance - dist) + _SLACK_CHECK) * dist)
+                           | (dist >= self.sensing_radius)) or not dist.all()):
                 return False
         if self.clearances:
-            points = np.column_stack([px, py])
-            rate = np.column_stack([dx_dt, dy_dt])
+            points = np.column_stack([z.real, z.imag])
             for clearance in self.clearances:
                 distance, normal = clearance(points)
-                value = normal[..., 0] * rate[:, None, 0] + normal[..., 1] * rate[:, None, 1]
+                value = normal[..., 0] * rate.real[:, None] + normal[..., 1] * rate.imag[:, None]
                 near = distance < self.sensing_radius
                 if np.any(near & (value <= -self.gamma * (distance - self.obstacle_distance) + _SLACK_CHECK)):
                     return False
@@ -562,9 +574,10 @@ class BarrierFilter:
         self._last_keys = np.empty(0, np.int64)
         self._last_duals = np.empty(0)
 
-    def _solve(self, robots, local, u0, ri, rj, ci, cj, rhs, keys, pair):
+    def _solve(self, robots, local, u0, ri, rj, ci, cj, rhs, keys, pair, robot_label=None):
         """min ½ Σ Δv² + l² Δω² + RECOVERY_WEIGHT Σ s² s.t. the rows (those standing still does not meet
-        with a slack s) and the velocity limits; the solution (k, 2), or None when no solver answered."""
+        with a slack s) and the velocity limits; the solution (k, 2), or None when no solver answered.
+        ``robot_label``: the robots' components of the pair graph, if known."""
         k, nrows = len(robots), len(ri)
         ii, jj = local[ri], local[rj]
         x_nominal = u0[robots].reshape(-1)
@@ -583,7 +596,9 @@ class BarrierFilter:
         if self.solver == "auto" and 2 * k + int(np.sum(rhs > 0)) <= AUTO_DENSE_VARIABLES:
             x, duals, _ = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, ("daqp", "osqp"))
         elif self.solver == "auto":
-            x, duals, unsettled = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, ("active_set",))
+            if robot_label is None:
+                robot_label = components(k, ii[pair], jj[pair])
+            x, duals, unsettled = self._qp(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, ("active_set",), robot_label)
             if unsettled is not None:
                 x, duals = self._finish(k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, pair, x, duals, unsettled)
         else:
@@ -657,7 +672,7 @@ class BarrierFilter:
         upper = np.concatenate([limit, np.full(ns, np.inf)])
         return (rows, cols, data), upper, weight
 
-    def _qp(self, k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, order):
+    def _qp(self, k, ii, jj, ci, cj, rhs, x_nominal, x0u, y0, order, robot_label=None):
         """The QP over k robots (local indices ii, jj) by the solvers of ``order``, each answer checked
         (``_accepted``), a second rejected one repaired: (u (2k,), multipliers of the rows or None,
         None), or (None, None, None) when no solver answered. The active-set method may instead return a
@@ -674,7 +689,9 @@ class BarrierFilter:
         x = duals = None
         for solver in order:   # a rejected answer is solved again by another solver
             if solver == "active_set" and len(order) == 1:
-                x, duals, unsettled_vars = self._active_set(weight, q, triplets, (nrows, n), rhs, upper, y0)
+                var_label = None if robot_label is None else np.concatenate([np.repeat(robot_label, 2),
+                                                                             robot_label[ii[soft]]])
+                x, duals, unsettled_vars = self._active_set(weight, q, triplets, (nrows, n), rhs, upper, y0, var_label)
                 if x is not None and not unsettled_vars.any():
                     if self._accepted(x, triplets, rhs, upper, nrows):
                         return np.clip(x[:2 * k], -limit, limit), duals, None
@@ -778,7 +795,7 @@ class BarrierFilter:
         return x, duals
 
     @staticmethod
-    def _active_set(weight, q, triplets, shape, b, upper, y0):
+    def _active_set(weight, q, triplets, shape, b, upper, y0, var_label=None):
         """The primal-dual active-set method (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2003) on
         min ½ xᵀ diag(w) x + qᵀx, A x ≥ b, |x| ≤ upper, all components at once.
 
@@ -790,6 +807,8 @@ class BarrierFilter:
         Where S' = S the point meets KKT, so it is the optimum (the QP is convex), and since the QP is
         separable over its components that holds component by component. After ACTIVE_SET_PLAIN_ROUNDS
         rounds (the simultaneous switch can cycle) each component changes one constraint per round.
+
+        ``var_label``: (n,) a label per variable equal within each component, if known (else found here).
 
         Returns (x, multipliers of A x ≥ b, (n,) bool: the variables of components that had not settled
         after ACTIVE_SET_ROUNDS or break a constraint by more than ACTIVE_SET_TOL), or (None, None, None)
@@ -811,9 +830,20 @@ class BarrierFilter:
         def residual(x):   # G x − h
             return np.bincount(g_rows, weights=g_vals * x[g_cols], minlength=total) - h
 
-        # the entries sorted by variable, for the Gram matrix of the active constraints
-        by_var = np.argsort(g_cols, kind="stable")
-        label = _constraint_components(n, g_rows, g_cols, total)
+        # for the Gram matrix of the active constraints: the entries sorted by variable (numpy's pairing), or
+        # for many entries G and G W⁻¹ as compressed sparse rows (SciPy's product)
+        if len(g_rows) > _GRAM_SPARSE:
+            from scipy.sparse import csr_matrix
+
+            by_var = (csr_matrix((g_vals, (g_rows, g_cols)), shape=(total, n)),
+                      csr_matrix((g_vals * inv_w[g_cols], (g_rows, g_cols)), shape=(total, n)))
+        else:
+            by_var = np.argsort(g_cols, kind="stable")
+        if var_label is None:
+            label = _constraint_components(n, g_rows, g_cols, total)
+        else:   # a constraint's component is that of any of its variables
+            label = np.full(total, n)
+            label[g_rows] = var_label[g_cols]
         slack_free = residual(free)
         active = slack_free < 0
         active[:nrows] |= y0 > 0
@@ -823,8 +853,12 @@ class BarrierFilter:
         for round_ in range(ACTIVE_SET_ROUNDS):
             on = np.flatnonzero(active)
             gram = _gram(active, g_rows, g_cols, g_vals, inv_w, by_var)
-            # blocks: the components of the active constraints (linked where they share a variable)
-            lam_on = _block_solve(gram, -slack_free[on], components(total, gram[0], gram[1])[on], on, total)
+            # blocks: the QP's components, or where one holds more than ACTIVE_SET_BLOCK active constraints the
+            # components of the active constraints alone (linked where they share a variable): smaller
+            blocks = label[on]
+            if len(on) and np.bincount(blocks).max() > ACTIVE_SET_BLOCK:
+                blocks = components(total, gram[0], gram[1])[on]
+            lam_on = _block_solve(gram, -slack_free[on], blocks, on, total)
             if lam_on is None or not np.all(np.isfinite(lam_on)):
                 return None, None, None
             lam[:] = 0.0
@@ -843,7 +877,7 @@ class BarrierFilter:
                 # one change per component and round, as a primal active-set method: the most broken
                 # constraint added, or, where none is broken, the most negative multiplier dropped
                 add = _most_per_label(label, -slack, broken)
-                blocked = np.zeros(n + 1, bool)
+                blocked = np.zeros(max(n, int(label.max())) + 1, bool)
                 blocked[label[broken]] = True
                 drop = _most_per_label(label, -lam, active & (lam <= 0) & ~blocked[label])
                 settled = active.copy()
@@ -895,7 +929,13 @@ def _constraint_components(n, g_rows, g_cols, total):
 
 def _gram(active, g_rows, g_cols, g_vals, inv_w, by_var):
     """The entries (row, column, value) of G_S W⁻¹ G_Sᵀ, S = ``active`` (duplicates to be summed), from G's
-    entries: every two entries of active constraints on the same variable give one, g_a g_b / w_v."""
+    entries: every two entries of active constraints on the same variable give one, g_a g_b / w_v.
+    ``by_var``: the entries' order by variable, or (G, G W⁻¹) as SciPy sparse rows (then SciPy's product)."""
+    if isinstance(by_var, tuple):
+        on = np.flatnonzero(active)
+        G, Gw = by_var
+        M = (G[on] @ Gw[on].T).tocoo()
+        return on[M.row], on[M.col], M.data
     keep = by_var[active[g_rows[by_var]]]
     rows, cols, vals = g_rows[keep], g_cols[keep], g_vals[keep]
     if not len(keep):
@@ -934,8 +974,8 @@ def _block_solve(entries, rhs, label, on, total):
         slot = np.full(len(starts), -1)
         slot[these] = np.arange(len(these))
         entry = slot[block_of[r]] >= 0
-        blocks = np.zeros((len(these), size, size))
-        np.add.at(blocks, (slot[block_of[r[entry]]], position[r[entry]], position[c[entry]]), vals[entry])
+        flat = (slot[block_of[r[entry]]] * size + position[r[entry]]) * size + position[c[entry]]
+        blocks = np.bincount(flat, weights=vals[entry], minlength=len(these) * size * size).reshape(-1, size, size)
         blocks[:, np.arange(size), np.arange(size)] += ACTIVE_SET_REGULARIZATION
         at = (starts[these][:, None] + np.arange(size)).reshape(-1)
         try:
