@@ -71,7 +71,8 @@ def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
     chunk by chunk of ``chunk`` control steps in alternating order, CPU time (``time.process_time``) per
     chunk, until the filtered run completes (its ``CompletionCheck``), or ``seconds`` of simulated time
     (default: the scenario's duration). The ratio is of the two totals over the same steps;
-    ``filter_share`` is the filter's own share of the filtered loop's time.
+    ``filter_share`` is the filter's own share of the filtered loop's wall time (timed by the cheap wall
+    clock, so that timing it adds next to nothing to the loop's CPU time).
     """
     from testbed import build
     from testbed.completion import CompletionCheck
@@ -90,14 +91,14 @@ def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
         if kind == "barrier":
             done = CompletionCheck(setup, world)
     spent = {"barrier": 0.0, "none": 0.0}
-    in_filter = [0.0]
+    in_filter, barrier_wall = [0.0], [0.0]
     barrier = sims["barrier"].safety
     plain_filter = barrier.filter
 
-    def timed_filter(*args):
-        t0 = time.process_time()
+    def timed_filter(*args):   # wall clock here: process_time costs ~4 µs a call, perf_counter ~0.1 µs
+        t0 = time.perf_counter()
         out = plain_filter(*args)
-        in_filter[0] += time.process_time() - t0
+        in_filter[0] += time.perf_counter() - t0
         return out
 
     barrier.filter = timed_filter
@@ -108,15 +109,17 @@ def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
         n = min(chunk, limit - steps)
         for kind in (("barrier", "none") if (steps // chunk) % 2 == 0 else ("none", "barrier")):
             sim = sims[kind]
-            t0 = time.process_time()
+            t0, w0 = time.process_time(), time.perf_counter()
             for _ in range(n):
                 step = sim.step()
                 if kind == "barrier":
                     active += step.safety.active
                     completed = completed or done(step)
             spent[kind] += time.process_time() - t0
+            if kind == "barrier":
+                barrier_wall[0] += time.perf_counter() - w0
         steps += n
-    return {"ratio": spent["barrier"] / spent["none"], "filter_share": in_filter[0] / spent["barrier"],
+    return {"ratio": spent["barrier"] / spent["none"], "filter_share": in_filter[0] / barrier_wall[0],
             "off_ms": 1e3 * spent["none"] / steps, "on_ms": 1e3 * spent["barrier"] / steps, "active": active / steps,
             "sim_s": steps / scenario.rates.control_hz, "completed": completed}
 
