@@ -73,9 +73,12 @@ def _check_realism(scenario: Scenario) -> None:
                                 f"got {s.fix_rate:g}")
     if not s.fix_loss < 1:
         raise ScenarioError("sensing.fix_loss", f"must be below 1, got {s.fix_loss:g}")
-    for name in ("position_noise", "heading_noise", "fix_noise", "fix_heading_noise", "odometry_noise", "gyro_noise"):
+    # the EKF's noises: it squares them into variances (an overflow there was a traceback); the noisy
+    # estimator's position_noise and heading_noise are only multiplied by draws, and a huge one ends
+    # the run diverged
+    for name in ("fix_noise", "fix_heading_noise", "odometry_noise", "gyro_noise"):
         std = getattr(s, name)
-        if not std <= MAX_NOISE_STD:   # the estimator's variances (squares) would overflow
+        if not std <= MAX_NOISE_STD:
             raise ScenarioError(f"sensing.{name}", f"must be at most {MAX_NOISE_STD:g} (its square is a variance, "
                                 f"a finite number), got {std:g}")
     c = scenario.communication
