@@ -9,6 +9,7 @@ import itertools
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -44,3 +45,23 @@ def stop(*procs) -> None:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+
+
+def wait_for_line(proc, text: str, timeout: float) -> list[str]:
+    """Read ``proc``'s stderr (text mode) on a thread, so that a silent process cannot block the test,
+    until a line containing ``text`` (AssertionError after ``timeout`` s or when stderr ends first);
+    returns the list of its lines, which the thread goes on filling (``proc.reader`` joins it)."""
+    lines, seen = [], threading.Event()
+
+    def read():
+        for line in proc.stderr:
+            lines.append(line)
+            if text in line:
+                seen.set()
+        seen.set()   # stderr ended (the process exited)
+
+    proc.reader = threading.Thread(target=read, daemon=True)
+    proc.reader.start()
+    assert seen.wait(timeout), f"no {text!r} within {timeout} s: {''.join(lines)[-2000:]}"
+    assert any(text in line for line in lines), f"ended (exit {proc.wait()}) before {text!r}: {''.join(lines)[-2000:]}"
+    return lines

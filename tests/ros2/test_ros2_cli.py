@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from testbed.ros2.environment import PROBE, library_dirs, ros_env
+from tests.ros2.conftest import wait_for_line
 
 CLI = [sys.executable, "-m", "testbed"]
 
@@ -52,8 +53,7 @@ def test_a_node_started_without_the_library_path_loads_ros_and_stops_on_sigterm(
     proc = subprocess.Popen(CLI + ["ros2", "robot", "carry_triangle", "--robot", "0"], env=env,
                             stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        line = proc.stderr.readline()
-        assert line.startswith("ros2: robot 0 up"), line + proc.stderr.read()
+        wait_for_line(proc, "ros2: robot 0 up", timeout=120)
         proc.terminate()
         assert proc.wait(timeout=60) == 0
     finally:

@@ -10,7 +10,6 @@ import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -19,7 +18,7 @@ import pytest
 from testbed import build
 from testbed.runner import run
 from testbed.scenario import load_scenario
-from tests.ros2.conftest import CLI, HERE, start, stop
+from tests.ros2.conftest import CLI, HERE, start, stop, wait_for_line
 
 pytestmark = pytest.mark.slow
 
@@ -68,24 +67,10 @@ def test_lockstep_launch_log_equals_the_in_process_run(ros_domain, tmp_path, nam
 
 
 def _running(proc, timeout=120):
-    """Read the launcher's stderr (on a thread: a silent launcher cannot block the test) until the run
-    is under way; the robots' pids by index. The rest of stderr is left in ``proc.rest`` (a list)."""
-    lines, started = [], threading.Event()
-
-    def read():
-        for line in proc.stderr:
-            lines.append(line)
-            if "matched, running" in line:
-                started.set()
-        started.set()   # the launcher ended (or closed stderr)
-
-    proc.reader = threading.Thread(target=read, daemon=True)
-    proc.reader.start()
-    assert started.wait(timeout), f"the run did not start within {timeout} s: {''.join(lines)[-2000:]}"
-    text = "".join(lines)
-    assert "matched, running" in text, f"the launcher ended before the run started (exit {proc.wait()}): {text[-2000:]}"
-    proc.rest = lines
-    return {int(m[1]): int(m[2]) for m in re.finditer(r"ros2: robot (\d+): pid (\d+)", text)}
+    """Wait (reading the launcher's stderr on a thread) until the run is under way; the robots' pids
+    by index. The rest of stderr goes on into ``proc.rest``."""
+    proc.rest = wait_for_line(proc, "matched, running", timeout)
+    return {int(m[1]): int(m[2]) for m in re.finditer(r"ros2: robot (\d+): pid (\d+)", "".join(proc.rest))}
 
 
 def _gone(pid) -> bool:
