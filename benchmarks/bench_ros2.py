@@ -41,24 +41,36 @@ def launch(m: int, duration: float, *, realtime: bool = False, domain: int = 0) 
         return json.loads((out / "metrics.json").read_text())
 
 
+def _cpu(r: dict) -> str:
+    c = r["cpu_ms_per_step"]
+    if c["world"] is None:
+        return "CPU per step n/a"
+    return f"CPU per step: world {c['world']:.2f} ms, robots {c['robots']:.2f} ms together"
+
+
 def ros2_nodes(quick: bool):
-    """Rows for benchmarks/__main__.py."""
+    """Rows for benchmarks/__main__.py. The machine's load average (1 min) before each launch is in the
+    note: these figures are wall-clock ones, and on a shared machine they say as much about the load
+    as about the nodes; the CPU ms per step (world process, all robot processes) do not."""
     from benchmarks.sections import row
 
     duration = 4.0 if quick else 10.0
     domain = 150 + os.getpid() % 50
     for m in (3, 10) if quick else (3, 10, 30):
+        load = os.getloadavg()[0]
         metrics = launch(m, duration, domain=domain)
-        target = "≥ 2" if m == 10 else None
+        r = metrics["ros2"]
         yield row(f"ros2 lockstep real-time factor, {m} robot processes", metrics["real_time_factor"], "× real time",
-                  target, f"30 Hz control, {metrics['steps']} steps; round trip p50 "
-                  f"{metrics['ros2']['latency_ms']['p50']:.2f} ms")
+                  "≥ 2" if m == 10 else None, f"30 Hz control, {r['steps']} steps; round trip p50 "
+                  f"{r['latency_ms']['p50']:.2f} ms; {_cpu(r)}; load average {load:.1f} on {os.cpu_count()} CPUs")
     for m in (3, 10):
+        load = os.getloadavg()[0]
         r = launch(m, duration, realtime=True, domain=domain)["ros2"]
         lat = r["latency_ms"]
-        yield row(f"ros2 real-time latency p50, {m} robots", lat["p50"], "ms", None, "")
+        yield row(f"ros2 real-time latency p50, {m} robots", lat["p50"], "ms", None, f"load average {load:.1f}")
         yield row(f"ros2 real-time latency p99, {m} robots", lat["p99"], "ms", "≤ 5",
-                  f"max {lat['max']:.2f} ms; {r['late_commands']} late of {r['steps'] * r['robots']} commands")
+                  f"max {lat['max']:.2f} ms; {r['late_commands']} late of {r['steps'] * r['robots']} commands; "
+                  f"{_cpu(r)}; load average {load:.1f}")
 
 
 def main() -> None:

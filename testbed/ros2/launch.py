@@ -10,6 +10,7 @@ gets SIGTERM, and SIGKILL after ``STOP_S``.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from pathlib import Path
 from testbed.ros2.environment import ros_env
 
 STOP_S = 5.0
+_TICKS = os.sysconf("SC_CLK_TCK")
 
 
 def _how(returncode: int) -> str:
@@ -61,6 +63,18 @@ class Robots:
                 return f"robot {i} (pid {proc.pid}) {_how(code)}" + (f": {last}" if last and code > 0 else "")
         return None
 
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system) the robot processes used so far (Linux: /proc/PID/stat)."""
+        total = 0
+        for proc in self.procs:
+            try:
+                with open(f"/proc/{proc.pid}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except (OSError, IndexError):
+                continue   # gone: the run is ending anyway
+            total += int(fields[11]) + int(fields[12])   # utime, stime (fields 14, 15 of proc(5))
+        return total / _TICKS
+
     def stop(self) -> None:
         for proc in self.procs:
             if proc.poll() is None:
@@ -71,6 +85,9 @@ class Robots:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        if os.environ.get("FORMATION_TESTBED_ROS2_LOGS"):   # debugging: keep the robots' output, say where
+            print(f"ros2: the robots' output: {self.logs}", file=sys.stderr)
+            return
         for path in self.logs.iterdir():
             path.unlink(missing_ok=True)
         self.logs.rmdir()
@@ -88,7 +105,7 @@ def launch(scenario, node_args: list[str], *, out, unique_dir: bool, realtime: b
         for i, proc in enumerate(robots.procs):
             print(f"ros2: robot {i}: pid {proc.pid}", file=sys.stderr, flush=True)
         return run_world(scenario, out=out, unique_dir=unique_dir, realtime=realtime, timeout_s=timeout_s,
-                         watch=robots.lost, progress_lines=progress_lines)
+                         watch=robots.lost, robots_cpu=robots.cpu_s, progress_lines=progress_lines)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

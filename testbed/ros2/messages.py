@@ -22,6 +22,10 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=
 """Every topic of a run: reliable, the last 10 (lockstep has one message in flight per topic)."""
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 """A robot base's odometry published with the sensor QoS (``ros2 robot --odom-best-effort``)."""
+LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+"""A real-time robot node's references and odometry: the newest only (a node that fell behind skips
+the stale ones instead of answering each of them late)."""
+LATEST_BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
 
 def stamp(t_s: float) -> Time:

@@ -40,9 +40,10 @@ class RobotNode:
         self.cmd_vel = node.create_publisher(Twist, topics.cmd_vel(i), M.RELIABLE)
         self.rho = node.create_publisher(Vector3Stamped, topics.rho(i), M.RELIABLE)
         node.create_subscription(Odometry, topics.odom(i), self.on_odom, odom_qos)
-        node.create_subscription(Odometry, topics.reference(i), self.on_reference, M.RELIABLE)
+        node.create_subscription(Odometry, topics.reference(i), self.on_reference, M.LATEST if realtime else M.RELIABLE)
         self.odom = None          # the newest odometry message
         self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
+        self.references = self.commands = 0   # received, sent (the summary line at the end)
         self.answered = None      # (sec, nanosec) of the last reference answered
         self.queue = []           # commands waiting for the world's cmd_vel subscription to match
         self._spare, self._spare_rho = [], []   # messages published already, to fill again (a new one costs ~0.1 ms)
@@ -58,6 +59,7 @@ class RobotNode:
             self._answer(self.pending)
 
     def on_reference(self, msg: Odometry) -> None:
+        self.references += 1
         if self._key(msg) == self.answered:   # the world sent a step again: answered already
             return
         if self.realtime or (self.odom is not None and self._key(self.odom) == self._key(msg)):
@@ -87,6 +89,7 @@ class RobotNode:
         if self.queue and self.cmd_vel.get_subscription_count():
             for command, rho in self.queue:
                 self.cmd_vel.publish(command)
+                self.commands += 1
                 self.rho.publish(rho)
                 self._spare.append(command)   # published (copied): filled again next time
                 self._spare_rho.append(rho)
@@ -118,14 +121,19 @@ def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False
 
     tracker, limits = scenario_tracker(scenario, i)
     signal.signal(signal.SIGTERM, _interrupt)
+    robot = None
     rclpy.init(args=["formation_robot", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node(f"formation_robot_{i}")
-        RobotNode(node, i, tracker, limits, realtime=realtime, odom_qos=M.BEST_EFFORT if odom_best_effort else M.RELIABLE)
+        odom_qos = ((M.LATEST_BEST_EFFORT if realtime else M.BEST_EFFORT) if odom_best_effort
+                    else (M.LATEST if realtime else M.RELIABLE))
+        robot = RobotNode(node, i, tracker, limits, realtime=realtime, odom_qos=odom_qos)
         print(f"ros2: robot {i} up ({'real time' if realtime else 'lockstep'})", file=sys.stderr, flush=True)
         spin(node, watch_parent=watch_parent)
     except KeyboardInterrupt:
         pass
     finally:
         rclpy.try_shutdown()
+    if robot is not None:
+        print(f"ros2: robot {i}: {robot.references} references, {robot.commands} commands", file=sys.stderr, flush=True)
     return 0

@@ -11,10 +11,12 @@ in-process run's (docs/ros2.md says when and why it can differ).
 Lockstep (default): the step waits until every robot has answered this step (re-sending the
 step's messages to a robot silent for ``resend_s``); a robot process that died (``watch``) or
 stays silent for ``timeout_s`` ends the run in order (``StopRun``: end_reason error, the detail
-names the robot). Real time: steps start on the wall clock every control period; a robot's
-command that has not arrived within half a period is late: its last command applies again and
-the late command is counted; every command's latency (from the step's messages to its arrival)
-goes into metrics.json.
+names the robot). Real time: steps start on the wall clock every control period; a robot that
+has not answered the step within half a period is late: its last command applies again and the
+late command is counted. A real-time robot node reads only the newest reference (it skips stale
+ones when it falls behind), so which step a command answers is read from the ρ it publishes
+right after it, stamped with that step's stamp; every answer's latency (from the step's messages
+to its ρ's arrival) goes into metrics.json.
 
 Imports rclpy: import only after ``testbed.ros2.environment.ensure_loadable()``.
 """
@@ -27,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
@@ -44,11 +46,14 @@ class RemoteTrackers:
 
     node: the world's rclpy node; m: robots; dt: control period (s); realtime: step on the wall
     clock; timeout_s: lockstep wait for a silent robot before the run ends; watch: called while
-    waiting, returns a one-line reason when a robot process is gone (the launcher's), else None.
+    waiting, returns a one-line reason when a robot process is gone (the launcher's), else None;
+    robots_cpu: returns the CPU seconds the robot processes used so far (the launcher's; for
+    ``cpu_ms_per_step`` in the report).
     """
 
     def __init__(self, node, m: int, dt: float, *, realtime: bool = False, timeout_s: float = 10.0,
-                 resend_s: float = 1.0, watch: Callable[[], str | None] | None = None):
+                 resend_s: float = 1.0, watch: Callable[[], str | None] | None = None,
+                 robots_cpu: Callable[[], float] | None = None):
         self.node, self.m, self.dt = node, int(m), float(dt)
         self.realtime, self.timeout_s, self.resend_s, self.watch = realtime, float(timeout_s), float(resend_s), watch
         self.executor = rclpy.executors.SingleThreadedExecutor()
@@ -57,6 +62,11 @@ class RemoteTrackers:
         self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE) for i in range(m)]
         self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE)
                         for i in range(m)]
+        if realtime:   # a robot may skip stale references: its ρ, stamped with the step it answers, says which
+            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), M.RELIABLE)
+                        for i in range(m)]
+        self.taken = 0                                # messages the callbacks took (cmd_vel and, in real time, rho)
+        self.answered = np.full(m, -1)                # real time: the latest step each robot answered (its ρ's stamp)
         self._odom_msg = [M.world_odometry() for _ in range(m)]        # filled and published again every step
         self._reference_msg = [M.world_odometry() for _ in range(m)]
         self.answers = np.zeros(m, dtype=int)         # cmd_vel messages received from each robot
@@ -69,15 +79,28 @@ class RemoteTrackers:
         self.overruns = 0                             # real-time steps that started more than a period late
         self._start = None
         self.sim = None                               # the Simulation, set by Broadcast.on_start
+        self.robots_cpu = robots_cpu
+        self._cpu = None                              # (world, robots) CPU s at the first step, at step _cpu_steps
+        self._cpu_steps = 0
 
     def _answer(self, i: int):
         def on_cmd_vel(msg: Twist) -> None:
-            j = int(self.answers[i])   # the j-th command answers the j-th step sent (reliable, in order)
-            if j < len(self.sent):
+            j = int(self.answers[i])   # lockstep: the j-th command answers the j-th step sent (reliable, in order)
+            if not self.realtime and j < len(self.sent):
                 self.latency_s.append(time.monotonic() - self.sent[j])
             self.answers[i] = j + 1
+            self.taken += 1
             self.v[i], self.omega[i] = msg.linear.x, msg.angular.z
         return on_cmd_vel
+
+    def _answered(self, i: int):
+        def on_rho(msg: Vector3Stamped) -> None:   # published by robot i right after the cmd_vel of that step
+            self.taken += 1
+            j = int(round(M.seconds(msg.header.stamp) / self.dt))
+            if self.answered[i] < j < len(self.sent):
+                self.latency_s.append(time.monotonic() - self.sent[j])
+                self.answered[i] = j
+        return on_rho
 
     def wait_for_robots(self, timeout_s: float) -> None:
         """Until every robot node's subscriptions and publisher are matched (discovery); StopRun naming
@@ -110,6 +133,8 @@ class RemoteTrackers:
     def command(self, pose, velocity, ref_position, ref_velocity):
         k = len(self.sent)
         t = k * self.dt
+        if k == 0:
+            self._cpu = [self._cpu_now(), None]
         # the yaw rate is not an input of the tracker protocol: the odometry gets the plant's (read-only)
         omega = self.sim.world.sense().omega if self.sim is not None else np.zeros(self.m)
         if self.realtime:
@@ -127,7 +152,12 @@ class RemoteTrackers:
             self._collect_realtime(k)
         else:
             self._collect_lockstep(k, t, pose, velocity, omega, ref_position, ref_velocity)
+        if k % 30 == 0:   # every 30th step (reading the robots' /proc files costs ~10 µs each): k steps since the first
+            self._cpu[1], self._cpu_steps = self._cpu_now(), k
         return self.v.copy(), self.omega.copy()
+
+    def _cpu_now(self) -> tuple[float, float | None]:
+        return time.process_time(), (self.robots_cpu() if self.robots_cpu is not None else None)
 
     def _collect_lockstep(self, k, t, pose, velocity, omega, ref_position, ref_velocity) -> None:
         start = last_sent = time.monotonic()
@@ -148,13 +178,25 @@ class RemoteTrackers:
 
     def _collect_realtime(self, k: int) -> None:
         deadline = self.sent[k] + 0.5 * self.dt
-        while (self.answers <= k).any():
+        while (self.answered < k).any():
             self._check()
             left = deadline - time.monotonic()
-            if left <= 0:
+            taken = self.taken
+            self.executor.spin_once(timeout_sec=max(0.0, left))
+            if left <= 0 and self.taken == taken:   # past the window and nothing more waiting to be read
                 break
-            self.executor.spin_once(timeout_sec=left)
-        self.late += int((self.answers <= k).sum())   # these robots' last commands apply again
+        self.late += int((self.answered < k).sum())   # these robots' last commands apply again
+
+    def _cpu_per_step(self) -> dict:
+        """CPU ms per step of the world process (its whole step: the loop, the messages, the waiting)
+        and of all robot processes together (None when they are not this world's children)."""
+        if self._cpu is None or self._cpu[1] is None:
+            return {"world": None, "robots": None}
+        (w0, r0), (w1, r1) = self._cpu
+        if self._cpu_steps == 0:
+            return {"world": None, "robots": None}
+        steps = self._cpu_steps
+        return {"world": 1e3 * (w1 - w0) / steps, "robots": None if r0 is None else 1e3 * (r1 - r0) / steps}
 
     def report(self) -> dict:
         """The ``ros2`` section of metrics.json."""
@@ -164,6 +206,7 @@ class RemoteTrackers:
                "commands": int(self.answers.sum()),
                "latency_ms": {"p50": pct(50), "p99": pct(99), "max": float(lat.max()) if len(lat) else None},
                "inexact_headings": self.inexact}
+        out["cpu_ms_per_step"] = self._cpu_per_step()
         if self.realtime:
             out.update(late_commands=self.late, overruns=self.overruns)
         else:
@@ -199,6 +242,7 @@ class Broadcast:
 
 def run_world(scenario, *, out=None, unique_dir: bool = False, realtime: bool = False, timeout_s: float = 10.0,
               discovery_s: float = 120.0, watch: Callable[[], str | None] | None = None,
+              robots_cpu: Callable[[], float] | None = None,
               progress_lines: bool = False):
     """Run ``scenario`` (a resolved ``testbed.scenario.Scenario``) as the world node, with the
     trackers on robot nodes; returns ``testbed.runner.RunResult`` (metrics with a ``ros2``
@@ -219,7 +263,7 @@ def run_world(scenario, *, out=None, unique_dir: bool = False, realtime: bool = 
     try:
         node = rclpy.create_node("formation_world")
         trackers = RemoteTrackers(node, scenario.robots.count, 1.0 / scenario.rates.control_hz, realtime=realtime,
-                                  timeout_s=timeout_s, watch=watch)
+                                  timeout_s=timeout_s, watch=watch, robots_cpu=robots_cpu)
         trackers.wait_for_robots(discovery_s)
         print(f"ros2: {trackers.m} robot nodes matched, running {'in real time' if realtime else 'in lockstep'}",
               file=sys.stderr, flush=True)

@@ -133,6 +133,7 @@ def test_realtime_launch_reports_latency_and_late_commands(ros_domain, tmp_path)
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
     # every robot-step had a command in time or was counted late (its last command held)
     assert r["late_commands"] >= 0 and r["steps"] * r["robots"] - r["late_commands"] <= r["commands"]
+    assert len(r["latency_ms"]) == 3 and r["cpu_ms_per_step"]["world"] > 0 and r["cpu_ms_per_step"]["robots"] > 0
 
 
 def test_robot_nodes_drive_a_standin_hardware_to_a_formation(ros_domain):
