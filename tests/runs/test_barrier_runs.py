@@ -72,7 +72,9 @@ def test_robotarium_comparison_fifty_robots_form_a_tight_grid_without_coming_wit
     guarded, formation pairs included, so the barrier distance D = 2r + margin + 2l + 2ε must be below the
     0.3 m slots or no filter could let the grid form: l = 0.03 m, margin 0.01 m give D ≈ 0.271 m. With the
     filter no two centres come within 2r over the run (about 0.255 m is the least) and the grid forms
-    (final shape error about 4 µm against 1 cm); without it robots pass through each other (about 0.09 m)."""
+    (final shape error about 4 µm against 1 cm); without it robots pass through each other (about 0.09 m).
+    With the shipped robot (radius 0.15 m) the same 0.3 m grid is refused at validation: its slots are not
+    more than two radii apart (``testbed.build._check_slots``, tests/scenario/test_formation_clearance.py)."""
     m, rows, cols = 50, 5, 10
     gx, gy = np.meshgrid(np.arange(cols) * 0.45, np.arange(rows) * 0.45)
     xy = np.column_stack([gx.ravel(), gy.ravel()])
@@ -89,8 +91,12 @@ def test_robotarium_comparison_fifty_robots_form_a_tight_grid_without_coming_wit
             "path": {"type": "circle", "center": [0.0, 2.0], "radius": 2.0, "sweep": 360.0},
             "safety": {"type": safety, **({"look_ahead": 0.03, "margin": 0.01} if safety == "barrier" else {})},
             "recorder": {"video": False}}
-    from testbed.scenario import scenario_from_dict
+    from testbed.scenario import ScenarioError, scenario_from_dict
 
+    shipped = {**data, "robots": {k: v for k, v in data["robots"].items() if k != "urdf"}}
+    with pytest.raises(ScenarioError) as refused:
+        build.prepare(scenario_from_dict(shipped))
+    assert refused.value.field_path == "formation.spacing" and "2 × 0.15" in refused.value.message
     result = run(scenario=scenario_from_dict(data), plots=False)
     metrics = result.metrics
     radius = 0.1
