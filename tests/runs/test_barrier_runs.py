@@ -219,3 +219,34 @@ def test_bad_filter_parameters_exit_2_naming_the_field(tmp_path, setting, field)
     assert proc.returncode == 2
     assert proc.stderr.startswith(f"error: swap: {field}: ") and len(proc.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_scenarios_box_obstacles_reach_the_filter_and_a_robot_driven_at_a_wall_stops_short():
+    """carry_doorway with the filter: the factory hands the filter the scenario's walls (box obstacles); a
+    robot driven at full speed straight at the wall left of the doorway stops with its centre r + margin off
+    it, where a filter without the boxes lets it drive into the wall."""
+    from controllers.barrier import BarrierFilter
+    from controllers.geometry import box_distance
+    from testbed.worlds.kinematic import unicycle_step
+
+    setup = build.prepare(load_scenario("carry_doorway", {"safety.type": "barrier", "safety.deadlock_s": None}))
+    f = setup.safety
+    boxes = np.array(setup.boxes, dtype=float)
+    bare = BarrierFilter(robot_radius=f.robot_radius, max_speed=f.max_speed, max_turn_rate=f.max_turn_rate,
+                         control_dt=f.dt, deadlock_s=None)
+    wall = boxes[np.argmin(np.hypot(boxes[:, 0] - 1.05, boxes[:, 1] - 2.0))]   # centre (1.05, 2.0), 4.9 × 0.2 m
+    radius = build.robot_geometry().body_radius_m
+    for filt, keeps_off in ((f, True), (bare, False)):
+        pose = np.array([[1.0, 1.0, np.pi / 2]])   # below the wall, heading straight at it (+y)
+        clearance = []
+        for _ in range(int(round(4.0 / filt.dt))):
+            result = filt.filter(pose, None, np.array([f.max_speed]), np.zeros(1))
+            pose = unicycle_step(pose, np.asarray(result.v, float), np.asarray(result.omega, float), filt.dt)
+            clearance.append(box_distance(pose[:, :2], wall[None]).distance[0, 0])
+        if keeps_off:
+            assert min(clearance) >= radius + f.margin - 1e-9
+            # it drove up to the wall (its look-ahead point to the barrier distance) and stopped there
+            assert clearance[-1] < f.obstacle_distance + f.look_ahead + 0.02 and abs(result.v[0]) < 1e-3
+        else:
+            assert min(clearance) < 0
