@@ -145,8 +145,17 @@ class Coordinator:
         self.substeps_last = 0
         self.hold_error = None if hold_error is None else float(hold_error)
         self.holding = False   # the waiting rule's state: held at the last step
+        self.hold_exempt = None   # (m,) bool: robots the waiting rule does not wait for (kept off by a failed one)
 
     # -- state ----------------------------------------------------------------------------
+
+    def reform(self, formation: FormationConstraint) -> None:
+        """Descend a new F from here on (beyond the paper: F rebuilt over the robots left when one
+        fails, ``testbed.shapes.formation_over``); the virtual vehicles start from where they are."""
+        if formation.num_robots != self.num_robots:
+            raise ValueError(f"the new formation has {formation.num_robots} robots, the coordinator {self.num_robots}")
+        self.formation = formation
+        self._eval = formation.evaluate(self.offsets)
 
     def replan(self, path: ReferencePath, s0: float = 0.0) -> None:
         """Put the virtual leader on a new path p0 at s0 (beyond the paper: a pushed crate's
@@ -218,6 +227,10 @@ class Coordinator:
         until every ρ_i < RESUME_FRACTION · hold_error (False without a hold_error)."""
         if self.hold_error is None:
             return False
+        if self.hold_exempt is not None and self.hold_exempt.any():
+            rho = np.asarray(rho)[~self.hold_exempt]
+            if not rho.size:
+                return False
         worst = float(np.max(rho))
         return worst >= RESUME_FRACTION * self.hold_error if self.holding else worst > self.hold_error
 

@@ -263,8 +263,13 @@ class Simulation:
             length = np.hypot(*(truth.position - self._leader).T)
             rho = links.report(np.hypot(gap[:, 0], gap[:, 1]), length)
         measured_rho = rho
+        keep_out = None
         if faults:
             rho = faults.reports(rho)
+            if faults.failed.any():   # a failed robot: the others are not waited for while it keeps them off
+                keep_out = faults.keep_out_m(faults.tracker(self.tracker, truth.position))
+                if hasattr(coordinator, "hold_exempt"):
+                    coordinator.hold_exempt = faults.blocked(coordinator.positions(), truth.position, keep_out)
         reference = _plugin("coordinator", coordinator.reference, rho, extra)
         ref_position = _checked("coordinator", "reference().position", getattr(reference, "position", None), (m, 2))
         ref_velocity = _checked("coordinator", "reference().velocity", getattr(reference, "velocity", None), (m, 2))
@@ -275,6 +280,8 @@ class Simulation:
             self._leader = reference.leader
             ref_position, ref_velocity, age = links.broadcast(ref_position, ref_velocity, length)
             received = ref_position
+        if keep_out is not None:   # and they go round it
+            ref_position = faults.detour(ref_position, truth.position, keep_out)
         tracker = faults.tracker(self.tracker, truth.position) if faults else self.tracker
         v, omega = _command("tracker", "command()", _plugin("tracker", tracker.command, measured.pose, measured.velocity,
                                                             ref_position, ref_velocity), m)

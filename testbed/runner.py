@@ -264,7 +264,8 @@ def run(
         if directory is not None and setup.plan is not None:
             _write_json(directory / "plan.json", setup.plan.to_json())
         stages = realism.stages(setup, rng)
-        stages["is_complete"] = CompletionCheck(setup, world, stages.get("goal_shift"))
+        stages["is_complete"] = CompletionCheck(setup, world, stages.get("goal_shift"),
+                                                getattr(stages.get("faults"), "failed", None))
         sim = Simulation(
             world=world,
             coordinator=setup.coordinator,

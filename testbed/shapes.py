@@ -145,3 +145,58 @@ def build_formation(scenario: Scenario, offsets, edges=None, distances=None) -> 
         return C.from_offsets(offsets, edges=edges, **kwargs)
     except C.FormationError as exc:
         raise ScenarioError("formation", str(exc)) from None
+
+
+def formation_over(scenario: Scenario, formation: C.FormationConstraint, survivors) -> C.FormationConstraint:
+    """F rebuilt over the robots still in the formation (beyond the paper: a failed robot).
+
+    A free shape (polygon, line) is made again with the survivors' count, centred where the
+    whole formation was (a pushed crate's formation stays behind the crate), the survivors
+    taking its places in their order (one robot left is anchored at that centre); any other shape keeps the survivors' own offsets (three
+    corners of a carried square carry on as they are). The result still has all m robots,
+    indexed as before: the robots out of it have no terms (no edges, no leader or anchor weight),
+    so the descent leaves their virtual vehicles where they are and ``shape_error`` skips them.
+    """
+    survivors = np.asarray(survivors, dtype=np.intp)
+    m, k = formation.num_robots, len(survivors)
+    f = scenario.formation
+    whole = formation.offsets
+    if f.shape in ("polygon", "line") and k == 1 and whole is not None:
+        # one robot left: to the formation's centre (a lone pusher behind the crate's middle)
+        weight = np.zeros(m)
+        weight[survivors] = 1.0
+        anchor = formation.anchor.copy()
+        anchor[survivors] = whole.mean(axis=0)
+        full_offsets = whole.copy()
+        full_offsets[survivors] = whole.mean(axis=0)
+        return C.FormationConstraint(m, anchor_weight=weight, anchor=anchor, offsets=full_offsets)
+    if f.shape in ("polygon", "line") and k >= 2 and whole is not None:
+        shape = polygon_offsets(k, f.side) if f.shape == "polygon" else line_offsets(k, f.spacing, axis=f.axis)
+        offsets = shape - shape.mean(axis=0) + whole.mean(axis=0)
+    elif whole is not None:
+        offsets = whole[survivors]
+    else:
+        offsets = None
+    if offsets is None or k < 2:
+        # one robot left (or no offsets known): only its distance to the leader is kept
+        keep = np.zeros(m, dtype=bool)
+        keep[survivors] = True
+        return C.FormationConstraint(m, leader_weight=np.where(keep, formation.leader_weight, 0.0),
+                                     leader_sq_distance=formation.leader_sq_distance,
+                                     anchor_weight=np.where(keep, formation.anchor_weight, 0.0),
+                                     anchor=formation.anchor, offsets=whole)
+    sub = build_formation(scenario, offsets)
+    full_offsets = whole.copy()
+    full_offsets[survivors] = offsets
+
+    def spread(values):
+        out = np.zeros(m)
+        out[survivors] = values
+        return out
+
+    anchor = formation.anchor.copy()
+    anchor[survivors] = sub.anchor
+    return C.FormationConstraint(m, edges=survivors[sub.edges], edge_weight=sub.edge_weight,
+                                 edge_sq_length=sub.edge_sq_length, leader_weight=spread(sub.leader_weight),
+                                 leader_sq_distance=spread(sub.leader_sq_distance),
+                                 anchor_weight=spread(sub.anchor_weight), anchor=anchor, offsets=full_offsets)

@@ -33,6 +33,8 @@ def stages(setup: Setup, rng: np.random.Generator) -> dict:
     if scenario.faults:
         out["faults"] = FaultSchedule(scenario.faults, scenario.robots.count, setup.geometry.wheel_radius_m,
                                       setup.geometry.track_width_m, setup.geometry.body_radius_m, rng)
+        if any(f.type == "fail" for f in scenario.faults) and hasattr(setup.coordinator, "reform"):
+            out["faults"].on_fail = _reform(setup)
     if scenario.sensing.estimator != "noisy" or any(f.type == "sensor_dropout" for f in scenario.faults):
         out["estimator"] = make_estimator(scenario, setup.start_pose)
     if scenario.payload.mode == "carry" and scenario.payload.offset_correction and scenario.backend == "pybullet":
@@ -47,3 +49,15 @@ def stages(setup: Setup, rng: np.random.Generator) -> dict:
         out["links"] = Links(position, np.zeros_like(position), dt=1.0 / scenario.rates.control_hz,
                              delay_steps=steps, loss=c.loss, model=c.model, burst=c.burst, range_m=c.range, rng=rng)
     return out
+
+
+def _reform(setup: Setup):
+    """on_fail: F rebuilt over the robots left (``testbed.shapes.formation_over``), given to the coordinator."""
+    from testbed.shapes import formation_over
+
+    def reform(failed: np.ndarray) -> None:
+        survivors = np.flatnonzero(~failed)
+        if len(survivors):
+            setup.coordinator.reform(formation_over(setup.scenario, setup.formation, survivors))
+
+    return reform

@@ -6,7 +6,10 @@ duration: to the end of the run) and acts on the robot ``robot``:
 * ``stall`` — the robot's wheels are held at zero speed (its commands are replaced by 0).
 * ``fail`` — like a stall, for good; the coordinator no longer waits for the robot (its ρ_i
   is reported as 0, it is out of the formation) and the others' trackers see it as a round
-  obstacle of the robot's radius, so they steer clear of it.
+  obstacle of the robot's radius, so they steer clear of it. The formation re-forms over the
+  robots left (``testbed.shapes.formation_over``: a polygon or line is made again with one
+  robot fewer, other shapes keep the survivors' offsets) and the run's completion check leaves
+  the failed robot out.
 * ``wheel_noise`` — each wheel's commanded speed ω_w becomes ω_w (1 + bias + std·n), n ~ N(0, 1)
   drawn every control step from the run's generator (ARGoS's differential-steering actuator
   noise is multiplicative in the same way).
@@ -28,6 +31,7 @@ world-level faults on and off), ``measurement`` (dropouts), ``reports`` (failed 
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +39,8 @@ import numpy as np
 from testbed.scenario import Fault, ScenarioError
 
 ACTUATION_FAULTS = ("stall", "fail", "wheel_noise")
+DETOUR_MARGIN = 1.25   # the circle the others go round a failed robot on, × where their avoidance acts
+DETOUR_STEP_RAD = math.pi / 3   # how far round that circle ahead of the robot its detour point is
 
 
 def fault_label(fault: Fault) -> str:
@@ -68,6 +74,7 @@ class FaultSchedule:
         self.failed = np.zeros(self.num_robots, dtype=bool)
         self.labels = [fault_label(f) for f in self.faults]
         self._world_faults_on: set[int] = set()
+        self.on_fail = None   # called with the failed mask when a robot fails (the formation re-forms)
 
     def __bool__(self) -> bool:
         return bool(self.faults)
@@ -80,8 +87,10 @@ class FaultSchedule:
         for k, f in enumerate(self.faults):
             on = t >= f.at - eps and (f.duration is None or f.type == "fail" or t < f.at + f.duration - eps)
             self.active[k] = on
-            if f.type == "fail" and on:
+            if f.type == "fail" and on and not self.failed[f.robot]:
                 self.failed[f.robot] = True
+                if self.on_fail is not None:
+                    self.on_fail(self.failed.copy())
             if f.type in ("wheel_slip", "motor_weak", "push"):
                 was = k in self._world_faults_on
                 if on != was:
@@ -120,6 +129,50 @@ class FaultSchedule:
             extended.obstacle_distance = 2.0 * self.robot_radius_m
         self._failed_tracker, self._failed_tracker_for = extended, self.failed.copy()
         return extended
+
+    def keep_out_m(self, tracker) -> float:
+        """The circle round a failed robot that the others go round: DETOUR_MARGIN × where their
+        avoidance starts to act (d_OA beyond both robots' rims), so a robot going round it is not
+        braked by the avoidance all the way, m."""
+        d_oa = getattr(tracker, "obstacle_distance", 0.0)
+        d_oa = d_oa if d_oa > 0 else 2.0 * self.robot_radius_m
+        return DETOUR_MARGIN * float(d_oa + getattr(tracker, "robot_radius", self.robot_radius_m) + self.robot_radius_m)
+
+    def blocked(self, references: np.ndarray, positions: np.ndarray, keep_out_m: float) -> np.ndarray:
+        """(m,) True for the robots (not failed) whose reference lies within ``keep_out_m`` of a failed
+        robot: the avoidance keeps them off it, so the waiting rule cannot wait for them."""
+        where = np.asarray(positions, dtype=float)[self.failed, :2]
+        gap = np.asarray(references, dtype=float)[:, None, :] - where[None, :, :]
+        near = (np.hypot(gap[..., 0], gap[..., 1]) < keep_out_m).any(axis=1)
+        return near & ~self.failed
+
+    def detour(self, references: np.ndarray, positions: np.ndarray, keep_out_m: float) -> np.ndarray:
+        """The references the others track: a robot whose way to its reference passes the failed
+        robot (the failed one lies between them, closer than ``keep_out_m`` to the straight way)
+        tracks a point on the circle of ``keep_out_m`` round it instead, between its reference's
+        direction and its own side, so it goes round the failed one (instead of stalling head-on
+        against its avoidance) until the way is clear."""
+        references = np.array(references, dtype=float)
+        positions = np.asarray(positions, dtype=float)[:, :2]
+        for j in np.flatnonzero(self.failed):
+            centre = positions[j]
+            for i in np.flatnonzero(~self.failed):
+                way = references[i] - positions[i]
+                length2 = float(way @ way)
+                along = float((centre - positions[i]) @ way) / length2 if length2 > 0 else -1.0
+                if not 0.0 < along < 1.0:   # the failed robot is not between it and its reference
+                    continue
+                closest = positions[i] + along * way - centre
+                if float(np.hypot(*closest)) >= keep_out_m:
+                    continue
+                # from the robot's side of the circle, at most DETOUR_STEP_RAD round towards its
+                # reference's side (the left way round when it is straight across)
+                here = math.atan2(positions[i, 1] - centre[1], positions[i, 0] - centre[0])
+                there = math.atan2(references[i, 1] - centre[1], references[i, 0] - centre[0])
+                turn = math.remainder(there - here, 2.0 * math.pi)
+                turn = DETOUR_STEP_RAD if abs(turn) > math.pi - 1e-6 else math.copysign(min(abs(turn), DETOUR_STEP_RAD), turn)
+                references[i] = centre + keep_out_m * np.array([math.cos(here + turn), math.sin(here + turn)])
+        return references
 
     def actuation(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The commands the wheels get: stall and fail hold them at 0, wheel noise perturbs them."""

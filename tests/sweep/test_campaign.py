@@ -21,7 +21,8 @@ def test_wilson_interval_matches_its_closed_forms():
 
 
 def test_a_campaign_names_the_fault_that_broke_each_failed_trial(monkeypatch):
-    """Trial s fails robot s % 2 only when s is odd: the odd trials fail, and removing the fail cures them."""
+    """Trial s stalls robot 1 for good only when s is odd: the odd trials fail, and removing the stall cures
+    them (a stall for good, not a fail: the formation re-forms round a failed robot and completes)."""
     trials_seen = []
 
     def fault_set(scenario, rng):
@@ -29,7 +30,7 @@ def test_a_campaign_names_the_fault_that_broke_each_failed_trial(monkeypatch):
         trials_seen.append(s)
         faults = [{"type": "wheel_noise", "robot": 0, "std": 0.0, "bias": 0.0}]
         if s % 2:
-            faults.append({"type": "fail", "robot": 1, "at": 2.0})
+            faults.append({"type": "stall", "robot": 1, "at": 2.0})
         return {"faults": faults}
 
     monkeypatch.setitem(campaign.FAULT_SETS, "test", fault_set)
@@ -39,8 +40,8 @@ def test_a_campaign_names_the_fault_that_broke_each_failed_trial(monkeypatch):
     assert summary["successes"] == 2 and summary["success_rate"] == pytest.approx(2 / 3)
     assert summary["wilson_95"] == list(campaign.wilson_interval(2, 3))
     (failure,) = summary["failures"]
-    assert failure["seed"] == 1 and failure["broken_by"] == ["fail r1"]
-    assert "2/3" in campaign.table(summary) and "fail r1" in campaign.table(summary)
+    assert failure["seed"] == 1 and failure["broken_by"] == ["stall r1"]
+    assert "2/3" in campaign.table(summary) and "stall r1" in campaign.table(summary)
 
 
 def test_standard_draws_are_the_same_trial_whatever_the_campaign_size():

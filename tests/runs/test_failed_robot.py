@@ -1,0 +1,46 @@
+"""A robot that fails for good (beyond the paper): the formation re-forms over the robots left and
+completes; a robot behind the failed one goes round it; a plate two robots cannot hold is dropped."""
+
+import numpy as np
+import pytest
+
+from testbed.runner import run
+from testbed.scenario import load_scenario
+
+pytestmark = pytest.mark.slow
+
+# kinematic, no payload: the formation's own behaviour; an L-shaped path (7 m, ~43 s at the leader's speed)
+FREE = {"backend": "kinematic", "payload.mode": "none", "recorder.video": False, "duration": 60.0,
+        "path.points": [[0, 0], [4, 0], [4, 3]]}
+
+
+def _completes_without(result, failed):
+    log, metrics = result.log, result.metrics
+    assert result.outcome.reason == "completed" and metrics["leader_progress"] == 1.0
+    others = [i for i in range(log["rho"].shape[1]) if i != failed]
+    assert log["rho"][-1, others].max() < 0.1                       # every robot left is on its reference
+    assert (log["pose"][-1, failed] == log["pose"][np.flatnonzero(log["fault_active"][:, 0])[0], failed]).all()
+
+
+def test_a_free_five_robot_polygon_reforms_as_a_square_and_completes():
+    fail = {"type": "fail", "robot": 2, "at": 5.0}
+    result = run(scenario=load_scenario("carry_triangle", {**FREE, "robots.count": 5, "faults": [fail]}), plots=False)
+    _completes_without(result, 2)
+    square = result.log["pose"][-1, [0, 1, 3, 4], :2]
+    sides = np.hypot(*(square - np.roll(square, 1, axis=0)).T)
+    assert np.abs(sides - 1.0).max() < 0.05                           # formation.side, over four robots
+
+
+def test_a_column_with_its_middle_robot_failed_goes_round_it_and_completes():
+    column = {"formation": {"shape": "line", "spacing": 0.6, "axis": "along", "frame": "path"}}
+    fail = {"type": "fail", "robot": 1, "at": 5.0}
+    result = run(scenario=load_scenario("carry_triangle", {**FREE, **column, "faults": [fail]}), plots=False)
+    _completes_without(result, 1)
+    pose = result.log["pose"][..., :2]
+    assert np.hypot(*(pose[:, 0] - pose[:, 2]).T).min() > 0.3          # 0 and 2 pass without touching (2 radii)
+
+
+def test_a_carried_plate_that_two_robots_cannot_hold_ends_as_payload_dropped():
+    fail = {"type": "fail", "robot": 1, "at": 10.0}
+    result = run(scenario=load_scenario("carry_triangle", {"recorder.video": False, "faults": [fail]}), plots=False)
+    assert result.outcome.reason == "payload_dropped" and result.metrics["payload"]["dropped"]
