@@ -11,6 +11,7 @@ import math
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
@@ -26,6 +27,13 @@ LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=His
 """A real-time robot node's references and odometry: the newest only (a node that fell behind skips
 the stale ones instead of answering each of them late)."""
 LATEST_BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+
+QUIET_PUBLISHER = {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
+QUIET_SUBSCRIPTION = {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)}
+"""``create_publisher`` / ``create_subscription`` keywords: no QoS-event handlers (rclpy's default
+adds two per topic, each a wait-set entry every executor turn: with 10 robots the world's wait
+set then holds ~70 more entries). For the topics between the testbed's own nodes, whose QoS
+always match; a robot node's odometry keeps them (a robot base's QoS may not match: rclpy warns)."""
 
 
 def stamp(t_s: float) -> Time:
@@ -134,13 +142,25 @@ def payload_odometry(t_s: float, pose) -> Odometry:
     return msg
 
 
-def markers(t_s: float, positions, references, radius_m: float) -> MarkerArray:
+def markers(t_s: float, positions, references, radius_m: float, into: MarkerArray | None = None) -> MarkerArray:
     """RViz / Foxglove markers: each robot a cylinder (namespace ``robots``), each reference x_id a
-    small sphere (``references``), both with id = the robot's index."""
+    small sphere (``references``), both with id = the robot's index. ``into``: the array of an
+    earlier call with as many robots, whose markers get the new stamp and positions (a Marker costs
+    ~0.1 ms to make)."""
+    groups = (("robots", positions, 2.0 * radius_m, (0.2, 0.4, 0.9)),
+              ("references", references, 0.5 * radius_m, (0.9, 0.3, 0.2)))
+    if into is not None:
+        sec_nsec = stamp(t_s)
+        ms = iter(into.markers)
+        for _, points, _, _ in groups:
+            for x, y in points:
+                m = next(ms)
+                m.header.stamp.sec, m.header.stamp.nanosec = sec_nsec.sec, sec_nsec.nanosec
+                m.pose.position.x, m.pose.position.y = float(x), float(y)
+        return into
     out = MarkerArray()
     when = stamp(t_s)
-    for ns, points, size, colour in (("robots", positions, 2.0 * radius_m, (0.2, 0.4, 0.9)),
-                                      ("references", references, 0.5 * radius_m, (0.9, 0.3, 0.2))):
+    for ns, points, size, colour in groups:
         for i, (x, y) in enumerate(points):
             m = Marker()
             m.header.stamp = when

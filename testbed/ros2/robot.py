@@ -37,17 +37,19 @@ class RobotNode:
     def __init__(self, node, i: int, tracker: RowTracker, limits=(math.inf, math.inf), *, realtime: bool = False,
                  odom_qos=M.RELIABLE):
         self.node, self.i, self.tracker, self.limits, self.realtime = node, int(i), tracker, limits, realtime
-        self.cmd_vel = node.create_publisher(Twist, topics.cmd_vel(i), M.RELIABLE)
-        self.rho = node.create_publisher(Vector3Stamped, topics.rho(i), M.RELIABLE)
+        self.cmd_vel = node.create_publisher(Twist, topics.cmd_vel(i), M.RELIABLE, **M.QUIET_PUBLISHER)
+        self.rho = node.create_publisher(Vector3Stamped, topics.rho(i), M.RELIABLE, **M.QUIET_PUBLISHER)
         node.create_subscription(Odometry, topics.odom(i), self.on_odom, odom_qos)
-        node.create_subscription(Odometry, topics.reference(i), self.on_reference, M.LATEST if realtime else M.RELIABLE)
+        node.create_subscription(Odometry, topics.reference(i), self.on_reference,
+                                 M.LATEST if realtime else M.RELIABLE, **M.QUIET_SUBSCRIPTION)
         self.odom = None          # the newest odometry message
         self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
         self.references = self.commands = 0   # received, sent (the summary line at the end)
         self.answered = None      # (sec, nanosec) of the last reference answered
         self.queue = []           # commands waiting for the world's cmd_vel subscription to match
         self._spare, self._spare_rho = [], []   # messages published already, to fill again (a new one costs ~0.1 ms)
-        node.create_timer(0.05, self.flush)
+        self.retry = node.create_timer(0.05, self.flush)   # runs only while commands wait for the match
+        self.retry.cancel()
 
     @staticmethod
     def _key(msg) -> tuple[int, int]:
@@ -86,7 +88,12 @@ class RobotNode:
         self.flush()
 
     def flush(self) -> None:
-        if self.queue and self.cmd_vel.get_subscription_count():
+        if self.queue and not self.cmd_vel.get_subscription_count():
+            if self.retry.is_canceled():
+                self.retry.reset()
+            return
+        self.retry.cancel()
+        if self.queue:
             for command, rho in self.queue:
                 self.cmd_vel.publish(command)
                 self.commands += 1

@@ -58,12 +58,12 @@ class RemoteTrackers:
         self.realtime, self.timeout_s, self.resend_s, self.watch = realtime, float(timeout_s), float(resend_s), watch
         self.executor = rclpy.executors.SingleThreadedExecutor()
         self.executor.add_node(node)
-        self.odom = [node.create_publisher(Odometry, topics.odom(i), M.RELIABLE) for i in range(m)]
-        self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE) for i in range(m)]
-        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE)
+        self.odom = [node.create_publisher(Odometry, topics.odom(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
+        self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
+        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE, **M.QUIET_SUBSCRIPTION)
                         for i in range(m)]
         if realtime:   # a robot may skip stale references: its ρ, stamped with the step it answers, says which
-            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), M.RELIABLE)
+            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), M.RELIABLE, **M.QUIET_SUBSCRIPTION)
                         for i in range(m)]
         self.taken = 0                                # messages the callbacks took (cmd_vel and, in real time, rho)
         self.answered = np.full(m, -1)                # real time: the latest step each robot answered (its ρ's stamp)
@@ -220,10 +220,11 @@ class Broadcast:
 
     def __init__(self, node, scenario, robot_radius_m: float, trackers: RemoteTrackers):
         self.node, self.trackers, self.radius = node, trackers, float(robot_radius_m)
-        self.clock = node.create_publisher(Clock, topics.CLOCK, 10)
-        self.payload = node.create_publisher(Odometry, topics.PAYLOAD_ODOM, 10)
-        self.markers = node.create_publisher(MarkerArray, topics.MARKERS, 10)
+        self.clock = node.create_publisher(Clock, topics.CLOCK, 10, **M.QUIET_PUBLISHER)
+        self.payload = node.create_publisher(Odometry, topics.PAYLOAD_ODOM, 10, **M.QUIET_PUBLISHER)
+        self.markers = node.create_publisher(MarkerArray, topics.MARKERS, 10, **M.QUIET_PUBLISHER)
         self.every = max(1, int(round(MARKER_PERIOD_S * scenario.rates.control_hz)))
+        self._markers = None
 
     def on_start(self, sim) -> None:
         self.trackers.sim = sim
@@ -234,7 +235,8 @@ class Broadcast:
         if step.payload_pose is not None:
             self.payload.publish(M.payload_odometry(t, step.payload_pose))
         if step.index % self.every == 0:
-            self.markers.publish(M.markers(t, step.truth.position, step.reference.position, self.radius))
+            self._markers = M.markers(t, step.truth.position, step.reference.position, self.radius, into=self._markers)
+            self.markers.publish(self._markers)
 
     def on_end(self, sim, outcome) -> None:
         pass
