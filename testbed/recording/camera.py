@@ -268,6 +268,45 @@ class Camera:
         return pixels, in_front
 
 
+@dataclass(frozen=True)
+class Window:
+    """The pixels ``[col0, col1) × [row0, row1)`` of ``camera``'s image as a camera of their own:
+    the same view, a projection cut down to that rectangle (an off-axis frustum), so a render of
+    it is the full render's crop, at the cost of its own pixels only."""
+
+    camera: Camera
+    col0: int
+    row0: int
+    col1: int
+    row1: int
+
+    @property
+    def width_px(self) -> int:
+        return self.col1 - self.col0
+
+    @property
+    def height_px(self) -> int:
+        return self.row1 - self.row0
+
+    @property
+    def view_matrix(self) -> tuple[float, ...]:
+        return self.camera.view_matrix
+
+    @cached_property
+    def projection_matrix(self) -> tuple[float, ...]:
+        width, height = self.camera.width_px, self.camera.height_px
+        # NDC of the rectangle's centre and its share of the full image; row 0 is the top (ndc y = 1)
+        cx = (self.col0 + self.col1) / width - 1.0
+        cy = 1.0 - (self.row0 + self.row1) / height
+        sx, sy = self.width_px / width, self.height_px / height
+        crop = np.array([[1.0 / sx, 0.0, 0.0, -cx / sx],
+                         [0.0, 1.0 / sy, 0.0, -cy / sy],
+                         [0.0, 0.0, 1.0, 0.0],
+                         [0.0, 0.0, 0.0, 1.0]])
+        full = np.asarray(self.camera.projection_matrix).reshape(4, 4).T
+        return tuple((crop @ full).T.ravel().tolist())
+
+
 class FollowSmoother:
     """First-order low-pass of the follow target: ẋ = (p − x) / τ, τ = ``time_constant_s``.
 

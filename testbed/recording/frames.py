@@ -35,7 +35,7 @@ import numpy as np
 
 from controllers.geometry import box_corners
 from testbed.build import payload_spec
-from testbed.recording.camera import Camera, Renderer
+from testbed.recording.camera import Camera, Renderer, Window
 from testbed.recording.ground import GRID_M, GroundPainter
 from testbed.recording.overlay import (
     FAULT_BGR,
@@ -62,6 +62,7 @@ from testbed.worlds.bullet import OBSTACLE_HEIGHT_M, BulletWorld, PayloadSpec
 _HIDDEN_XY = 1.0e4                # where bodies go to be out of every view (composite background)
 OBSTACLE_RGBA = (0.32, 0.33, 0.38, 1.0)
 CLOSE_GAP_M = 0.10                # robots whose rims come this close are marked in the frame
+WINDOW_MARGIN_PX = 2             # PyBullet's render window reaches this far past the bodies' boxes
 VISIBLE_PIXELS = 100              # a robot counts as visible in a frame with this many pixels
 
 
@@ -275,6 +276,7 @@ class FrameRenderer:
         self.speed = float(speed)
         self.ground = GroundPainter()
         self.last_visible = float("nan")
+        self.windowed = True   # PyBullet renders only where a body can be (body_window)
         world = self.world
         client = world.client
         client.resetBasePositionAndOrientation(world.plane_id, [0.0, 0.0, -_HIDDEN_XY], [0.0, 0.0, 0.0, 1.0])
@@ -292,6 +294,11 @@ class FrameRenderer:
         self._id_limit = int(max(world.robot_ids + world.obstacle_ids + [world.payload_id or 0])) + 1
         if self.plate:   # drawn, not rendered (see draw_payload)
             client.resetBasePositionAndOrientation(world.payload_id, [-_HIDDEN_XY, -_HIDDEN_XY, 1.0], [0, 0, 0, 1])
+        # what PyBullet draws: (body, links) that move, and the corners of those that do not
+        moving = world.robot_ids + ([world.payload_id] if world.payload_id is not None and not self.plate else [])
+        self._moving = [(body, range(-1, client.getNumJoints(body))) for body in moving]
+        static = [(body, range(-1, client.getNumJoints(body))) for body in world.obstacle_ids + world.box_ids]
+        self._static_corners = self._corners(static)
 
     def place(self, robot_pose, payload_pose=None) -> None:
         world = self.world
@@ -309,13 +316,62 @@ class FrameRenderer:
             payload = np.array([-_HIDDEN_XY, -_HIDDEN_XY, 1.0, 0.0, 0.0, 0.0, 1.0])
         world.set_state(far, payload)
 
+    def _corners(self, bodies) -> np.ndarray:
+        """(8·K, 3) the corners of the bounding boxes of every link of ``bodies``."""
+        client = self.world.client
+        boxes = [client.getAABB(body, link) for body, links in bodies for link in links]
+        if not boxes:
+            return np.zeros((0, 3))
+        low, high = np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
+        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=bool)
+        return np.where(pick[None, :, :], high[:, None, :], low[:, None, :]).reshape(-1, 3)
+
+    def body_window(self, camera: Camera) -> Window | None:
+        """The part of ``camera``'s image where PyBullet can draw a body: the bounding rectangle of
+        every link's bounding box, grown by ``WINDOW_MARGIN_PX`` (None: the whole image, when a
+        box reaches behind the camera)."""
+        corners = np.vstack([self._corners(self._moving), self._static_corners])
+        width, height = camera.width_px, camera.height_px
+        if not len(corners):
+            return Window(camera, 0, 0, 0, 0)
+        pixels, in_front = camera.project(corners)
+        if not in_front.all():
+            return None
+        low = np.floor(pixels.min(axis=0)).astype(int) - WINDOW_MARGIN_PX
+        high = np.ceil(pixels.max(axis=0)).astype(int) + 1 + WINDOW_MARGIN_PX
+        col0, row0 = max(int(low[0]), 0), max(int(low[1]), 0)
+        col1, row1 = min(int(high[0]), width), min(int(high[1]), height)
+        if col1 <= col0 or row1 <= row0:
+            return Window(camera, 0, 0, 0, 0)
+        return Window(camera, col0, row0, col1, row1)
+
+    def _render_bodies(self, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+        """The bodies on the painted ground and the segmentation mask (−1: no body). PyBullet
+        renders only the window where a body can be (``body_window``): its per-pixel cost is
+        most of a frame's, and the bodies cover a small part of most frames."""
+        window = self.body_window(camera) if self.windowed else None
+        if window is None:
+            image, seg = self.world.renderer.render_layers(camera)
+            cv2.copyTo(self.ground.paint(camera), (seg < 0).view(np.uint8), image)   # np.copyto(where=) is ~50× slower
+            self._drawn = (slice(None), slice(None))
+            return image, seg
+        image = self.ground.paint(camera)
+        seg = np.full((camera.height_px, camera.width_px), -1, np.int32)
+        if window.width_px and window.height_px:
+            part, part_seg = self.world.renderer.render_layers(window)
+            rows, cols = slice(window.row0, window.row1), slice(window.col0, window.col1)
+            cv2.copyTo(part, (part_seg >= 0).view(np.uint8), image[rows, cols])
+            seg[rows, cols] = part_seg
+        self._drawn = (slice(window.row0, window.row1), slice(window.col0, window.col1))
+        return image, seg
+
     def render_layers(self, camera: Camera, payload_pose=None) -> tuple[np.ndarray, np.ndarray]:
         """The bodies on the painted ground, the carried plate drawn in, and the mask of pixels
         covered by a body (the plate included)."""
-        image, seg = self.world.renderer.render_layers(camera)
+        image, seg = self._render_bodies(camera)
         empty = seg < 0
-        cv2.copyTo(self.ground.paint(camera), empty.view(np.uint8), image)   # np.copyto(where=) is ~50× slower
-        counts = np.bincount(seg.ravel() + 1, minlength=self._id_limit + 2)[1:]
+        drawn = seg[self._drawn]   # outside PyBullet's window no body is drawn
+        counts = np.bincount(drawn.ravel() + 1, minlength=self._id_limit + 2)[1:]
         self.last_visible = float(np.mean(counts[self._robot_ids] >= VISIBLE_PIXELS))
         covered = ~empty
         if self.plate and payload_pose is not None:

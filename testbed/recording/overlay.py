@@ -277,9 +277,15 @@ def draw_goal_region(image, camera, center_xy, radius_m, color, alpha=0.35):
     if not in_front.all():
         return image
     polygon = _fixed(pixels).reshape(-1, 1, 2)
-    fill = image.copy()
-    cv2.fillPoly(fill, [polygon], color, cv2.LINE_AA, _SHIFT)
-    cv2.addWeighted(fill, alpha, image, 1.0 - alpha, 0.0, dst=image)
+    # blended in the disc's bounding box only: outside the fill, blending a pixel with itself keeps it
+    height, width = image.shape[:2]
+    x0, y0 = (max(int(v), 0) for v in np.floor(pixels.min(axis=0)) - 2)
+    x1, y1 = min(int(np.ceil(pixels[:, 0].max())) + 3, width), min(int(np.ceil(pixels[:, 1].max())) + 3, height)
+    if x1 > x0 and y1 > y0:
+        roi = image[y0:y1, x0:x1]
+        fill = roi.copy()
+        cv2.fillPoly(fill, [polygon - np.array([x0, y0]) * _SCALE], color, cv2.LINE_AA, _SHIFT)
+        cv2.addWeighted(fill, alpha, roi, 1.0 - alpha, 0.0, dst=roi)
     cv2.polylines(image, [polygon], True, color, 2, cv2.LINE_AA, _SHIFT)
     return image
 
