@@ -16,35 +16,11 @@ import csv
 from pathlib import Path
 
 from testbed.sweep import sweep
+from testbed.sweep.table import COLUMNS, cell   # the columns `formation-testbed sweep` prints
 
 SCENARIOS = ["carry_triangle", "carry_square_obstacles", "push_turn", "paper_fig2"]
 COORDINATORS = ["paper", "leader_follower"]
 TRACKERS = ["paper", "kanayama", "proportional"]
-
-# (heading, metrics.json key, format): what the table shows of each run
-COLUMNS = [
-    ("completed", "completed", None),
-    ("time to goal (s)", "sim_time", "{:.1f}"),
-    ("mean ρ (m)", "tracking_error_mean", "{:.4f}"),
-    ("max ρ (m)", "tracking_error_max", "{:.3f}"),
-    ("max settled shape error (m)", "shape_error_max_settled", "{:.3f}"),
-    ("min clearance (m, rim to obstacle)", "min_obstacle_clearance", "{:.3f}"),
-    ("min separation (m, centres)", "min_robot_separation", "{:.3f}"),
-    ("payload error (m)", "payload.final_position_error", "{:.3f}"),
-]
-
-
-def cell(row: dict, key: str, fmt: str | None) -> str:
-    value = row.get(key)
-    if key == "sim_time" and not row.get("completed"):
-        return "—"                       # no goal reached: no time to it
-    if key == "completed":
-        return "yes" if value else f"no ({row.get('end_reason')})"
-    if value is None or value == "":
-        return "—"
-    if key == "payload.final_position_error" and row.get("payload.in_goal") is False:
-        return fmt.format(float(value)) + " (outside the goal)"
-    return fmt.format(float(value))
 
 
 def table(rows: list[dict]) -> str:

@@ -322,6 +322,22 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def summary_table(summaries: list[dict]) -> str:
+    """Every campaign of the command (each scenario, each swept value) in one Markdown table: what
+    ``campaign`` prints at its end."""
+    fmt = lambda v, unit="": "n/a" if v is None else f"{v:.2f}{unit}"
+    lines = ["| scenario | fault set | draws | success | 95 % Wilson | time to goal mean / max | "
+             "payload error mean / max | failures |", "|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        low, high = s["wilson_95"]
+        lines.append(f"| {s['scenario']} | {s['fault_set']}{_extra(s['extra'])} | {s['draws']} | "
+                     f"{s['successes']}/{s['draws']} ({100 * s['success_rate']:.0f} %) | {100 * low:.1f}–{100 * high:.1f} % | "
+                     f"{fmt(s['time_to_goal_mean'], ' s')} / {fmt(s['time_to_goal_max'], ' s')} | "
+                     f"{fmt(s['payload_error_mean'], ' m')} / {fmt(s['payload_error_max'], ' m')} | "
+                     f"{len(s['failures'])} |")
+    return "\n".join(lines)
+
+
 def _extra(extra: dict) -> str:
     return "" if not extra else " + " + ", ".join(f"{k}={v}" for k, v in extra.items())
 
@@ -344,12 +360,19 @@ def friction_limit_n(scenario: Scenario) -> float | None:
 def plot_sweep(summaries: list[dict], key: str, path: Path, marks: dict | None = None) -> Path:
     """Success rate (with the 95 % Wilson interval) against the swept value, one line per scenario;
     ``marks``: {label: x} drawn as vertical lines (e.g. the plate's friction limit)."""
-    import matplotlib
+    fig = sweep_figure(summaries, key, marks)
+    fig.savefig(path, dpi=120)
+    return path
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+def sweep_figure(summaries: list[dict], key: str, marks: dict | None = None):
+    """The figure ``plot_sweep`` writes: the 95 % line in the legend, the swept field's unit on x."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for name in dict.fromkeys(s["scenario"] for s in summaries):
         rows = [s for s in summaries if s["scenario"] == name]
         x = np.array([float(s["extra"][key]) for s in rows])
@@ -369,9 +392,7 @@ def plot_sweep(summaries: list[dict], key: str, path: Path, marks: dict | None =
     ax.set_title(f"success vs {key}, {summaries[0]['draws']} draws of '{summaries[0]['fault_set']}' each")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def parse_sweep(text: str) -> tuple[str, list]:
@@ -426,9 +447,11 @@ def main_campaign(args) -> int:
         summaries += rows
         if out is not None:   # after each scenario, so a long campaign leaves what it has
             (out / "campaign.json").write_text(json.dumps(summaries, indent=2, default=_json_default) + "\n")
+    if len(summaries) > 1:   # the per-campaign tables scrolled by: all of them side by side
+        print("all campaigns:\n" + summary_table(summaries) + "\n", flush=True)
     if out is not None:
         (out / "campaign.json").write_text(json.dumps(summaries, indent=2, default=_json_default) + "\n")
-        (out / "campaign.md").write_text("\n\n".join(table(s) for s in summaries) + "\n")
+        (out / "campaign.md").write_text("\n\n".join([summary_table(summaries)] + [table(s) for s in summaries]) + "\n")
         if sweep is not None:
             marks = {}
             if sweep[0] == f"{PREFIX}push.force":

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import sys
 import warnings
@@ -268,8 +269,12 @@ def cmd_sweep(args) -> int:
             lines.append(f"  ... and {len(result.failed) - 10} more failed (see results.csv)")
         if result.interrupted:
             lines.append(f"  interrupted by {signal.Signals(result.interrupted).name}: run the same command to resume")
-        lines.append(f"  results: {result.directory / 'results.csv'}")
+        lines.append(f"  results: {result.directory / 'results.csv'}, table: {result.directory / 'table.md'}")
         lines += [f"  plot: {path}" for path in result.plots]
+        if result.rows:
+            from testbed.sweep.table import text
+
+            lines += ["", text(*result.table(), width=shutil.get_terminal_size((160, 24)).columns).rstrip()]
         print("\n".join(lines))
     if result.interrupted:
         return 128 + result.interrupted

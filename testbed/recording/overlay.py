@@ -146,6 +146,13 @@ def draw_ground_circles(image, camera, centers_xy, radii_m, color, thickness=1, 
     return image
 
 
+def text_box(text, origin_px, scale=0.6, thickness=1) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1): the dark box ``draw_text`` puts behind ``text`` (before the frame clips it)."""
+    x, y = (int(v) for v in origin_px)
+    (width, height), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
+    return x - 4, y - height - 4, x + width + 4, y + baseline + 4
+
+
 def draw_text(image, text, origin_px=(10, 24), color=(255, 255, 255), scale=0.6, thickness=1):
     """A line of text at ``origin_px`` (baseline left, pixels) on a dark box, so it reads on
     any background. (An outline drawn thicker would not do: OpenCV's glyph advance grows with

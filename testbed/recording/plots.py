@@ -5,7 +5,8 @@
 * ``trajectories.png``   reference path p0, virtual-leader trace x0(t), each robot's path, the
                          formation (robots + F's edges) at a few moments, obstacles with their
                          d_OA activation circles, the payload's trace and goal region;
-* ``formation_error.png`` F(x̃_d(t)) on a log scale (clipped at F's rounding floor) and the
+* ``formation_error.png`` F(x̃_d(t)) of the virtual vehicles and F(x(t)) of the robots' own
+                         positions on a log scale (clipped at F's rounding floor), and the
                          actual robots' shape error max_ij | ‖x_i − x_j‖ − d_ij |, m;
 * ``tracking_error.png``  ρ_i(t) = ‖x_i − x_id‖ per robot (max and mean for large teams);
 * ``s0.png``              the leader's path parameter s0(t) against the path length, and ṡ0(t);
@@ -13,6 +14,10 @@
 * ``paper_fig1.png`` / ``paper_fig2.png`` when the scenario's ``paper_figure`` is fig1 / fig2: the paper's Fig. 1
   (the triangle at regular moments along the mid-point's reference path) and Fig. 2 (robots
   splitting around the obstacle while the virtual leader passes through it).
+
+Every plot over time shades the stretches where a scenario fault was active (the log's
+``fault_active``), one colour and legend entry per fault. Robots keep their video colour
+(``ROBOT_BGR``) up to 16 robots.
 
 The log is the runner's dict of arrays, one row per control step (see ``testbed.log``); the
 plots only read it. Drawing uses ``matplotlib.figure.Figure`` on an Agg canvas, so no pyplot
@@ -37,10 +42,11 @@ from matplotlib.patches import Circle, Polygon
 from controllers.geometry import box_corners
 from controllers.tracking import clearance
 from testbed.build import Setup
+from testbed.recording.overlay import ROBOT_BGR
 
 PAPER_FIGURES = ("paper_fig1", "paper_fig2")
-# teams up to this size get one colour and one legend entry per robot
-MAX_LABELLED_ROBOTS = 10
+# teams up to this size get one colour (the video's, ROBOT_BGR) and one legend entry per robot
+MAX_LABELLED_ROBOTS = len(ROBOT_BGR)
 # points per drawn time series (decimated beyond); a 10 min run at 48 Hz is 28 800 rows
 MAX_POINTS = 2000
 LINE_STYLES = ("-", "--", "-.", ":")
@@ -161,15 +167,28 @@ class _Run:
                 self.clearance = flat.min(axis=1).reshape(T, self.m)
         else:
             self.clearance = None
+        # F of the robots' own offsets in the leader's frame (the log's formation_value is the virtual vehicles')
+        self.robot_formation_value = np.array([setup.formation.value(self._robot_offsets(row)) for row in self.rows()])
+        self.fault_spans = _fault_spans(self.t, log.get("fault_active"), setup)
+
+    def _robot_offsets(self, row: int) -> np.ndarray:
+        """x̃_i = Rᵀ (x_i − x0): the robots' positions in the virtual leader's frame at ``row``, as the
+        coordinator's x̃_d are (R the path's heading at s0, or none for a translating formation)."""
+        relative = self.position[row] - self.leader[row]
+        if getattr(self.setup.coordinator, "frame", "translating") == "translating":
+            return relative
+        heading = self.setup.path.frame_at(float(self.s0[row]))[2]
+        c, s = np.cos(heading), np.sin(heading)
+        return relative @ np.array([[c, -s], [s, c]])
 
     @property
     def labelled(self) -> bool:
         return self.m <= MAX_LABELLED_ROBOTS
 
     def colours(self):
-        """One colour per robot for small teams, else one colour for all."""
+        """One colour per robot for small teams (robot i's colour in the video), else one colour for all."""
         if self.labelled:
-            return [f"C{i % 10}" for i in range(self.m)]
+            return [tuple(c / 255.0 for c in ROBOT_BGR[i][::-1]) for i in range(self.m)]
         return ["tab:blue"] * self.m
 
     def stride(self) -> int:
@@ -182,6 +201,35 @@ class _Run:
             return np.zeros(0, dtype=np.intp)
         rows = np.arange(0, self.T, self.stride())
         return rows if rows[-1] == self.T - 1 else np.append(rows, self.T - 1)
+
+
+def _fault_spans(t, active, setup) -> list[tuple[str, list[tuple[float, float]]]]:
+    """(label, [(t_start, t_end), ...]) per scenario fault: the stretches of rows the log marks it
+    active in (``fault_active``), each from its first row's time to one control step past its last."""
+    from testbed.realism.faults import fault_label
+
+    faults = setup.scenario.faults
+    if active is None or not len(faults) or not len(t):
+        return []
+    active = np.asarray(active, dtype=bool).reshape(len(t), -1)
+    dt = 1.0 / setup.scenario.rates.control_hz
+    spans = []
+    for k, fault in enumerate(faults[:active.shape[1]]):
+        on = np.r_[False, active[:, k], False].astype(np.int8)
+        starts, ends = np.flatnonzero(np.diff(on) == 1), np.flatnonzero(np.diff(on) == -1) - 1
+        spans.append((fault_label(fault), [(float(t[a]), float(t[b]) + dt) for a, b in zip(starts, ends)]))
+    return spans
+
+
+FAULT_COLOURS = ("tab:red", "tab:purple", "tab:olive", "tab:cyan", "tab:pink", "tab:brown")
+
+
+def _shade_faults(ax, run: _Run, *, label=True):
+    """Each fault's active stretches as a translucent band over the time axis, labelled once."""
+    for k, (name, spans) in enumerate(run.fault_spans):
+        for j, (a, b) in enumerate(spans):
+            ax.axvspan(a, b, color=FAULT_COLOURS[k % len(FAULT_COLOURS)], alpha=0.15, lw=0, zorder=0,
+                       label=f"fault: {name}" if label and j == 0 else None)
 
 
 # -- shared drawing --------------------------------------------------------------------------
@@ -355,12 +403,30 @@ def _trajectories(run: _Run, size_px) -> Figure:
     shade = np.linspace(0.7, 0.0, len(snaps)) if len(snaps) > 1 else np.zeros(1)
     for index, grey in zip(snaps, shade):
         _draw_formation(ax, run, index, edge_colour=str(grey), lw=1.0 if run.m <= 50 else 0.4)
-        ax.annotate(f"t = {run.t[index]:.1f} s", run.leader[index], xytext=(6, 6), textcoords="offset points",
-                    fontsize=8, color="0.2", zorder=8, bbox=_LABEL_BOX)
+    for anchor, times in _time_labels(run, snaps):
+        ax.annotate("t = " + ", ".join(f"{t:.1f}" for t in times) + " s", anchor, xytext=(6, 6),
+                    textcoords="offset points", fontsize=8, color="0.2", zorder=8, bbox=_LABEL_BOX)
     ax.plot([], [], color="0.35", lw=1.0, marker="o", mfc="white", label="formation (F's edges) at the marked times")
     _equal_axes(ax, _title(run, "trajectories"))
     ax.legend(loc="best", fontsize=8, framealpha=0.85)
     return fig
+
+
+def _time_labels(run: _Run, snaps) -> list[tuple[np.ndarray, list[float]]]:
+    """The trajectories' time labels: (where, [times]) with the moments whose leader is at about
+    the same place (within a tenth of the formation's size: a leader that waits, or a swap whose
+    leader never moves) in one label, so labels are not drawn on top of each other."""
+    near = 0.1 * _formation_size(run)
+    labels: list[tuple[np.ndarray, list[float]]] = []
+    for index in snaps:
+        where = run.leader[index]
+        for anchor, times in labels:
+            if np.hypot(*(where - anchor)) < near:
+                times.append(float(run.t[index]))
+                break
+        else:
+            labels.append((where, [float(run.t[index])]))
+    return labels
 
 
 def _formation_error(run: _Run, size_px) -> Figure:
@@ -369,11 +435,19 @@ def _formation_error(run: _Run, size_px) -> Figure:
     # F reaches its rounding floor (or exactly 0) once converged: show that floor, not -inf
     floor = max(run.setup.formation.rounding_floor, 1e-16)
     marker = "." if run.T == 1 else None
+    at_floor = not run.T or float(run.formation_value.max()) <= 10.0 * floor
     top.semilogy(run.t, np.maximum(run.formation_value, floor), color="tab:blue", lw=1.5, marker=marker,
-                 label=r"$F(\tilde{x}_d)$ (virtual vehicles)")
+                 label=r"$F(\tilde{x}_d)$ (virtual vehicles)" + (": at the rounding floor the whole run" if at_floor
+                                                                   else ""))
+    # the robots' own F: what the virtual vehicles' F (exact by construction) does not show
+    robots_f = np.maximum(run.robot_formation_value, floor)
+    top.semilogy(run.t[run.rows()], robots_f, color="tab:red", lw=1.5, marker=marker,
+                 label=r"$F(x)$ of the robots' positions")
     top.axhline(floor, color="0.5", ls=":", lw=1.0, label=f"floor {floor:.1e} (rounding)")
+    _shade_faults(top, run)
+    _shade_faults(bottom, run, label=False)
     # at least three decades above the floor, so a converged F reads as "at the floor"
-    peak = float(run.formation_value.max()) if run.T else floor
+    peak = max(float(run.formation_value.max()), float(robots_f.max())) if run.T else floor
     top.set_ylim(floor / 10.0, max(3.0 * peak, 1e3 * floor))
     top.set_ylabel("formation error F")
     top.set_title(_title(run, "formation error"))
@@ -387,6 +461,9 @@ def _formation_error(run: _Run, size_px) -> Figure:
     draw(run.t, np.maximum(shape_cm, 1e-4) if spans else shape_cm, color="tab:red", lw=1.5, marker=marker,
          label=r"shape error $\max_{ij} |\,\|x_i - x_j\| - d_{ij}|$ (robots)")
     bottom.axhline(100.0 * tol, color="0.5", ls="--", lw=1.0, label=f"completion tolerance {100 * tol:g} cm")
+    if not len(run.edges):
+        bottom.text(0.5, 0.5, "no formation edges (distances d_ij): no shape error to show", ha="center",
+                    va="center", transform=bottom.transAxes, color="0.3")
     bottom.set_ylabel("shape error (cm)" + (", log scale" if spans else ""))
     if not spans:
         bottom.set_ylim(bottom=0.0)
@@ -405,6 +482,7 @@ def _tracking_error(run: _Run, size_px) -> Figure:
     _series(ax, run, run.rho)
     tol = run.setup.scenario.completion.tolerance
     ax.axhline(tol, color="0.5", ls="--", lw=1.0, label=f"completion tolerance {tol:g} m")
+    _shade_faults(ax, run)
     ax.set_ylabel(r"tracking error $\rho_i = \|x_i - x_{id}\|$ (m)")
     ax.set_ylim(bottom=0.0)
     ax.set_title(_title(run, "tracking error") + _measured(run.t, run.rho, "max", 100.0, "cm"))
@@ -425,6 +503,8 @@ def _s0(run: _Run, size_px) -> Figure:
     if length > 0:
         top.secondary_yaxis("right", functions=(lambda s: 100.0 * s / length, lambda p: p * length / 100.0)) \
             .set_ylabel("progress (% of the path)")
+    _shade_faults(top, run)
+    _shade_faults(bottom, run, label=False)
     top.set_title(_title(run, "virtual leader progress"))
     top.legend(loc="best", fontsize=9)
     # ṡ0 = c0 e^(−α0 ρ_a) on an arc-length path: below c0 the leader is waiting for the robots
@@ -451,6 +531,7 @@ def _clearance(run: _Run, size_px) -> Figure:
     ax.plot(run.t[rows], run.clearance[rows].min(axis=1), color="black", lw=2.0, marker=marker,
             label="min over robots")
     ax.axhline(0.0, color="tab:red", lw=1.2, label="contact (0 m)")
+    _shade_faults(ax, run)
     if run.d_oa > 0:
         ax.axhline(run.d_oa, color="0.4", ls="--", lw=1.0, label=f"$d_{{OA}}$ = {run.d_oa:g} m (avoidance on below)")
     ax.set_ylabel("clearance: robot rim to nearest obstacle surface (m)")

@@ -41,7 +41,8 @@ import numpy as np
 from testbed.quiet import native_output
 from testbed.recording.camera import Camera
 from testbed.recording.frames import FrameRenderer, RenderScene, Sample, quiet_legend_corner, text_scale
-from testbed.recording.overlay import OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text
+from testbed.recording.overlay import (OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text,
+                                       text_box)
 from testbed.recording.pools import InlinePool, ProcessPool, RecorderError
 from testbed.recording.rig import CameraRig
 from testbed.recording.video import VideoWriteError, VideoWriter
@@ -60,6 +61,22 @@ def snapshot_name(t_s: float) -> str:
     (milliseconds at most)."""
     text = f"{float(t_s):.3f}".rstrip("0").rstrip(".")
     return f"snapshot_{text}s.png"
+
+
+def place_labels(labels, shape, scale, taken=()) -> list[tuple[str, tuple[int, int]]]:
+    """The composite's time labels: (text, baseline-left origin) for each (text, anchor pixel)
+    centred under its anchor, kept in the frame, and dropped when its box (``text_box``, what
+    ``draw_text`` darkens) would touch one placed before or one of ``taken`` (the title)."""
+    boxes, placed = list(taken), []
+    for label, pixel in labels:
+        (w, h), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        x = int(np.clip(pixel[0] - w / 2, 4, shape[1] - w - 4))
+        y = int(np.clip(pixel[1] + h + 6, h + 4, shape[0] - 10))
+        box = text_box(label, (x, y), scale)
+        if all(box[2] < b[0] or b[2] < box[0] or box[3] < b[1] or b[3] < box[1] for b in boxes):
+            boxes.append(box)
+            placed.append((label, (x, y)))
+    return placed
 
 
 class _Sampler:
@@ -394,15 +411,9 @@ class StillsRecorder(_Sampler):
             pixel, ok = camera.project(np.c_[np.vstack([sample.centroid_xy, below]), np.zeros(2)])
             if ok.all():
                 labels.append((f"{sample.t:.1f} s", pixel[1]))
-        boxes = []
-        for label, pixel in labels:  # each moment's time under it, unless it would overlap another
-            (w, h), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-            x = int(np.clip(pixel[0] - w / 2, 4, image.shape[1] - w - 4))
-            y = int(np.clip(pixel[1] + h + 6, h + 4, image.shape[0] - 6))
-            box = (x - 6, y - h - 6, x + w + 6, y + 6)
-            if all(box[2] < b[0] or b[2] < box[0] or box[3] < b[1] or b[3] < box[1] for b in boxes):
-                boxes.append(box)
-                draw_text(image, label, (x, y), scale=scale)
         title = f"formation at {len(picks)} moments, t = 0 - {self.history[picks[-1]].t:.1f} s"
-        draw_text(image, title, (int(8 * scale / 0.5), int(20 * scale / 0.5)), scale=scale)
+        title_origin = (int(8 * scale / 0.5), int(20 * scale / 0.5))
+        for label, origin in place_labels(labels, image.shape, scale, [text_box(title, title_origin, scale)]):
+            draw_text(image, label, origin, scale=scale)
+        draw_text(image, title, title_origin, scale=scale)
         return image

@@ -10,6 +10,7 @@ directory:
     sweep.json                   what the sweep is: the resolved base scenario, grid and seeds
     runs/<id>/                   one run's directory, exactly as ``run`` writes it
     results.csv, results.json    one row per finished run, rewritten atomically after each one
+    table.md                     the readable comparison: a line per grid combination (testbed.sweep.table)
     <metric>_vs_<param>.png      the ``plot`` figures
     .lock                        held while a sweep works in the directory
 
@@ -76,6 +77,13 @@ class SweepResult:
     plots: list[Path] = field(default_factory=list)
     workers: int = 0
     elapsed_s: float = 0.0
+    grid_keys: list[str] = field(default_factory=list)
+
+    def table(self) -> tuple[list[str], list[list[str]]]:
+        """The readable comparison (``testbed.sweep.table``): one line per grid combination."""
+        from testbed.sweep.table import comparison
+
+        return comparison(self.rows, self.grid_keys)
 
     @property
     def ok(self) -> list[dict]:
@@ -261,8 +269,13 @@ def _sweep_in(directory, the_plan: Plan, columns, figures, *, workers, ray, run_
                 written.append(plot_metric(ordered, metric, param, list(the_plan.grid),
                                            directory / _plot_name(metric, param)))
     full = [{c: row.get(c) for c in columns} for row in _ordered(runs, rows)]
-    return SweepResult(full, columns, runs, directory, skipped, signals.signum, written,
-                       n_workers, time.monotonic() - started)
+    result = SweepResult(full, columns, runs, directory, skipped, signals.signum, written,
+                         n_workers, time.monotonic() - started, list(the_plan.grid))
+    if directory is not None and signals.signum is None:
+        from testbed.sweep.table import markdown
+
+        atomic_write(directory / "table.md", markdown(*result.table()).encode())
+    return result
 
 
 def default_sweep_dir(name: str, root: str | Path = "results") -> Path:
@@ -489,6 +502,10 @@ def field_unit(key: str) -> str:
     from testbed.scenario import Scenario
 
     cls = Scenario
+    if key.startswith("fault_set."):   # campaign: fault_set.TYPE.FIELD is a Fault field
+        from testbed.scenario import Fault
+
+        cls, key = Fault, key.split(".")[-1]
     *head, last = key.split(".")
     for name in head:
         hints = typing.get_type_hints(cls)

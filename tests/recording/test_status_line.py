@@ -82,3 +82,43 @@ def test_status_terms_say_what_they_measure(renderer):
     finally:
         frame.close()
     assert "shape err" not in text and "robot-to-ref max" in text
+
+
+@pytest.mark.parametrize("size", [(320, 240), (640, 480)])
+def test_a_rendered_frame_with_the_longest_status_line_has_no_text_clipped(size):
+    """A whole frame (bodies, overlays, legend, labels) rendered with the longest status line:
+    every status run, the legend and every robot label lie inside the frame, the legend clear of
+    the status lines, and each run's last glyph is drawn (bright text pixels at its right end)."""
+    from testbed.recording.frames import legend_items
+    from testbed.recording.overlay import OverlayStyle, legend_box, robot_label_boxes, text_box
+    from testbed.recording.rig import CameraRig
+
+    width, height = size
+    scenario = load_scenario("carry_triangle", {"recorder.speed": 4, "recorder.width": width,
+                                                "recorder.height": height})
+    scene = RenderScene.from_setup(build.prepare(scenario))
+    frame = FrameRenderer(scene, "tiny", overlays=True, speed=4)
+    try:
+        camera = CameraRig(scene, scenario.recorder).camera()
+        sample = _longest_sample(scene)
+        image = frame.render(sample, camera)
+        parts = frame.status_parts(sample)
+        corner = frame._corner
+    finally:
+        frame.close()
+    assert image.shape == (height, width, 3)
+    scale = text_scale(image)
+    runs = status_layout(parts, width, scale, (int(8 * scale / 0.5), int(20 * scale / 0.5)))
+    status_bottom = 0
+    for text, origin, run_scale, _ in runs:
+        x0, y0, x1, y1 = text_box(text, origin, run_scale)
+        assert 0 <= x0 and x1 <= width and 0 <= y0 and y1 <= height, text
+        status_bottom = max(status_bottom, y1)
+        last = image[origin[1] - 6:origin[1] + 1, x1 - 12:x1 - 4]   # the run's last glyph, inside its box
+        assert (last.max(axis=2) > 150).any(), f"no ink at the end of {text!r}"
+    x, y, w, h = legend_box(image.shape, legend_items(scene, OverlayStyle()), 0.8 * scale, corner, status_bottom + 4)
+    assert 0 <= x and x + w <= width and 0 <= y and y + h <= height
+    assert y >= status_bottom or y + h <= runs[0][1][1] - 20
+    for _, _, (bx0, by0, bx1, by1) in robot_label_boxes(camera, sample.robot_pose[:, :2], scene.robot_radius_m, scale,
+                                                          scene.deck_height_m, image.shape[:2]):
+        assert 0 <= bx0 and bx1 <= width and 0 <= by0 and by1 <= height
