@@ -85,6 +85,16 @@ def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list
     """
     source = resolve_source(name_or_path)
     label = source_label(source)
+    data = _read(source, label)
+    try:
+        return scenario_from_dict(data, overrides=overrides, **changes)
+    except ScenarioError as exc:
+        raise exc.with_source(label) from None
+
+
+def _read(source: Path, label: str, chain: tuple[Path, ...] = ()) -> dict:
+    """The plain fields of scenario file ``source``, its ``base`` (and the base's own) merged
+    under them (``merge_base``)."""
     if label != source.stem:   # a file the user opened: its directory's modules are theirs (registry)
         registry.trust_scenario_directory(source.parent)
     try:
@@ -101,10 +111,44 @@ def load_scenario(name_or_path: str | Path | None = None, overrides: dict | list
     if data is None:
         raise ScenarioError("(file)", f"is empty (no fields); to run the defaults give no scenario, or name one "
                             f"like {DEFAULT_SCENARIO}", label)
+    if not isinstance(data, dict) or "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str) or not base.strip():
+        raise ScenarioError("base", f"must be a scenario name or a scenario file's path, got {base!r}", label)
+    candidate = Path(base)
+    if not candidate.is_absolute() and label != source.stem and (source.parent / candidate).exists():
+        candidate = source.parent / candidate   # a file beside this one
     try:
-        return scenario_from_dict(data, overrides=overrides, **changes)
+        base_source = resolve_source(candidate if candidate.exists() else base)
+        base_label = source_label(base_source)
     except ScenarioError as exc:
-        raise exc.with_source(label) from None
+        raise ScenarioError("base", exc.message, label) from None
+    here = (*chain, source.resolve())
+    if base_source.resolve() in here:
+        loop = " -> ".join([*(p.name for p in here), base_source.name])
+        raise ScenarioError("base", f"the bases form a loop: {loop}", label)
+    try:
+        under = _read(base_source, base_label, here)
+    except ScenarioError as exc:   # what is wrong in the base, named as the base's
+        raise ScenarioError("base", f"{base!r}: {exc}", label) from None
+    if not isinstance(under, dict):
+        raise ScenarioError("base", f"{base!r} is not a mapping of fields", label)
+    return merge_base(under, data)
+
+
+def merge_base(base: dict, fields: dict) -> dict:
+    """``fields`` on top of ``base``: mappings merged key by key, anything else (a list, a number)
+    replaced whole; a section whose ``type`` changes starts afresh from the new type (the
+    base's parameters of another type do not carry over, as with ``--set``)."""
+    merged = _deep_copy(base)
+    for key, value in fields.items():
+        under = merged.get(key)
+        if isinstance(value, dict) and isinstance(under, dict) and value.get("type", under.get("type")) == under.get("type"):
+            merged[key] = merge_base(under, value)
+        else:
+            merged[key] = _deep_copy(value)
+    return merged
 
 
 def scenario_from_dict(data: Any, overrides: dict | list | None = None, **changes) -> Scenario:

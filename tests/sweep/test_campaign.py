@@ -65,7 +65,10 @@ def test_campaign_cli_sweeps_a_field_writes_the_table_and_the_plot(tmp_path):
     summaries = json.loads((out / "campaign.json").read_text())
     assert [s["extra"]["communication.delay"] for s in summaries] == [0, 0.1]
     assert (out / "success_vs_communication_delay.png").stat().st_size > 0
-    assert proc.stdout.count("| push_line |") == 2
+    # a table per campaign as it ends, then all of them in one table at the end
+    assert proc.stdout.count("| push_line |") == 4
+    final = proc.stdout.split("all campaigns:\n", 1)[1]
+    assert final.count("| push_line |") == 2 and "communication.delay=0.1" in final
 
 
 def test_campaign_refuses_a_swept_key_that_is_no_field(tmp_path):
