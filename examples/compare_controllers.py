@@ -16,7 +16,7 @@ import csv
 from pathlib import Path
 
 from testbed.sweep import sweep
-from testbed.sweep.table import COLUMNS, cell   # the columns `formation-testbed sweep` prints
+from testbed.sweep.table import COLUMNS, cell  # the columns `formation-testbed sweep` prints
 
 SCENARIOS = ["carry_triangle", "carry_square_obstacles", "push_turn", "paper_fig2"]
 COORDINATORS = ["paper", "leader_follower"]

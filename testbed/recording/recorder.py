@@ -41,8 +41,15 @@ import numpy as np
 from testbed.quiet import native_output
 from testbed.recording.camera import Camera
 from testbed.recording.frames import FrameRenderer, RenderScene, Sample, quiet_legend_corner, text_scale
-from testbed.recording.overlay import (OverlayStyle, draw_edges, draw_marker, draw_overlays, draw_points, draw_text,
-                                       text_box)
+from testbed.recording.overlay import (
+    OverlayStyle,
+    draw_edges,
+    draw_marker,
+    draw_overlays,
+    draw_points,
+    draw_text,
+    text_box,
+)
 from testbed.recording.pools import InlinePool, ProcessPool, RecorderError
 from testbed.recording.rig import CameraRig
 from testbed.recording.video import VideoWriteError, VideoWriter

@@ -3,7 +3,6 @@ units on the axes, the 95 % line named."""
 
 from __future__ import annotations
 
-
 from testbed.campaign import summary_table, sweep_figure
 from testbed.recording import plots
 from testbed.sweep.run import field_unit, plot_metric
