@@ -691,7 +691,8 @@ class BarrierFilter:
             if solver == "active_set" and len(order) == 1:
                 var_label = None if robot_label is None else np.concatenate([np.repeat(robot_label, 2),
                                                                              robot_label[ii[soft]]])
-                x, duals, unsettled_vars = self._active_set(weight, q, triplets, (nrows, n), rhs, upper, y0, var_label)
+                x, duals, unsettled_vars = self._active_set(weight, q, triplets, (nrows, n), rhs, upper, y0, var_label,
+                                                            x0)
                 if x is not None and not unsettled_vars.any():
                     if self._accepted(x, triplets, rhs, upper, nrows):
                         return np.clip(x[:2 * k], -limit, limit), duals, None
@@ -795,7 +796,7 @@ class BarrierFilter:
         return x, duals
 
     @staticmethod
-    def _active_set(weight, q, triplets, shape, b, upper, y0, var_label=None):
+    def _active_set(weight, q, triplets, shape, b, upper, y0, var_label=None, x0=None):
         """The primal-dual active-set method (Hintermüller, Ito & Kunisch, SIAM J. Optim. 13(3), 2003) on
         min ½ xᵀ diag(w) x + qᵀx, A x ≥ b, |x| ≤ upper, all components at once.
 
@@ -808,7 +809,8 @@ class BarrierFilter:
         separable over its components that holds component by component. After ACTIVE_SET_PLAIN_ROUNDS
         rounds (the simultaneous switch can cycle) each component changes one constraint per round.
 
-        ``var_label``: (n,) a label per variable equal within each component, if known (else found here).
+        ``var_label``: (n,) a label per variable equal within each component, if known (else found here);
+        ``x0``: a warm start (last step's solution), whose bounds at their limit start in S too.
 
         Returns (x, multipliers of A x ≥ b, (n,) bool: the variables of components that had not settled
         after ACTIVE_SET_ROUNDS or break a constraint by more than ACTIVE_SET_TOL), or (None, None, None)
@@ -847,6 +849,10 @@ class BarrierFilter:
         slack_free = residual(free)
         active = slack_free < 0
         active[:nrows] |= y0 > 0
+        if x0 is not None:   # bounds the warm start sits on: x ≥ −upper rows, then −x ≥ −upper rows
+            at_limit = np.abs(x0[bounded]) >= upper[bounded] * (1 - 1e-12)
+            active[nrows:nrows + nb] |= at_limit & (x0[bounded] < 0)
+            active[nrows + nb:] |= at_limit & (x0[bounded] > 0)
         lam = np.zeros(total)
         x = free
         changed = np.ones(total, bool)

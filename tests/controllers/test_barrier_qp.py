@@ -466,6 +466,21 @@ def test_the_active_set_method_gives_no_answer_when_it_has_not_settled(monkeypat
     np.testing.assert_allclose(duals, [0.5, 0.0], atol=1e-12)
 
 
+@pytest.mark.parametrize("warm, settles", [(None, False), (np.array([1.12, 1.2]), True)])
+def test_the_active_set_method_starts_from_the_bounds_its_warm_start_sits_on(monkeypatch, warm, settles):
+    """min ½ ‖x − (1, 1)‖² s.t. x0 + 2 x1 ≥ 3.6, |x| ≤ 1.2: the optimum (1.2, 1.2) has the row and x1's
+    upper bound binding (λ = 0.2 each). Cold, round 1 takes the row alone and finds x1 = 1.24 beyond its
+    bound, so one round is not enough; from a warm start with x1 at its bound it settles in that one round."""
+    monkeypatch.setattr(barrier, "ACTIVE_SET_ROUNDS", 1)
+    triplets = (np.array([0, 0]), np.array([0, 1]), np.array([1.0, 2.0]))
+    x, duals, unsettled = make()._active_set(np.ones(2), -np.ones(2), triplets, (1, 2), np.array([3.6]),
+                                             np.full(2, 1.2), np.zeros(1), None, warm)
+    assert (not unsettled.any()) == settles
+    if settles:
+        np.testing.assert_allclose(x, [1.2, 1.2], atol=1e-8)
+        np.testing.assert_allclose(duals, [0.2], atol=1e-8)
+
+
 def test_the_active_set_method_agrees_with_slsqp_on_random_qps():
     """Random QPs of the filter's form (diagonal weights, rows of ±1-scale coefficients, bounds on some
     variables, b ≤ 0 so x = 0 is feasible): the active-set method gives the optimum SLSQP finds, and
