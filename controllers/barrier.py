@@ -87,8 +87,13 @@ right-hand rule: two robots head-on both veer right and pass; a robot at a wall 
 it); the QP then filters the turned command as any other, so the guarantee is unchanged. The rule
 is deterministic (no random draw) and off while nothing holds a robot.
 
-One module of about 700 lines on purpose (a quarter of it this docstring): the rows, their
-components, the three solvers and the checks and repairs of their answers are one algorithm over
+**Solvers.** ``auto`` takes DAQP for QPs of up to ``AUTO_DENSE_VARIABLES`` variables and above
+them ``_active_set``, a primal-dual active-set method vectorised over the QP's components (block
+solves batched by size); the components it leaves unsettled go alone to DAQP or OSQP, and every
+answer is checked the same way.
+
+One module of about 1,000 lines on purpose (a fifth of it this docstring): the rows, their
+components, the four solvers and the checks and repairs of their answers are one algorithm over
 the row layout ``_rows`` builds; split, each part would reach into the others' arrays.
 """
 
