@@ -244,6 +244,13 @@ class Camera:
     def projection_matrix(self) -> tuple[float, ...]:
         return perspective_projection_matrix(self.fov_deg, self.aspect, self.near_m, self.far_m)
 
+    @cached_property
+    def _clip_matrix_t(self) -> np.ndarray:
+        """(P·V)ᵀ: world → clip space for row vectors, built once per camera."""
+        view = np.asarray(self.view_matrix).reshape(4, 4).T
+        projection = np.asarray(self.projection_matrix).reshape(4, 4).T
+        return (projection @ view).T
+
     def project(self, points_xyz) -> tuple[np.ndarray, np.ndarray]:
         """World points (N, 3) m → pixel coordinates (N, 2) (column, row), and in_front (N,).
 
@@ -255,9 +262,7 @@ class Camera:
         points = np.asarray(points_xyz, dtype=float)
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError(f"project needs points of shape (N, 3), got {points.shape}")
-        view = np.asarray(self.view_matrix).reshape(4, 4).T
-        projection = np.asarray(self.projection_matrix).reshape(4, 4).T
-        clip = np.c_[points, np.ones(len(points))] @ (projection @ view).T
+        clip = np.c_[points, np.ones(len(points))] @ self._clip_matrix_t
         w = clip[:, 3]
         in_front = w > 1e-9
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -18,6 +18,7 @@ helpers (``_as_xyz``, ``_visible_runs``) and the colour constants; the frame ren
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -25,6 +26,12 @@ import numpy as np
 
 _SHIFT = 4  # OpenCV fixed-point bits: coordinates are drawn to 1/16 px
 _SCALE = 1 << _SHIFT
+
+
+@functools.lru_cache(maxsize=4096)
+def _text_size(text, font, scale, thickness):
+    """``cv2.getTextSize``, remembered: a frame measures the same legend and label texts again."""
+    return cv2.getTextSize(text, font, scale, thickness)
 
 
 def _as_xyz(points, z_m=0.0) -> np.ndarray:
@@ -149,7 +156,7 @@ def draw_ground_circles(image, camera, centers_xy, radii_m, color, thickness=1, 
 def text_box(text, origin_px, scale=0.6, thickness=1) -> tuple[int, int, int, int]:
     """(x0, y0, x1, y1): the dark box ``draw_text`` puts behind ``text`` (before the frame clips it)."""
     x, y = (int(v) for v in origin_px)
-    (width, height), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
+    (width, height), baseline = _text_size(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
     return x - 4, y - height - 4, x + width + 4, y + baseline + 4
 
 
@@ -158,7 +165,7 @@ def draw_text(image, text, origin_px=(10, 24), color=(255, 255, 255), scale=0.6,
     any background. (An outline drawn thicker would not do: OpenCV's glyph advance grows with
     the stroke thickness, so the outline and the text drift apart.)"""
     x, y = (int(v) for v in origin_px)
-    (width, height), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
+    (width, height), baseline = _text_size(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
     pad = 4
     top, bottom = max(y - height - pad, 0), min(y + baseline + pad, image.shape[0])
     left, right = max(x - pad, 0), min(x + width + pad, image.shape[1])
@@ -174,7 +181,7 @@ STATUS_MIN_SCALE = 0.3
 
 
 def _text_width(text, scale) -> int:
-    return cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0]
+    return _text_size(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0]
 
 
 def status_layout(parts, width_px, scale=0.5, origin_px=(8, 20)) -> list[tuple[str, tuple[int, int], float, tuple]]:
@@ -200,7 +207,7 @@ def status_layout(parts, width_px, scale=0.5, origin_px=(8, 20)) -> list[tuple[s
             else:
                 current = trial
         pieces.append((current, colour))
-    (_, height), baseline = cv2.getTextSize("Ay", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    (_, height), baseline = _text_size("Ay", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
     line_h = height + baseline + 8
     runs, x, line = [], x0, 0
     gap = _text_width(STATUS_SEPARATOR, scale)
@@ -224,7 +231,7 @@ def draw_status(image, parts, scale=0.5, origin_px=(8, 20), width_px=None) -> in
     for line_y in sorted({origin[1] for _, origin, _, _ in runs}):
         on_line = [r for r in runs if r[1][1] == line_y]
         text_scale = on_line[0][2]
-        (_, height), baseline = cv2.getTextSize("Ay", cv2.FONT_HERSHEY_SIMPLEX, text_scale, 1)
+        (_, height), baseline = _text_size("Ay", cv2.FONT_HERSHEY_SIMPLEX, text_scale, 1)
         left, right = max(on_line[0][1][0] - 4, 0), min(on_line[-1][1][0] + _text_width(on_line[-1][0], text_scale) + 4,
                                                         image.shape[1])
         top, low = max(line_y - height - 4, 0), min(line_y + baseline + 4, image.shape[0])
@@ -407,7 +414,7 @@ def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame
             out.append(None)
             continue
         text = str(i)
-        (w, h), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        (w, h), baseline = _text_size(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
         bw, bh = w + 2 * pad, h + baseline + 2 * pad
         cx, cy = 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])
         candidates = [(b[2] + gap, cy - bh / 2), (b[0] - gap - bw, cy - bh / 2), (cx - bw / 2, b[1] - gap - bh),
@@ -463,7 +470,7 @@ def legend_box(image_shape, items, scale=0.5, corner="bottom-left", top_margin=3
     """(x0, y0, width, height) in pixels of the legend ``draw_legend`` draws in ``corner``
     (the top corners start below a status line ``top_margin`` px high)."""
     line_h = int(round(22 * scale / 0.5))
-    widths = [cv2.getTextSize(item[1], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] for item in items]
+    widths = [_text_size(item[1], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] for item in items]
     box_w, box_h = max(widths) + 3 * line_h, line_h * len(items) + line_h // 2
     # a scale bar's row is as wide as its bar plus its label
     box_w = max(box_w, max((item[3] + 2 * line_h + 60 for item in items if item[0] == "bar"), default=0))
