@@ -163,10 +163,12 @@ def workers_fps(kind: str, workers: int, seconds: float, size=(640, 480), env=No
     return sum(rates)
 
 
-def recorder_frame_ms(kind: str, size, frames: int = 20, scenario: str = "carry_triangle") -> tuple[float, float, str]:
+def recorder_frame_ms(kind: str, size, frames: int = 20, scenario: str = "carry_triangle",
+                      windowed: bool = True) -> tuple[float, float, str]:
     """(CPU ms, wall ms) per frame of the recorder's own FrameRenderer — render with the
     segmentation mask, painted ground, plate, overlays, legend — for ``scenario``'s follow
-    camera moving 1 cm a frame; and the renderer that ran."""
+    camera moving 1 cm a frame; and the renderer that ran. ``windowed=False``: PyBullet renders
+    the whole frame, as before the render window (``FrameRenderer.body_window``)."""
     from testbed import build
     from testbed.recording.frames import FrameRenderer, RenderScene, Sample
     from testbed.recording.rig import CameraRig
@@ -175,6 +177,7 @@ def recorder_frame_ms(kind: str, size, frames: int = 20, scenario: str = "carry_
     sc = load_scenario(scenario, {"recorder.width": size[0], "recorder.height": size[1], "recorder.renderer": kind})
     scene = RenderScene.from_setup(build.prepare(sc))
     renderer = FrameRenderer(scene, kind)
+    renderer.windowed = windowed
     camera = CameraRig(scene, sc.recorder).camera()
     payload = None
     if scene.payload is not None:

@@ -290,6 +290,23 @@ def recorder_frames(quick: bool):
             cpu_ms, wall_ms, used = recorder_frame_ms(kind, size, frames)
             yield row(f"recorder frame at {size[0]}×{size[1]}, {used} (carry_triangle, follow)", wall_ms, "ms",
                       note=f"{cpu_ms:.1f} ms CPU of this process (egl: + llvmpipe threads)")
+    yield render_window(quick)
+
+
+def render_window(quick: bool):
+    """CPU per frame with PyBullet rendering the whole frame (as before the render window) and
+    only the window where a body can be (now), interleaved in rounds so both see the same load."""
+    from benchmarks.bench_render import recorder_frame_ms
+
+    frames, rounds = (5, 2) if quick else (20, 5)
+    whole, window = [], []
+    for _ in range(rounds):
+        whole.append(recorder_frame_ms("tiny", (640, 480), frames, windowed=False)[0])
+        window.append(recorder_frame_ms("tiny", (640, 480), frames, windowed=True)[0])
+    whole_ms, window_ms = float(np.median(whole)), float(np.median(window))
+    return row("recorder frame at 640×480, tiny: CPU, whole-frame render / render window", whole_ms / window_ms, "×",
+               note=f"{whole_ms:.1f} ms against {window_ms:.1f} ms CPU (carry_triangle, follow; median of {rounds} "
+                    f"interleaved rounds): {1e3 / whole_ms:.0f} against {1e3 / window_ms:.0f} frames per CPU second")
 
 
 def default_run(quick: bool):
@@ -311,9 +328,10 @@ def default_run(quick: bool):
         metrics = json.loads((Path(tmp) / "run" / "metrics.json").read_text())
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     frames = metrics["video"]["frames"]
-    return row("formation-testbed run (default, video on): frames per wall second", frames / wall, "frames/s",
-               "whole run ≤ 60 s", f"{frames} frames, {metrics['sim_time']:.1f} s simulated in {wall:.1f} s wall, "
-               f"{cpu:.1f} s CPU in all processes ({frames / cpu:.1f} frames per CPU s), load average {load:.1f} "
+    return row("formation-testbed run (default, video on): frames per CPU second", frames / cpu, "frames/s",
+               "≥ 63 (1,885 frames in ≤ 30 s on 2 cores)",
+               f"{frames} frames, {metrics['sim_time']:.1f} s simulated in {wall:.1f} s wall ({frames / wall:.1f} "
+               f"frames per wall s), {cpu:.1f} s CPU in all processes, load average {load:.1f} "
                f"at start{', 6 s run' if quick else ''}")
 
 
