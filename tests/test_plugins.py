@@ -75,6 +75,7 @@ def _cli(*args, cwd, timeout=300):
                           cwd=cwd, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_a_user_tracker_and_coordinator_run_from_yaml_through_the_cli(tmp_path, user_module):
     scenario = tmp_path / "mine.yaml"
     scenario.write_text(yaml.safe_dump({
@@ -106,6 +107,7 @@ def test_a_user_tracker_and_coordinator_run_from_yaml_through_the_cli(tmp_path, 
     assert np.allclose(log["omega"][unsaturated], 5.0 * bearing[unsaturated])
 
 
+@pytest.mark.slow
 def test_a_sweep_reaches_a_plugin_parameter_and_the_type(tmp_path, user_module):
     out = tmp_path / "sweep"
     proc = _cli("sweep", "paper_fig2", "--backend", "kinematic", "--set", "duration=2", "--workers", "1",
@@ -128,6 +130,7 @@ def test_a_sweep_reaches_a_plugin_parameter_and_the_type(tmp_path, user_module):
     assert gains == [0.5, 2.0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("section,field,message", [
     ({"tracker": {"type": "paper", "gain": 2}}, "tracker.gain", "unknown field"),
     ({"tracker": {"type": "{m}:make_tracker", "gain": "fast"}}, "tracker.gain", "must be a number"),

@@ -29,6 +29,7 @@ SHAPES = [("paper triangle", C.paper_triangle()), ("square", C.regular_polygon(4
           ("pentagon", C.regular_polygon(5, 1.0))]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,formation", SHAPES, ids=[n for n, _ in SHAPES])
 def test_theorem_ii1_formation_error_decreases_to_zero_under_perfect_tracking(name, formation):
     for seed in range(4):
@@ -113,6 +114,7 @@ class HoldRobot:
         return getattr(self._world, name)
 
 
+@pytest.mark.slow
 def test_corollary_ii1_a_robot_held_still_makes_the_leader_stall():
     """ṡ0 = c0 e^{−α0 ρa}: with ρa ≈ s0 once a robot stays behind, s0 ≈ ln(1 + α0 c0 t)/α0 only grows
     logarithmically. With the defaults (c0 = 0.2 m/s, α0 = 1/m) its growth over 10 s drops below 1 % of the

@@ -25,6 +25,7 @@ def track_moving_point(tracker, *, speed, seconds, dt, start_pose):
     return np.array(t_log), commands
 
 
+@pytest.mark.slow
 def test_theorem_iii1_steady_state_error_falls_as_gamma_rises():
     speed = 0.3
     steady = []
@@ -142,6 +143,7 @@ def paper_fig2(**tracker):
     return formation, obstacle, tracker, steps
 
 
+@pytest.mark.slow
 def test_fig2_robots_split_around_the_obstacle_and_the_formation_recovers():
     formation, obstacle, tracker, steps = paper_fig2()
     t = np.array([s.t for s in steps])
@@ -165,6 +167,7 @@ def test_fig2_robots_split_around_the_obstacle_and_the_formation_recovers():
     assert F[t > recovered[0] + 5].max() <= 1.5 * pre_level      # and it stays recovered
 
 
+@pytest.mark.slow
 def test_without_the_brake_the_paper_tracker_backs_into_a_close_obstacle():
     """Why the brake exists: with d_OA small, eq. (1) turns the robot away and v = γρ cos Δφ < 0 reverses it in."""
     formation = C.paper_triangle()

@@ -50,6 +50,7 @@ def assert_each_env_is_its_unbatched_run(batch, name, overrides, per_env=lambda 
     return ended_after
 
 
+@pytest.mark.slow
 def test_batched_envs_with_their_own_sensor_noise_equal_their_unbatched_runs():
     overrides = {"duration": 12.0, "sensing.position_noise": 0.01, "sensing.heading_noise": 0.02}
     batch = BatchedKinematic("paper_fig2", 4, overrides=overrides, seeds=[3, 4, 11, 4])
@@ -60,6 +61,7 @@ def test_batched_envs_with_their_own_sensor_noise_equal_their_unbatched_runs():
     assert_each_env_is_its_unbatched_run(batch, "paper_fig2", overrides)
 
 
+@pytest.mark.slow
 def test_batched_envs_with_their_own_gains_on_a_turning_path_frame_equal_their_unbatched_runs():
     """Per-environment γ, k; the path frame (R(θ0) turns the formation) on an arc; avoidance."""
     overrides = {"duration": 16.0, "formation.frame": "path", "path.type": "arc",
@@ -186,6 +188,7 @@ def test_the_batched_descent_stops_where_the_unbatched_one_does_at_a_constrained
         np.testing.assert_allclose(out[b], one, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_batched_envs_under_the_waiting_rule_equal_their_unbatched_runs():
     """coordinator.hold_error: each copy holds on its own noisy ρ (the noise trips the rule now and
     then) with the unbatched hysteresis, and steps as its unbatched run."""

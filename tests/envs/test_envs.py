@@ -37,6 +37,7 @@ def rollout(env, seed, actions):
     return np.array(observations), np.array(rewards), info
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario, backend, overrides", [
     ("paper_fig2", "kinematic", {"duration": 2.0}),
     ("carry_triangle", "pybullet", {"duration": 0.5}),
@@ -112,6 +113,7 @@ def test_actions_are_scaled_by_the_robot_limits_and_residuals_saturated():
     assert np.all(np.abs(command.v) <= 0.5 + 1e-12) and np.all(np.abs(command.omega) <= 2.0 + 1e-12)
 
 
+@pytest.mark.slow
 def test_reward_is_the_weighted_sum_of_its_terms_and_episodes_end_as_runs_end():
     only_tracking = {name: 0.0 for name in testbed.envs.observe.DEFAULT_REWARD} | {"tracking_error": -1.0}
     overrides = {"path.points": [[-2, 0], [1, 0]], "obstacles": [], "duration": 30.0}
@@ -157,6 +159,7 @@ def test_make_vec_gives_the_batched_backend_for_kinematic_scenarios_and_single_e
     bullet.close()
 
 
+@pytest.mark.slow
 def test_rgb_array_frames_go_into_record_video(tmp_path):
     overrides = {"duration": 1.0, "recorder.width": 160, "recorder.height": 120, "recorder.fps": 10.0}
     env = gymnasium.make(testbed.envs.ENV_ID, scenario="paper_fig2", backend="kinematic", overrides=overrides,
@@ -201,6 +204,7 @@ def test_the_learning_guide_example_runs_as_written():
     assert namespace["team"].possible_agents == ["robot_0", "robot_1", "robot_2"]
 
 
+@pytest.mark.slow
 def test_the_safety_term_is_the_filter_s_correction_integrated_over_the_episode():
     overrides = {"duration": 20.0, "safety": {"type": "barrier"}}   # the robots pass the obstacle: the filter acts
     safety_only = {name: 0.0 for name in testbed.envs.observe.DEFAULT_REWARD} | {"safety": -1.0}

@@ -85,6 +85,7 @@ def test_translating_plan_with_rounded_corners_is_collision_free_at_every_centim
     assert np.all(poses[:, 2] == 0.0)   # translating: the formation keeps the start heading
 
 
+@pytest.mark.slow
 def test_same_seed_gives_the_identical_plan():
     kwargs = dict(footprint=COLUMN, obstacle_discs=NO_DISCS, obstacle_boxes=DOORWAY, start=(0, 0.8, 0),
                   goal=(7, 3.6, 0), frame="path", planner="bitstar", time_limit_s=20, turn_radius_m=0.8)

@@ -63,6 +63,7 @@ def test_stall_holds_the_robot_raises_its_rho_and_the_leader_waits_then_resumes(
     assert rate[later] == pytest.approx(free_rate[later], rel=0.02)
 
 
+@pytest.mark.slow
 def test_fail_robot_never_moves_again_and_the_others_keep_clear():
     over = {**KINEMATIC, "duration": 30, "payload.mode": "none",
             "formation": {"shape": "line", "axis": "along", "spacing": 0.8},
@@ -111,6 +112,7 @@ def test_push_gives_the_payload_the_momentum_force_times_duration():
     assert abs(vx) < 1e-6
 
 
+@pytest.mark.slow
 def test_carry_triangle_survives_a_5s_stall_with_the_plate_on_the_decks():
     result = _run("carry_triangle", {"faults": [{"type": "stall", "robot": 0, "at": 10.0, "duration": 5.0}]})
     on = result.log["fault_active"][:, 0]
@@ -120,6 +122,7 @@ def test_carry_triangle_survives_a_5s_stall_with_the_plate_on_the_decks():
     assert result.metrics["payload"]["in_goal"]
 
 
+@pytest.mark.slow
 def test_a_lateral_push_on_the_plate_is_corrected_so_the_plate_ends_in_its_goal():
     """20 N × 0.5 s across the path: the plate slides ~0.5 m on the decks; the goal moves by the slide."""
     result = _run("carry_triangle", {"faults": [{"type": "push", "at": 10.0, "duration": 0.5, "force": [0, 20, 0]}]})
@@ -158,6 +161,7 @@ def test_with_delay_the_references_a_robot_uses_are_exactly_the_delayed_ones():
     assert np.allclose(log["reference_age"][delay:], delay / 48)
 
 
+@pytest.mark.slow
 def test_same_seed_with_faults_gives_bitwise_identical_logs_in_two_processes(tmp_path):
     sets = ["duration=3", "faults=[{type: wheel_noise, robot: 0, std: 0.1, bias: 0.05}, "
             "{type: stall, robot: 1, at: 1.0, duration: 1.0}, {type: push, at: 0.5, duration: 0.5, force: [0, 5, 0]}]",

@@ -59,6 +59,7 @@ def test_write_figure_gives_exactly_the_requested_pixels(tmp_path, size_px):
     assert_images([write_figure(fig, tmp_path / "f.png", size_px)], size_px)
 
 
+@pytest.mark.slow
 def test_plots_decode_at_the_requested_size_and_clearance_only_with_obstacles(tmp_path):
     size = (801, 601)
     log, setup = simulate(WITH_OBSTACLE, 96)
@@ -75,11 +76,13 @@ def test_plots_decode_at_the_requested_size_and_clearance_only_with_obstacles(tm
     assert_images(files, size)
 
 
+@pytest.mark.slow
 def test_default_size_is_1200_by_900(tmp_path):
     log, setup = simulate(WITH_OBSTACLE, 10)
     assert_images(write_plots(log, setup, tmp_path), (1200, 900))
 
 
+@pytest.mark.slow
 def test_plots_do_not_modify_the_log(tmp_path):
     log, setup = simulate(WITH_OBSTACLE, 48)
     before = copy.deepcopy(log)
@@ -92,6 +95,7 @@ def test_plots_do_not_modify_the_log(tmp_path):
         assert log[key].dtype == before[key].dtype and log[key].shape == before[key].shape
 
 
+@pytest.mark.slow
 def test_paper_figures_appear_when_the_scenario_asks_for_them(tmp_path):
     fig1 = {"name": "any_name", "paper_figure": "fig1", "backend": "ideal", "robots": {"count": 3},
             "formation": {"shape": "polygon", "side": 1.0},
@@ -111,6 +115,7 @@ def test_paper_figures_appear_when_the_scenario_asks_for_them(tmp_path):
     assert not names & {"paper_fig1.png", "paper_fig2.png"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rows", [1, 0])
 def test_a_run_stopped_after_one_step_or_none_still_plots(tmp_path, rows):
     log, setup = simulate({**WITH_OBSTACLE, "paper_figure": "fig2"}, 3)
@@ -120,6 +125,7 @@ def test_a_run_stopped_after_one_step_or_none_still_plots(tmp_path, rows):
     assert_images(files, (480, 360))
 
 
+@pytest.mark.slow
 def test_one_robot_and_a_payload_goal(tmp_path):
     data = {"name": "solo", "backend": "kinematic", "robots": {"count": 1},
             "formation": {"shape": "line"}, "payload": {"mode": "carry", "size": [0.6, 0.6, 0.05]}}
@@ -134,6 +140,7 @@ def test_one_robot_and_a_payload_goal(tmp_path):
     assert_images(files, (480, 360))
 
 
+@pytest.mark.slow
 def test_four_hundred_robots_over_two_thousand_steps_plot_every_figure(tmp_path):
     """A swarm-sized log (400 robots × 2,000 steps) gives every figure at its size. How long it
     takes is a benchmark's question, not a test's (the suite runs on shared, noisy machines)."""

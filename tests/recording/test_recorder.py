@@ -101,6 +101,7 @@ def _frames(path):
     return np.array(list(iter_frames(path)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix, speed", [("mp4", 1.0), ("webm", 2.0)])
 def test_video_has_duration_fps_over_speed_frames_that_show_the_moving_formation(tmp_path, suffix, speed):
     # 320 × 240: at 160 × 120 the legend (its scale bar row) covers the robots' lane
@@ -120,6 +121,7 @@ def test_video_has_duration_fps_over_speed_frames_that_show_the_moving_formation
     assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5
 
 
+@pytest.mark.slow
 def test_two_workers_render_the_same_frames_as_the_main_process(tmp_path, monkeypatch):
     # keyframes by frame count only: the writer also forces one after max_fragment_wall_s of wall time,
     # which differs between the two runs (and more on a loaded machine), and the frames coded after
@@ -138,6 +140,7 @@ def test_two_workers_render_the_same_frames_as_the_main_process(tmp_path, monkey
     assert difference.max() < 3.0, difference   # of 255: encoder noise, not another picture
 
 
+@pytest.mark.slow
 def test_the_run_is_bitwise_the_same_with_and_without_the_recorder(tmp_path):
     # pybullet, rendering in this very process (workers: 0) with the best renderer available
     scenario = _scenario("pybullet", duration=1.0, renderer="auto", camera="follow", snapshots=[0.5])
@@ -148,6 +151,7 @@ def test_the_run_is_bitwise_the_same_with_and_without_the_recorder(tmp_path):
     assert len(bare) > 1000 and bare == recorded
 
 
+@pytest.mark.slow
 def test_snapshots_and_the_composite_are_written_at_the_requested_size(tmp_path):
     scenario = _scenario(duration=3.0, camera="follow", snapshots=[0.5, 2.0, 3.0, 99.0])
     recorder, _, _ = _run(scenario, tmp_path)
@@ -189,6 +193,7 @@ def test_composite_shows_the_formation_at_moments_spread_along_the_path(tmp_path
     assert changed.min() < first.min() + 3 and changed.max() > last.max() - 3
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_leaves_a_video_that_plays_to_its_last_frame(tmp_path):
     scenario = _scenario(duration=4.0, workers=2)
     stop = AtStep(40, lambda recorder: os.kill(os.getpid(), signal.SIGINT))
@@ -200,6 +205,7 @@ def test_an_interrupted_run_leaves_a_video_that_plays_to_its_last_frame(tmp_path
     assert (tmp_path / "formation_composite.png").exists()
 
 
+@pytest.mark.slow
 def test_an_exception_mid_run_closes_the_video_and_stops_the_workers(tmp_path):
     scenario = _scenario(duration=4.0, workers=2)
     workers = []
@@ -214,6 +220,7 @@ def test_an_exception_mid_run_closes_the_video_and_stops_the_workers(tmp_path):
     assert len(workers) == 2 and not any(p.is_alive() for p in workers)
 
 
+@pytest.mark.slow
 def test_workers_ignore_sigint_so_a_ctrl_c_does_not_cost_frames(tmp_path):
     scenario = _scenario(duration=2.0, workers=2)
 
@@ -226,6 +233,7 @@ def test_workers_ignore_sigint_so_a_ctrl_c_does_not_cost_frames(tmp_path):
     assert probe_video(recorder.path).frame_count == recorder.frames_written == 60
 
 
+@pytest.mark.slow
 def test_a_dead_worker_stops_the_recording_not_the_run(tmp_path):
     scenario = _scenario(duration=3.0, workers=1)
     _, bare_outcome, bare = _run(scenario)
@@ -273,6 +281,7 @@ def _running(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_workers_exit_when_the_main_process_is_killed(tmp_path):
     parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT, str(os.path.dirname(__file__)), str(tmp_path)],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -353,6 +362,7 @@ def test_the_ground_is_painted_the_same_under_egl_and_tiny():
         tiny.close()
 
 
+@pytest.mark.slow
 def test_a_script_without_a_main_guard_records_video(tmp_path):
     """Render workers must not re-run the user's script: a plain script (here fed on stdin, no
     ``if __name__ == "__main__":``) still gets its video."""

@@ -95,6 +95,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".mp4", ".webm"])
 def test_a_sigterm_noted_then_closed_leaves_every_written_frame_playable(tmp_path, suffix):
     path = tmp_path / f"stopped{suffix}"
@@ -166,6 +167,7 @@ KILLED_CHILD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".mp4", ".webm"])
 def test_sigkill_leaves_every_frame_written_a_second_before_playable(tmp_path, suffix):
     """The fragmented mp4 (and webm's clusters) reach the disk as they are written: a process

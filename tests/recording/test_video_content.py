@@ -15,6 +15,7 @@ from testbed.runner import run
 from testbed.scenario import load_scenario, scenario_library
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(scenario_library()))
 def test_every_robot_is_visible_in_every_frame_of_the_default_camera(tmp_path, name):
     """A short run at the default camera and size: every frame's segmentation mask holds at
@@ -26,6 +27,7 @@ def test_every_robot_is_visible_in_every_frame_of_the_default_camera(tmp_path, n
     assert video["robots_visible"] == 1.0
 
 
+@pytest.mark.slow
 def test_the_default_mp4_is_h264_with_the_frames_metrics_json_counts(tmp_path):
     scenario = load_scenario(None, {"duration": 2.0, "recorder.workers": 0})
     result = run(scenario=scenario, out=tmp_path / "run", plots=False)

@@ -7,6 +7,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 from testbed.recording.video import probe_video
 
 SHORT = ["--set", "duration=4", "--set", "recorder.workers=0"]
@@ -19,6 +21,7 @@ LIMITED = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_a_file_size_limit_stops_the_video_with_one_error_line_and_exit_3(tmp_path):
     """A 4 s default run writes a ~280 kB video and < 100 kB for every other file: under a
     150 kB file-size limit only the video fails."""
@@ -37,6 +40,7 @@ def test_a_file_size_limit_stops_the_video_with_one_error_line_and_exit_3(tmp_pa
     assert not list(out.glob("*.tmp"))
 
 
+@pytest.mark.slow
 def test_sigkill_mid_run_leaves_a_video_that_decodes_what_was_on_disk_a_second_before(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "testbed", "run", "--out", str(out), "--quiet",

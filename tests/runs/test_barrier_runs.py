@@ -158,6 +158,7 @@ def test_swap_needs_the_filter():
     assert result.metrics["min_robot_separation"] < TWO_RADII - 0.1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("count", [10, 100])
 def test_swap_completes_with_no_pair_closer_than_two_radii(count):
     result = run(scenario=swap(count), plots=False)
@@ -175,6 +176,7 @@ def test_swap_completes_with_no_pair_closer_than_two_radii(count):
     assert np.all(result.log["safety_correction"][result.log["safety_active"]] > 0)
 
 
+@pytest.mark.slow
 def test_swap_on_pybullet_without_robot_contact():
     contacts = RobotContacts()
     result = run(scenario=swap(6, backend="pybullet"), plots=False, observers=[contacts])
@@ -196,6 +198,7 @@ def test_the_filter_changes_no_command_when_nothing_is_near():
     assert plain.metrics["safety_active_fraction"] is None and plain.metrics["safety_infeasible_steps"] is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["carry_triangle", "push_line"])
 def test_carry_and_push_complete_with_the_filter_on(name):
     result = run(scenario=load_scenario(name, {"safety.type": "barrier", "recorder.video": False}), plots=False)

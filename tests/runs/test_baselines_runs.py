@@ -17,6 +17,7 @@ def finish(name, backend, **types):
     return run(scenario=load_scenario(name, overrides, backend=backend)).metrics
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tracker", ["kanayama", "proportional"])
 def test_baseline_trackers_carry_the_plate_along_carry_triangle_on_pybullet(tracker):
     m = finish("carry_triangle", "pybullet", tracker=tracker)
@@ -25,6 +26,7 @@ def test_baseline_trackers_carry_the_plate_along_carry_triangle_on_pybullet(trac
     assert m["payload"]["dropped"] is False and m["payload"]["in_goal"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tracker", ["kanayama", "proportional"])
 def test_baseline_trackers_pass_the_obstacle_of_paper_fig2(tracker):
     m = finish("paper_fig2", "kinematic", tracker=tracker)
@@ -33,12 +35,14 @@ def test_baseline_trackers_pass_the_obstacle_of_paper_fig2(tracker):
     assert m["min_obstacle_clearance"] > 0
 
 
+@pytest.mark.slow
 def test_leader_follower_carries_the_plate_along_carry_triangle_on_kinematic():
     m = finish("carry_triangle", "kinematic", coordinator="leader_follower")
     assert m["completed"], m["end_reason"]    # at 49 s of 90 here
     assert m["leader_progress"] == 1.0
 
 
+@pytest.mark.slow
 def test_leader_follower_carries_the_plate_along_carry_triangle_on_pybullet():
     """The plate reaches its goal on the decks, and from 5 s after the lead robot reached the path
     end every ρ_i and the shape error stay within the completion tolerance.

@@ -26,6 +26,7 @@ def cli(*args, cwd=None, timeout=300):
                           cwd=cwd, timeout=timeout)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend,scenario", [("ideal", "paper_fig1"), ("kinematic", "paper_fig2"),
                                               ("pybullet", "carry_triangle")])
 def test_run_writes_the_results_directory_for_each_backend(tmp_path, backend, scenario):
@@ -55,6 +56,7 @@ def test_run_writes_the_results_directory_for_each_backend(tmp_path, backend, sc
     assert resolved.backend == backend and resolved.duration == 4.0
 
 
+@pytest.mark.slow
 def test_default_results_directories_are_never_reused(tmp_path):
     for _ in range(2):
         proc = cli("run", "paper_fig2", "--no-video", "--quiet", "--set", "duration=1", cwd=tmp_path)
@@ -63,6 +65,7 @@ def test_default_results_directories_are_never_reused(tmp_path):
     assert len(made) == 2 and all(name.startswith("paper_fig2-") for name in made)
 
 
+@pytest.mark.slow
 def test_set_overrides_nested_fields_and_list_items(tmp_path):
     out = tmp_path / "out"
     proc = cli("run", "carry_square_obstacles", "--backend", "kinematic", "--no-video", "--quiet",
@@ -97,6 +100,7 @@ def test_gui_without_a_display_is_a_clear_error(tmp_path):
     assert proc.stderr.startswith("error: --gui:") and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_wheel_installed_in_a_fresh_venv_runs_an_embedded_scenario(tmp_path):
     """Non-editable `pip install .`: the scenarios and the URDF must come from package data."""
     env_dir = tmp_path / "venv"

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import cv2
+import pytest
 
 EXAMPLES = Path(__file__).parents[2] / "examples"
 
@@ -31,6 +32,7 @@ def test_custom_formation_forms_the_v_and_keeps_it(tmp_path):
     assert cv2.imread(str(tmp_path / "custom_formation.png")) is not None
 
 
+@pytest.mark.slow
 def test_own_tracker_from_its_own_module_runs_from_yaml_with_video_and_a_sweep_against_paper(tmp_path):
     result, table = load("own_tracker").main(["--duration", "10", "--set", "recorder.speed=4", "--out", str(tmp_path)])
     own = "my_lab.trackers:make"
@@ -45,6 +47,7 @@ def test_own_tracker_from_its_own_module_runs_from_yaml_with_video_and_a_sweep_a
     assert rows[own]["tracking_error_mean"] < 0.1 * rows["paper"]["tracking_error_mean"]
 
 
+@pytest.mark.slow
 def test_learn_gains_improves_the_return_of_the_paper_tracker_on_paper_fig2():
     """Cross-entropy search from the scenario's gains: the mean gains' return rises generation by generation."""
     curve = load("learn_gains").main(["--generations", "2", "--population", "6"])

@@ -30,6 +30,7 @@ def wait_for(path, timeout=120.0):
     raise AssertionError(f"{path} did not appear")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_mid_run_leaves_a_playable_video_and_an_interrupted_log(tmp_path, signum, code):
     out = tmp_path / "out"
@@ -86,12 +87,14 @@ RUN = ["run", "carry_triangle", "--backend", "kinematic", "--no-video", "--set",
        "--set", "completion.tolerance=1e-9"]
 
 
+@pytest.mark.slow
 def test_progress_bar_on_a_terminal_shows_sim_time_and_real_time_factor(tmp_path):
     code, printed = run_on_a_terminal([*RUN, "--out", str(tmp_path / "a")])
     assert code == 0
     assert "sim s" in printed and "× real time" in printed
 
 
+@pytest.mark.slow
 def test_progress_bar_is_silent_with_quiet_and_off_a_terminal(tmp_path):
     code, printed = run_on_a_terminal([*RUN, "--quiet", "--out", str(tmp_path / "b")])
     assert code == 0 and printed.strip() == ""
@@ -101,6 +104,7 @@ def test_progress_bar_is_silent_with_quiet_and_off_a_terminal(tmp_path):
     assert "sim s" not in piped.stdout + piped.stderr and "results:" in piped.stdout
 
 
+@pytest.mark.slow
 def test_off_a_terminal_progress_comes_as_lines_on_stderr_and_quiet_silences_them(tmp_path):
     """A first line at the start, then one every ~10 s of wall time (the 2 s run here gives the first)."""
     import re

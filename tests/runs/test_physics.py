@@ -31,6 +31,7 @@ def results():
     return get
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["carry_triangle", "carry_square_obstacles"])
 def test_carried_plate_stays_on_the_decks_and_arrives(results, name):
     result = results(name)
@@ -88,6 +89,7 @@ def test_kinematic_and_pybullet_backends_agree_on_an_obstacle_free_carry(results
     assert np.abs(a["s0"][:T] - b["s0"][:T]).max() < 0.01
 
 
+@pytest.mark.slow
 def test_same_scenario_and_seed_give_bitwise_identical_logs_in_fresh_processes(tmp_path):
     logs = []
     for k in range(2):

@@ -112,6 +112,7 @@ class WallContacts:
         pass
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["carry_doorway", "push_corridor"])
 def test_planned_scenarios_complete_on_pybullet_without_touching_a_wall(name, tmp_path):
     scenario = load_scenario(name, overrides={"recorder.video": False})

@@ -5,7 +5,10 @@ import json
 import subprocess
 import sys
 
+import pytest
 
+
+@pytest.mark.slow
 def test_a_huge_sensing_noise_prints_at_most_one_line(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-m", "testbed", "run", "paper_fig2", "--backend", "kinematic", "--no-video",

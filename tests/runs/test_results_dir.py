@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import yaml
 
 from testbed.log import load_log
@@ -16,6 +17,7 @@ def _run(out, seed, *extra):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow
 def test_two_runs_on_one_out_one_is_refused_and_the_other_is_consistent(tmp_path):
     out = tmp_path / "shared"
     out.mkdir()   # an existing empty directory: the case that used to be accepted by both
@@ -40,6 +42,7 @@ def _limit_file_size(limit_bytes):
     return preexec
 
 
+@pytest.mark.slow
 def test_a_log_write_over_the_file_size_limit_stops_in_order_with_one_line(tmp_path):
     # every step a checkpoint chunk (a few kB each, under the limit); joining the 384 rows
     # into log.npz at the end (about 95 kB) exceeds it: EFBIG

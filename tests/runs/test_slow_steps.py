@@ -79,6 +79,7 @@ def test_sigterm_during_a_slow_step_exits_143_within_2_s(tmp_path, plugin_env):
     assert metrics["interrupted"] is True and metrics["steps"] == 2   # the abandoned third step is not logged
 
 
+@pytest.mark.slow
 def test_a_sweep_with_run_timeout_marks_the_slow_run_failed_and_goes_on(tmp_path, plugin_env):
     out = tmp_path / "sweep"
     started = time.monotonic()

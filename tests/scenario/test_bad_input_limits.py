@@ -91,6 +91,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_extreme_input_exits_2_with_one_line_fast_and_small(tmp_path, case):
     if case == "out parent not writable" and not Path("/sys").is_dir():

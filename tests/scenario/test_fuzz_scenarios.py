@@ -308,6 +308,7 @@ def _params() -> list:
                          if case["known"] else []) for k, case in enumerate(CASES)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", _params())
 def test_a_mutated_scenario_validates_or_gives_one_error_line(outcomes, index):
     results, directory = outcomes

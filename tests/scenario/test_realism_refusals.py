@@ -15,6 +15,7 @@ def _cli(*args, cwd):
                           timeout=120)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fields,field", [
     ({"sensing": {"estimator": "ekf", "fix_noise": 1e200}}, "sensing.fix_noise"),
     ({"sensing": {"estimator": "ekf", "odometry_noise": 1e300}}, "sensing.odometry_noise"),

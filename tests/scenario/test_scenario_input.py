@@ -18,6 +18,7 @@ def test_the_corpus_is_large_enough():
     assert len(CORPUS) >= 25
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", CORPUS, ids=[p.stem for p in CORPUS])
 def test_bad_scenario_is_refused_with_one_line_naming_the_field(path, tmp_path):
     field = path.read_text().splitlines()[0].removeprefix("# field: ").strip()

@@ -196,6 +196,7 @@ def test_a_checked_plug_in_parameter_accepts_its_edge_and_refuses_just_past_it(k
         assert refused({kind: {"type": type_name, name: value}}) == f"{kind}.{name}", value
 
 
+@pytest.mark.slow
 @given(st.floats(allow_nan=False, allow_infinity=False))
 def test_a_nonnegative_number_is_accepted_exactly_when_it_is_not_below_zero(x):
     data = {"sensing": {"position_noise": x}}

@@ -42,6 +42,7 @@ def _env(**changes):
     return env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("section", [
     {"tracker": {"type": "os:system", "command": "touch marker"}},
     {"coordinator": {"type": "shutil:rmtree", "path": "victim"}},
@@ -96,6 +97,7 @@ def test_an_installed_package_that_did_not_register_is_refused_even_from_inside_
     assert info.value.field_path == "coordinator.type" and "installed package" in info.value.message
 
 
+@pytest.mark.slow
 def test_a_module_next_to_the_scenario_file_runs_from_any_working_directory(tmp_path):
     lab = tmp_path / "study"
     (lab / "next_lab").mkdir(parents=True)

@@ -55,6 +55,7 @@ def test_standard_draws_are_the_same_trial_whatever_the_campaign_size():
     assert small[0].scenario.communication.delay == 0.05 and small[0].scenario.communication.loss == 0.05
 
 
+@pytest.mark.slow
 def test_campaign_cli_sweeps_a_field_writes_the_table_and_the_plot(tmp_path):
     out = tmp_path / "c"
     proc = subprocess.run([sys.executable, "-m", "testbed", "campaign", "push_line", "--backend", "kinematic",

@@ -31,6 +31,7 @@ def measured_out(rows):
     return [{k: v for k, v in row.items() if k not in MEASURED} for row in rows]
 
 
+@pytest.mark.slow
 def test_grid_sweep_rows_are_the_runs_own_scenarios_and_metrics(tmp_path):
     out = tmp_path / "sweep"
     result = sweep("paper_fig2", grid=GRID, seeds=2, out=out, workers=2, overrides=QUICK,
@@ -71,6 +72,7 @@ def test_grid_sweep_rows_are_the_runs_own_scenarios_and_metrics(tmp_path):
     assert int.from_bytes(png.read_bytes()[16:20], "big") == 1000
 
 
+@pytest.mark.slow
 def test_a_bad_grid_value_fails_its_runs_and_the_others_complete(tmp_path):
     result = sweep("paper_fig2", grid={"tracker.gamma": [1, -1]}, seeds=2, out=tmp_path / "s", workers=2,
                    overrides=QUICK)
@@ -90,6 +92,7 @@ def _crash_on_negative(task):
     return {"status": "ok", "metrics": {"value": task}, "error": None}
 
 
+@pytest.mark.slow
 def test_a_worker_process_that_dies_fails_only_its_own_run():
     pool = LocalPool(2, target=_crash_on_negative)
     try:
@@ -136,6 +139,7 @@ def _group_gone(pgid, timeout=10):
     return False
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_resumes_without_redoing_or_duplicating_runs(tmp_path):
     out = tmp_path / "sweep"
     proc = subprocess.Popen(_cli_sweep(out), start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -165,6 +169,7 @@ def test_a_killed_sweep_resumes_without_redoing_or_duplicating_runs(tmp_path):
     assert json.loads((runs / redo / "metrics.json").read_text())["seed"] == int(redo[-1])
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_sweep_with_a_valid_table_and_exit_130(tmp_path):
     out = tmp_path / "sweep"
     proc = subprocess.Popen(_cli_sweep(out), start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -196,6 +201,7 @@ def test_a_different_sweep_into_the_same_directory_is_refused(tmp_path):
     assert sweep("paper_fig2", grid={"tracker.gamma": [1, 2]}, out=out, workers=1, overrides=QUICK).skipped == 2
 
 
+@pytest.mark.slow
 def test_ray_gives_the_pools_rows(tmp_path):
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'formation-testbed[ray]')")
     grid = {"tracker.gamma": [1, 4], "coordinator.c0": [0.1, 0.2]}

@@ -83,6 +83,7 @@ def test_world_is_at_rest_after_construction_with_the_plate_on_the_decks():
     world.close()
 
 
+@pytest.mark.slow
 def test_carried_plate_stays_on_the_decks_through_a_rigid_motion():
     world = BulletWorld(start_pose=TRIANGLE, payload=PLATE)
     start_yaw = yaw_from_quaternion(world.payload_pose()[3:])
@@ -194,6 +195,7 @@ _ROLLOUT_SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_same_commands_give_bitwise_identical_rollouts_in_fresh_processes(tmp_path):
     runs = []
     for run in range(2):
