@@ -5,8 +5,17 @@ in the robot's body frame and scaled as it says."""
 import numpy as np
 import pytest
 
-from testbed.envs.observe import (DEFAULT_REWARD, PER_STEP_TERMS, Layout, command_from_action, layout, observe,
-                                  reward_terms, reward_weights, total_reward)
+from testbed.envs.observe import (
+    DEFAULT_REWARD,
+    PER_STEP_TERMS,
+    Layout,
+    command_from_action,
+    layout,
+    observe,
+    reward_terms,
+    reward_weights,
+    total_reward,
+)
 
 
 def state(phi=(0.0, 0.0, 0.0), payload=False):
