@@ -174,7 +174,8 @@ def leaderboard(results: dict, tasks: list[str], conditions: list[str]) -> str:
     lines = [
         f"# Benchmark {results['suite']} — suite_hash {results['suite_hash']}",
         "",
-        f"{len(tasks)} tasks × {len(conditions)} conditions; {', '.join(map(str, draws)) or 'no'} draws per cell; "
+        f"{len(tasks)} tasks × {len(conditions)} conditions; {', '.join(map(str, draws)) or 'no'} "
+        f"draw{'' if draws == [1] else 's'} per cell; "
         f"formation-testbed {v.get('formation-testbed')}" + (f" ({v['commit'][:10]}{', modified' if v.get('dirty') else ''})"
                                                              if v.get("commit") else "")
         + f", {m['cpu']}, {m['cores']} cores." + _took(results.get("times")),

@@ -88,7 +88,7 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
         earlier = [*sources, *([previous] if previous is not None else [])]
         merged = R.merge([*earlier, {"suite_hash": suite.hash, "cells": cells}])
         results = _results(suite, draws, merged, missing, sources, started, clock, workers, ray,
-                           len(trials), len(trials) - (swept.skipped if swept is not None else 0), previous)
+                           len(trials), len(rows) - (swept.skipped if swept is not None else 0), previous)
         files = _write(directory, results, suite)
     finally:
         lock.close()

@@ -2,6 +2,7 @@
 the results are those of a run that was never stopped."""
 
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -21,29 +22,57 @@ def _done(out):
     return {p.parent.name: p.stat().st_mtime_ns for p in runs.glob("*/metrics.json")} if runs.is_dir() else {}
 
 
+def _complete(out):
+    """The trials whose run finished: metrics.json there and not saying it was interrupted."""
+    done = {}
+    for name, mtime in _done(out).items():
+        try:
+            metrics = json.loads((out / "trials" / "runs" / name / "metrics.json").read_text())
+        except ValueError:
+            continue   # being written
+        if not metrics.get("interrupted") and metrics.get("end_reason") != "error":
+            done[name] = mtime
+    return done
+
+
+def _start_and_stop(command, out, at_least, signum):
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 600
+    while len(_complete(out)) < at_least and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.send_signal(signum)
+    return process.wait(timeout=120)
+
+
 @pytest.mark.slow
-def test_a_killed_benchmark_resumes_without_running_its_finished_trials_again(tmp_path):
+def test_a_stopped_or_killed_benchmark_resumes_without_running_its_finished_trials_again(tmp_path):
     suite = write_suite(tmp_path)
     fresh = subprocess.run(_benchmark(suite, tmp_path / "fresh"), capture_output=True, text=True, timeout=600)
     assert fresh.returncode == 0, fresh.stderr
-    total = json.loads((tmp_path / "fresh" / "results.json").read_text())["times"]["trials"]
+    expected = json.loads((tmp_path / "fresh" / "results.json").read_text())
+    total = expected["times"]["trials"]
 
-    out = tmp_path / "killed"
-    process = subprocess.Popen(_benchmark(suite, out), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 600
-    while len(_done(out)) < 3 and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    process.kill()
-    process.wait()
-    kept = _done(out)
-    assert 3 <= len(kept) < total and not (out / "results.json").exists()
+    # SIGTERM: it stops and writes the results of the cells complete so far
+    out = tmp_path / "stopped"
+    assert _start_and_stop(_benchmark(suite, out), out, 3, signal.SIGTERM) == 128 + signal.SIGTERM
+    partial = json.loads((out / "results.json").read_text())
+    stopped = _complete(out)
+    assert 3 <= len(stopped) < total and not partial["complete"]
+    assert partial["times"]["trials_run"] == len(stopped) and partial["missing_trials"] == total - len(stopped)
+    assert partial["cells"] and all(cell in expected["cells"] for cell in partial["cells"])
+
+    # SIGKILL: nothing written at all, the finished trials' runs kept
+    assert _start_and_stop(_benchmark(suite, out), out, len(stopped) + 2, signal.SIGKILL) == -signal.SIGKILL
+    kept = _complete(out)
+    assert len(stopped) + 2 <= len(kept) < total
+    assert json.loads((out / "results.json").read_text()) == partial
 
     resumed = subprocess.run(_benchmark(suite, out), capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     results = json.loads((out / "results.json").read_text())
     assert results["times"]["trials"] == total and results["times"]["trials_run"] == total - len(kept)
-    assert all(_done(out)[name] == mtime for name, mtime in kept.items())   # not run again
-    expected = json.loads((tmp_path / "fresh" / "results.json").read_text())
+    assert [i["trials_run"] for i in results["times"]["invocations"]] == [len(stopped), total - len(kept)]
+    assert all(_complete(out)[name] == mtime for name, mtime in kept.items())   # not run again
     assert {k: v for k, v in results.items() if k != "times"} == {k: v for k, v in expected.items() if k != "times"}
 
 
