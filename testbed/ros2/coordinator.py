@@ -107,9 +107,9 @@ def main(scenario, *, quiet: bool = False, ros_args=()) -> int:
     rclpy.init(args=["formation_coordinator", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     reason = "interrupted"
     try:
-        node = rclpy.create_node("formation_coordinator")
+        node = rclpy.create_node("formation_coordinator", start_parameter_services=False)
         coordinator = CoordinatorNode(node, scenario)
-        executor = rclpy.executors.SingleThreadedExecutor()
+        executor = M.executor()
         executor.add_node(node)
         start = time.monotonic()
         due = start

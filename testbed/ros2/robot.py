@@ -107,7 +107,7 @@ def spin(node, *, watch_parent: bool = False) -> None:
     """Spin until SIGINT / SIGTERM (KeyboardInterrupt) or, with ``watch_parent``, until the
     process that started this one is gone (the launcher: no robot outlives its run)."""
     parent = os.getppid()
-    executor = rclpy.executors.SingleThreadedExecutor()
+    executor = M.executor()
     executor.add_node(node)
     while rclpy.ok():
         executor.spin_once(timeout_sec=0.2)
@@ -131,7 +131,7 @@ def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False
     robot = None
     rclpy.init(args=["formation_robot", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     try:
-        node = rclpy.create_node(f"formation_robot_{i}")
+        node = rclpy.create_node(f"formation_robot_{i}", start_parameter_services=False)
         odom_qos = ((M.LATEST_BEST_EFFORT if realtime else M.BEST_EFFORT) if odom_best_effort
                     else (M.LATEST if realtime else M.RELIABLE))
         robot = RobotNode(node, i, tracker, limits, realtime=realtime, odom_qos=odom_qos)

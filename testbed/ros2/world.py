@@ -56,7 +56,7 @@ class RemoteTrackers:
                  robots_cpu: Callable[[], float] | None = None):
         self.node, self.m, self.dt = node, int(m), float(dt)
         self.realtime, self.timeout_s, self.resend_s, self.watch = realtime, float(timeout_s), float(resend_s), watch
-        self.executor = rclpy.executors.SingleThreadedExecutor()
+        self.executor = M.executor()
         self.executor.add_node(node)
         self.odom = [node.create_publisher(Odometry, topics.odom(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
         self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
@@ -263,7 +263,7 @@ def run_world(scenario, *, out=None, unique_dir: bool = False, realtime: bool = 
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)   # the loop handles SIGINT / SIGTERM
     try:
-        node = rclpy.create_node("formation_world")
+        node = rclpy.create_node("formation_world", start_parameter_services=False)
         trackers = RemoteTrackers(node, scenario.robots.count, 1.0 / scenario.rates.control_hz, realtime=realtime,
                                   timeout_s=timeout_s, watch=watch, robots_cpu=robots_cpu)
         trackers.wait_for_robots(discovery_s)

@@ -82,11 +82,11 @@ def _gone(pid) -> bool:
         return fh.read().split(") ")[-1].startswith("Z")
 
 
-def _stopped_launch(env, out, stop_it):
+def _stopped_launch(env, out, stop_it, *extra):
     """Launch kinematic carry_triangle, call ``stop_it(proc, pids)`` 1 s into the run; (proc, pids,
     seconds from that call to the launcher's exit, its stderr)."""
-    proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out)],
-                 env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out),
+                        *extra], env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         pids = _running(proc)
         time.sleep(1.0)
@@ -111,6 +111,22 @@ def test_a_killed_robot_ends_the_run_in_order_naming_it(ros_domain, tmp_path):
     log = np.load(out / "log.npz")
     assert 0 < len(log["t"]) == metrics["steps"]   # the steps before the kill, logged
     assert all(_gone(pid) for pid in pids.values())   # the other robots were stopped
+
+
+def test_a_robot_that_stops_answering_ends_the_run_after_the_lockstep_timeout(ros_domain, tmp_path):
+    """SIGSTOP: the process is there but silent; after --timeout s without its cmd_vel the run ends
+    in order naming it, and the launcher's stop (SIGTERM, SIGKILL after 5 s) removes it."""
+    out = tmp_path / "silent"
+    proc, pids, ended, stderr = _stopped_launch(ros_domain, out, lambda proc, pids: os.kill(pids[1], signal.SIGSTOP),
+                                                "--timeout", "2")
+    assert proc.returncode == 1, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end_reason"] == "error"
+    assert re.fullmatch(r"robot 1: no cmd_vel for step \d+ \(t = [\d.]+ s\) within 2 s \(lockstep timeout\)",
+                        metrics["end_detail"]), metrics["end_detail"]
+    assert 2.0 <= ended < 20.0
+    assert len(np.load(out / "log.npz")["t"]) == metrics["steps"] > 0
+    assert all(_gone(pid) for pid in pids.values())
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
