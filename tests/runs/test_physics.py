@@ -51,8 +51,11 @@ def test_carried_plate_stays_on_the_decks_and_arrives(results, name):
 def test_carry_square_obstacles_keeps_clear_of_every_obstacle(results):
     result = results("carry_square_obstacles")
     assert result.metrics["min_obstacle_clearance"] > 0.0
-    # the obstacles are beside the path but close enough to matter: within d_OA of some robot at some time
-    assert result.metrics["min_obstacle_clearance"] < result.scenario.tracker.obstacle_distance
+    # the obstacles are beside the path, not far off it: some robot passes within 1.5 d_OA (0.9 m) of
+    # one. By design the third one comes just inside d_OA (0.598 m of 0.6 on an AMD EPYC): how far
+    # inside depends on the CPU's floating point, so that is not asserted (issue 23, item 6); the
+    # avoidance term acting is shown by the kinematic runs round obstacles (paper_fig2)
+    assert result.metrics["min_obstacle_clearance"] < 1.5 * result.scenario.tracker.obstacle_distance
 
 
 # Contact loss limit for pushing: no robot may be off the crate for more than 1 s after first touching it.
