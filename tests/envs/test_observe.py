@@ -182,14 +182,14 @@ def test_neighbours_at_the_same_distance_come_in_index_order():
     s = dict(pose=pose, velocity=np.zeros((1, m, 2)), v=np.zeros((1, m)), omega=np.zeros((1, m)),
              ref_position=np.zeros((1, m, 2)), ref_velocity=np.zeros((1, m, 2)), leader=np.zeros((1, 2)),
              leader_velocity=np.zeros((1, 2)), path_heading=np.zeros(1),
-             obstacles=np.array([[0.0, 2.0, 0.5], [2.0, 0.0, 0.5], [0.0, -2.0, 0.5]] * 6), robot_radius=0.15,
+             obstacles=np.array([[0.0, 2.0, 0.5], [3.0, 0.0, 0.5], [0.0, -2.0, 0.5]] * 6), robot_radius=0.15,
              max_speed=0.5, max_turn_rate=2.0)
     row = observe(layout(m, 18, False, neighbours=8, obstacles=18), **s)[0, 0].astype(float)
     neighbours = row[12:12 + 4 * 8].reshape(8, 4)[:, :2]
     np.testing.assert_array_equal(neighbours[:4], near)               # the 1 m ones, in index order
     np.testing.assert_array_equal(neighbours[4:], far[:4])            # then the 5 m ones, in index order
     obstacles = row[12 + 32:].reshape(18, 3)[:, :2]
-    np.testing.assert_array_equal(obstacles, [[0.0, 2.0], [2.0, 0.0], [0.0, -2.0]] * 6)   # ties by index
+    np.testing.assert_array_equal(obstacles, [[0.0, 2.0], [0.0, -2.0]] * 6 + [[3.0, 0.0]] * 6)   # ties by index
 
 
 def test_negative_actions_are_clipped_too_and_a_zero_turn_keeps_the_base_bit_for_bit():

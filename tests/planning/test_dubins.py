@@ -1,11 +1,14 @@
-"""``testbed.planning.dubins`` without OMPL: Dubins curves whose shortest length is known in closed
-form, and on random poses the curve ends at the goal and no other word is shorter (the
-comparison with OMPL's lengths is in test_planning.py)."""
+"""``testbed.planning.dubins``: Dubins curves whose shortest length is known in closed form; on
+random poses the curve ends at the goal, no other word is shorter, and its length is OMPL's
+(``DubinsStateSpace.distance``, an independent implementation). The OMPL comparison is also in
+test_planning.py, which the mutation selection leaves out (its planner runs take long): a slip in
+a word's formula only drops a candidate, which only a reference length can catch."""
 
 import math
 
 import numpy as np
 import pytest
+from ompl import base as ob
 
 from testbed.planning.dubins import _integrate, _words, dubins_segments, segments_length
 
@@ -59,3 +62,22 @@ def test_random_curves_end_at_the_goal_with_the_shortest_valid_word():
             if np.hypot(*(e[:2] - goal[:2])) < 1e-6 and abs(math.remainder(e[2] - goal[2], 2 * math.pi)) < 1e-6:
                 assert segments_length(segments) <= segments_length(segs) + 1e-9
     assert isinstance(segments_length(segments), float)
+
+
+@pytest.mark.parametrize("radius", [0.3, 1.0, 2.5])
+def test_the_length_is_omplss_for_every_kind_of_pose_pair(radius):
+    space = ob.DubinsStateSpace(radius)
+    a, b = space.allocState(), space.allocState()
+    rng = np.random.default_rng(int(radius * 10))
+    poses = [(rng.uniform(-3, 3, 3), rng.uniform(-3, 3, 3)) for _ in range(300)]
+    poses += [(rng.uniform(-3, 3, 3), None) for _ in range(20)]      # close pairs: turns longer than the chord
+    poses += [(np.array([1.0, 2.0, 0.3]), np.array([1.0, 2.0, 2.0])), (np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.0]))]
+    for start, goal in poses:
+        if goal is None:
+            goal = start + np.concatenate([rng.uniform(-0.5, 0.5, 2) * radius, rng.uniform(-np.pi, np.pi, 1)])
+        for state, pose in ((a, start), (b, goal)):
+            state.setX(float(pose[0]))
+            state.setY(float(pose[1]))
+            state.setYaw(float(pose[2]))
+        segments = dubins_segments(start, goal, radius)
+        assert segments_length(segments) == pytest.approx(space.distance(a, b), abs=1e-6), (start, goal)
