@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from testbed.scenario import field_reference
@@ -65,3 +66,22 @@ def test_mkdocs_builds_the_site_strictly_with_every_page_of_docs(tmp_path):
         assert (site / url / "index.html").exists(), f"{page} was not built"
         assert url == "./" or f'href="{url}"' in home, f"{page} is not in the nav"
     assert "FormationConstraint" in (site / "api" / "controllers" / "index.html").read_text()   # API from docstrings
+
+
+# -- testbed.docs: the README's picture from real videos ---------------------------------------------
+
+
+def test_the_pictures_are_the_frames_at_the_asked_fractions_of_the_video(tmp_path):
+    """``frames_at`` picks frame round(f · (n − 1)) for each fraction f: the first, the middle and the
+    last frame of a 9-frame clip whose frame i is filled with grey level 20 i."""
+    from testbed.docs import frames_at
+    from testbed.recording.video import VideoWriter
+
+    path = tmp_path / "clip.mp4"
+    with VideoWriter(path, fps=10, size=(64, 48)) as writer:
+        for i in range(9):
+            writer.write(np.full((48, 64, 3), 20 * i, dtype=np.uint8))
+    picked = frames_at(path, (0.0, 0.5, 1.0))
+    assert [index for index, _ in picked] == [0, 4, 8]
+    for index, frame in picked:
+        assert abs(float(frame.mean()) - 20 * index) < 3    # its own frame, not a neighbour's (20 apart)

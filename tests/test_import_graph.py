@@ -8,6 +8,7 @@ module's implicit import of its parent package is not an edge (it is how package
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +36,7 @@ def _type_checking_only(tree) -> set[int]:
     return skip
 
 
+@functools.cache   # read once per session: the three tests below share it (they only read it)
 def import_graph() -> dict[str, set[str]]:
     """Module → the project modules it imports."""
     modules = module_names()

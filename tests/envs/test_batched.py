@@ -72,6 +72,7 @@ def test_batched_envs_with_their_own_gains_on_a_turning_path_frame_equal_their_u
                                          lambda b: {"tracker.gamma": float(gamma[b]), "tracker.k": float(k[b])})
 
 
+@pytest.mark.slow
 def test_batched_run_completes_at_the_step_its_unbatched_run_completes():
     overrides = {"path.points": [[-2, 0], [1, 0]], "obstacles": [], "duration": 30.0}
     gamma = np.array([2.0, 3.0])

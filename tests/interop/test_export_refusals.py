@@ -21,6 +21,7 @@ def test_a_missing_directory_is_refused(tmp_path, capsys):
     assert not (tmp_path / "nope").exists()
 
 
+@pytest.mark.slow
 def test_a_directory_without_a_log_is_refused(tmp_path, capsys):
     (tmp_path / "scenario.yaml").write_text("name: x\n")
     assert "no log.npz" in _refused(capsys, ["export", str(tmp_path), "--to", "rerun"])

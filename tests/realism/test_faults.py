@@ -132,6 +132,7 @@ def test_a_lateral_push_on_the_plate_is_corrected_so_the_plate_ends_in_its_goal(
     assert result.metrics["payload"]["final_position_error"] <= result.scenario.payload.goal_radius
 
 
+@pytest.mark.slow
 def test_ekf_in_the_loop_beats_the_noisy_model_and_stays_bounded_through_a_dropout():
     base = {**KINEMATIC, "duration": 15}
     noisy = _run("carry_triangle", {**base, "sensing.position_noise": 0.05}).metrics

@@ -17,6 +17,7 @@ def load(name):
     return module
 
 
+@pytest.mark.slow
 def test_gain_study_shows_tracking_error_falling_with_gamma(tmp_path):
     rows = load("gain_study").main(["--gammas", "1", "2", "4", "--duration", "15", "--out", str(tmp_path)])
     errors = [r["tracking_error_mean"] for r in rows]

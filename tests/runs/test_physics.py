@@ -48,6 +48,7 @@ def test_carried_plate_stays_on_the_decks_and_arrives(results, name):
     assert np.max(np.abs(z - rest)) < 0.01
 
 
+@pytest.mark.slow
 def test_carry_square_obstacles_keeps_clear_of_every_obstacle(results):
     result = results("carry_square_obstacles")
     assert result.metrics["min_obstacle_clearance"] > 0.0
@@ -62,6 +63,7 @@ def test_carry_square_obstacles_keeps_clear_of_every_obstacle(results):
 CONTACT_LOSS_LIMIT_S = 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["push_line", "push_turn"])
 def test_pushed_crate_ends_in_the_goal_region_with_contact_kept(results, name):
     result = results(name)
@@ -77,6 +79,7 @@ def test_pushed_crate_ends_in_the_goal_region_with_contact_kept(results, name):
     assert travelled > 0.5 * start_to_goal
 
 
+@pytest.mark.slow
 def test_kinematic_and_pybullet_backends_agree_on_an_obstacle_free_carry(results):
     """Same controller, different plant. The ball-wheeled robots' velocity servos reach the commanded
     (v, ω) within a physics step or two, and the controller closes the loop around both plants, so

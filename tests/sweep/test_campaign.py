@@ -20,6 +20,7 @@ def test_wilson_interval_matches_its_closed_forms():
     assert low < 7 / 20 < high and 0 < low and high < 1
 
 
+@pytest.mark.slow
 def test_a_campaign_names_the_fault_that_broke_each_failed_trial(monkeypatch):
     """Trial s stalls robot 1 for good only when s is odd: the odd trials fail, and removing the stall cures
     them (a stall for good, not a fail: the formation re-forms round a failed robot and completes)."""
