@@ -402,7 +402,13 @@ class FrameRenderer:
 
     def draw(self, image, camera, sample: Sample, covered=None):
         scene = self.scene
-        layer = image.copy()
+        layer = image   # the ground overlays go straight on; under the bodies they are blended back below
+        under = region = None
+        if covered is not None:
+            x, y, w, h = cv2.boundingRect(covered.view(np.uint8))
+            if w and h:
+                region = (slice(y, y + h), slice(x, x + w))
+                under = image[region].copy()
         style = OverlayStyle()
         if scene.goal_xy is not None and scene.goal_radius_m > 0:
             draw_goal_region(layer, camera, scene.goal_xy, scene.goal_radius_m, style.goal_color)
@@ -417,10 +423,10 @@ class FrameRenderer:
         colours = [robot_bgr(i) for i in range(len(sample.robot_pose))]
         draw_tracking(layer, camera, sample.robot_pose[:, :2], sample.reference_xy, colours, style.reference_color,
                       radius_px=2 if many else 4)
-        if covered is not None:   # behind a body: translucent, not painted over it
-            blend = cv2.addWeighted(layer, 0.35, image, 0.65, 0.0)
-            cv2.copyTo(blend, covered.view(np.uint8), layer)
-        image[:] = layer
+        if under is not None:   # behind a body: translucent, not painted over it (only where a body is)
+            drawn = layer[region]
+            blend = cv2.addWeighted(drawn, 0.35, under, 0.65, 0.0)
+            drawn[covered[region]] = blend[covered[region]]
         scale = text_scale(image)
         if not many:
             self._draw_close_pairs(image, camera, sample.robot_pose[:, :2], scale)
