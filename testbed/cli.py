@@ -274,7 +274,8 @@ def cmd_sweep(args) -> int:
         if result.rows:
             from testbed.sweep.table import text
 
-            lines += ["", text(*result.table(), width=shutil.get_terminal_size((160, 24)).columns).rstrip()]
+            width = shutil.get_terminal_size().columns if sys.stdout.isatty() else 0   # a file or pipe: one wide table
+            lines += ["", text(*result.table(), width=width).rstrip()]
         print("\n".join(lines))
     if result.interrupted:
         return 128 + result.interrupted

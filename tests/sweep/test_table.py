@@ -3,6 +3,11 @@ units on the axes, the 95 % line named."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
+import pytest
+
 from testbed.campaign import summary_table, sweep_figure
 from testbed.recording import plots
 from testbed.sweep.run import field_unit, plot_metric
@@ -101,3 +106,19 @@ def test_campaign_summary_table_has_a_line_per_campaign():
     assert len(table) == 4
     assert "communication.delay=0.0" in table[2] and "9/10 (90 %)" in table[2]
     assert "communication.delay=0.2" in table[3] and table[3].rstrip(" |").endswith("1")
+
+
+@pytest.mark.slow
+def test_the_sweep_command_prints_the_table_and_writes_table_md(tmp_path):
+    """Two tracker types, one seed each, short kinematic runs: the table closes the output, a
+    line per type under one heading line, and table.md holds the same lines as Markdown."""
+    out = tmp_path / "sw"
+    proc = subprocess.run([sys.executable, "-m", "testbed", "sweep", "carry_triangle", "--backend", "kinematic",
+                           "--grid", "tracker.type=paper,kanayama", "--set", "duration=2", "--workers", "1",
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.rstrip().splitlines()
+    assert lines[-4].split()[:3] == ["tracker.type", "completed", "time"]
+    assert [line.split()[0] for line in lines[-2:]] == ["paper", "kanayama"]
+    table = (out / "table.md").read_text().splitlines()
+    assert len(table) == 4 and table[2].startswith("| paper |") and table[3].startswith("| kanayama |")
