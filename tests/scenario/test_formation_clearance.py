@@ -1,7 +1,8 @@
 """A formation whose slots are no farther apart than two robot radii is refused at validation
 (issue 23, item 5), in one line giving the closest pair's distance and the two radii; the robot's
 radius is its URDF's (``robots.urdf``), so a study that wants a tight formation uses a smaller
-robot. The barrier safety filter exempts formation pairs, and relies on this refusal."""
+robot. The barrier safety filter guards every pair, formation pairs included (tests/controllers/
+test_barrier.py), so such a formation could not form at all under it."""
 
 import subprocess
 import sys
