@@ -847,10 +847,17 @@ def _error(call, *args):
     return caught.value
 
 
+def _labelled(path) -> str:
+    """How resolve_source names a path in its errors: the path up to 80 characters, else its first 59 and its
+    length (a tmp_path under pytest-xdist is longer; test_a_label_of_80_characters_is_kept_and_one_of_81_is_shortened)."""
+    text = str(path)
+    return text if len(text) <= 80 else f"{text[:59]}…({len(text)} characters)"
+
+
 def test_a_missing_file_or_unknown_name_is_refused_as_such(tmp_path):
     for missing in (tmp_path / "nope.yaml", tmp_path / "nope.yml", tmp_path / "nope"):
         e = _error(resolve_source, missing)
-        assert (e.field_path, e.source) == ("(file)", str(missing)) and e.message.startswith("no such file")
+        assert (e.field_path, e.source) == ("(file)", _labelled(missing)) and e.message.startswith("no such file")
     e = _error(resolve_source, "swarn")
     assert (e.field_path, e.source) == ("(scenario)", "swarn") and "'swarm'" in e.message
     e = _error(resolve_source, "zzzzzzzzzz")
@@ -881,7 +888,7 @@ def test_a_path_that_is_not_a_regular_file_is_named_by_its_kind(tmp_path):
         for path, kind in ((tmp_path, "a directory"), (fifo, "a FIFO (named pipe)"), (Path("/dev/null"),
                            "a character device"), (sock_path, "a socket")):
             e = _error(resolve_source, path)
-            assert (e.field_path, e.source) == ("(file)", str(path))
+            assert (e.field_path, e.source) == ("(file)", _labelled(path))
             assert e.message == f"is {kind}, not a scenario file"
     finally:
         sock.close()
