@@ -1,6 +1,9 @@
 """sha256 of every log array of short runs of every embedded scenario (issue 29: the moves leave
 logs bitwise unchanged). ``python -m tools.log_hashes [OUT.json]`` prints/writes
-``{case: {array: sha256}}``; compare two files with ``python -m tools.log_hashes --compare A B``.
+``{case: {array: sha256}}``; compare two files with ``python -m tools.log_hashes --compare A B``,
+or commits of this checkout with ``python -m tools.log_hashes --commits A B ...`` (each commit's
+tree taken with ``git archive`` into a temporary directory and run there by this file's cases,
+so every commit runs the same cases; each commit compared with the one before it).
 
 Each embedded scenario runs on its own backend, shortened; the pybullet ones run once more on the
 kinematic backend, and a few cases switch on the realism stages (faults, the EKF, delayed lossy
@@ -11,7 +14,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -57,11 +64,37 @@ def run_case(source, sets) -> dict:
     return hashes_of(run(scenario=scenario, plots=False, handle_signals=False).log)
 
 
+def compare(a: dict, b: dict) -> list[str]:
+    """The cases whose arrays differ (or that only one side has)."""
+    bad = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+    print(f"{len(a)} cases ({sum(map(len, a.values()))} arrays), {len(bad)} differ" + (": " + ", ".join(bad) if bad else ""))
+    return bad
+
+
+def hashes_at(commit: str) -> dict:
+    """The hashes of every case run on ``commit``'s tree (this file's cases, the commit's code)."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="log_hashes-") as tmp:
+        tree = subprocess.run(["git", "-C", str(root), "archive", commit], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=tree, check=True)
+        (Path(tmp) / "tools").mkdir(exist_ok=True)
+        (Path(tmp) / "tools" / "log_hashes.py").write_text(Path(__file__).read_text())
+        out = Path(tmp) / "hashes.json"
+        subprocess.run([sys.executable, "-m", "tools.log_hashes", str(out)], cwd=tmp, check=True,
+                       env={**os.environ, "PYTHONPATH": tmp}, stdout=subprocess.DEVNULL)
+        return json.loads(out.read_text())
+
+
 def main(argv) -> int:
     if argv[:1] == ["--compare"]:
         a, b = (json.loads(open(p).read()) for p in argv[1:3])
-        bad = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
-        print(f"{len(a)} cases, {len(bad)} differ" + (": " + ", ".join(bad) if bad else ""))
+        return 1 if compare(a, b) else 0
+    if argv[:1] == ["--commits"]:
+        runs = [(c, hashes_at(c)) for c in argv[1:]]
+        bad = False
+        for (c0, a), (c1, b) in zip(runs, runs[1:]):
+            print(f"{c0} -> {c1}: ", end="")
+            bad |= bool(compare(a, b))
         return 1 if bad else 0
     result = {}
     for name, source, sets in cases():
