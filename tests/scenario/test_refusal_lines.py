@@ -90,6 +90,8 @@ def test_a_yaml_document_refused_before_it_is_built_says_why(text, message):
 
 
 def test_without_libyaml_deep_nesting_is_refused_saying_how_deep_a_scenario_may_be(monkeypatch):
-    monkeypatch.delattr(yaml, "CSafeLoader", raising=False)   # the pure-Python loader recurses
-    with pytest.raises(YAMLLimitError, match=r"^nested too deeply \(a scenario is at most 32 levels deep\)$"):
+    monkeypatch.delattr(yaml, "CSafeLoader", raising=False)   # the pure-Python composer would recurse
+    # the depth is counted on the parser's flat event stream before anything is composed (0bf05b8), so the
+    # pure-Python loader is refused by the same line as libyaml, at level 33, long before a RecursionError
+    with pytest.raises(YAMLLimitError, match=r"^nested more than 32 levels deep$"):
         safe_load_yaml("[" * 2000 + "]" * 2000)
