@@ -162,7 +162,27 @@ def _took(times: dict | None) -> str:
                              if i.get("trials_run") and i.get("commit")))
     return (f" Wall time {times['elapsed_s_total'] / 60:.1f} min" + (f" in {n} invocations" if n > 1 else "")
             + (f", CPU {cpu / 60:.1f} min" if cpu is not None else "") + f", workers {times.get('workers')}"
-            + (f"; trials run by commit {', '.join(ran)}" if n > 1 and ran else "") + ".")
+            + (f"; trials run by commit {', '.join(ran)}" if n > 1 and ran else "") + _load(times) + ".")
+
+
+def _load(times: dict) -> str:
+    """The machine's 1-minute load average at the start and end of the invocations that ran trials."""
+    seen = [x for i in times.get("invocations") or [times] if i.get("trials_run")
+            for x in (i.get("load_start"), i.get("load_end")) if isinstance(x, (int, float))]
+    return f"; load average {min(seen):.1f}–{max(seen):.1f} (1 min, at the invocations' start and end)" if seen else ""
+
+
+def _draws_note(results: dict) -> list[str]:
+    """A line saying the cells' draws are not the suite's own (``--draws``), when they are not."""
+    frozen = results.get("suite_draws") or {}
+    other = sorted({c["draws"] for c in results["cells"] if c["condition"] in frozen
+                    and c["draws"] != frozen[c["condition"]]})
+    if not other:
+        return []
+    own = ", ".join(f"{name} {n}" for name, n in frozen.items())
+    return ["", f"**{results['suite']} cells at {', '.join(map(str, other))} draw{'' if other == [1] else 's'} per cell, "
+            f"not the frozen {results['suite']}'s ({own})**: each cell's first trials of the frozen suite (trial s "
+            "is the same whatever the draws), so the suite_hash is the suite's, the intervals wider."]
 
 
 def leaderboard(results: dict, tasks: list[str], conditions: list[str]) -> str:
@@ -179,6 +199,8 @@ def leaderboard(results: dict, tasks: list[str], conditions: list[str]) -> str:
         f"formation-testbed {v.get('formation-testbed')}" + (f" ({v['commit'][:10]}{', modified' if v.get('dirty') else ''})"
                                                              if v.get("commit") else "")
         + f", {m['cpu']}, {m['cores']} cores." + _took(results.get("times")),
+        *_draws_note(results),
+        "",
         "Success per condition: successes/draws over the tasks (per cent, 95 % Wilson interval). Overall: the mean "
         "of the cells' success rates, per cent (docs/benchmark.md); in brackets the mean of their Wilson lower bounds.",
         "",

@@ -57,7 +57,7 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
     log: a stream for one line at the start and one at the end (None: quiet).
     Bad input (``ScenarioError``, ``BenchmarkError``, ``SweepError``) is raised before anything is written.
     """
-    started, clock = time.monotonic(), _cpu_s()
+    started, clock, load = time.monotonic(), _cpu_s(), os.getloadavg()[0]
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
     if max_duration is not None:
         suite = smoke(suite, max_duration)
@@ -88,7 +88,7 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
         earlier = [*sources, *([previous] if previous is not None else [])]
         merged = R.merge([*earlier, {"suite_hash": suite.hash, "cells": cells}])
         results = _results(suite, draws, merged, missing, sources, started, clock, workers, ray,
-                           len(trials), len(rows) - (swept.skipped if swept is not None else 0), previous)
+                           len(trials), len(rows) - (swept.skipped if swept is not None else 0), previous, load)
         files = _write(directory, results, suite)
     finally:
         lock.close()
@@ -171,7 +171,7 @@ def _cells(trials: list[Trial], rows: dict) -> tuple[list[dict], int]:
 
 
 def _results(suite: Suite, draws, cells, missing, sources, started, clock, workers, ray, trials, run_now,
-             previous=None) -> dict:
+             previous=None, load=None) -> dict:
     tasks, conditions = list(suite.tasks), list(suite.conditions)
     order = {name: i for i, name in enumerate(tasks)}, {name: i for i, name in enumerate(conditions)}
     cells = sorted(cells, key=lambda c: (c["coordinator"], c["tracker"], order[0].get(c["task"], len(tasks)),
@@ -182,6 +182,7 @@ def _results(suite: Suite, draws, cells, missing, sources, started, clock, worke
         "suite": suite.name, "suite_hash": suite.hash, "description": suite.description,
         "tasks": tasks, "conditions": conditions,
         "draws": {name: suite.draws_of(name, draws) for name in conditions},   # this invocation's
+        "suite_draws": {name: suite.draws_of(name) for name in conditions},    # the suite's own (frozen)
         "max_duration": suite.max_duration,
         "versions": versions(), "machine": machine(),
         "complete": missing == 0, "missing_trials": missing,
@@ -192,11 +193,14 @@ def _results(suite: Suite, draws, cells, missing, sources, started, clock, worke
         "times": _times(previous, {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                                    "elapsed_s": round(time.monotonic() - started, 3), "cpu_s": cpu,
                                    "workers": "ray" if ray else (workers or os.cpu_count()),
-                                   "trials": trials, "trials_run": run_now, "commit": versions().get("commit")}),
+                                   "trials": trials, "trials_run": run_now, "commit": versions().get("commit"),
+                                   "load_start": None if load is None else round(load, 2),
+                                   "load_end": round(os.getloadavg()[0], 2)}),
     }
 
 
-_INVOCATION = ("started_utc", "elapsed_s", "cpu_s", "workers", "trials", "trials_run", "commit")
+_INVOCATION = ("started_utc", "elapsed_s", "cpu_s", "workers", "trials", "trials_run", "commit", "load_start",
+               "load_end")
 
 
 def _times(previous: dict | None, now: dict) -> dict:

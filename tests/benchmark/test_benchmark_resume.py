@@ -85,15 +85,23 @@ def test_more_draws_into_the_same_directory_run_only_the_new_trials_and_add_up_t
     one = [Controller("paper", "paper")]
     first = run_benchmark(suite, out=tmp_path / "board", controllers_=one, draws=1, workers=1)
     kept = _done(tmp_path / "board")
+    assert "**tiny cells at 1 draw per cell, not the frozen tiny's (nominal 2)**" in \
+        (tmp_path / "board" / "leaderboard.md").read_text()
     second = run_benchmark(suite, out=tmp_path / "board", controllers_=one, draws=2, workers=1)
     assert len(kept) == 2 and first.run_now == 2 and second.run_now == 2 and second.trials == 4
     assert all(_done(tmp_path / "board")[name] == mtime for name, mtime in kept.items())   # trial 0 kept as it was
     assert {c["draws"] for c in second.results["cells"]} == {2}
+    # results.json says the draws it ran and the suite's own; the board says when they differ
+    assert first.results["draws"] == {"nominal": 1} and first.results["suite_draws"] == {"nominal": 2}
+    assert second.results["draws"] == second.results["suite_draws"] == {"nominal": 2}
     times = json.loads((tmp_path / "board" / "results.json").read_text())["times"]
     assert [i["trials_run"] for i in times["invocations"]] == [2, 2]
     assert times["elapsed_s_total"] == pytest.approx(sum(i["elapsed_s"] for i in times["invocations"]), abs=2e-3)
     assert times["invocations"][0] == {k: first.results["times"][k] for k in times["invocations"][0]}
     fresh = run_benchmark(suite, out=tmp_path / "fresh", controllers_=one, draws=2, workers=1)
     assert fresh.results["cells"] == second.results["cells"]   # as if run with 2 draws from the start
-    assert f"Wall time {times['elapsed_s_total'] / 60:.1f} min in 2 invocations" in \
-        (tmp_path / "board" / "leaderboard.md").read_text()
+    board = (tmp_path / "board" / "leaderboard.md").read_text()
+    assert f"Wall time {times['elapsed_s_total'] / 60:.1f} min in 2 invocations" in board
+    assert "not the frozen" not in board
+    assert all(isinstance(i["load_start"], float) and isinstance(i["load_end"], float) for i in times["invocations"])
+    assert "load average " in board

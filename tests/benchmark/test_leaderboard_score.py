@@ -47,3 +47,15 @@ def test_the_board_shows_each_condition_pooled_over_the_tasks_with_its_interval(
     row = next(line for line in board.splitlines() if line.startswith("| 1 | paper / x |"))
     assert f"10/40 (25 %, {100 * low:.0f}–{100 * high:.0f})" in row and "**62.5**" in row
     assert "0123456789abcdef" in board.splitlines()[0]
+
+
+def test_the_board_says_when_its_cells_have_other_draws_than_the_frozen_suites():
+    frozen = {"nominal": 5, "faulty": 20}
+    base = {"suite": "s", "suite_hash": "0123456789abcdef", "suite_draws": frozen,
+            "machine": {"cpu": "cpu", "cores": 2}, "versions": {"formation-testbed": "0"}}
+    fewer = [_cell("paper", "x", t, c, 1, 2) for t in TASKS for c in CONDITIONS]
+    board = leaderboard({**base, "cells": fewer}, TASKS, CONDITIONS)
+    assert "**s cells at 2 draws per cell, not the frozen s's (nominal 5, faulty 20)**" in board
+    assert "0123456789abcdef" in board.splitlines()[0]
+    full = [_cell("paper", "x", t, c, 1, frozen[c]) for t in TASKS for c in CONDITIONS]
+    assert "not the frozen" not in leaderboard({**base, "cells": full}, TASKS, CONDITIONS)
