@@ -39,9 +39,10 @@ class BenchmarkResult:
     results: dict                 # what results.json holds
     directory: Path
     trials: int = 0               # trials of this invocation
-    run_now: int = 0              # of which run now (the others were found complete)
+    run_now: int = 0              # of which run now
     interrupted: int | None = None
     files: list[Path] = field(default_factory=list)
+    found: int = 0                # of which found complete (the rest: not run, the benchmark was stopped)
 
 
 def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controllers_: list[Controller] | None = None,
@@ -93,7 +94,8 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
     finally:
         lock.close()
     return BenchmarkResult(results, directory, len(trials), results["times"]["trials_run"],
-                           swept.interrupted if swept is not None else None, files)
+                           swept.interrupted if swept is not None else None, files,
+                           swept.skipped if swept is not None else 0)
 
 
 def _same_suite(suite: Suite, other: dict, where: str) -> None:
@@ -252,7 +254,8 @@ def main_benchmark(args) -> int:
     r = result.results
     if not args.quiet:
         lines = [f"benchmark {r['suite']} (suite_hash {r['suite_hash']}): {result.trials} trials "
-                 f"({result.trials - result.run_now} already complete, {result.run_now} run now) in "
+                 f"({result.found} already complete, {result.run_now} run now"
+                 + (f", {result.trials - result.found - result.run_now} not run" if result.interrupted else "") + ") in "
                  f"{r['times']['elapsed_s']:.1f} s; {len(r['cells'])} cells"
                  + ("" if r["complete"] else f", {r['missing_trials']} trials not finished")]
         if result.interrupted:

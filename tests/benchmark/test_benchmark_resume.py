@@ -67,8 +67,10 @@ def test_a_stopped_or_killed_benchmark_resumes_without_running_its_finished_tria
     assert len(stopped) + 2 <= len(kept) < total
     assert json.loads((out / "results.json").read_text()) == partial
 
-    resumed = subprocess.run(_benchmark(suite, out), capture_output=True, text=True, timeout=600)
+    loud = [a for a in _benchmark(suite, out) if a != "--quiet"]
+    resumed = subprocess.run(loud, capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
+    assert f"{total} trials ({len(kept)} already complete, {total - len(kept)} run now) in " in resumed.stdout
     results = json.loads((out / "results.json").read_text())
     assert results["times"]["trials"] == total and results["times"]["trials_run"] == total - len(kept)
     assert [i["trials_run"] for i in results["times"]["invocations"]] == [len(stopped), total - len(kept)]
