@@ -233,8 +233,9 @@ def _write(directory: Path, results: dict, suite: Suite) -> list[Path]:
     atomic_write(files[0], json.dumps(_jsonable(results), indent=1, allow_nan=False) + "\n")
     atomic_write(files[1], R.leaderboard(results, tasks, conditions))
     for s in R.standings(results["cells"], tasks, conditions):
+        draws = sorted({c["draws"] for c in s["cells"]})
         title = (f"{suite.name} ({suite.hash}): {s['coordinator']} / {s['tracker']}, success per task and condition "
-                 f"(95 % Wilson)")
+                 f"(95 % Wilson), {', '.join(map(str, draws))} draw{'' if draws == [1] else 's'} per cell")
         files.append(plot_controller(s["cells"], tasks, conditions, title,
                                      directory / plot_name(s["coordinator"], s["tracker"])))
     return files
