@@ -58,7 +58,9 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
     log: a stream for one line at the start and one at the end (None: quiet).
     Bad input (``ScenarioError``, ``BenchmarkError``, ``SweepError``) is raised before anything is written.
     """
-    started, clock, load = time.monotonic(), _cpu_s(), os.getloadavg()[0]
+    started, clock = time.monotonic(), _cpu_s()
+    began = {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+             "commit": versions().get("commit"), "load_start": round(os.getloadavg()[0], 2)}   # the code that runs
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
     if max_duration is not None:
         suite = smoke(suite, max_duration)
@@ -89,7 +91,7 @@ def run_benchmark(suite: Suite | str | Path | None, *, out: str | Path, controll
         earlier = [*sources, *([previous] if previous is not None else [])]
         merged = R.merge([*earlier, {"suite_hash": suite.hash, "cells": cells}])
         results = _results(suite, draws, merged, missing, sources, started, clock, workers, ray,
-                           len(trials), len(rows) - (swept.skipped if swept is not None else 0), previous, load)
+                           len(trials), len(rows) - (swept.skipped if swept is not None else 0), previous, began)
         files = _write(directory, results, suite)
     finally:
         lock.close()
@@ -173,7 +175,7 @@ def _cells(trials: list[Trial], rows: dict) -> tuple[list[dict], int]:
 
 
 def _results(suite: Suite, draws, cells, missing, sources, started, clock, workers, ray, trials, run_now,
-             previous=None, load=None) -> dict:
+             previous=None, began=None) -> dict:
     tasks, conditions = list(suite.tasks), list(suite.conditions)
     order = {name: i for i, name in enumerate(tasks)}, {name: i for i, name in enumerate(conditions)}
     cells = sorted(cells, key=lambda c: (c["coordinator"], c["tracker"], order[0].get(c["task"], len(tasks)),
@@ -192,11 +194,10 @@ def _results(suite: Suite, draws, cells, missing, sources, started, clock, worke
         "merged": [{"from": s["_source"], "versions": s.get("versions"), "machine": s.get("machine"),
                     "cells": len(s["cells"])} for s in sources],
         # what it took: the only part of the file that differs between two runs of one benchmark
-        "times": _times(previous, {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "times": _times(previous, {"started_utc": None, "commit": None, "load_start": None, **(began or {}),
                                    "elapsed_s": round(time.monotonic() - started, 3), "cpu_s": cpu,
                                    "workers": "ray" if ray else (workers or os.cpu_count()),
-                                   "trials": trials, "trials_run": run_now, "commit": versions().get("commit"),
-                                   "load_start": None if load is None else round(load, 2),
+                                   "trials": trials, "trials_run": run_now,
                                    "load_end": round(os.getloadavg()[0], 2)}),
     }
 

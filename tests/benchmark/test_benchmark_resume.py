@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from datetime import datetime, timedelta, timezone
 
 import pytest
 
@@ -85,6 +86,7 @@ def test_more_draws_into_the_same_directory_run_only_the_new_trials_and_add_up_t
 
     suite = write_suite(tmp_path / "s", TINY.split("conditions:")[0] + "conditions:\n  nominal: {}\n")
     one = [Controller("paper", "paper")]
+    called = datetime.now(timezone.utc).replace(microsecond=0)
     first = run_benchmark(suite, out=tmp_path / "board", controllers_=one, draws=1, workers=1)
     kept = _done(tmp_path / "board")
     assert "**tiny cells at 1 draw per cell, not the frozen tiny's (nominal 2)**" in \
@@ -100,6 +102,8 @@ def test_more_draws_into_the_same_directory_run_only_the_new_trials_and_add_up_t
     assert [i["trials_run"] for i in times["invocations"]] == [2, 2]
     assert times["elapsed_s_total"] == pytest.approx(sum(i["elapsed_s"] for i in times["invocations"]), abs=2e-3)
     assert times["invocations"][0] == {k: first.results["times"][k] for k in times["invocations"][0]}
+    started = [datetime.fromisoformat(i["started_utc"]) for i in times["invocations"]]
+    assert called <= started[0] <= called + timedelta(seconds=1) and started[1] >= started[0]   # when it began
     fresh = run_benchmark(suite, out=tmp_path / "fresh", controllers_=one, draws=2, workers=1)
     assert fresh.results["cells"] == second.results["cells"]   # as if run with 2 draws from the start
     board = (tmp_path / "board" / "leaderboard.md").read_text()
