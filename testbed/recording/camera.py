@@ -262,13 +262,17 @@ class Camera:
         points = np.asarray(points_xyz, dtype=float)
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError(f"project needs points of shape (N, 3), got {points.shape}")
-        clip = np.c_[points, np.ones(len(points))] @ self._clip_matrix_t
+        # filled in place, not np.c_ / np.column_stack: the overlays project a dozen small sets a frame
+        homogeneous = np.ones((len(points), 4))
+        homogeneous[:, :3] = points
+        clip = homogeneous @ self._clip_matrix_t
         w = clip[:, 3]
         in_front = w > 1e-9
         with np.errstate(divide="ignore", invalid="ignore"):
             ndc = clip[:, :2] / w[:, None]
-        pixels = np.column_stack([(ndc[:, 0] + 1.0) * 0.5 * self.width_px - 0.5,
-                                  (1.0 - ndc[:, 1]) * 0.5 * self.height_px - 0.5])
+        pixels = np.empty((len(points), 2))
+        pixels[:, 0] = (ndc[:, 0] + 1.0) * 0.5 * self.width_px - 0.5
+        pixels[:, 1] = (1.0 - ndc[:, 1]) * 0.5 * self.height_px - 0.5
         pixels[~in_front] = np.nan
         return pixels, in_front
 

@@ -430,7 +430,7 @@ class FrameRenderer:
         if under is not None:   # behind a body: translucent, not painted over it (only where a body is)
             drawn = layer[region]
             blend = cv2.addWeighted(drawn, 0.35, under, 0.65, 0.0)
-            drawn[covered[region]] = blend[covered[region]]
+            cv2.copyTo(blend, covered[region].view(np.uint8), drawn)   # boolean indexing: ~100× slower
         scale = text_scale(image)
         if not many:
             self._draw_close_pairs(image, camera, sample.robot_pose[:, :2], scale)

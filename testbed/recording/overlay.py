@@ -41,7 +41,9 @@ def _as_xyz(points, z_m=0.0) -> np.ndarray:
     if points.ndim != 2 or points.shape[1] not in (2, 3):
         raise ValueError(f"points must have shape (N, 2) or (N, 3), got {points.shape}")
     if points.shape[1] == 2:
-        points = np.c_[points, np.full(len(points), z_m)]
+        xyz = np.full((len(points), 3), float(z_m))
+        xyz[:, :2] = points
+        return xyz
     return points
 
 
@@ -371,6 +373,11 @@ def contrast_ratio(a_bgr, b_bgr) -> float:
 
 def label_text_bgr(fill_bgr) -> tuple[int, int, int]:
     """Black or white, whichever reads better on ``fill_bgr``."""
+    return _label_text_bgr(tuple(int(c) for c in fill_bgr))
+
+
+@functools.lru_cache(maxsize=256)
+def _label_text_bgr(fill_bgr: tuple) -> tuple[int, int, int]:   # the same few colours every frame
     black, white = (0, 0, 0), (255, 255, 255)
     return black if contrast_ratio(black, fill_bgr) >= contrast_ratio(white, fill_bgr) else white
 
@@ -391,13 +398,15 @@ def robot_boxes(camera, robot_xy, radius_m, height_m=0.0) -> np.ndarray:
     return boxes
 
 
-def _overlap(box, others) -> float:
+def _overlap(boxes, others) -> np.ndarray:
+    """(K,) the area of each of ``boxes`` (K, 4) covered by ``others`` (N, 4), summed over them."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
     if not len(others):
-        return 0.0
+        return np.zeros(len(boxes))
     others = np.asarray(others, dtype=float)
-    w = np.clip(np.minimum(box[2], others[:, 2]) - np.maximum(box[0], others[:, 0]), 0, None)
-    h = np.clip(np.minimum(box[3], others[:, 3]) - np.maximum(box[1], others[:, 1]), 0, None)
-    return float(np.nansum(w * h))
+    w = np.minimum(boxes[:, None, 2], others[None, :, 2]) - np.maximum(boxes[:, None, 0], others[None, :, 0])
+    h = np.minimum(boxes[:, None, 3], others[None, :, 3]) - np.maximum(boxes[:, None, 1], others[None, :, 1])
+    return np.nansum(np.maximum(w, 0.0) * np.maximum(h, 0.0), axis=1)
 
 
 def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame_shape=(480, 640)) -> list:
@@ -406,6 +415,7 @@ def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame
     place that covers no robot and no label placed before and lies in the frame (else the one
     covering least) — or None for a robot behind the camera."""
     boxes = robot_boxes(camera, robot_xy, radius_m, height_m)
+    finite = boxes[np.isfinite(boxes).all(axis=1)]
     height, width = frame_shape[:2]
     placed, out = [], []
     pad, gap = 3, 3
@@ -417,20 +427,16 @@ def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame
         (w, h), baseline = _text_size(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
         bw, bh = w + 2 * pad, h + baseline + 2 * pad
         cx, cy = 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])
-        candidates = [(b[2] + gap, cy - bh / 2), (b[0] - gap - bw, cy - bh / 2), (cx - bw / 2, b[1] - gap - bh),
-                      (cx - bw / 2, b[3] + gap), (b[2] + gap, b[1] - bh), (b[0] - gap - bw, b[1] - bh),
-                      (b[2] + gap, b[3]), (b[0] - gap - bw, b[3])]
-        others = [o for o in boxes if np.isfinite(o).all()] + placed
-
-        def cost(corner):
-            x, y = corner
-            box = (x, y, x + bw, y + bh)
-            outside = (x < 0) or (y < 0) or (x + bw > width) or (y + bh > height)
-            return (_overlap(box, others), outside)
-
-        costs = [cost(c) for c in candidates]
-        best = next((c for c, k in zip(candidates, costs) if k == (0.0, False)),
-                    min(zip(candidates, costs), key=lambda ck: (ck[1][1], ck[1][0]))[0])
+        candidates = np.array([(b[2] + gap, cy - bh / 2), (b[0] - gap - bw, cy - bh / 2),
+                               (cx - bw / 2, b[1] - gap - bh), (cx - bw / 2, b[3] + gap), (b[2] + gap, b[1] - bh),
+                               (b[0] - gap - bw, b[1] - bh), (b[2] + gap, b[3]), (b[0] - gap - bw, b[3])])
+        others = np.vstack([finite, *placed]) if placed else finite
+        x, y = candidates.T
+        covered = _overlap(np.c_[x, y, x + bw, y + bh], others)
+        outside = (x < 0) | (y < 0) | (x + bw > width) | (y + bh > height)
+        free = np.flatnonzero((covered == 0.0) & ~outside)
+        # the first free place, else the one in the frame covering least (the first of equals)
+        best = candidates[free[0] if len(free) else np.lexsort((covered, outside))[0]]
         x, y = int(round(best[0])), int(round(best[1]))
         box = (x, y, x + bw, y + bh)
         placed.append(box)

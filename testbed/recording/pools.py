@@ -1,8 +1,8 @@
 """The render pools: where the recorder's frames are rendered, in this process or in workers.
 
 Workers. ``workers`` > 0 renders in that many 'spawn' processes (``ProcessPool``), each building its world
-once; frames go out with their index and come back in any order, and the main process writes
-them in order. At most ``max_pending`` frames are in flight (the loop waits for the renders
+once; frames go out with their index and come back in any order, already converted to the
+encoder's YUV 4:2:0 (``testbed.recording.video.to_i420``), and the main process writes them in order. At most ``max_pending`` frames are in flight (the loop waits for the renders
 beyond that), so memory stays bounded whatever the run's length. Workers ignore SIGINT (a
 Ctrl-C in a terminal reaches the whole process group; the parent turns it into an orderly stop)
 and exit when the parent goes away. ``workers: 0`` renders inline (``InlinePool``), in the loop's thread.
@@ -24,6 +24,7 @@ import traceback
 
 from testbed.processes import become_worker, spawn_context, start_workers
 from testbed.recording.frames import FrameRenderer
+from testbed.recording.video import to_i420
 
 
 class RecorderError(RuntimeError):
@@ -76,7 +77,8 @@ def _worker_main(scene, options, tasks, results, threads):
             if task is None:
                 break
             index, sample, camera = task
-            image = renderer.render(sample, camera)
+            # converted for the encoder here, in parallel: half the bytes through the pipe
+            image = to_i420(renderer.render(sample, camera))
             results.put(("frame", index, image, renderer.last_visible))
         renderer.close()
     except Exception:

@@ -105,8 +105,7 @@ class _Sampler:
     def _emit(self, sample: Sample, camera: Camera) -> None:
         raise NotImplementedError
 
-    def _observe(self, step) -> Sample:
-        sample = Sample.from_step(step, self.setup.formation)
+    def _advance(self, sample: Sample) -> Sample:
         previous = self._previous
         while True:
             t = self._next_time()
@@ -199,13 +198,14 @@ class VideoRecorder(_Sampler):
             self.stills.on_start(sim)
 
     def on_step(self, step) -> None:
+        sample = Sample.from_step(step, self.setup.formation)   # one for the video and the stills
         if self._pool is not None:
             try:
-                self._observe(step)
+                self._advance(sample)
             except RecorderError as exc:
                 self._give_up(exc)
         if self.stills is not None:
-            self.stills.on_step(step)
+            self.stills.take(sample)
 
     def on_end(self, sim, outcome) -> None:
         try:
@@ -322,7 +322,11 @@ class StillsRecorder(_Sampler):
         pass
 
     def on_step(self, step) -> None:
-        sample = self._observe(step)
+        self.take(Sample.from_step(step, self.setup.formation))
+
+    def take(self, sample: Sample) -> None:
+        """A step's sample (``Sample.from_step``), as ``on_step`` makes it."""
+        self._advance(sample)
         last = self.history[-1] if self.history else None
         if last is None or sample.s0 - last.s0 >= self._history_ds or sample.t - last.t >= self._history_dt:
             self.history.append(sample)

@@ -37,13 +37,22 @@ from fractions import Fraction
 from pathlib import Path
 
 import av
+import cv2
 import numpy as np
 
 CODEC_BY_SUFFIX = {".mp4": "libx264", ".webm": "libvpx-vp9"}
 FRAGMENTED_MP4 = "frag_keyframe+empty_moov+default_base_moof"
 # x264: zerolatency so that a frame given is a frame out (a crash loses no look-ahead);
-# veryfast is ~3 ms a 640×480 frame here, crf 23 is x264's own default quality.
+# veryfast is ~4 ms CPU a 640×480 frame here, crf 23 is x264's own default quality.
 X264_OPTIONS = {"preset": "veryfast", "tune": "zerolatency", "crf": "23"}
+
+
+def to_i420(frame_bgr: np.ndarray) -> np.ndarray:
+    """BGR uint8 (H, W, 3) → the encoder's planar YUV 4:2:0 (BT.601, limited range, as FFmpeg's
+    own conversion), (H·3/2, W) uint8: Y, then U and V at half resolution (chroma averaged over
+    2×2 pixels). OpenCV's conversion is ~4× cheaper than FFmpeg's, and a render worker that
+    sends this sends half the bytes of the BGR frame."""
+    return cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YUV_I420)
 VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "crf": "32", "b": "0"}
 
 
@@ -57,7 +66,9 @@ class VideoWriteError(OSError):
 
 
 class VideoWriter:
-    """Write BGR uint8 frames of one size to ``path`` (.mp4 or .webm) at ``fps``.
+    """Write uint8 frames of one size to ``path`` (.mp4 or .webm) at ``fps``: BGR (H, W, 3), or
+    already converted by ``to_i420`` (H·3/2, W) — a BGR frame is converted the same way, so both
+    give the same video.
 
     ``size`` is (width_px, height_px), both even (yuv420p stores chroma at half resolution).
     Frames of any other shape or dtype are refused. ``close()`` is idempotent; ``write`` after
@@ -119,15 +130,17 @@ class VideoWriter:
     def closed(self) -> bool:
         return self._container is None
 
-    def write(self, frame_bgr: np.ndarray) -> None:
+    def write(self, frame: np.ndarray) -> None:
         container = self._container
         if container is None:
             raise ValueError(f"write to closed video {str(self.path)!r}")
         width, height = self.size
-        if frame_bgr.shape != (height, width, 3) or frame_bgr.dtype != np.uint8:
-            raise ValueError(f"video frames must be uint8 of shape {(height, width, 3)}, "
-                             f"got {frame_bgr.dtype} {frame_bgr.shape}")
-        frame = av.VideoFrame.from_ndarray(frame_bgr, format="bgr24")
+        if frame.dtype != np.uint8 or frame.shape not in ((height, width, 3), (height * 3 // 2, width)):
+            raise ValueError(f"video frames must be uint8 of shape {(height, width, 3)} (BGR) or "
+                             f"{(height * 3 // 2, width)} (I420), got {frame.dtype} {frame.shape}")
+        if frame.ndim == 3:
+            frame = to_i420(frame)
+        frame = av.VideoFrame.from_ndarray(frame, format="yuv420p")
         frame.pts = self.frames_written
         now = time.monotonic()
         if self.frames_written % self._keyframe_every == 0 or now - self._last_keyframe_wall >= self.max_fragment_wall_s:
