@@ -309,30 +309,66 @@ def render_window(quick: bool):
                     f"interleaved rounds): {1e3 / whole_ms:.0f} against {1e3 / window_ms:.0f} frames per CPU second")
 
 
-def default_run(quick: bool):
-    """``formation-testbed run`` as a user types it (the default scenario, video on): frames
-    written per second of wall time for the whole command, and CPU seconds of every process
-    (the figure machine load does not change much)."""
+# the main the issue 30 measurements were taken on (before the render window, the painted-only
+# ground's blend and the workers' YUV frames): the default run's "before", run side by side
+DEFAULT_RUN_BEFORE = "5017e74"
+
+_CPU_SPLIT = ("import resource, sys; from testbed.cli import main; main(sys.argv[1:]); "
+              "s = resource.getrusage(resource.RUSAGE_SELF); c = resource.getrusage(resource.RUSAGE_CHILDREN); "
+              "print('cpu-split', s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime, file=sys.stderr)")
+
+
+def _default_run_once(source: Path | None, out: Path, overrides: list[str]) -> dict:
+    """One ``formation-testbed run --quiet`` of the code in ``source`` (None: this tree): frames,
+    wall s, CPU s of the command's process (loop, encoding) and of its render workers."""
     import os
-    import resource
+
+    env = dict(os.environ)
+    if source is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(source), *filter(None, [env.get("PYTHONPATH")])])
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", _CPU_SPLIT, "run", "--quiet", "--out", str(out), *overrides],
+                          env=env, capture_output=True, text=True, check=True, timeout=3600)
+    wall = time.perf_counter() - start
+    split = next(line for line in done.stderr.splitlines() if line.startswith("cpu-split"))
+    main_s, workers_s = (float(v) for v in split.split()[1:])
+    frames = json.loads((out / "metrics.json").read_text())["video"]["frames"]
+    return {"frames": frames, "wall": wall, "main": main_s, "workers": workers_s, "cpu": main_s + workers_s}
+
+
+def default_run(quick: bool):
+    """``formation-testbed run`` as a user types it (the default scenario, video on) as frames
+    per CPU second of every process (the figure machine load changes least), side by side with
+    the same command of ``DEFAULT_RUN_BEFORE`` (its tree from ``git archive``, run alternately
+    with this one in the same sitting, so both see the same load). Two idle cores give a wall
+    time of at least max(main process, all / 2) plus the serial start and end; 30 s of wall
+    needs at least 1,885 / 60 = 31 frames per CPU second."""
+    import os
 
     overrides = ["--set", "duration=6"] if quick else []
+    repo = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory() as tmp:
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        before_src, missing = Path(tmp) / "before", None
+        before_src.mkdir()
+        try:
+            archive = subprocess.run(["git", "-C", str(repo), "archive", DEFAULT_RUN_BEFORE], capture_output=True,
+                                     check=True, timeout=120).stdout
+            subprocess.run(["tar", "-x", "-C", str(before_src)], input=archive, check=True, timeout=120)
+        except (OSError, subprocess.SubprocessError) as exc:
+            missing = f"no {DEFAULT_RUN_BEFORE} tree to compare with ({type(exc).__name__})"
         load = os.getloadavg()[0]
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "testbed", "run", "--quiet", "--out", str(Path(tmp) / "run"), *overrides],
-                       check=True, timeout=3600)
-        wall = time.perf_counter() - start
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        metrics = json.loads((Path(tmp) / "run" / "metrics.json").read_text())
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    frames = metrics["video"]["frames"]
-    return row("formation-testbed run (default, video on): frames per CPU second", frames / cpu, "frames/s",
-               "≥ 63 (1,885 frames in ≤ 30 s on 2 cores)",
-               f"{frames} frames, {metrics['sim_time']:.1f} s simulated in {wall:.1f} s wall ({frames / wall:.1f} "
-               f"frames per wall s), {cpu:.1f} s CPU in all processes, load average {load:.1f} "
-               f"at start{', 6 s run' if quick else ''}")
+        before = None if missing else _default_run_once(before_src, Path(tmp) / "before-run", overrides)
+        now = _default_run_once(None, Path(tmp) / "now-run", overrides)
+    rate = now["frames"] / now["cpu"]
+    side = missing or (f"before ({DEFAULT_RUN_BEFORE}, same sitting): {before['frames'] / before['cpu']:.1f} frames "
+                       f"per CPU s, {before['cpu']:.1f} s CPU (main {before['main']:.1f} + workers "
+                       f"{before['workers']:.1f}), {before['wall']:.1f} s wall; now/before "
+                       f"{rate / (before['frames'] / before['cpu']):.2f}x")
+    return row("formation-testbed run (default, video on): frames per CPU second", rate, "frames/s",
+               "≥ 31 (1,885 frames in ≤ 30 s on 2 idle cores needs ≤ 60 s CPU)",
+               f"now: {now['frames']} frames, {now['cpu']:.1f} s CPU (main {now['main']:.1f} + workers "
+               f"{now['workers']:.1f}), {now['wall']:.1f} s wall; {side}; load average {load:.1f} at start"
+               f"{', 6 s runs' if quick else ''}")
 
 
 # -- memory ------------------------------------------------------------------------------------

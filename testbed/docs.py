@@ -78,13 +78,22 @@ CAMERA_FRAMES = {"carry_triangle": (20.0, {"eye": (-2.0, -3.0, 3.0), "target": (
 CAMERAS = ("follow", "overhead", "top", "overview", "fixed")
 
 
+def save_quantized(image_bgr: np.ndarray, path: Path) -> None:
+    """``image_bgr`` as a 256-colour PNG (a quarter of the full-colour file's size). The palette
+    is chosen by maximum coverage, not median cut: median cut spends its 256 colours on the
+    ground's gradients and merges the small patches of the robots' colours (robot 7's
+    yellow-green became olive, robot 4's orange brown)."""
+    from PIL import Image
+
+    Image.fromarray(np.ascontiguousarray(image_bgr[..., ::-1])).quantize(
+        256, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE).save(path, optimize=True)
+
+
 def camera_frames(out: Path) -> list[Path]:
     """``out/cameras/<scenario>_<camera>.png``: the frame each ``recorder.camera`` choice shows
     at the scenario's moment (``CAMERA_FRAMES``), one run per scenario watched by one stills
-    recorder per camera; PNGs quantized to 256 colours to stay small."""
+    recorder per camera; PNGs of 256 colours (``save_quantized``) to stay small."""
     import dataclasses
-
-    from PIL import Image
 
     from testbed.build import prepare
     from testbed.recording.recorder import StillsRecorder, snapshot_name
@@ -108,7 +117,7 @@ def camera_frames(out: Path) -> list[Path]:
             for camera, _ in stills:
                 image = cv2.imread(str(Path(scratch) / camera / snapshot_name(t_s)))
                 path = directory / f"{name}_{camera}.png"
-                Image.fromarray(image[..., ::-1]).quantize(256, dither=Image.Dither.NONE).save(path, optimize=True)
+                save_quantized(image, path)
                 written.append(path)
     return written
 

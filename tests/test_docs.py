@@ -85,3 +85,33 @@ def test_the_pictures_are_the_frames_at_the_asked_fractions_of_the_video(tmp_pat
     assert [index for index, _ in picked] == [0, 4, 8]
     for index, frame in picked:
         assert abs(float(frame.mean()) - 20 * index) < 3    # its own frame, not a neighbour's (20 apart)
+
+
+def test_a_quantized_docs_frame_keeps_every_robot_colour(tmp_path):
+    """docs/cameras' 256-colour PNGs: on a frame like a video's (the painted ground of a follow
+    camera, with the status and legend boxes), small patches of the 16 robot colours and the
+    overlay colours come back within 12 levels of each channel (median cut moved some by 40 and
+    more)."""
+    import cv2
+
+    from testbed.docs import save_quantized
+    from testbed.recording.camera import Camera
+    from testbed.recording.ground import GroundPainter
+    from testbed.recording.overlay import HEADING_BGR, ROBOT_BGR, OverlayStyle
+
+    image = GroundPainter().paint(Camera.follow((1.3, 0.4, 0.1), distance_m=3.5, azimuth_deg=-60, elevation_deg=35,
+                                                width_px=640, height_px=480))
+    image[:40] //= 3
+    style = OverlayStyle()
+    colours = list(ROBOT_BGR) + [HEADING_BGR, style.path_color, style.leader_color, style.reference_color,
+                                 style.edge_color, style.circle_color, style.goal_color]
+    patches = []
+    for k, colour in enumerate(colours):
+        x, y = 40 + 36 * (k % 16), 120 + 60 * (k // 16)
+        cv2.circle(image, (x, y), 7, colour, -1)   # a robot's size in a 12-robot frame
+        patches.append(((slice(y - 3, y + 4), slice(x - 3, x + 4)), colour))
+    save_quantized(image, tmp_path / "q.png")
+    back = cv2.imread(str(tmp_path / "q.png"))
+    for where, colour in patches:
+        assert np.abs(back[where].astype(int) - colour).max() <= 12, colour
+

@@ -436,7 +436,7 @@ class FrameRenderer:
             self._draw_close_pairs(image, camera, sample.robot_pose[:, :2], scale)
             draw_headings(image, camera, sample.robot_pose, scene.robot_radius_m, scene.deck_height_m)
             draw_robot_ids(image, camera, sample.robot_pose[:, :2], scene.robot_radius_m, colours, scale,
-                           scene.deck_height_m)
+                           scene.deck_height_m, sample.robot_pose[:, 2])
         status_bottom = draw_status(image, self.status_parts(sample), scale, (int(8 * scale / 0.5), int(20 * scale / 0.5)))
         items = self.legend_items(style)
         if camera.up != (0.0, 0.0, 1.0):   # straight down: a scale bar holds everywhere in the frame

@@ -409,13 +409,30 @@ def _overlap(boxes, others) -> np.ndarray:
     return np.nansum(np.maximum(w, 0.0) * np.maximum(h, 0.0), axis=1)
 
 
-def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame_shape=(480, 640)) -> list:
+def heading_boxes(camera, robot_pose, radius_m, height_m=0.0) -> np.ndarray:
+    """(N, 4) pixel boxes around each robot's heading mark (``draw_headings``'s stroke, its
+    outline included); NaN rows where an end is behind the camera."""
+    pose = np.asarray(robot_pose, dtype=float).reshape(-1, 3)
+    centre, ahead = heading_ends(pose, radius_m, height_m)
+    (a, a_ok), (b, b_ok) = camera.project(centre), camera.project(ahead)
+    boxes = np.c_[np.minimum(a, b) - 2.0, np.maximum(a, b) + 2.0]
+    boxes[~(a_ok & b_ok)] = np.nan
+    return boxes
+
+
+def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame_shape=(480, 640),
+                      heading_rad=None) -> list:
     """Where each robot's index label goes: (text, baseline-left origin, box (x0, y0, x1, y1))
     beside its silhouette — right of it, else left, above, below or at a corner, the first
-    place that covers no robot and no label placed before and lies in the frame (else the one
-    covering least) — or None for a robot behind the camera."""
+    place that covers no robot, no heading mark (with ``heading_rad``, (N,)) and no label placed
+    before and lies in the frame (else the one covering least) — or None for a robot behind the
+    camera."""
     boxes = robot_boxes(camera, robot_xy, radius_m, height_m)
     finite = boxes[np.isfinite(boxes).all(axis=1)]
+    if heading_rad is not None:
+        pose = np.c_[np.asarray(robot_xy, dtype=float).reshape(-1, 2), np.asarray(heading_rad, dtype=float)]
+        marks = heading_boxes(camera, pose, radius_m, height_m)
+        finite = np.vstack([finite, marks[np.isfinite(marks).all(axis=1)]])
     height, width = frame_shape[:2]
     placed, out = [], []
     pad, gap = 3, 3
@@ -444,10 +461,12 @@ def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame
     return out
 
 
-def draw_robot_ids(image, camera, robot_xy, radius_m, colors, scale=0.5, height_m=0.0):
-    """Each robot's index beside it (``robot_label_boxes``), on a box filled with the robot's
-    colour, in black or white, whichever contrasts more."""
-    for label, colour in zip(robot_label_boxes(camera, robot_xy, radius_m, scale, height_m, image.shape), colors):
+def draw_robot_ids(image, camera, robot_xy, radius_m, colors, scale=0.5, height_m=0.0, heading_rad=None):
+    """Each robot's index beside it (``robot_label_boxes``; clear of the heading marks too with
+    ``heading_rad``), on a box filled with the robot's colour, in black or white, whichever
+    contrasts more."""
+    labels = robot_label_boxes(camera, robot_xy, radius_m, scale, height_m, image.shape, heading_rad)
+    for label, colour in zip(labels, colors):
         if label is None:
             continue
         text, origin, (x0, y0, x1, y1) = label
@@ -459,12 +478,19 @@ def draw_robot_ids(image, camera, robot_xy, radius_m, colors, scale=0.5, height_
 HEADING_BGR = (120, 255, 255)   # light yellow
 
 
-def draw_headings(image, camera, robot_pose, radius_m, height_m=0.0, color=HEADING_BGR):
-    """Each robot's heading: a line on its top (at ``height_m``) from its centre to 1.6 radii
-    ahead, light on a dark outline so it reads on any chassis colour."""
+def heading_ends(robot_pose, radius_m, height_m=0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) each robot's centre on its top (at ``height_m``) and (N, 3) 1.6 radii ahead of it
+    along its heading: the heading mark's ends."""
     pose = np.asarray(robot_pose, dtype=float).reshape(-1, 3)
     centre = np.c_[pose[:, :2], np.full(len(pose), height_m)]
     ahead = centre + np.c_[1.6 * radius_m * np.cos(pose[:, 2]), 1.6 * radius_m * np.sin(pose[:, 2]), np.zeros(len(pose))]
+    return centre, ahead
+
+
+def draw_headings(image, camera, robot_pose, radius_m, height_m=0.0, color=HEADING_BGR):
+    """Each robot's heading: a line on its top (at ``height_m``) from its centre to 1.6 radii
+    ahead, light on a dark outline so it reads on any chassis colour."""
+    centre, ahead = heading_ends(robot_pose, radius_m, height_m)
     draw_segments(image, camera, centre, ahead, (20, 20, 20), thickness=4)
     return draw_segments(image, camera, centre, ahead, color, thickness=2)
 

@@ -67,25 +67,33 @@ def _first_frame(name):
     return scene, camera
 
 
+@pytest.mark.parametrize("turn", [0.0, 1.6, 3.1])
 @pytest.mark.parametrize("name", ["swap", "carry_doorway", "carry_triangle"])
-def test_labels_sit_beside_the_robots_not_on_them(name):
-    """At the start of the run, seen through its default camera: no label box covers a pixel of
-    any robot (the segmentation mask says where robots are), and no two labels overlap."""
+def test_labels_sit_beside_the_robots_not_on_them(name, turn):
+    """At the start of the run (the robots' headings turned by ``turn``), seen through its
+    default camera: no label box covers a pixel of any robot (the segmentation mask says where
+    robots are) or of any heading mark (drawn alone on a blank frame), and no two labels
+    overlap."""
     scene, camera = _first_frame(name)
+    pose = scene.start_pose.copy()
+    pose[:, 2] += turn
     renderer = FrameRenderer(scene, "tiny", overlays=False)
     try:
-        renderer.place(scene.start_pose)
+        renderer.place(pose)
         _, seg = renderer.world.renderer.render_layers(camera)
         robots = np.isin(seg, renderer.world.robot_ids)
     finally:
         renderer.close()
+    blank = np.zeros((*robots.shape, 3), np.uint8)
+    marks = draw_headings(blank, camera, pose, scene.robot_radius_m, scene.deck_height_m).any(axis=2)
     scale = text_scale(robots)
-    labels = robot_label_boxes(camera, scene.start_pose[:, :2], scene.robot_radius_m, scale, scene.deck_height_m,
-                               robots.shape)
+    labels = robot_label_boxes(camera, pose[:, :2], scene.robot_radius_m, scale, scene.deck_height_m,
+                               robots.shape, pose[:, 2])
     assert all(label is not None for label in labels)
     boxes = [label[2] for label in labels]
     for x0, y0, x1, y1 in boxes:
         assert robots[max(y0, 0):max(y1, 0), max(x0, 0):max(x1, 0)].sum() == 0
+        assert marks[max(y0, 0):max(y1, 0), max(x0, 0):max(x1, 0)].sum() == 0
     for a, b in itertools.combinations(boxes, 2):
         assert a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1]
 
