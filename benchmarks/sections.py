@@ -313,9 +313,9 @@ def render_window(quick: bool):
 # ground's blend and the workers' YUV frames): the default run's "before", run side by side
 DEFAULT_RUN_BEFORE = "5017e74"
 
-_CPU_SPLIT = ("import resource, sys; from testbed.cli import main; main(sys.argv[1:]); "
+_CPU_SPLIT = ("import resource, sys, testbed; from testbed.cli import main; main(sys.argv[1:]); "
               "s = resource.getrusage(resource.RUSAGE_SELF); c = resource.getrusage(resource.RUSAGE_CHILDREN); "
-              "print('cpu-split', s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime, file=sys.stderr)")
+              "print('cpu-split', s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime, testbed.__file__, file=sys.stderr)")
 
 
 def _default_run_once(source: Path | None, out: Path, overrides: list[str]) -> dict:
@@ -327,11 +327,16 @@ def _default_run_once(source: Path | None, out: Path, overrides: list[str]) -> d
     if source is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(source), *filter(None, [env.get("PYTHONPATH")])])
     start = time.perf_counter()
+    # run from out's directory: python -c puts the working directory first on sys.path, and this
+    # tree's testbed would shadow ``source``'s
     done = subprocess.run([sys.executable, "-c", _CPU_SPLIT, "run", "--quiet", "--out", str(out), *overrides],
-                          env=env, capture_output=True, text=True, check=True, timeout=3600)
+                          env=env, cwd=out.parent, capture_output=True, text=True, check=True, timeout=3600)
     wall = time.perf_counter() - start
-    split = next(line for line in done.stderr.splitlines() if line.startswith("cpu-split"))
-    main_s, workers_s = (float(v) for v in split.split()[1:])
+    split = next(line for line in done.stderr.splitlines() if line.startswith("cpu-split")).split()
+    main_s, workers_s, imported = float(split[1]), float(split[2]), Path(split[3]).resolve()
+    expected = (source.resolve() if source is not None else Path(__file__).resolve().parents[1]) / "testbed"
+    if imported.parent != expected:
+        raise RuntimeError(f"the default run imported {imported}, not the testbed of {expected.parent}")
     frames = json.loads((out / "metrics.json").read_text())["video"]["frames"]
     return {"frames": frames, "wall": wall, "main": main_s, "workers": workers_s, "cpu": main_s + workers_s}
 
