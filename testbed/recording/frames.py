@@ -535,32 +535,47 @@ def legend_items(scene: RenderScene, style) -> list:
 
 
 def quiet_legend_corner(scene: RenderScene, camera: Camera, *, moving: bool) -> str:
-    """The legend's corner for a whole run: the one (``LEGEND_CORNERS`` order on a tie) whose box
-    covers fewest of the robots' start positions, the leader's and, for a camera that does not
-    move, the path, the goal and the obstacles, seen through the run's first camera (a moving
-    camera keeps the formation where it starts in the image); on a tie, the one farthest from
-    them. Chosen before the first frame, so
-    every render process draws it in the same place."""
-    points = [scene.start_pose[:, :2], scene.path_xy[:1]]
-    if not moving:
-        points += [scene.path_xy, scene.obstacles[:, :2]]
-        if scene.goal_xy is not None:
-            points.append(scene.goal_xy[None, :])
-    points = np.vstack(points)
-    pixels, ok = camera.project(np.c_[points, np.zeros(len(points))])
-    pixels = pixels[ok]
+    """The legend's corner for a whole run, seen through the run's first camera: the one
+    (``LEGEND_CORNERS`` order on a tie) whose box covers fewest of the robots' start positions
+    and the leader's, then fewest of what the run will show — for a camera that does not move,
+    the path, the goal and the obstacles; for one that travels with the formation (follow,
+    overhead: it translates, never turns), the path and the goal as seen from it at every
+    moment, each point's offset from the leader then added to the start — then the one
+    farthest from all of them. Chosen before the first frame, so every render process draws it in the
+    same place."""
+    start = np.vstack([scene.start_pose[:, :2], scene.path_xy[:1]])
+    if moving:
+        # the leader at every ~0.25 m of the path; what lies around it then, seen from the start
+        leader = scene.path_xy[::5]
+        ahead = [scene.path_xy] + ([scene.goal_xy[None, :]] if scene.goal_xy is not None else [])
+        shown = (np.vstack(ahead)[None, :, :] - leader[:, None, :]).reshape(-1, 2) + scene.path_xy[0]
+    else:
+        shown = np.vstack([scene.path_xy, scene.obstacles[:, :2]]
+                          + ([scene.goal_xy[None, :]] if scene.goal_xy is not None else []))
     scale = 0.8 * text_scale(np.zeros((camera.height_px, 1)))
     items = legend_items(scene, OverlayStyle())
     reach = 4.0 + 30.0 * scale
     top_margin = int(2 * 40 * scale)   # two status lines
 
+    def pixels_of(points):
+        pixels, ok = camera.project(np.c_[points, np.zeros(len(points))])
+        return pixels[ok]
+
+    start_px, shown_px = pixels_of(start), pixels_of(shown)
+
     def covered(corner):
-        """(points under the box grown by ``reach``, − the distance in px from the box to the nearest point)"""
+        """(start points under the box grown by ``reach``, shown points under it, − the distance
+        in px from the box to the nearest point)"""
         x0, y0, w, h = legend_box((camera.height_px, camera.width_px), items, scale, corner, top_margin)
-        dx = np.maximum(np.maximum(x0 - pixels[:, 0], pixels[:, 0] - (x0 + w)), 0.0)
-        dy = np.maximum(np.maximum(y0 - pixels[:, 1], pixels[:, 1] - (y0 + h)), 0.0)
-        gap = np.hypot(dx, dy)
-        return int((gap < reach).sum()), -float(gap.min(initial=np.inf))
+
+        def gaps(pixels):
+            dx = np.maximum(np.maximum(x0 - pixels[:, 0], pixels[:, 0] - (x0 + w)), 0.0)
+            dy = np.maximum(np.maximum(y0 - pixels[:, 1], pixels[:, 1] - (y0 + h)), 0.0)
+            return np.hypot(dx, dy)
+
+        start_gap, shown_gap = gaps(start_px), gaps(shown_px)
+        nearest = min(start_gap.min(initial=np.inf), shown_gap.min(initial=np.inf))
+        return int((start_gap < reach).sum()), int((shown_gap < reach).sum()), -float(nearest)
 
     return min(LEGEND_CORNERS, key=lambda c: (*covered(c), LEGEND_CORNERS.index(c)))
 

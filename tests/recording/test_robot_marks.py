@@ -157,3 +157,24 @@ def test_every_render_process_draws_the_legend_in_the_same_corner_and_it_covers_
     pixels, _ = camera.project(np.c_[stills.scene.start_pose[:, :2], np.zeros(len(stills.scene.start_pose))])
     inside = (pixels[:, 0] > x0) & (pixels[:, 0] < x0 + w) & (pixels[:, 1] > y0) & (pixels[:, 1] < y0 + h)
     assert not inside.any()
+
+
+@pytest.mark.parametrize("name", ["carry_triangle", "carry_doorway", "push_turn", "carry_square_obstacles"])
+def test_a_following_camera_keeps_the_legend_off_the_path_ahead(name):
+    """Through the follow camera carried along the path with the leader (it translates, never
+    turns), the legend's corner holds none of the path within 2 m of the leader at any moment
+    (at carry_doorway's start the top-right corner, chosen from the start alone, held it in 38 %
+    of the moments: the robots drove under the legend)."""
+    scenario = load_scenario(name, {"recorder.camera": "follow"})
+    stills = StillsRecorder(build.prepare(scenario), ".", scenario.recorder)
+    scene, first = stills.scene, stills.rig.camera()
+    x0, y0, w, h = legend_box((first.height_px, first.width_px), legend_items(scene, OverlayStyle()),
+                              0.8 * text_scale(np.zeros((first.height_px, 1))), scene.legend_corner, 64)
+    start = scene.start_pose[:, :2].mean(axis=0)
+    for leader in scene.path_xy[::5]:
+        camera = first.moved_to((*(start + leader - scene.path_xy[0]), first.target[2]))
+        near = scene.path_xy[np.hypot(*(scene.path_xy - leader).T) < 2.0]
+        pixels, ok = camera.project(np.c_[near, np.zeros(len(near))])
+        pixels = pixels[ok]
+        inside = (pixels[:, 0] > x0) & (pixels[:, 0] < x0 + w) & (pixels[:, 1] > y0) & (pixels[:, 1] < y0 + h)
+        assert not inside.any(), leader
