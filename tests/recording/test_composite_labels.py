@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from testbed.build import prepare
 from testbed.recording.overlay import text_box
 from testbed.recording.recorder import place_labels
 
@@ -27,3 +29,29 @@ def test_labels_at_crowded_anchors_are_placed_without_overlap():
     assert all(not _overlap(b, title) for b in boxes)
     assert all(0 <= b[0] and b[2] <= shape[1] and 0 <= b[1] and b[3] <= shape[0] for b in boxes)
     assert 1 < len(placed) < len(anchors)
+
+
+@pytest.mark.slow
+def test_the_doorway_composite_draws_its_time_labels_clear_of_each_other_and_the_title(tmp_path, monkeypatch):
+    """carry_doorway's composite (the kinematic run, the formation waiting at the gap): every text
+    the composite draws (its time labels and the title) has a box clear of every other's, inside
+    the frame, and the composite shows more than its first and last moment's time."""
+    import testbed.recording.recorder as recorder
+    from testbed.runner import run
+    from testbed.scenario import load_scenario
+
+    drawn = []
+    real = recorder.draw_text
+
+    def draw_text(image, text, origin=(10, 24), *args, scale=0.6, **kwargs):
+        drawn.append(text_box(text, origin, scale))
+        return real(image, text, origin, *args, scale=scale, **kwargs)
+
+    monkeypatch.setattr(recorder, "draw_text", draw_text)
+    scenario = load_scenario("carry_doorway", {"recorder.video": False}, backend="kinematic")
+    stills = recorder.StillsRecorder(prepare(scenario), tmp_path, scenario.recorder)
+    run(scenario=scenario, observers=[stills], plots=False)
+    assert (tmp_path / "formation_composite.png").exists() and len(drawn) >= 3
+    assert all(not _overlap(a, b) for i, a in enumerate(drawn) for b in drawn[i + 1:])
+    height, width = scenario.recorder.height, scenario.recorder.width
+    assert all(0 <= b[0] and b[2] <= width and 0 <= b[1] and b[3] <= height for b in drawn)
