@@ -24,7 +24,7 @@ the tracker measures d_OA from the robot's rim to the obstacle's surface, so thi
 robot *centre* turns obstacle avoidance on. What the render world changes to make every robot
 readable is in ``FrameRenderer``.
 
-One module (a little over 500 lines): the scene and the sample are ``FrameRenderer``'s inputs
+One module (under 600 lines): the scene and the sample are ``FrameRenderer``'s inputs
 (the recorders build them, the renderer alone reads them), and the legend and colour helpers at
 the end place the renderer's marks; the drawing primitives are ``testbed.recording.overlay``'s.
 """
