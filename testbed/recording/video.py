@@ -16,9 +16,9 @@ Formats, chosen by the file's extension:
   re-encode, through ``video.mp4.tmp`` renamed over the original. Should that copy fail (full
   disk), the fragmented file stays: it plays too (browsers, VLC, FFmpeg-based players),
   seeking through its fragments.
-- ``.webm``: VP9 (libvpx-vp9, real-time settings). Matroska clusters are flushed as they are
-  written, so a killed process leaves a webm that plays up to its last cluster; its index
-  (cues) and duration are written only by ``close()``.
+- ``.webm``: VP9 (libvpx-vp9, real-time settings, no look-ahead: a frame given is a frame
+  out). Matroska clusters are flushed as they are written, so a killed process leaves a webm
+  that plays up to its last cluster; its index (cues) and duration are written only by ``close()``.
 
 Write failures (a file-size limit, a full disk) raise ``VideoWriteError`` from ``write`` or
 ``close`` with the file and the system's reason; they are never ignored.
@@ -53,7 +53,9 @@ def to_i420(frame_bgr: np.ndarray) -> np.ndarray:
     2×2 pixels). OpenCV's conversion is ~4× cheaper than FFmpeg's, and a render worker that
     sends this sends half the bytes of the BGR frame."""
     return cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YUV_I420)
-VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "crf": "32", "b": "0"}
+# VP9: lag-in-frames 0, as x264's zerolatency: libvpx otherwise holds 24 frames back for its
+# look-ahead (0.8 s of video), which a killed process loses on top of the unfinished cluster
+VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "crf": "32", "b": "0", "lag-in-frames": "0"}
 
 
 class VideoWriteError(OSError):
