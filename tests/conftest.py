@@ -29,7 +29,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # not sit at the edge: one that still passes with every run shortened by 5 % and its completion
 # tolerances tightened by 20 % is not. ``--margins`` runs the selected tests so, in this process:
 #
-#     python -m pytest --margins tests/test_baselines_runs.py
+#     python -m pytest --margins tests/runs/test_baselines_runs.py
 #
 # Every ``Simulation.run`` gets 95 % of its duration; every ``build.prepare`` hands the run a
 # scenario whose ``completion.tolerance``, ``completion.payload_speed`` and ``payload.goal_radius``

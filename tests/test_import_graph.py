@@ -36,7 +36,7 @@ def _type_checking_only(tree) -> set[int]:
     return skip
 
 
-@functools.cache   # read once per session: the three tests below share it (they only read it)
+@functools.cache   # read once per session: the tests below share it (they only read it)
 def import_graph() -> dict[str, set[str]]:
     """Module → the project modules it imports."""
     modules = module_names()
@@ -123,6 +123,25 @@ def test_the_cycle_finder_finds_a_circle_and_the_graph_reader_sees_imports():
 def test_controllers_never_import_the_testbed():
     graph = import_graph()
     assert not [(a, b) for a, b_ in graph.items() if a.startswith("controllers") for b in b_ if b.startswith("testbed")]
+
+
+def reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    """Every module ``start`` imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        for dep in graph[todo.pop()] - seen:
+            seen.add(dep)
+            todo.append(dep)
+    return seen
+
+
+def test_a_scenario_never_imports_the_setup_and_the_physics_world_never_the_recorder():
+    """Loading a scenario is reading data (``testbed.build`` turns it into a run's objects), and
+    the PyBullet world is watched by the recorder, never the other way round."""
+    graph = import_graph()
+    assert "testbed.build" not in reachable(graph, "testbed.scenario")
+    assert not [d for d in reachable(graph, "testbed.worlds.bullet") if d.startswith("testbed.recording")]
+    assert "testbed.scenario" in reachable(graph, "testbed.build")   # the reader sees the other direction
 
 
 if __name__ == "__main__":   # the house in numbers: rooms, floors, circles

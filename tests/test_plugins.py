@@ -224,53 +224,6 @@ def test_every_builtin_factory_is_importable_and_its_parameters_are_in_the_field
                 assert f"`{kind}.{param}`" in readme, (kind, name, param)
 
 
-def test_no_import_circle_in_the_package():
-    """Walk every module's imports (top level and inside functions) within the project's
-    packages and look for a cycle."""
-    import ast
-
-    root = Path(__file__).parents[1]
-    modules = {}
-    for package in ("controllers", "testbed"):
-        for path in (root / package).rglob("*.py"):
-            name = ".".join(path.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
-            modules[name] = path
-    graph = {}
-    for name, path in modules.items():
-        deps = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                targets = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-            elif isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            else:
-                continue
-            deps |= {t for t in targets if t in modules and t != name}
-        graph[name] = deps
-    # a package's __init__ importing its own submodules is not a cycle of meaning
-    for name in graph:
-        graph[name] = {d for d in graph[name] if not (name + ".").startswith(d + ".") and not d.startswith(name + ".")}
-    state, stack = {}, []
-
-    def visit(node):
-        state[node] = "open"
-        stack.append(node)
-        for dep in sorted(graph[node]):
-            if state.get(dep) == "open":
-                cycle = stack[stack.index(dep):] + [dep]
-                raise AssertionError("import circle: " + " → ".join(cycle))
-            if dep not in state:
-                visit(dep)
-        stack.pop()
-        state[node] = "done"
-
-    for name in sorted(graph):
-        if name not in state:
-            visit(name)
-    assert "testbed.build" not in graph["testbed.scenario"]
-    assert not any(d.startswith("testbed.recording") for d in graph["testbed.worlds.bullet"])
-    assert not any(d.startswith("testbed") for name in graph if name.startswith("controllers") for d in graph[name])
-
 
 def test_controllers_import_no_pybullet():
     code = textwrap.dedent("""

@@ -1,4 +1,4 @@
-"""The one line a refused scenario shows (testbed/scenario.py): what is wrong, the value given and,
+"""The one line a refused scenario shows (testbed.scenario): what is wrong, the value given and,
 where one is close, the name meant. tests/scenario/test_scenario_validation.py checks which
 field each refusal names; here the whole line is checked for a refusal of each kind."""
 

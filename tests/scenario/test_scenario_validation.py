@@ -1,4 +1,4 @@
-"""Scenario loading and validation in this process (testbed/scenario.py), for mutation testing.
+"""Scenario loading and validation in this process (testbed.scenario), fast enough for mutation testing.
 
 Each error branch is reached with an input that names one field, and the test asserts that
 field's dotted path (``ScenarioError.field_path``) exactly: the wording of a message is not
