@@ -208,9 +208,8 @@ KNOWN: dict[str, str] = {
     # makes the planner raise or plan for seconds
     "carry_doorway-07": "planning: payload.size.1 = -1 plans for > 2 CPU s",
     "carry_doorway-10": "planning: path.start.1 = 2**63: OMPL RuntimeError (extent fraction)",
-    "push_corridor-00": "planning: path.start.1 = 1e6 plans for > 2 CPU s",
+    "push_corridor-00": "planning: path.start.0 = 1e6 plans for > 2 CPU s",
     "push_corridor-03": "planning: an obstacle at 1e308: OMPL RuntimeError (extent fraction)",
-    "push_corridor-05": "planning: path.start.0 = 1e6 plans for > 2 CPU s",
     "push_corridor-07": "planning: an obstacle 1e6 m wide plans for > 2 CPU s",
 }
 
