@@ -13,8 +13,9 @@ from testbed.runner import run
 from testbed.scenario import load_scenario
 
 
-def _metrics(faults, duration=8.0):
-    scenario = load_scenario("carry_triangle", {"duration": duration, "recorder.video": False, "faults": faults})
+def _metrics(faults, duration=8.0, **overrides):
+    scenario = load_scenario("carry_triangle", {"duration": duration, "recorder.video": False, "faults": faults,
+                                                **overrides})
     return run(scenario=scenario, plots=False).metrics
 
 
@@ -37,12 +38,15 @@ def test_the_payload_offset_is_zero_under_rigid_motion_and_the_slide_otherwise()
 
 @pytest.mark.slow
 def test_a_stall_that_breaks_the_formation_is_listed_with_its_window_and_effects():
-    """A 3 s stall of robot 1 on carry_triangle: the fault as run (type, robot, window, 3 s
-    active), the formation broken by more than 10 cm while it lasted (≈ 37 cm measured) and the
-    plate slid more than 5 cm (≈ 14 cm); the run's worst figures at least those; a fault
-    scheduled after the run's end is reported never active."""
+    """A 3 s stall of robot 1 on carry_triangle under the paper's law (no waiting rule: with
+    carry_triangle's hold_error the leader waits and the break stays under 8 cm): the fault as
+    run (type, robot, window, 3 s active), the formation broken by more than 10 cm while it
+    lasted (≈ 37 cm measured) and the plate slid more than 5 cm (≈ 14 cm); the run's worst
+    figures at least those; a fault
+    starting after the run's last control step (7.979 s at 48 Hz; one at or after the end is
+    refused at validation) is reported never active."""
     m = _metrics([{"type": "stall", "robot": 1, "at": 2.0, "duration": 3.0},
-                  {"type": "stall", "robot": 0, "at": 50.0, "duration": 1.0}])
+                  {"type": "stall", "robot": 0, "at": 7.99, "duration": 1.0}], **{"coordinator.hold_error": None})
     stall, late = m["faults"]
     assert (stall["type"], stall["robot"], stall["label"], stall["at"], stall["until"]) == ("stall", 1, "stall r1", 2.0,
                                                                                             5.0)
@@ -50,7 +54,7 @@ def test_a_stall_that_breaks_the_formation_is_listed_with_its_window_and_effects
     assert stall["shape_error_rise"] > 0.10 and stall["payload_offset_max"] > 0.05 and stall["rho_max"] > 0.10
     assert m["shape_error_max"] >= stall["shape_error_max"] and m["payload_offset_max"] >= stall["payload_offset_max"]
     assert late["active_s"] == 0.0 and late["shape_error_max"] is None
-    assert m["warnings"] == ["fault 1 (stall r0) was never active: it starts at 50 s and the run ended at 8 s"]
+    assert m["warnings"] == ["fault 1 (stall r0) was never active: it starts at 7.99 s and the run ended at 8 s"]
 
 
 @pytest.mark.slow
