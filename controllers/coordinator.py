@@ -198,6 +198,10 @@ class Coordinator:
     def _rotation(self) -> np.ndarray:
         return self._leader_frame().rotation
 
+    def rotation(self) -> np.ndarray:
+        """R (2, 2): the formation frame's rotation at s0 (the identity in the translating frame)."""
+        return self._leader_frame().rotation
+
     def positions(self) -> np.ndarray:
         """x_id = p0(s0) + R x̃_id, (m, 2): the reference points, without the rates."""
         frame = self._leader_frame()

@@ -41,7 +41,13 @@ def stages(setup: Setup, rng: np.random.Generator) -> dict:
         from testbed.realism.payload import PlateCorrection
 
         start = setup.payload_start[:2] - setup.start_pose[:, :2].mean(axis=0)
-        out["goal_shift"] = PlateCorrection(start, setup.path.length)
+        faults = out.get("faults")
+        failed = None   # a failed robot stays behind: the robots left carry (a coordinator with offsets x̃ and R)
+        if faults is not None and any(f.type == "fail" for f in scenario.faults) and all(
+                hasattr(setup.coordinator, name) for name in ("offsets", "rotation")):
+            failed = faults.failed
+        out["goal_shift"] = PlateCorrection(start, setup.path.length, failed=failed,
+                                            coordinator=setup.coordinator if failed is not None else None)
     c = scenario.communication
     steps = delay_steps(c.delay, 1.0 / scenario.rates.control_hz)
     if steps or c.loss > 0 or c.range is not None:

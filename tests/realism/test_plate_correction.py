@@ -56,3 +56,43 @@ def test_the_shift_is_continuous_at_the_deadband():
     c = PlateCorrection(np.zeros(2), 10.0)
     just_above = c(plate_at(1.0 + 0.6 * DEADBAND_M * (1 + 1e-6), 1.0 + 0.8 * DEADBAND_M * (1 + 1e-6)), ROBOTS, 10.0)
     assert np.hypot(*just_above) < 1e-6
+
+
+class _Coordinator:
+    """What the correction reads of a coordinator: the virtual vehicles' offsets x̃ and R."""
+
+    def __init__(self, offsets, heading=0.0):
+        self.offsets = np.array(offsets, dtype=float)
+        c, s = np.cos(heading), np.sin(heading)
+        self._r = np.array([[c, -s], [s, c]])
+
+    def rotation(self):
+        return self._r
+
+
+SQUARE = [[0.5, 0.5], [0.5, -0.5], [-0.5, -0.5], [-0.5, 0.5]]
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.6])
+def test_after_a_failure_the_slide_is_measured_on_the_robots_left_where_they_sit_in_the_formation(heading):
+    """Four robots in a square, robot 1 failed and left 3 m behind: a plate centred on the
+    formation (where the three left carry it) has not slid, one 0.3 m back has."""
+    coordinator = _Coordinator(SQUARE, heading)
+    failed = np.zeros(4, dtype=bool)
+    c = PlateCorrection(np.zeros(2), 10.0, failed=failed, coordinator=coordinator)
+    centre = np.array([6.0, 2.0])
+    robots = centre + np.array(SQUARE) @ coordinator.rotation().T
+    np.testing.assert_allclose(c.offset(plate_at(*centre), robots), [0.0, 0.0], atol=1e-12)
+    failed[1] = True                                       # in place, as the faults set it
+    robots[1] = centre - [3.0, 0.0]
+    np.testing.assert_allclose(c.offset(plate_at(*centre), robots), [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(c.offset(plate_at(*(centre - [0.3, 0.0])), robots), [-0.3, 0.0], atol=1e-12)
+    # the robots left re-formed round the formation's centre (a polygon made again): no bias either
+    coordinator.offsets[[0, 2, 3]] -= coordinator.offsets[[0, 2, 3]].mean(axis=0)
+    robots[[0, 2, 3]] = centre + coordinator.offsets[[0, 2, 3]] @ coordinator.rotation().T
+    np.testing.assert_allclose(c.offset(plate_at(*centre), robots), [0.0, 0.0], atol=1e-12)
+
+
+def test_failed_robots_need_the_coordinator():
+    with pytest.raises(ValueError, match="coordinator"):
+        PlateCorrection(np.zeros(2), 10.0, failed=np.zeros(3, dtype=bool))
