@@ -32,12 +32,18 @@ def test_a_free_five_robot_polygon_reforms_as_a_square_and_completes():
 
 
 def test_a_column_with_its_middle_robot_failed_goes_round_it_and_completes():
-    column = {"formation": {"shape": "line", "spacing": 0.6, "axis": "along", "frame": "path"}}
+    """The robot behind goes round the failed one (the detour) and closes up on the one in front.
+    What keeps two moving robots apart is the safety filter (the paper's tracker avoids only
+    obstacles, a failed robot among them), so it is on here, as a user would run a close column:
+    without it robot 0 swings in 0.32 m from robot 2, 2 cm off touching."""
+    column = {"formation": {"shape": "line", "spacing": 0.6, "axis": "along", "frame": "path"},
+              "safety": {"type": "barrier"}}
     fail = {"type": "fail", "robot": 1, "at": 5.0}
     result = run(scenario=load_scenario("carry_triangle", {**FREE, **column, "faults": [fail]}), plots=False)
     _completes_without(result, 1)
     pose = result.log["pose"][..., :2]
-    assert np.hypot(*(pose[:, 0] - pose[:, 2]).T).min() > 0.3          # 0 and 2 pass without touching (2 radii)
+    for i, j in ((0, 1), (0, 2), (1, 2)):                                # no two touch (2 radii, 0.3 m)
+        assert np.hypot(*(pose[:, i] - pose[:, j]).T).min() > 0.3, (i, j)
 
 
 def test_a_carried_plate_that_two_robots_cannot_hold_ends_as_payload_dropped():
