@@ -195,9 +195,6 @@ class Coordinator:
             )
         return frame
 
-    def _rotation(self) -> np.ndarray:
-        return self._leader_frame().rotation
-
     def rotation(self) -> np.ndarray:
         """R (2, 2): the formation frame's rotation at s0 (the identity in the translating frame)."""
         return self._leader_frame().rotation
