@@ -53,7 +53,9 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     denominator = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denominator
     half = z / denominator * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # the interval holds p; in floating point centre + half can land a bit below 1 at k = n (and
+    # a plot's error bar p − low, high − p must not go negative)
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def standard_faults(scenario: Scenario, rng: np.random.Generator) -> dict:
