@@ -13,7 +13,7 @@ from tests.benchmark.conftest import TINY, write_suite
     (("duration: 30", "duration: -1"), "tiny.yaml: tasks.swap.set: swap: duration: must be > 0"),
     (("communication.delay: 0.2", "communication.delya: 0.2"), "conditions.degraded_links: on task triangle"),
     (("carry_over:", "carry_ovr:"), "tiny.yaml: carry_ovr: unknown field"),
-])
+], ids=["draws", "fault_set", "scenario", "duration", "task_override", "unknown_field"])
 def test_a_bad_suite_file_is_one_line_naming_the_field(tmp_path, capsys, change, words):
     suite = write_suite(tmp_path / "s", TINY.replace(*change))
     assert cli.main(["benchmark", "--suite", str(suite), "--out", str(tmp_path / "out"), "--quiet"]) == 2
@@ -31,7 +31,7 @@ def test_a_bad_suite_file_is_one_line_naming_the_field(tmp_path, capsys, change,
     (["--max-duration", "0"], "--max-duration: must be a finite number of seconds > 0, got 0.0"),
     (["--max-duration", "nan"], "--max-duration: must be a finite number of seconds > 0, got nan"),
     (["--workers", "2", "--ray"], "not allowed with argument"),
-])
+], ids=["suite", "tracker", "coordinator", "draws", "workers", "max_duration_0", "max_duration_nan", "workers_ray"])
 def test_bad_benchmark_arguments_are_one_line_and_write_nothing(tmp_path, capsys, argv, words):
     suite = write_suite(tmp_path / "s")
     argv = argv if "--suite" in argv else ["--suite", str(suite), *argv]

@@ -67,7 +67,7 @@ def test_set_changes_a_parameter_of_every_entry_of_its_type_and_the_backend_drop
     ("faults: [{type: stall, at: .nan}]\n", "faults.0.at: a finite number or a range"),
     ("communication: {delay: fast}\n", "communication.delay: a finite number or a range"),
     ("fualts: []\n", "fualts: unknown key"),
-])
+], ids=["range", "robot", "at_nan", "delay", "unknown_key"])
 def test_a_bad_fault_set_file_is_one_line_naming_the_file_and_field(tmp_path, capsys, text, where):
     path = tmp_path / "bad.yaml"
     path.write_text(text)

@@ -49,7 +49,7 @@ def test_a_section_of_another_type_starts_from_that_types_defaults(tmp_path):
     ("base: [carry_triangle]\n", "base: must be a scenario name or a scenario file's path, got ['carry_triangle']"),
     ("base: missing.yaml\n", "base: no such file"),
     ("base: self.yaml\n", "base: the bases form a loop: self.yaml -> self.yaml"),
-])
+], ids=["misspelt", "list", "missing_file", "loop"])
 def test_a_bad_base_is_named_in_one_line(tmp_path, text, message):
     path = _write(tmp_path / "self.yaml", text)
     with pytest.raises(ScenarioError) as info:
