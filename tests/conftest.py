@@ -37,7 +37,8 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # subprocesses (the CLI tests) are not affected; tolerances a test asserts itself are its own
 # (read them, with the run's figures from ``--margins-log``). ``--margins-log FILE`` appends one
 # JSON line per finished run (test, scenario, end reason, time used, errors against tolerance), with
-# or without ``--margins``.
+# or without ``--margins``. Tests marked ``bitwise`` (a run compared for equality with one made another
+# way, which the shortening would not shorten alike) are deselected under ``--margins``.
 
 MARGIN_DURATION = 0.95
 MARGIN_TOLERANCE = 0.8
@@ -92,6 +93,8 @@ def pytest_configure(config):
                    "tolerance": s.completion.tolerance, "shape_error_final": out["shape_error_final"],
                    "tracking_error_max": out["tracking_error_max"], "settled_time": out["settled_time"],
                    "payload_error": payload.get("final_position_error"), "goal_radius": s.payload.goal_radius,
+                   "payload_in_goal": payload.get("in_goal"), "payload_dropped": payload.get("dropped"),
+                   "max_tilt_deg": payload.get("max_tilt_deg"), "max_contact_loss_s": payload.get("max_contact_loss_s"),
                    "min_obstacle_clearance": out["min_obstacle_clearance"],
                    "min_robot_separation": out["min_robot_separation"]}
             with open(log_path, "a") as fh:
@@ -102,6 +105,17 @@ def pytest_configure(config):
         import testbed.runner
         if getattr(testbed.runner, "compute_metrics", None) is compute:
             testbed.runner.compute_metrics = logged_metrics
+
+
+def pytest_collection_modifyitems(config, items):
+    """``--margins`` leaves out the tests marked ``bitwise``: they compare a run with one made another
+    way (an env's episode with the controller's run) for equality, and a shortened run is not the other."""
+    if not config.getoption("--margins"):
+        return
+    left_out = [item for item in items if item.get_closest_marker("bitwise")]
+    if left_out:
+        config.hook.pytest_deselected(items=left_out)
+        items[:] = [item for item in items if not item.get_closest_marker("bitwise")]
 
 
 def pytest_runtest_setup(item):

@@ -71,6 +71,7 @@ def test_same_seed_gives_identical_episodes_and_another_seed_another():
     assert not np.array_equal(first[1], other[1])   # the seed drives the run's sensor noise
 
 
+@pytest.mark.bitwise
 @pytest.mark.parametrize("scenario, backend, overrides, seed, base", [
     ("paper_fig2", "kinematic", NOISY, 7, "paper"),
     ("paper_fig2", "kinematic", NOISY, 7, KANAYAMA),

@@ -44,18 +44,21 @@ def test_leader_follower_carries_the_plate_along_carry_triangle_on_kinematic():
 
 @pytest.mark.slow
 def test_leader_follower_carries_the_plate_along_carry_triangle_on_pybullet():
-    """The plate reaches its goal on the decks, and from 5 s after the lead robot reached the path
-    end every ρ_i and the shape error stay within the completion tolerance.
+    """The plate reaches its goal on the decks, and after the lead robot reached the path end every
+    ρ_i and the shape error stay within the completion tolerance: either the run completes (the run
+    judged them within tolerance with the plate at rest) or, to the end of the run from 5 s after
+    the arrival, they never leave it.
 
-    Not ``completed``: on the physical plant the three robots end orbiting their end references
-    (ω ≈ 1.7 rad/s, ρ ≈ 0.02–0.03 m), coupled through the plate on their decks (a follower's
-    reference is placed off its leader's *measured* position, which the plate drags), so the plate
-    keeps moving at ≈ 0.03 m/s, above the 0.01 m/s of ``completion.payload_speed``. Whether that
-    orbit dies out before the end of the run depends on the CPU's floating point (it did on the
-    machine this test was written on, not on an AMD EPYC: issue 23, item 6); what holds on every
-    machine is asserted. Margins (measured on the EPYC): payload error 0.020 m against a goal radius
-    of 0.15 m; ρ and shape error at most 0.033 m against 0.05 m; the lead robot at the end at
-    48.6 s (path length / c0) of 65 s, so the window is still 8 s long with the run 5 % shorter.
+    Which of the two happens depends on the CPU: on the physical plant the three robots may end
+    orbiting their end references (ω ≈ 1.7 rad/s, ρ ≈ 0.02–0.03 m), coupled through the plate on
+    their decks (a follower's reference is placed off its leader's *measured* position, which the
+    plate drags), so the plate keeps moving at ≈ 0.03 m/s, above the 0.01 m/s of
+    ``completion.payload_speed``. On an AMD EPYC the orbit lasts to the end (issue 23, item 6); on
+    an Intel Xeon (2.6 GHz, the lead's machine) it dies out and the run completes at ≈ 51 s, also
+    with the run 5 % shorter and the tolerances 20 % tighter (``pytest --margins``). What holds on
+    both is asserted. Margins (EPYC): payload error 0.020 m against a goal radius of 0.15 m; ρ and
+    shape error at most 0.033 m against 0.05 m; the lead robot at the end at 48.6 s (path length /
+    c0) of 65 s, so the window is still 8 s long with the run 5 % shorter.
     """
     scenario = load_scenario("carry_triangle", {"coordinator.type": "leader_follower", "recorder.video": False,
                                                 "duration": 65.0}, backend="pybullet")
@@ -63,6 +66,9 @@ def test_leader_follower_carries_the_plate_along_carry_triangle_on_pybullet():
     m, log = result.metrics, result.log
     assert m["leader_progress"] == 1.0
     assert m["payload"]["dropped"] is False and m["payload"]["in_goal"]
+    if m["completed"]:
+        return
+    assert m["end_reason"] == "duration"
     arrived = log["t"][np.flatnonzero(log["s0"] >= log["s0"].max())[0]]
     window = log["t"] >= arrived + 5.0
     assert window.sum() * (log["t"][1] - log["t"][0]) >= 5.0     # some seconds after arrival are judged
