@@ -60,3 +60,84 @@ def test_only_a_robot_with_the_failed_one_between_it_and_its_reference_is_sent_r
     assert abs(math.remainder(angle - math.pi, 2 * math.pi)) == pytest.approx(math.pi / 3)   # a step round it
     blocked = s.blocked(np.array([[-0.3, 0.0], [0.0, 0.0], [1.5, 0.0]]), positions, keep_out_m=1.0)
     assert blocked.tolist() == [True, False, False]                      # the failed robot itself is not "blocked"
+
+
+C = np.array([1.0, 2.0])   # the failed robot, off the origin on both axes
+
+
+def _around(*robots, m=None):
+    """A schedule with robot 0 failed at C and the others at ``robots`` (x, y, heading: the loop's poses)."""
+    s = _schedule(m or len(robots) + 1)
+    s.failed[:] = False
+    s.failed[0] = True
+    positions = np.array([[*C, 0.3], *[[x, y, 0.0] for x, y in robots]])
+    return s, positions
+
+
+def _on_circle(angle, radius=0.5):
+    return C + radius * np.array([math.cos(angle), math.sin(angle)])
+
+
+def test_a_detour_point_is_on_the_keep_out_circle_a_bounded_step_round_from_the_robot_towards_its_reference():
+    """Three robots must pass the failed one (it lies between each and its reference, closer than the
+    keep-out to the straight way): the first, whose reference is nearly straight across, steps π/3
+    clockwise (its reference's side); the second, straight across, steps π/3 counter-clockwise (the
+    tie's side); the third, whose reference lies less than π/3 round, goes straight to the circle
+    point in its reference's direction. Integer references come back as floats."""
+    p1, r1 = C + [-1.0, 0.1], C + [1.0, 0.3]
+    p2, r2 = C + [-0.6, 0.0], C + [0.7, 0.0]
+    p3, r3 = C + [-0.1, 0.49], C + [0.1, 0.49]
+    s, positions = _around(p1, p2, p3)
+    references = np.array([C, r1, r2, r3])
+    out = s.detour(references, positions, keep_out_m=0.5)
+    np.testing.assert_array_equal(out[0], C)                                  # the failed robot's own, as given
+    here1 = math.atan2(0.1, -1.0)
+    np.testing.assert_allclose(out[1], _on_circle(here1 - math.pi / 3), atol=1e-12)
+    np.testing.assert_allclose(out[2], _on_circle(math.pi + math.pi / 3), atol=1e-12)
+    np.testing.assert_allclose(out[3], _on_circle(math.atan2(0.49, 0.1)), atol=1e-12)
+    np.testing.assert_array_equal(references[1], r1)                          # the input is not changed
+    ints = s.detour(np.array([[1, 2], [3, 2], [3, 2], [3, 2]]), positions, keep_out_m=0.5)
+    assert ints.dtype == float and not np.array_equal(ints[2], [3.0, 2.0])
+
+
+def test_no_detour_unless_the_failed_robot_lies_strictly_between_and_strictly_within_the_keep_out():
+    """Each case untouched, then one robot behind it that is sent round (so one untouched robot does not
+    stop the others being checked): at along = 0 and = 1 exactly, beyond the reference (along 1.25), a
+    straight way passing exactly keep_out from the failed robot, a robot on its reference."""
+    cases = [(C + [0.0, 0.3], C + [1.0, 0.3]),       # along = 0: the failed robot beside the start
+             (C + [-1.0, 0.3], C + [0.0, 0.3]),      # along = 1: beside the reference
+             (C + [-1.0, 0.1], C + [-0.2, 0.1]),     # along = 1.25: the reference short of it
+             (C + [-1.0, 0.5], C + [1.0, 0.5]),      # the way passes exactly 0.5 off it
+             (C + [-0.3, 0.0], C + [-0.3, 0.0])]     # at its reference: no way at all
+    for start, reference in cases:
+        behind, behind_ref = C + [-0.6, 0.0], C + [0.7, 0.0]
+        s, positions = _around(start, behind)
+        out = s.detour(np.array([C, reference, behind_ref]), positions, keep_out_m=0.5)
+        np.testing.assert_array_equal(out[1], reference)
+        np.testing.assert_allclose(out[2], _on_circle(math.pi + math.pi / 3), atol=1e-12)
+
+
+def test_blocked_are_the_robots_whose_reference_is_strictly_inside_the_keep_out_of_a_failed_one():
+    s, positions = _around(C + [3.0, 0.0], C + [3.0, 1.0], C + [3.0, 2.0], C + [10.0, 0.0])
+    s.failed[4] = True
+    positions[4, :2] = C + [10.0, 0.0]                                     # a second failed robot, far off
+    references = np.array([C, C + [0.3, 0.3], C + [0.5, 0.0], C + [10.0, 0.4], C + [0.1, 0.0]])
+    assert s.blocked(references, positions, keep_out_m=0.5).tolist() == [False, True, False, True, False]
+
+
+def test_the_keep_out_is_the_detour_margin_times_where_the_avoidance_acts():
+    from testbed.realism.faults import DETOUR_MARGIN
+
+    s = _schedule()
+    assert DETOUR_MARGIN > 1.0
+
+    class Tracker:
+        obstacle_distance, robot_radius = 0.4, 0.12
+
+    assert s.keep_out_m(Tracker()) == DETOUR_MARGIN * (0.4 + 0.12 + 0.15)
+    Tracker.obstacle_distance = 0.0                                         # no avoidance: two radii
+    assert s.keep_out_m(Tracker()) == DETOUR_MARGIN * (2 * 0.15 + 0.12 + 0.15)
+    Tracker.obstacle_distance = -1.0
+    assert s.keep_out_m(Tracker()) == DETOUR_MARGIN * (2 * 0.15 + 0.12 + 0.15)
+    assert s.keep_out_m(object()) == DETOUR_MARGIN * (2 * 0.15 + 0.15 + 0.15)   # a plug-in tracker
+    assert isinstance(s.keep_out_m(object()), float)

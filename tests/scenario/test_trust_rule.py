@@ -1,0 +1,116 @@
+"""The trust rule's parts in-process (``testbed.registry``): which directories hold the user's own code,
+and whether a module name is refused before anything is imported. The CLI's side (validate, show,
+run refusing ``os:system``) is tests/scenario/test_trusted_plugins.py; these are what mutation testing
+judges the rule by (a subprocess cannot see a mutant)."""
+
+import os
+import sys
+
+import pytest
+
+from testbed import registry
+
+ENV = registry.SCENARIO_DIRS_ENV
+
+
+@pytest.fixture
+def clean(monkeypatch, tmp_path):
+    """No PYTHONPATH, no trusted scenario directories, the working directory an empty tmp_path."""
+    monkeypatch.delenv("PYTHONPATH", raising=False)
+    monkeypatch.delenv(ENV, raising=False)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    return work
+
+
+def test_a_scenario_directory_is_trusted_once_by_its_absolute_path(clean, tmp_path):
+    registry.trust_scenario_directory(tmp_path / "a")
+    assert os.environ[ENV] == str(tmp_path / "a")
+    registry.trust_scenario_directory("rel")                       # relative to the working directory
+    registry.trust_scenario_directory(tmp_path / "a")              # again: kept once
+    registry.trust_scenario_directory(str(clean / "rel"))          # the same, absolute: kept once
+    assert os.environ[ENV].split(os.pathsep) == [str(tmp_path / "a"), str(clean / "rel")]
+    registry.trust_scenario_directory(tmp_path)                    # a prefix of a known one is another one
+    assert os.environ[ENV].split(os.pathsep) == [str(tmp_path / "a"), str(clean / "rel"), str(tmp_path)]
+
+
+def test_trusted_directories_are_the_working_directory_the_scenarios_and_pythonpath_in_order(clean, monkeypatch,
+                                                                                               tmp_path):
+    assert registry.trusted_directories() == [str(clean)]
+    monkeypatch.setenv(ENV, os.pathsep.join([str(tmp_path / "s1"), "", str(tmp_path / "s2")]))
+    assert registry.trusted_directories() == [str(clean), str(tmp_path / "s1"), str(tmp_path / "s2")]
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(["lib", "", str(tmp_path / "s1"), str(tmp_path / "p")]))
+    assert registry.trusted_directories() == [str(clean), str(tmp_path / "s1"), str(tmp_path / "s2"),
+                                              str(clean / "lib"), str(tmp_path / "p")]   # '' is the working dir
+    monkeypatch.setenv("PYTHONPATH", "")
+    assert registry.trusted_directories() == [str(clean), str(tmp_path / "s1"), str(tmp_path / "s2")]
+
+
+def _module(directory, name, text="VALUE = 1\n"):
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / f"{name}.py").write_text(text)
+
+
+def test_the_users_module_in_the_working_directory_is_trusted_without_being_imported(clean):
+    _module(clean, "zz_lab_a", "raise SystemExit('imported')\n")
+    assert registry.untrusted("zz_lab_a") is None
+    assert registry.untrusted("zz_lab_a.sub.deeper") is None      # a submodule of the user's package
+    assert "zz_lab_a" not in sys.modules
+    (clean / "zz_space").mkdir()                                   # a namespace package (no __init__.py)
+    _module(clean / "zz_space", "laws")
+    assert registry.untrusted("zz_space.laws") is None
+
+
+def test_a_module_neither_trusted_nor_importable_is_left_to_the_import_to_report(clean):
+    assert registry.untrusted("zz_nowhere_at_all") is None
+    assert registry.untrusted("my-lab") is None and registry.untrusted("1lab") is None   # no module names
+
+
+def test_the_standard_library_and_builtin_modules_are_refused_by_name(clean):
+    for name in ("json", "os.path", "sys", "itertools", "antigravity"):
+        why = registry.untrusted(name)
+        top = name.split(".")[0]
+        assert why is not None and why.startswith(f"module {top!r} is in the standard library"), (name, why)
+    assert "antigravity" not in sys.modules
+
+
+def test_a_users_module_outside_the_trusted_directories_is_refused_naming_it(clean, tmp_path, monkeypatch):
+    _module(tmp_path / "elsewhere", "zz_lab_b")
+    monkeypatch.syspath_prepend(str(tmp_path / "elsewhere"))       # importable, but not a trusted place
+    why = registry.untrusted("zz_lab_b")
+    assert why is not None and why.startswith("module 'zz_lab_b' is not in the working directory")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "elsewhere"))  # now it is the user's
+    assert registry.untrusted("zz_lab_b") is None
+
+
+def test_a_module_in_a_trusted_directory_that_is_also_an_installed_root_is_refused(clean, monkeypatch):
+    """The working directory holding installed code (a .venv in the checkout), the module not on
+    sys.path: found in the trusted directory, refused because it is installed."""
+    _module(clean, "zz_lab_c")
+    monkeypatch.setattr(registry, "_installed_roots", lambda: (clean.resolve(),))
+    why = registry.untrusted("zz_lab_c")
+    assert why is not None and "'zz_lab_c'" in why and "installed package" in why
+    monkeypatch.syspath_prepend(str(clean))                        # importable too: refused the same
+    assert registry.untrusted("zz_lab_c") == why
+
+
+def test_an_odd_entry_in_sys_modules_is_looked_up_again(clean, monkeypatch):
+    monkeypatch.setitem(sys.modules, "zz_odd", object())          # no __spec__
+    assert registry.untrusted("zz_odd") is None
+    _module(clean, "zz_odd2")
+    monkeypatch.setitem(sys.modules, "zz_odd2", type(sys)("zz_odd2"))   # __spec__ None
+    assert registry.untrusted("zz_odd2") is None
+
+
+def test_a_loaded_users_module_is_judged_by_where_it_was_loaded_from(clean, tmp_path, monkeypatch):
+    _module(tmp_path / "lab", "zz_lab_d")
+    monkeypatch.syspath_prepend(str(tmp_path / "lab"))
+    import importlib
+    module = importlib.import_module("zz_lab_d")
+    try:
+        assert registry.untrusted("zz_lab_d") is not None           # loaded, but from an untrusted place
+        monkeypatch.chdir(tmp_path / "lab")
+        assert registry.untrusted("zz_lab_d") is None
+    finally:
+        sys.modules.pop(module.__name__, None)
