@@ -96,6 +96,11 @@ def test_a_detour_point_is_on_the_keep_out_circle_a_bounded_step_round_from_the_
     np.testing.assert_allclose(out[2], _on_circle(math.pi + math.pi / 3), atol=1e-12)
     np.testing.assert_allclose(out[3], _on_circle(math.atan2(0.49, 0.1)), atol=1e-12)
     np.testing.assert_array_equal(references[1], r1)                          # the input is not changed
+    # the bearings 3.9 rad apart, more than π one way: the short way round is clockwise
+    p4, r4 = _on_circle(-2.9, 1.0), _on_circle(1.0, 1.0)
+    s4, positions4 = _around(p4)
+    out4 = s4.detour(np.array([C, r4]), positions4, keep_out_m=0.5)
+    np.testing.assert_allclose(out4[1], _on_circle(-2.9 - math.pi / 3), atol=1e-12)
     ints = s.detour(np.array([[1, 2], [3, 2], [3, 2], [3, 2]]), positions, keep_out_m=0.5)
     assert ints.dtype == float and not np.array_equal(ints[2], [3.0, 2.0])
 

@@ -28,17 +28,20 @@ def test_parse_grid_reads_yaml_values_and_refuses_each_malformed_item():
     assert parse_grid([" tracker.gamma = 1, 2 "]) == {"tracker.gamma": [1, 2]}
     assert parse_grid(["a=null,true,x"]) == {"a": [None, True, "x"]}
     assert parse_grid(["a=1=2"]) == {"a": ["1=2"]}                   # only the first '=' separates
-    for items in (["a"], ["=1"], [" =1"], ["a=1", "a=2"], ["a="], ["a=  "], ["a=1,,2"], ["a=1, "], ["a=[1"]):
-        with pytest.raises(SweepError):
+    for items in (["a"], ["=1"], [" =1"], ["a=1", "a=2"], ["a="], ["a=  "], ["a=1,,2"], ["a=1, "], ["a=[1"],
+                  ["a=*x"]):
+        with pytest.raises(SweepError) as refused:
             parse_grid(items)
+        assert str(refused.value).startswith("--grid "), items
 
 
 def test_parse_seeds_is_a_count_or_a_list():
     assert parse_seeds("4") == 4 and parse_seeds(" 4") == 4
     assert parse_seeds("3,7,11") == [3, 7, 11] and parse_seeds("7,") == [7] and parse_seeds("1, ,2") == [1, 2]
     for text in ("x", ",", "1,x", "", "1.5,2"):
-        with pytest.raises(SweepError):
+        with pytest.raises(SweepError) as refused:
             parse_seeds(text)
+        assert str(refused.value).startswith(f"--seeds {text}: ")
 
 
 def test_seed_lists():
@@ -76,6 +79,7 @@ def test_short_names_are_the_shortest_unique_tails():
     assert short(["a.x.r", "b.x.r"]) == {"a.x.r": "a.x.r", "b.x.r": "b.x.r"}
     assert short(["r", "a.r"]) == {"r": "r", "a.r": "a.r"}
     assert short(["7"]) == {"7": "7"}
+    assert short(["points.1", "gamma"]) == {"points.1": "points.1", "gamma": "gamma"}
 
 
 def test_values_are_written_short_in_run_ids():
@@ -120,6 +124,8 @@ def test_one_line_errors():
     assert len(long) == 500 and long.endswith("...") and long.startswith("RuntimeError: w w")
     exact = "e" * (500 - len("OSError: "))
     assert planning._one_line(OSError(exact)) == f"OSError: {exact}"
+    over = planning._one_line(OSError(exact + "f"))
+    assert len(over) == 500 and over.endswith("e...")
     assert planning._failed("boom") == {"status": "failed", "metrics": None, "error": "boom"}
 
 
@@ -137,9 +143,12 @@ def test_a_plan_is_one_run_per_grid_point_and_seed_in_order():
 
 
 def test_a_plan_of_seeds_alone_uses_the_base_and_video_only_when_asked_for():
-    p = plan("paper_fig2", seeds=[3, 5], overrides=["duration=4"], backend="kinematic")
+    assert load_scenario("paper_fig2").backend != "pybullet"
+    p = plan("paper_fig2", seeds=[3, 5], overrides=["duration=4"], backend="pybullet")
     assert [(r.point, r.seed, r.id) for r in p.runs] == [({}, 3, "seed=3"), ({}, 5, "seed=5")]
-    assert p.base.duration == 4 and p.base.backend == "kinematic" and all(r.scenario.duration == 4 for r in p.runs)
+    assert p.base.duration == 4 and p.base.backend == "pybullet" and all(r.scenario.duration == 4 for r in p.runs)
+    assert all(r.scenario.backend == "pybullet" for r in p.runs)
+    assert plan(load_scenario("paper_fig2"), seeds=1, backend="pybullet").base.backend == "pybullet"
     asked = plan("paper_fig2", seeds=1, overrides={"recorder.video": True})
     assert asked.base.recorder.video is True
     assert plan("paper_fig2", grid={"recorder.video": [True, False]}).runs[0].scenario.recorder.video is True
@@ -158,8 +167,18 @@ def test_a_plan_from_a_scenario_object_is_the_same_as_from_its_name():
 
 
 def test_a_plan_refuses_bad_input_before_anything_runs():
-    with pytest.raises(SweepError):
+    with pytest.raises(SweepError) as nothing:
         plan("paper_fig2")                                                # nothing to sweep
+    assert str(nothing.value).startswith("nothing to sweep")
+    with pytest.raises(SweepError) as unknown:
+        plan("paper_fig2", grid={"tracker.gama": [1]})
+    assert str(unknown.value).startswith("paper_fig2: grid tracker.gama: unknown field")
+    with pytest.raises(SweepError) as deeper:
+        plan("paper_fig2", grid={"obstacles.9.radius": [0.1]})
+    assert str(deeper.value).startswith("paper_fig2: grid obstacles.9.radius: obstacles.9: ")
+    with pytest.raises(SweepError) as clash:
+        plan("paper_fig2", grid={"tracker.gamma": [1]}, overrides=["tracker.gamma=2"])
+    assert str(clash.value).startswith("grid tracker.gamma: also set by an override (tracker.gamma)")
     for grid, overrides in (({"tracker.gamma": [1]}, ["tracker.gamma=2"]),
                             ({"tracker.gamma": [1]}, ["tracker=paper"]),    # an override above the key
                             ({"tracker": [{"gamma": 1}]}, ["tracker.gamma=2"]),  # ... or below it
