@@ -61,6 +61,19 @@ def test_a_failed_robot_stays_failed_after_its_duration_and_reports_zero():
     np.testing.assert_array_equal(rho, [0.1, 0.2, 0.3])       # the measured ρ untouched
 
 
+def test_the_loop_is_told_once_per_failure_with_the_mask_of_every_robot_failed_so_far():
+    """``on_fail`` (the formation re-forms over the robots left) gets the failed mask, a copy, once
+    at each robot's failure."""
+    s = schedule(Fault(type="fail", robot=1, at=1.0), Fault(type="fail", robot=2, at=2.0))
+    told = []
+    s.on_fail = told.append
+    for t in (0.5, 1.0, 1.5, 2.0, 3.0):
+        s.update(t, None)
+    assert [mask.tolist() for mask in told] == [[False, True, False], [False, True, True]]
+    s.failed[0] = True
+    assert told[1].tolist() == [False, True, True]                  # a copy, not the schedule's own
+
+
 def test_the_others_see_a_failed_robot_as_a_round_obstacle_of_its_radius_where_it_stopped():
     tracker = Tracker(obstacle_distance=0.0, obstacles=[(5.0, 5.0)], obstacle_radius=[0.4], robot_radius=0.15)
     s = schedule(Fault(type="fail", robot=2, at=0.0))
