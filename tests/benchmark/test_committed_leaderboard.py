@@ -47,3 +47,17 @@ def test_the_board_and_the_docs_table_are_made_from_the_results(results):
     rows = [line for line in board.splitlines() if line.startswith("|")]
     assert rows and all(row in docs for row in rows[:2 + len(BASELINES)])   # the ranking table, copied
     assert results["suite_hash"] in docs
+
+
+def test_the_readme_board_gives_each_baselines_counts_and_score_as_the_results_do(results):
+    """The README's short copy of the board (successes/draws per condition over the tasks, the
+    overall score) says what results.json says, and says that its draws are not the frozen suite's."""
+    readme = (ROOT / "README.md").read_text()
+    assert f"{results['draws']['standard']} draws per" in readme and "not the frozen suite's" in readme
+    for coordinator, tracker in BASELINES:
+        cells = [c for c in results["cells"] if (c["coordinator"], c["tracker"]) == (coordinator, tracker)]
+        counts = [f"{sum(c['successes'] for c in cells if c['condition'] == k)}/"
+                  f"{sum(c['draws'] for c in cells if c['condition'] == k)}" for k in results["conditions"]]
+        score = 100 * sum(c["successes"] / c["draws"] for c in cells) / len(cells)
+        row = f"| {coordinator} / {tracker} | " + " | ".join(counts) + f" | {score:.1f} |"
+        assert row in readme, row
