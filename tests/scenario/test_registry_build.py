@@ -3,6 +3,7 @@
 field (``_factory_error``), ``register``. What mutation testing judges them by (tests/test_plugins.py
 runs plug-ins through the CLI and is left out of it)."""
 
+import sys
 from typing import Annotated
 
 import numpy as np
@@ -123,3 +124,47 @@ def test_register_adds_a_named_factory_of_a_known_kind(monkeypatch):
     assert registry.factory_for("tracker", "zz_registered") is law and "zz_registered" in registry.builtin_names("tracker")
     with pytest.raises(ValueError):
         registry.register("trackers", "x")
+
+
+def test_schema_reads_past_context_and_resolves_a_classs_string_hints():
+    def context_first(*, context, gain: float = 1.0):
+        return Law()
+
+    spec = registry.schema(context_first)
+    assert spec.takes_context is True and list(spec.parameters) == ["gain"]
+
+    class Stringy:
+        def __init__(self, gain: "float" = 1.0):
+            self.gain = gain
+
+    assert registry.schema(Stringy).parameters["gain"].annotation is float
+
+
+def test_a_value_error_not_naming_a_parameter_is_the_sections_without_its_type(monkeypatch):
+    def refusing(*, gain: float = 1.0):
+        raise ValueError("out of range")
+
+    monkeypatch.setitem(registry._registered["tracker"], "zz_range", refusing)
+    with pytest.raises(ScenarioError) as refused:
+        registry.build("tracker", Section("zz_range"), CONTEXT)
+    assert (refused.value.field_path, refused.value.message) == ("tracker", "zz_range: out of range")
+    with pytest.raises(ValueError, match="trackers"):
+        registry.register("trackers", "x")
+
+
+def test_importing_a_factory_names_what_is_missing_or_what_raised(tmp_path, monkeypatch):
+    monkeypatch.delenv("PYTHONPATH", raising=False)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "zz_raises.py").write_text("raise RuntimeError('boom')\n")
+    (tmp_path / "zz_nested.py").write_text("class Holder:\n    @staticmethod\n    def make():\n        return 1\n")
+    cases = [("zz_absent.laws:make", "cannot import 'zz_absent.laws': no module named 'zz_absent'"),
+             ("zz_raises:make", "importing 'zz_raises' raised RuntimeError: boom"),
+             ("zz_nested:Holder.absent", "module 'zz_nested' has no attribute 'Holder.absent'")]
+    for target, message in cases:
+        with pytest.raises(ScenarioError) as refused:
+            registry.factory_for("tracker", target, "tracker.type")
+        assert refused.value.field_path == "tracker.type" and refused.value.message.startswith(message), \
+            refused.value.message
+    assert registry.factory_for("tracker", "zz_nested:Holder.make")() == 1
+    for name in ("zz_raises", "zz_nested"):
+        sys.modules.pop(name, None)
