@@ -42,12 +42,11 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from testbed import registry
 from testbed.campaign import FAULT_SETS, plan_trials, task_path
 from testbed.errors import ScenarioError
-from testbed.scenario import Scenario, load_scenario, resolve_source, safe_load_yaml
+from testbed.scenario import Scenario, load_scenario, resolve_source
+from testbed.scenario.yaml_limits import read_yaml_file
 from testbed.sweep.planning import Run, _run_id
 
 DEFAULT_SUITE = "v1"
@@ -141,12 +140,7 @@ def load_suite(name_or_path: str | Path | None = None) -> Suite:
     path = resolve_suite(name_or_path)
     label = path.stem if path.parent == Path(str(importlib.resources.files("testbed.benchmark") / "suites")) \
         else str(path)
-    try:
-        data = safe_load_yaml(path.read_text())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError("(file)", f"cannot read: {exc}", label) from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError("(yaml)", getattr(exc, "problem", None) or str(exc).splitlines()[0], label) from None
+    data = read_yaml_file(path, label)
     try:
         return _suite(data, path, label)
     except ScenarioError as exc:
@@ -177,7 +171,7 @@ def _suite(data, path: Path, label: str) -> Suite:
         source = source if source.is_file() else spec["scenario"]
         try:
             scenario = load_scenario(source, _mapping(spec.get("set") or {}, f"{where}.set"))
-            scenario_files[task_name] = safe_load_yaml(resolve_source(source).read_text())
+            scenario_files[task_name] = read_yaml_file(resolve_source(source), str(source))
         except ScenarioError as exc:
             field = f"{where}.scenario" if exc.field_path in ("(file)", "(scenario)", "(yaml)") else f"{where}.set"
             raise ScenarioError(field, str(exc)) from None

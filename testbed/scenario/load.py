@@ -10,15 +10,13 @@ import stat
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from testbed import registry
 from testbed.errors import ScenarioError
 from testbed.scenario.fields import _build, _deep_copy
 from testbed.scenario.overrides import _types_first, apply_override, parse_overrides
 from testbed.scenario.schema import Scenario
 from testbed.scenario.validate import validate
-from testbed.scenario.yaml_limits import safe_load_yaml
+from testbed.scenario.yaml_limits import read_yaml_file
 
 DEFAULT_SCENARIO = "carry_triangle"
 
@@ -97,17 +95,7 @@ def _read(source: Path, label: str, chain: tuple[Path, ...] = ()) -> dict:
     under them (``merge_base``)."""
     if label != source.stem:   # a file the user opened: its directory's modules are theirs (registry)
         registry.trust_scenario_directory(source.parent)
-    try:
-        text = source.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError("(file)", f"cannot read: {exc}", label) from None
-    try:
-        data = safe_load_yaml(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ScenarioError("(yaml)", f"{where}{problem}", label) from None
+    data = read_yaml_file(source, label)
     if data is None:
         raise ScenarioError("(file)", f"is empty (no fields); to run the defaults give no scenario, or name one "
                             f"like {DEFAULT_SCENARIO}", label)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import yaml
+
+from testbed.errors import ScenarioError
 
 # YAML documents are refused past these (a scenario is a few levels deep and needs no large
 # aliases): a "billion laughs" alias bomb of a few hundred bytes expands to gigabytes when the
@@ -13,6 +17,23 @@ MAX_YAML_DEPTH = 32
 
 class YAMLLimitError(yaml.YAMLError):
     """A YAML document refused before it is built: aliases that expand too far, or nesting too deep."""
+
+
+def read_yaml_file(path: str | Path, label: str):
+    """The data of the YAML file at ``path`` (``safe_load_yaml``; None for an empty document). A file
+    that cannot be read or parsed is one ``ScenarioError`` with ``label`` as its source: ``(file)``
+    with the reason, or ``(yaml)`` with the line and column of the problem."""
+    try:
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("(file)", f"cannot read: {exc}", label) from None
+    try:
+        return safe_load_yaml(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ScenarioError("(yaml)", f"{where}{problem}", label) from None
 
 
 def safe_load_yaml(text: str):
