@@ -54,6 +54,8 @@ def test_the_readme_board_gives_each_baselines_counts_and_score_as_the_results_d
     overall score) says what results.json says, and says that its draws are not the frozen suite's."""
     readme = (ROOT / "README.md").read_text()
     assert f"{results['draws']['standard']} draws per" in readme and "not the frozen suite's" in readme
+    trials, minutes = sum(c["draws"] for c in results["cells"]), results["times"]["elapsed_s_total"] / 60
+    assert f"({trials} trials, {minutes:.0f} min on 2 shared cores)" in readme
     for coordinator, tracker in BASELINES:
         cells = [c for c in results["cells"] if (c["coordinator"], c["tracker"]) == (coordinator, tracker)]
         counts = [f"{sum(c['successes'] for c in cells if c['condition'] == k)}/"
