@@ -568,28 +568,33 @@ SECTIONS = {
 
 
 def mcap_recorder(quick: bool):
-    """recorder.mcap: true at 100 kinematic robots: the extra loop time, wall and CPU (fresh
-    processes, alternating; the fastest of each)."""
+    """recorder.mcap: true at 100 kinematic robots: two runs in one process stepped in turn, two
+    flushes at a time; the median of the per-pair ratios (wall, CPU of both processes, CPU of the
+    loop's process), with their quartiles and the ratio of the totals."""
     from benchmarks.bench_interop import recorder_cost
 
-    seconds, repeats = (40.0, 2) if quick else (120.0, 3)
-    f = recorder_cost(_grid_scenario(100, "kinematic", 30), seconds, repeats=repeats)
-    per_step = lambda key: 1e6 * f[key] / f["steps"]   # noqa: E731
-    yield row("recorder.mcap: extra loop wall time, m = 100 kinematic robots",
-              100.0 * (f["mcap_s"] / f["plain_s"] - 1.0), "%", "≤ 5",
-              f"{f['steps']} steps of 100 robots, {per_step('plain_s'):.0f} µs a step without, "
-              f"{per_step('mcap_s'):.0f} µs with; {f['bytes'] / 1e6:.1f} MB, {f['bytes'] / f['steps'] / 1e3:.1f} kB a "
-              f"step (LZ4 blocks laid out once), appended every {f['flush_steps']} steps by the writer process, "
-              f"whose start took {f['start_s']:.2f} s before the first step; fastest of {f['repeats']} runs each")
-    yield row("recorder.mcap: extra CPU time (both processes), m = 100 kinematic robots",
-              100.0 * (f["mcap_cpu_s"] / f["plain_cpu_s"] - 1.0), "%", None,
-              f"{per_step('plain_cpu_s'):.0f} µs of CPU a step without, {per_step('mcap_cpu_s'):.0f} µs with: the "
-              "rows' copy and send in the loop's process, the writer's work beside it when a core is free")
-    yield row("recorder.mcap: extra CPU time of the loop's process alone, m = 100 kinematic robots",
-              100.0 * (f["mcap_loop_cpu_s"] / f["plain_cpu_s"] - 1.0), "%", None,
-              f"{per_step('mcap_loop_cpu_s'):.0f} µs of CPU a step with, in the loop's process (the rows' copy and "
-              "send): the wall time's extra when the writer has a core of its own, but for the wait for its last "
-              "append at the end")
+    f = recorder_cost(_grid_scenario(100, "kinematic", 30), rounds=1 if quick else 4, pairs=16 if quick else 30)
+    us = lambda key: 1e6 * f[key]   # noqa: E731
+
+    def extra(key):
+        q1, median, q3 = np.percentile(100.0 * (f[key] - 1.0), [25, 50, 75])
+        return median, (f"median of {f['pairs']} pairs of {f['block']}-step blocks, quartiles {q1:+.1f} / "
+                        f"{q3:+.1f} %, the totals' ratio {100.0 * (f['totals'][key] - 1.0):+.1f} %")
+
+    median, spread = extra("wall")
+    yield row("recorder.mcap: extra loop wall time, m = 100 kinematic robots", median, "%", "≤ 5",
+              f"{spread}; {us('plain_step_s'):.0f} µs a step without, {us('mcap_step_s'):.0f} µs with; "
+              f"{f['bytes_per_step'] / 1e3:.1f} kB a step, appended every "
+              f"{f['flush_steps']} steps by the writer process (its start {f['start_s']:.2f} s before the first "
+              f"step, the last append and the summary {1e3 * f['end_s']:.0f} ms after the last)")
+    median, spread = extra("cpu")
+    yield row("recorder.mcap: extra CPU time (both processes), m = 100 kinematic robots", median, "%", None,
+              f"{spread}; {us('plain_cpu_step_s'):.0f} µs of CPU a step without; with, {us('loop_cpu_step_s'):.0f} "
+              f"µs in the loop's process and {us('writer_cpu_step_s'):.0f} µs in the writer's "
+              f"({f['spilled_cpu_s'] * 1e3:.0f} ms of it during the other run's blocks)")
+    median, spread = extra("loop_cpu")
+    yield row("recorder.mcap: extra CPU time of the loop's process alone, m = 100 kinematic robots", median, "%",
+              None, f"{spread}: the wall time's extra when the writer has a core of its own")
 
 
 def export(quick: bool):

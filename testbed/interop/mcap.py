@@ -527,6 +527,11 @@ class McapRecorder:
         self._handed = 0        # steps sent to the writer
         self._process: subprocess.Popen | None = None
 
+    @property
+    def writer_pid(self) -> int | None:
+        """The writer process's id while it runs (None before ``on_start`` and after the end)."""
+        return self._process.pid if self._process is not None else None
+
     def on_start(self, sim) -> None:
         from multiprocessing.connection import Connection
 
