@@ -42,25 +42,39 @@ def _length(n: int) -> bytes:
     return b"\xff" * (n // 255) + bytes([n % 255])
 
 
-def parse(keys: list) -> tuple[list[tuple[int, int, int, int]], int]:
-    """Greedy LZ4 parse of ``keys`` (one hashable per byte; equal keys: equal bytes in every step):
-    (literal start, literal end = match start, offset, match length) per sequence, and the start of
-    the trailing literals (at least ``END_LITERALS`` of them)."""
+def parse(keys: list, analog: np.ndarray | None = None) -> tuple[list[tuple[int, int, int, int]], int]:
+    """LZ4 parse of ``keys`` (one hashable per byte; equal keys: equal bytes in every step): (literal
+    start, literal end = match start, offset, match length) per sequence, and the start of the
+    trailing literals (at least ``END_LITERALS`` of them).
+
+    At each byte the longest of three candidate matches is taken: the last place its four keys
+    were seen (LZ4's own fast parser takes only this one), the last match's offset again, and
+    ``analog[p]``, the same byte of the previous record of its kind (-1: none). The last place
+    alone breaks a record's long copy wherever a run of zeros or a repeated pattern was seen
+    nearer, and every break costs a sequence (a token and an offset, 3 bytes); the record before
+    covers a record's fixed bytes in one copy from one slot to the next."""
     n = len(keys)
     limit = n - END_LITERALS
     table: dict = {}
-    sequences, anchor, p = [], 0, 0
+    sequences, anchor, p, last = [], 0, 0, 0
     while p + MIN_MATCH <= limit:
         gram = (keys[p], keys[p + 1], keys[p + 2], keys[p + 3])
-        q = table.get(gram)
+        seen = table.get(gram)
         table[gram] = p
-        if q is None or p - q > MAX_OFFSET:
+        best, length = -1, 0
+        for q in (seen, p - last if last else None, int(analog[p]) if analog is not None else None):
+            if q is None or q < 0 or q >= p or p - q > MAX_OFFSET or q == best:
+                continue
+            k = 0
+            while p + k < limit and keys[p + k] == keys[q + k]:
+                k += 1
+            if k > length:
+                best, length = q, k
+        if length < MIN_MATCH:
             p += 1
             continue
-        length = MIN_MATCH
-        while p + length < limit and keys[p + length] == keys[q + length]:
-            length += 1
-        sequences.append((anchor, p, p - q, length))
+        last = p - best
+        sequences.append((anchor, p, last, length))
         for r in range(p + 1, min(p + length, limit - MIN_MATCH + 1)):   # later matches may copy from here
             table[(keys[r], keys[r + 1], keys[r + 2], keys[r + 3])] = r
         p += length
@@ -122,7 +136,11 @@ class Lz4Steps:
                     unique += 1
         self.names = names
         self.instances = first
-        sequences, tail = parse(keys)
+        analog = np.full(n, -1, dtype=np.int64)   # the same byte of the previous record of its kind and size
+        for (_, length), starts in groups.items():
+            for before, a in zip(starts, starts[1:]):
+                analog[a:a + length] = np.arange(before, before + length)
+        sequences, tail = parse(keys, analog)
         block = bytearray()
         literal_at = np.full(n, -1, dtype=np.int64)   # where each literal byte of the step sits in the block
 
