@@ -305,8 +305,11 @@ def shape_error(positions: np.ndarray, edges: np.ndarray, lengths: np.ndarray) -
     """(T,) the largest |‖p_i - p_j‖ - d_ij| over ``edges`` (``shape_edges``), m, of (T, m, 2) positions."""
     if not len(edges):
         return np.zeros(len(positions))
-    rel = positions[:, edges[:, 0]] - positions[:, edges[:, 1]]
-    return np.abs(np.hypot(rel[..., 0], rel[..., 1]) - lengths).max(axis=1)
+    # x and y apart, each gathered from a contiguous (T, m) copy: the same numbers, a third of the
+    # time of gathering (T, E, 2) from the strided pose columns
+    x, y = np.ascontiguousarray(positions[..., 0]), np.ascontiguousarray(positions[..., 1])
+    i, j = edges[:, 0], edges[:, 1]
+    return np.abs(np.hypot(x[:, i] - x[:, j], y[:, i] - y[:, j]) - lengths).max(axis=1)
 
 
 def derived_columns(positions: np.ndarray, setup: Setup, *, block_elements: int = 4_000_000) -> dict:
