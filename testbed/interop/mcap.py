@@ -39,6 +39,8 @@ from testbed.interop.record import RunRecord, Scene, yaw_quaternion
 from testbed.log import shape_edges
 
 MAGIC = b"\x89MCAP0\r\n"
+PAD = 0x80          # a private record (MCAP keeps 0x80-0xFF for applications): padding, see McapFile._commit
+PAGE = 4096         # writes within one page are whole or not at all when a process is killed
 LIBRARY = "formation-testbed"
 CHUNK_BYTES = 16 << 20   # uncompressed bytes per chunk (at least one step)
 MAX_FLUSH_STEPS = 256    # the live recorder's appends: a chunk, at most this many steps
@@ -284,10 +286,12 @@ class McapFile:
                                           schema_id=types.index(kind) + 1)
                           for cid, (topic, kind) in enumerate(channel_list, start=1)]
         self._chunk_indexes: list[bytes] = []   # the summary's ChunkIndex records, laid out as chunks go
+        self._indexes: dict = {}   # (frame, steps) → a chunk's MessageIndex records (``_message_indexes``)
         self._counts = np.zeros(len(channel_list), dtype=np.int64)
         self._start = self._end = None
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-        self._offset = 0   # bytes written for good; the provisional end follows them
+        self._offset = 0   # the file's length after its last commit: the next records go here
+        self._pad: int | None = None   # the offset of the PAD record before the file's end (``_commit``)
         self._groups = {}  # opcode → the records' bytes, written once in the data section and again in the summary
         for opcode, group in ((0x03, self._schemas), (0x04, self._channels)):
             b = self._Builder()
@@ -299,34 +303,75 @@ class McapFile:
         self._commit([MAGIC + b.end(), self._groups[0x03], self._groups[0x04]])
 
     def _tail(self) -> bytes:
+        """DataEnd, a footer without summary, the closing magic: the end that follows a commit."""
         b = self._Builder()
         self._records.DataEnd(data_section_crc=0).write(b)
         self._records.Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
         return b.end() + MAGIC
 
-    def _commit(self, parts: list, tail: bytes | None = None) -> None:
-        """Write ``parts`` (bytes-like, in order) and after them the provisional end, in one
-        pwritev (the file is never without an end the readers accept, except inside that call)."""
-        buffers = [memoryview(part).cast("B") for part in parts] + [memoryview(self._tail() if tail is None else tail)]
-        size = sum(len(b) for b in buffers[:-1])
-        total = size + len(buffers[-1])
+    def _commit(self, parts: list, tail: bytes | None = None) -> int:
+        """Append ``parts`` (bytes-like records, in order) after the file's end, then a padding
+        record and ``tail`` (default ``_tail()``; it ends with a footer and the magic), so that a
+        reader never meets the new bytes before all of them are written. Returns where ``tail``
+        starts.
+
+        The file ends ``… | PAD | DataEnd | Footer | magic``, PAD a private record (opcode 0x80:
+        readers skip records they do not know) of a few zero bytes. The new bytes go after that
+        end, which stays where it is: (1) PAD's length is set to reach the new footer's place
+        (it runs past the file's end for the moment: rosbags stops there); (2) the new footer and
+        magic at the new end (37 bytes in one page): the file is longer and valid, the old end and
+        everything up to the new footer inside PAD; (3) the records, the new PAD and the rest of
+        ``tail`` in between, still inside PAD; (4) PAD's length set back to cover only its zeros
+        and the old end: the new records follow it. Each length is written in one page (a FILL
+        record of nine bytes before PAD moves it off a page's edge): a process killed anywhere
+        in this leaves the old file or the new one, or, between (1) and (2), the old one with PAD
+        past its end (rosbags reads it; the mcap library's reader ends it with EndOfFile after the
+        last message). A failed write cuts the file back to its last commit."""
+        buffers = [memoryview(part).cast("B") for part in parts]
+        tail = self._tail() if tail is None else tail
+        start = self._offset
+        fill, at, body = self._layout(sum(len(b) for b in buffers), len(tail))
+        end = at + 9 + body + len(tail)
         try:
-            written = os.pwritev(self._fd, buffers, self._offset)
-            if written < total:   # short write: the rest as one piece
-                rest = b"".join(bytes(b) for b in buffers)[written:]
-                while rest:
-                    n = os.pwrite(self._fd, rest, self._offset + written)
-                    written += n
-                    rest = rest[n:]
-        except OSError:   # put back the end the file had (its blocks are the file's already), then say so
+            if self._pad is not None:                                                           # (1)
+                os.pwrite(self._fd, struct.pack("<Q", end - 37 - self._pad - 9), self._pad + 1)
+            self._write([memoryview(tail)[-37:]], end - 37)                                    # (2)
+            self._write(buffers + [fill + struct.pack("<BQ", PAD, body) + bytes(body), memoryview(tail)[:-37]],
+                        start)                                                                 # (3)
+            if self._pad is not None:                                                           # (4)
+                os.pwrite(self._fd, struct.pack("<Q", start - self._pad - 9), self._pad + 1)
+        except OSError:   # the file as its last commit left it, then say so
             try:
-                end = self._tail()
-                os.pwrite(self._fd, end, self._offset)
-                os.ftruncate(self._fd, self._offset + len(end))
+                if self._pad is not None:
+                    os.pwrite(self._fd, struct.pack("<Q", start - 37 - self._pad - 9), self._pad + 1)
+                os.ftruncate(self._fd, start)
             except OSError:
                 pass
             raise
-        self._offset += size
+        self._pad, self._offset = at, end
+        return at + 9 + body
+
+    def _layout(self, size: int, tail: int) -> tuple[bytes, int, int]:
+        """After ``size`` more bytes of records: the FILL record before the new PAD (or nothing), the
+        PAD's offset and its zero bytes: PAD's length field in one page, and the footer and the
+        magic at the end of a ``tail`` after it in one page."""
+        at, fill = self._offset + size, b""
+        if (at + 1) // PAGE != (at + 8) // PAGE:
+            at, fill = at + 9, struct.pack("<BQ", PAD, 0)
+        body = 0
+        while (at + 9 + body + tail - 37) // PAGE != (at + 9 + body + tail - 1) // PAGE:
+            body += 1
+        return fill, at, body
+
+    def _write(self, buffers: list, offset: int) -> None:
+        total = sum(len(b) for b in buffers)
+        written = os.pwritev(self._fd, buffers, offset)
+        if written < total:   # short write: the rest as one piece
+            rest = b"".join(bytes(b) for b in buffers)[written:]
+            while rest:
+                n = os.pwrite(self._fd, rest, offset + written)
+                written += n
+                rest = rest[n:]
 
     def append(self, frames: np.ndarray, t_ns: np.ndarray, frame: cdr.Frame, blocks: Lz4Steps | None = None) -> None:
         """The steps ``frames`` logged at ``t_ns`` (T,), as chunks of at most ``CHUNK_BYTES`` of
@@ -336,17 +381,11 @@ class McapFile:
         if blocks is not None and self._compression != "lz4":
             raise ValueError(f"LZ4 blocks given to a file of {self._compression or 'uncompressed'} chunks")
         per_chunk = max(1, CHUNK_BYTES // frame.size)
-        parts, pending = [], 0
-        for start in range(0, len(frames), per_chunk):
-            for part in self._chunk(frames[start:start + per_chunk], t_ns[start:start + per_chunk], frame, pending,
-                                    blocks is not None):
-                parts.append(part)
-                pending += len(part) if isinstance(part, bytes) else part.nbytes
-        if parts:
-            self._commit(parts)
+        for start in range(0, len(frames), per_chunk):   # a commit per chunk: its message indexes are reused
+            self._commit(self._chunk(frames[start:start + per_chunk], t_ns[start:start + per_chunk], frame,
+                                     blocks is not None))
 
-    def _chunk(self, frames: np.ndarray, t_ns: np.ndarray, frame: cdr.Frame, pending: int,
-               compressed: bool = False) -> tuple:
+    def _chunk(self, frames: np.ndarray, t_ns: np.ndarray, frame: cdr.Frame, compressed: bool = False) -> tuple:
         """The chunk record of ``frames`` and its message indexes, as pieces to write in order."""
         T = len(frames)
         if compressed:
@@ -362,19 +401,10 @@ class McapFile:
                 + np.uint32(len(compression)).tobytes() + compression + np.uint64(packed_size).tobytes())
         head = bytes([0x06]) + np.uint64(len(body) + packed_size).tobytes() + body
         chunk_length = len(head) + packed_size
-        chunk_start = self._offset + pending
-        # message indexes: every channel has one message per step, at the same place in each frame
-        ids = np.array(list(frame.offsets), dtype=np.uint16)
-        where = np.array(list(frame.offsets.values()), dtype=np.uint64)
-        index = np.zeros(len(ids), dtype=np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"),
-                                                  ("size", "<u4"), ("entries", "<u8", (T, 2))]))
-        index["op"] = 0x07
-        index["length"] = 2 + 4 + 16 * T
-        index["channel"] = ids
-        index["size"] = 16 * T
-        index["entries"][:, :, 0] = t_ns.astype(np.uint64)
-        index["entries"][:, :, 1] = where[:, None] + np.arange(T, dtype=np.uint64)[None] * np.uint64(frame.size)
-        indexes = index.tobytes()
+        chunk_start = self._offset
+        index, ids = self._message_indexes(frame, T)
+        index["entries"][:, :, 0] = t_ns
+        indexes = index.reshape(-1).view(np.uint8)   # written from here: valid until the next chunk
         record_size = index.dtype.itemsize
         index_start = chunk_start + chunk_length
         offsets = np.zeros(len(ids), dtype=np.dtype([("channel", "<u2"), ("offset", "<u8")]))
@@ -382,12 +412,32 @@ class McapFile:
         offsets["offset"] = index_start + np.arange(len(ids), dtype=np.uint64) * np.uint64(record_size)
         self._chunk_indexes.append(_record(0x08, np.array([start, end, chunk_start, chunk_length], "<u8").tobytes()
                                            + struct.pack("<I", offsets.nbytes) + offsets.tobytes()
-                                           + struct.pack("<QI", len(indexes), len(compression)) + compression
+                                           + struct.pack("<QI", indexes.nbytes, len(compression)) + compression
                                            + struct.pack("<QQ", packed_size, raw_size)))
         self._counts += T
         self._start = start if self._start is None else self._start
         self._end = end
         return (head, *packed, indexes)
+
+    def _message_indexes(self, frame: cdr.Frame, T: int) -> tuple[np.ndarray, np.ndarray]:
+        """The MessageIndex records of a chunk of ``T`` steps of ``frame`` (every channel has one
+        message a step, at the same place in each step's records), kept per ``T``: only their log
+        times change from chunk to chunk. And the channel ids, in the records' order."""
+        key = (id(frame), T)
+        if key not in self._indexes:
+            ids = np.array(list(frame.offsets), dtype=np.uint16)
+            where = np.array(list(frame.offsets.values()), dtype=np.uint64)
+            index = np.zeros(len(ids), dtype=np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"),
+                                                      ("size", "<u4"), ("entries", "<u8", (T, 2))]))
+            index["op"] = 0x07
+            index["length"] = 2 + 4 + 16 * T
+            index["channel"] = ids
+            index["size"] = 16 * T
+            index["entries"][:, :, 1] = where[:, None] + np.arange(T, dtype=np.uint64)[None] * np.uint64(frame.size)
+            self._indexes = {k: v for k, v in self._indexes.items() if k[0] == id(frame) and k[1] != T}
+            self._indexes[key] = (index, ids, frame)   # the frame kept: its id stays its own
+        index, ids, _ = self._indexes[key]
+        return index, ids
 
     def close(self) -> None:
         """Write the summary and the footer; the file then has its final length."""
@@ -397,22 +447,24 @@ class McapFile:
         b = self._Builder()
         records.DataEnd(data_section_crc=0).write(b)
         data_end = b.end()
-        summary_start = self._offset + len(data_end)
-        groups = ((0x03, self._groups[0x03]), (0x04, self._groups[0x04]), (0x0B, self._statistics()),
-                  (0x08, b"".join(self._chunk_indexes)))
-        parts, offsets, at = [], [], summary_start
+        groups = [(opcode, data) for opcode, data in ((0x03, self._groups[0x03]), (0x04, self._groups[0x04]),
+                                                      (0x0B, self._statistics()),
+                                                      (0x08, b"".join(self._chunk_indexes))) if data]
+        size = len(data_end) + sum(len(data) for _, data in groups) + 26 * len(groups) + 29 + 8
+        _, at, body = self._layout(0, size)
+        summary_start = at + 9 + body + len(data_end)
+        parts, offsets, where = [], [], summary_start
         for opcode, data in groups:
-            if data:
-                parts.append(data)
-                offsets.append(_record(0x0E, struct.pack("<BQQ", opcode, at, len(data))))
-                at += len(data)
-        summary_offset_start = at
+            parts.append(data)
+            offsets.append(_record(0x0E, struct.pack("<BQQ", opcode, where, len(data))))
+            where += len(data)
         summary = b"".join(parts + offsets)
-        footer_head = bytes([0x02]) + np.uint64(20).tobytes() + np.array([summary_start, summary_offset_start],
-                                                                          "<u8").tobytes()
+        footer_head = bytes([0x02]) + np.uint64(20).tobytes() + np.array([summary_start, where], "<u8").tobytes()
         crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self._commit([data_end, summary], footer_head + np.uint32(crc).tobytes() + MAGIC)
-        os.ftruncate(self._fd, self._offset + 20 + 9 + 8)
+        # the summary as records after the data (a scanning reader reads them as such), then the
+        # footer that points to it, one write inside the page _layout kept the footer in
+        footer_at = self._commit([], data_end + summary + self._tail()[13:]) + len(data_end) + len(summary)
+        os.pwrite(self._fd, footer_head[9:] + np.uint32(crc).tobytes(), footer_at + 9)
         os.close(self._fd)
         self._fd = None
 

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReaderError
 
 from testbed.interop import topics
 from testbed.log import load_log
@@ -91,9 +90,9 @@ def _cli_run(out, *settings, **popen) -> subprocess.Popen:
 @pytest.mark.parametrize("kill", ["run", "group"])
 def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_last_flush(tmp_path, kill):
     """SIGKILL to the run's process (its writer finishes the rows it read and writes the summary)
-    or to its whole process group (the writer too: the file ends at its last append — unless the
-    kill lands inside an append, where the file's end is cut; then ``export --to mcap --force``
-    rebuilds it from the log's chunks, checked below in both cases)."""
+    or to its whole process group (the writer too: the file ends at its last append, even when
+    the kill lands inside one: tests/interop/test_mcap_commit.py); ``export --to mcap --force``
+    also rebuilds the file from the log's chunks."""
     from testbed.runner import run
 
     out = tmp_path / "killed"
@@ -130,12 +129,7 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_las
     assert not (out / "log.npz").exists() and (out / "run.mcap").exists()
     log = load_log(out / "log.npz")   # the chunks
     m = log["pose"].shape[1]
-    try:
-        messages, counts = read_mcap(out / "run.mcap", only={topics.CLOCK, *(topics.odom(i) for i in range(m))})
-    except AnyReaderError as exc:   # the writer was killed inside an append (a pwritev cut short)
-        assert kill == "group" and "magic" in str(exc), exc
-        _exported_from_the_chunks(out, log)
-        return
+    messages, counts = read_mcap(out / "run.mcap", only={topics.CLOCK, *(topics.odom(i) for i in range(m))})
     steps = counts[topics.CLOCK]
     # the writer's last append: a whole number of flushes, which may be ahead of the log's last
     # checkpoint or behind it (on a loaded machine the writer may wait its turn for a core)
