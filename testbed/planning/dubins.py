@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 TWO_PI = 2.0 * math.pi
+STRAIGHT_EPS = 1e-12   # p² (turning radii²) at or below which LSL and RSR may have no straight (p ≤ 1e-6 r)
 
 
 def _mod(angle: float) -> float:
@@ -27,14 +28,22 @@ def _words(alpha: float, beta: float, d: float):
     sa, sb, ca, cb = math.sin(alpha), math.sin(beta), math.cos(alpha), math.cos(beta)
     cab = math.cos(alpha - beta)
     out = []
+    # LSL and RSR: p² is the squared norm of atan2's arguments, so when the goal is one arc away (no
+    # straight between the turns) p² rounds to ±1e-16 and the straight's direction is noise. The two
+    # turns are then one, of β − α (LSL) or α − β (RSR), added as a candidate of its own: without it the
+    # arc was dropped (p² < 0) or given an extra full circle, and a word five times as long won
     p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
     if p2 >= 0:
         th = math.atan2(cb - ca, d + sa - sb)
         out.append(("LSL", _mod(-alpha + th), math.sqrt(p2), _mod(beta - th)))
+    if p2 <= STRAIGHT_EPS:
+        out.append(("LSL", _mod(beta - alpha), 0.0, 0.0))
     p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
     if p2 >= 0:
         th = math.atan2(ca - cb, d - sa + sb)
         out.append(("RSR", _mod(alpha - th), math.sqrt(p2), _mod(-beta + th)))
+    if p2 <= STRAIGHT_EPS:
+        out.append(("RSR", _mod(alpha - beta), 0.0, 0.0))
     p2 = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
     if p2 >= 0:
         p = math.sqrt(p2)

@@ -81,3 +81,22 @@ def test_the_length_is_omplss_for_every_kind_of_pose_pair(radius):
             state.setYaw(float(pose[2]))
         segments = dubins_segments(start, goal, radius)
         assert segments_length(segments) == pytest.approx(space.distance(a, b), abs=1e-6), (start, goal)
+
+
+@pytest.mark.parametrize("turn", [0.5 * math.pi, -0.5 * math.pi, 1.0, -2.5, 0.75 * math.pi],
+                         ids=["quarter-left", "quarter-right", "1-rad-left", "2.5-rad-right", "three-eighths"])
+@pytest.mark.parametrize("radius", [0.5, 1.0, 2.0])
+def test_a_goal_one_arc_away_is_that_arc_alone(turn, radius):
+    """With no straight between LSL's (or RSR's) turns, p² rounds to ±1e-16 and the straight's direction
+    to noise; the goal at the end of one arc got a full circle added (or lost the word) before, and a
+    curve five times OMPL's length won. The shortest is the arc itself: |turn| · r."""
+    side = math.copysign(1.0, turn)
+    start = (0.3, -0.2, 0.4)
+    centre = (start[0] - side * radius * math.sin(start[2]), start[1] + side * radius * math.cos(start[2]))
+    heading = start[2] + turn
+    goal = (centre[0] + side * radius * math.sin(heading), centre[1] - side * radius * math.cos(heading), heading)
+    segments = dubins_segments(start, goal, radius)
+    assert len(segments) == 1 and segments[0][1] == pytest.approx(side / radius)
+    assert segments_length(segments) == pytest.approx(abs(turn) * radius, rel=1e-9)
+    end = _end(start, segments)
+    assert np.hypot(*(end[:2] - goal[:2])) < 1e-9
