@@ -1,0 +1,54 @@
+"""The batched backend's own parts, fast: each copy's sensor noise is the draws the unbatched run's
+``Sensing.measure`` makes from that copy's generator (position only, heading only, both: a zero
+noise draws nothing, so the next draws stay in step), the world-frame velocity, and reset's mask
+given as zeros and ones."""
+
+import numpy as np
+import pytest
+
+from testbed.envs.batched import BatchedKinematic
+from testbed.realism.estimators import Sensing
+from testbed.worlds.robot import RobotStates
+
+
+@pytest.mark.parametrize("position, heading", [(0.02, 0.0), (0.0, 0.03), (0.02, 0.03), (0.0, 0.0)],
+                         ids=["position", "heading", "both", "none"])
+def test_each_copys_noise_is_the_unbatched_sensings_draws_from_its_own_generator(position, heading):
+    overrides = {"duration": 2.0, "sensing.position_noise": position, "sensing.heading_noise": heading}
+    batch = BatchedKinematic("paper_fig2", 3, overrides=overrides, seeds=[4, 9, 4])
+    sensing = Sensing(position, heading)
+    rngs = [np.random.default_rng(s) for s in (4, 9, 4)]
+    for _ in range(3):   # three steps: a draw too many or too few puts the later ones out of step
+        step = batch.step()
+        for b, rng in enumerate(rngs):
+            truth = RobotStates(step.pose[b], step.velocity[b], np.zeros(3))
+            assert np.array_equal(step.measured_pose[b], sensing.measure(truth, rng).pose)
+    moved = step.measured_pose - step.pose
+    assert (np.abs(moved[..., :2]).max() > 0) == (position > 0) and (np.abs(moved[..., 2]).max() > 0) == (heading > 0)
+    assert np.array_equal(step.measured_pose[0], step.measured_pose[2])       # the same seed, the same noise
+
+
+def test_velocity_is_each_robots_speed_along_its_heading_in_the_world_frame():
+    batch = BatchedKinematic("paper_fig2", 2, overrides={"duration": 2.0})
+    batch.pose[..., 2] = [[0.0, 0.5 * np.pi, np.pi], [0.25 * np.pi, -0.5 * np.pi, 0.0]]
+    batch.v[:] = [[0.5, 0.2, 0.1], [1.0, 0.3, 0.0]]
+    velocity = batch.velocity()
+    assert velocity.shape == (2, 3, 2)
+    np.testing.assert_allclose(velocity, [[[0.5, 0], [0, 0.2], [-0.1, 0]], [[np.sqrt(0.5), np.sqrt(0.5)], [0, -0.3], [0, 0]]],
+                               atol=1e-15)
+
+
+def test_reset_reads_zeros_and_ones_as_a_mask_and_reseeds_the_copies_it_restarts():
+    batch = BatchedKinematic("paper_fig2", 3, overrides={"duration": 2.0, "sensing.position_noise": 0.01})
+    start = batch.pose.copy()
+    for _ in range(10):
+        batch.step()
+    moved = batch.pose.copy()
+    batch.reset([0, 1, 0], seeds=[11])
+    assert np.array_equal(batch.pose[1], start[1]) and batch.steps.tolist() == [10, 0, 10]
+    assert np.array_equal(batch.pose[[0, 2]], moved[[0, 2]])
+    assert batch.seeds.tolist() == [batch.scenario.seed, 11, batch.scenario.seed + 2]
+    assert batch.v[1].tolist() == [0.0] * 3 and batch.omega[1].tolist() == [0.0] * 3 and batch.v[0].any()
+    fresh = BatchedKinematic("paper_fig2", 3, overrides={"duration": 2.0, "sensing.position_noise": 0.01},
+                             seeds=[0, 11, 0])
+    assert np.array_equal(batch.step().measured_pose[1], fresh.step().measured_pose[1])
