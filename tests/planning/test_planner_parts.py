@@ -114,3 +114,11 @@ def test_the_verified_clearance_is_the_least_over_the_poses():
     post = np.array([[1.0, 0.45, 0.1]])
     plan = _plan(ReferencePath((0.0, 0.0), 0.0, [(2.0, 0.0)]), "translating", 0.0)
     assert clearance(AHEAD, plan.poses(), post, NO_BOXES).min() == pytest.approx(0.45 - 0.2 - 0.02)
+
+
+def test_placed_parts_are_turned_and_moved_with_the_formation_frame():
+    footprint = Footprint(np.array([[0.5, 0.2, 0.1]]), np.array([[-0.3, 0.1, 0.8, 0.4, 0.25]]), 0.0)
+    discs, boxes = footprint.placed([[1.0, 2.0, 0.5 * math.pi], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(discs, [[[1.0 - 0.2, 2.0 + 0.5, 0.1]], [[0.5, 0.2, 0.1]]], atol=1e-12)
+    np.testing.assert_allclose(boxes, [[[1.0 - 0.1, 2.0 - 0.3, 0.8, 0.4, 0.25 + 0.5 * math.pi]],
+                                       [[-0.3, 0.1, 0.8, 0.4, 0.25]]], atol=1e-12)

@@ -48,3 +48,13 @@ def test_every_segment_end_is_a_checked_pose_and_the_default_spacing_is_the_veri
     step = np.hypot(*np.diff(_points(poses, (0.0, 0.2)), axis=0).T)
     assert step.max() <= VERIFY_STEP_M * (1 + 1e-9)
     assert len(poses) == len(np.unique(poses, axis=0))          # no pose checked twice
+
+
+def test_the_poses_are_the_fewest_that_keep_the_spacing():
+    """Each piece gets ceil(length / step) steps: a 1 m straight at 1 cm is 101 poses, a 5 mm piece just
+    its two ends (checking more poses than the bound needs only costs time)."""
+    path = ReferencePath((0.0, 0.0), 0.0, [(1.0, 0.0), (0.005, 0.0), (0.005, 1.0), (0.5, 0.0)])
+    poses = formation_poses(path, "path", 0.0, 0.0, spacing_m=0.01)
+    assert len(poses) == 101 + 1 + 1 + 50
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+    assert np.allclose(s[100:103], [1.0, 1.005, 1.01], atol=1e-6)
