@@ -52,3 +52,19 @@ def test_reset_reads_zeros_and_ones_as_a_mask_and_reseeds_the_copies_it_restarts
     fresh = BatchedKinematic("paper_fig2", 3, overrides={"duration": 2.0, "sensing.position_noise": 0.01},
                              seeds=[0, 11, 0])
     assert np.array_equal(batch.step().measured_pose[1], fresh.step().measured_pose[1])
+
+
+@pytest.mark.parametrize("exact", [False, True], ids=["sqrt", "hypot"])
+def test_the_shape_error_of_each_copy_is_the_logs_for_the_same_positions(exact):
+    from testbed.log import derived_columns
+
+    batch = BatchedKinematic("paper_fig2", 4, overrides={"duration": 2.0})
+    positions = np.random.default_rng(2).uniform(-2.0, 2.0, (4, 3, 2))
+    expected = derived_columns(positions, batch.setup)["shape_error"]
+    assert expected.min() > 0.1
+    np.testing.assert_allclose(batch.shape_error(positions, exact=exact), expected, rtol=1e-12)
+
+
+def test_a_formation_without_pair_terms_has_no_shape_error():
+    batch = BatchedKinematic("paper_fig2", 2, overrides={"duration": 2.0, "formation.pair_weight": 0.0})
+    assert batch.shape_error(np.random.default_rng(0).uniform(-1, 1, (2, 3, 2))).tolist() == [0.0, 0.0]
