@@ -154,6 +154,11 @@ def test_a_value_error_not_naming_a_parameter_is_the_sections_without_its_type(m
 
 def test_importing_a_factory_names_what_is_missing_or_what_raised(tmp_path, monkeypatch):
     monkeypatch.delenv("PYTHONPATH", raising=False)
+    monkeypatch.delenv(registry.SCENARIO_DIRS_ENV, raising=False)
+    # the import puts the working directory on sys.path: undone after the test, or a later run in
+    # the same process (mutmut's clean run after its stats run) finds this run's zz_raises.py in a
+    # directory no longer trusted, and the trust rule rightly refuses it
+    monkeypatch.setattr(sys, "path", list(sys.path))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "zz_raises.py").write_text("raise RuntimeError('boom')\n")
     (tmp_path / "zz_nested.py").write_text("class Holder:\n    @staticmethod\n    def make():\n        return 1\n")
