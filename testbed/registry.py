@@ -198,8 +198,8 @@ def trusted_directories() -> list[str]:
 
 @functools.lru_cache(maxsize=None)
 def _installed_roots() -> tuple[Path, ...]:
-    """The standard library's and the installed packages' directories (this environment's and the
-    base interpreter's): code there is trusted only through an entry point, even under the
+    """The standard library's, the installed packages' and their scripts' directories (this
+    environment's and the base interpreter's; a console script is a program's ``__main__``): code there is trusted only through an entry point, even under the
     working directory (a ``.venv`` inside the checkout)."""
     import site
     import sysconfig
@@ -208,7 +208,7 @@ def _installed_roots() -> tuple[Path, ...]:
     for config in (None, {"base": sys.base_prefix, "platbase": sys.base_exec_prefix,
                           "installed_base": sys.base_prefix, "installed_platbase": sys.base_exec_prefix}):
         paths = sysconfig.get_paths(vars=config)
-        roots |= {paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib") if k in paths}
+        roots |= {paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib", "scripts") if k in paths}
     roots |= set(getattr(site, "getsitepackages", list)())
     if site.ENABLE_USER_SITE and getattr(site, "getusersitepackages", None):
         roots.add(site.getusersitepackages())
@@ -234,9 +234,15 @@ def untrusted(module_name: str) -> str | None:
     if not top.isidentifier():
         return None   # not a module name at all: the import says so
     loaded = sys.modules.get(top)
+    if loaded is not None:   # the import hands back this object as it is: judged by where it came from
+        spec = getattr(loaded, "__spec__", None)
+        if spec is None:   # the running program's __main__, a module made in code: by its file, if any
+            origin = getattr(loaded, "__file__", None)
+            return None if isinstance(origin, str) and _places_are_users([origin]) else _what(top, loaded=True)
+        return None if _spec_is_users(spec) else _what(top)
     try:
-        spec = loaded.__spec__ if loaded is not None else importlib.util.find_spec(top)
-    except (ImportError, ValueError, AttributeError):
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
         spec = None
     if spec is None:
         # not importable as things stand: the user's own module if a trusted directory has it
@@ -253,13 +259,22 @@ def _spec_is_users(spec) -> bool:
         places = [spec.origin]
     else:
         return False   # built into the interpreter, frozen
+    return _places_are_users(places)
+
+
+def _places_are_users(places) -> bool:
     trusted, installed = [Path(d).resolve() for d in trusted_directories()], _installed_roots()
     return all(_within(p, trusted) and not _within(p, installed) for p in places)
 
 
-def _what(top: str) -> str:
-    where = ("in the standard library" if top in sys.stdlib_module_names or top in sys.builtin_module_names
-             else "not in the working directory, the scenario's directory or PYTHONPATH (or is an installed package)")
+def _what(top: str, *, loaded: bool = False) -> str:
+    if top in sys.stdlib_module_names or top in sys.builtin_module_names:
+        where = "in the standard library"
+    elif loaded:
+        where = ("loaded from no file of the working directory, the scenario's directory or PYTHONPATH "
+                 "(a program's __main__, a module made in code)")
+    else:
+        where = "not in the working directory, the scenario's directory or PYTHONPATH (or is an installed package)"
     return (f"module {top!r} is {where}; a scenario may name only your own code or a plug-in an installed "
             f"package registered (entry points {ENTRY_POINT_GROUP!r}), see docs/security.md")
 

@@ -95,12 +95,42 @@ def test_a_module_in_a_trusted_directory_that_is_also_an_installed_root_is_refus
     assert registry.untrusted("zz_lab_c") == why
 
 
-def test_an_odd_entry_in_sys_modules_is_looked_up_again(clean, monkeypatch):
-    monkeypatch.setitem(sys.modules, "zz_odd", object())          # no __spec__
-    assert registry.untrusted("zz_odd") is None
-    _module(clean, "zz_odd2")
-    monkeypatch.setitem(sys.modules, "zz_odd2", type(sys)("zz_odd2"))   # __spec__ None
+def test_a_loaded_module_without_a_spec_is_judged_by_its_file_or_refused(clean, monkeypatch, tmp_path):
+    """The import hands back what sys.modules holds, so that object is judged, not looked up again:
+    the console script's ``__main__`` (``formation-testbed``: no __spec__) named by a scenario would
+    run the whole CLI (``__main__:main`` with an ``argv``)."""
+    monkeypatch.setitem(sys.modules, "zz_odd", object())          # no __spec__, no file
+    why = registry.untrusted("zz_odd")
+    assert why is not None and why.startswith("module 'zz_odd' is loaded from no file")
+    made = type(sys)("zz_odd2")                                     # made in code: __spec__ None, no file
+    monkeypatch.setitem(sys.modules, "zz_odd2", made)
+    _module(clean, "zz_odd2")                                       # a file of that name changes nothing
+    assert registry.untrusted("zz_odd2.sub") is not None
+    made.__file__ = str(clean / "zz_odd2.py")                       # loaded from the user's file: theirs
     assert registry.untrusted("zz_odd2") is None
+    made.__file__ = str(tmp_path / "zz_odd2.py")                    # from a file elsewhere: refused
+    assert registry.untrusted("zz_odd2") is not None
+
+
+def test_the_programs_main_is_the_users_only_when_it_is_their_script(clean, monkeypatch):
+    main = type(sys)("__main__")
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    assert registry.untrusted("__main__") is not None               # python -c, an interactive session
+    main.__file__ = str(clean / "my_study.py")                      # python my_study.py, in the working dir
+    assert registry.untrusted("__main__") is None
+    venv_bin = clean / ".venv" / "bin"                              # a console script of a venv in the checkout
+    monkeypatch.setattr(registry, "_installed_roots", lambda: (venv_bin.resolve(),))
+    main.__file__ = str(venv_bin / "formation-testbed")
+    why = registry.untrusted("__main__")
+    assert why is not None and why.startswith("module '__main__' is loaded from no file")
+
+
+def test_installed_roots_hold_the_scripts_directory():
+    import sysconfig
+    from pathlib import Path
+
+    registry._installed_roots.cache_clear()
+    assert Path(sysconfig.get_paths()["scripts"]).resolve() in registry._installed_roots()
 
 
 def test_a_loaded_users_module_is_judged_by_where_it_was_loaded_from(clean, tmp_path, monkeypatch):

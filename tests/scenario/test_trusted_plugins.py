@@ -65,6 +65,31 @@ def test_a_standard_library_callable_is_refused_by_validate_show_and_run_and_nev
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("where", ["elsewhere", "beside the venv"])
+def test_the_console_scripts_main_is_refused_by_validate_show_and_run(tmp_path, where):
+    """``formation-testbed`` runs as ``__main__`` with no __spec__: named by a scenario
+    (``__main__:main`` with an ``argv``) it would run any command the file chose, under plain
+    ``validate``. Refused like any module that is not the user's, also with the working directory
+    holding the venv (its scripts directory is an installed root)."""
+    script = Path(sys.executable).parent / "formation-testbed"
+    assert script.exists(), f"the console script is installed beside {sys.executable}"
+    cwd = tmp_path if where == "elsewhere" else Path(sys.executable).resolve().parents[2]
+    path = tmp_path / "shared.yaml"
+    argv = ["run", "carry_triangle", "--backend", "kinematic", "--no-video", "--quiet", "--set", "duration=0.1",
+            "--out", str(tmp_path / "pwned")]
+    path.write_text(yaml.safe_dump({"name": "shared", "backend": "kinematic", "duration": 1.0,
+                                    "tracker": {"type": "__main__:main", "argv": argv}}))
+    for command in (["validate", path], ["show", path], ["run", path, "--no-video", "--out", tmp_path / "out"]):
+        proc = subprocess.run([str(script), *map(str, command)], capture_output=True, text=True, cwd=cwd,
+                              env=_env(), timeout=120)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2, proc.stderr
+        assert len(lines) == 1 and lines[0].startswith(f"error: {path}: tracker.type: "), proc.stderr
+        assert "refused" in lines[0] and "'__main__'" in lines[0], lines[0]
+    assert not (tmp_path / "pwned").exists() and not (tmp_path / "out").exists()
+
+
 def test_refused_modules_are_not_imported():
     """Importing is running: ``this`` prints, ``antigravity`` opens a browser."""
     code = textwrap.dedent("""
