@@ -9,9 +9,10 @@ ended in its goal region (no payload: completed). Reported:
   and small N, where the normal approximation gives intervals past 100 %);
 * time to goal (mean and max over the successes), payload error at the end (mean, max);
 * for each failed trial what broke it: the trial is run again with each of its faults left
-  out in turn, and the faults whose removal makes it succeed are named (a failure no single
-  removal cures is "combined"). Only failures are rerun, so this costs little when the
-  scheme is robust.
+  out in turn, and the faults whose removal makes it succeed are named; a failure no single
+  removal cures is run once more with all of them left out: "combined" if that succeeds,
+  "not the faults: ..." if it fails too (a duration too short, a scenario that fails without
+  faults). Only failures are rerun, so this costs little when the scheme is robust.
 
 A sweep (``--sweep communication.delay=0,0.05,0.1``, or a fault set's parameter,
 ``--sweep fault_set.push.force=0,10,20``) repeats the campaign per value and plots the success
@@ -362,9 +363,27 @@ def _blame(failed: list[Trial], *, workers: int, ray) -> None:
     for (trial, label, _), reply in zip(jobs, replies):
         if reply.get("metrics") is not None and trial_success(reply["metrics"]):
             trial.broken_by.append(label)
-    for trial in failed:
-        if not trial.broken_by:
-            trial.broken_by = ["combined"]
+    # no single removal cures it: run it once with every fault left out, to tell faults acting
+    # together from a trial that fails without any (a duration too short, a scenario that fails)
+    uncured = [t for t in failed if not t.broken_by]
+    replies = _execute_all([_with(t.scenario.to_dict(), {**t.overrides, **_without_faults(t.overrides)})
+                            for t in uncured], workers=workers, ray=ray)
+    for trial, reply in zip(uncured, replies):
+        cured = reply.get("metrics") is not None and trial_success(reply["metrics"])
+        trial.broken_by = ["combined"] if cured else [NOT_THE_FAULTS]
+
+
+NOT_THE_FAULTS = "not the faults: fails with all of them left out"
+
+
+def _without_faults(overrides: dict) -> dict:
+    """Every part ``_fault_parts`` names, left out at once."""
+    removal = {}
+    for _, part in _fault_parts(overrides):
+        removal.update(part)
+    if "faults" in overrides:
+        removal["faults"] = []
+    return removal
 
 
 def _why(trial: Trial) -> str:

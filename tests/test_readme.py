@@ -35,6 +35,16 @@ def test_the_two_commands_come_first_install_and_run_then_install_and_test():
     assert second.strip() == (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
 
 
+def test_the_all_extra_is_every_extra_the_readme_lists_for_it():
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    (members,) = re.fullmatch(r"formation-testbed\[(.*)\]", extras["all"][0]).groups()
+    listed, left_out = re.search(r"installs every\s+feature's extra \(([^;]*); not ([^)]*)\)", README).groups()
+    assert listed.split(", ") == members.split(",")
+    assert set(extras) == {"all", *listed.split(", "), *left_out.split(", ")}
+
+
 def test_the_readme_is_a_first_screen_of_at_most_300_lines():
     assert len(README.splitlines()) <= 300
 

@@ -301,17 +301,48 @@ def test_a_campaign_reruns_the_first_failures_without_each_fault_and_names_a_sus
     assert summary["fault_set"] == "scripted" and summary["extra"] == {} and summary["backend"] == "pybullet"
 
 
-def test_blame_zero_names_suspects_only_and_a_failure_no_removal_cures_is_combined(scripted, monkeypatch):
+def test_blame_zero_names_suspects_only(scripted):
     scenario = load_scenario("carry_triangle", {"backend": "kinematic"})
     summary = campaign.run_campaign(scenario, draws=2, fault_set="scripted", blame=0)
     assert len(scripted.scenarios) == 2
     assert summary["failures"] == [{"seed": 1, "why": "not completed (duration, leader at 50%)",
                                     "broken_by": ["suspect: stall r1 at 4.0 s"]}]
+
+
+def test_a_failure_no_single_removal_cures_is_combined_or_not_the_faults_by_a_run_without_any(monkeypatch):
+    """Found from outside: a campaign too short for the scenario (it fails fault-free) blamed
+    "combined" faults. The uncured trial is run once more with every fault left out."""
+    seen = []
+
+    def execute(task):   # succeeds only with no fault, no noise and perfect links
+        s = task["scenario"]
+        seen.append(s)
+        clean = (not s.faults and s.sensing.position_noise == 0 and s.sensing.heading_noise == 0
+                 and s.communication.delay == 0 and s.communication.loss == 0)
+        return {"status": "ok", "metrics": _metrics(clean), "error": None}
+
+    monkeypatch.setattr(pools, "execute", execute)
+    scenario = load_scenario("carry_triangle", {"backend": "kinematic"})
+    summary = campaign.run_campaign(scenario, draws=2, fault_set="standard", blame=5)
+    parts = [len(campaign._fault_parts(t["overrides"])) for t in summary["trials"]]
+    assert len(seen) == 2 + sum(parts) + 2 and min(parts) >= 3     # trials, each part left out, all left out
+    assert [f["broken_by"] for f in summary["failures"]] == [["combined"], ["combined"]]
+    assert [s.seed for s in seen[-2:]] == [0, 1]                   # each trial's own seed, faults all out
+    assert all(not s.faults and s.communication.loss == 0 for s in seen[-2:])
+
     monkeypatch.setattr(pools, "execute", lambda task: {"status": "ok", "metrics": _metrics(False), "error": None})
-    campaign_seed[0] = 0
-    failed = campaign.run_campaign(scenario, draws=2, fault_set="scripted", blame=5)
-    assert [f["broken_by"] for f in failed["failures"]] == [["combined"], ["combined"]]
+    failed = campaign.run_campaign(scenario, draws=2, fault_set="standard", blame=5)
+    assert [f["broken_by"] for f in failed["failures"]] == [[campaign.NOT_THE_FAULTS]] * 2
     assert failed["time_to_goal_mean"] is None and failed["time_to_goal_max"] is None
+
+
+def test_without_faults_leaves_every_part_out_at_once():
+    faults = [{"type": "stall", "robot": 1, "at": 4.0}]
+    assert campaign._without_faults({"faults": faults, "sensing.position_noise": 0.005, "communication.delay": 0.05,
+                                     "communication.loss": 0.05, "duration": 30.0}) == {
+        "faults": [], "sensing.position_noise": 0.0, "sensing.heading_noise": 0.0, "communication.delay": 0.0,
+        "communication.loss": 0.0}
+    assert campaign._without_faults({"faults": []}) == {"faults": []} and campaign._without_faults({}) == {}
 
 
 def test_a_trial_that_errors_is_a_failure_with_its_error(monkeypatch):
