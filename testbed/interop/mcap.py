@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import queue
 import struct
 import subprocess
 import sys
@@ -549,8 +550,9 @@ class McapRecorder:
     process of its own (``testbed.interop.mcap_writer``), started in ``on_start``, which waits
     until the file is open. Every ``flush_steps`` steps (as many as fill one chunk of
     ``CHUNK_BYTES`` of records, at most ``MAX_FLUSH_STEPS``: 87 at 100 robots, 256 at 3), the
-    loop's thread copies those rows out of the logger (``Logger.arrays`` without the derived
-    columns) and sends them down a pipe; the writer lays them out as LZ4 blocks
+    loop's thread queues views of those rows in the logger's blocks (``Logger.arrays`` without
+    the derived columns, ``views=True``: no copy) and a sender thread sends them down a pipe
+    from where they lie (so the loop never waits on a full pipe); the writer lays them out as LZ4 blocks
     (``testbed.interop.lz4_steps``: no compressor runs) and appends them as one chunk, readable at
     once. ``on_end`` sends the rest and waits for the summary.
 
@@ -576,8 +578,11 @@ class McapRecorder:
         self.steps = 0          # steps in the file (the writer's last append, known at the end)
         self.writer_cpu_s = 0.0  # the writer process's CPU time from the file's opening to its end
         self.flush_steps = 1
-        self._handed = 0        # steps sent to the writer
+        self._handed = 0        # steps handed to the sender thread
         self._process: subprocess.Popen | None = None
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._sender: threading.Thread | None = None
+        self._sender_failed = False
 
     @property
     def writer_pid(self) -> int | None:
@@ -613,6 +618,9 @@ class McapRecorder:
         if reply is None or reply[0] != "ready":
             self.error = reply[1] if reply is not None else self.error
             self._stop()
+            return
+        self._sender = threading.Thread(target=self._send_all, name="mcap-sender", daemon=True)
+        self._sender.start()
 
     def on_step(self, step) -> None:
         if self.logger.rows - self._handed >= self.flush_steps and self._process is not None:
@@ -623,16 +631,27 @@ class McapRecorder:
             return
         while self._handed < self.logger.rows and self._process is not None:
             self._hand_over(min(self.logger.rows, self._handed + self.flush_steps))
-        if self._process is not None and self._send(None):
-            reply = self._reply()
-            if reply is not None:   # the file is closed: the writer's own exit is not waited for
-                _, self.steps, self.error, self.writer_cpu_s = reply
-                self._stop(wait=False)
+        if self._process is None:
+            return
+        self._queue.put(None)
+        self._sender.join()
+        if self._sender_failed:
+            self._gone()
+            return
+        reply = self._reply()
+        if reply is not None:   # the file is closed: the writer's own exit is not waited for
+            _, self.steps, self.error, self.writer_cpu_s = reply
+            self._stop(wait=False)
         self._stop()
 
     def _hand_over(self, stop: int) -> None:
-        if self._send((stop, self.logger.arrays(self._handed, stop, derived=False, views=True))):
-            self._handed = stop
+        """The rows up to ``stop`` to the sender thread: views of the log's blocks, which the log
+        never writes again (no copy here; a full pipe makes the sender wait, not the loop)."""
+        if self._sender_failed:
+            self._gone()
+            return
+        self._queue.put((stop, self.logger.arrays(self._handed, stop, derived=False, views=True)))
+        self._handed = stop
 
     def _send(self, message) -> bool:
         try:
@@ -641,6 +660,18 @@ class McapRecorder:
         except OSError:   # the writer is gone
             self._gone()
             return False
+
+    def _send_all(self) -> None:
+        """The sender thread: each queued message down the pipe, until None (sent too)."""
+        while True:
+            message = self._queue.get()
+            try:
+                send(self._data, message)
+            except OSError:   # the writer is gone: the loop's thread says so
+                self._sender_failed = True
+                return
+            if message is None:
+                return
 
     def _reply(self):
         try:
@@ -657,6 +688,9 @@ class McapRecorder:
     def _stop(self, wait: bool = True) -> None:
         if self._process is None:
             return
+        if self._sender is not None and self._sender.is_alive():   # it ends at None, or at once if the writer is gone
+            self._queue.put(None)
+            self._sender.join()
         self._data.close()
         self._replies.close()
         if wait:
