@@ -6,7 +6,7 @@ back. Which bytes can be copies and from where depends only on which bytes are e
 step that is known from the template alone: two bytes outside the slots are equal if the
 template's are; the same byte of two messages' ``SHARED`` slots (sequence, log time, stamp: one
 value per step) is equal; any other slot byte equals nothing. So a step is parsed once, at start,
-on those keys (greedily, as LZ4's fast parser does on bytes), and its block is then a template of
+on those keys (greedily, the longest of three candidate copies at each byte: ``parse``), and its block is then a template of
 its own: fixed bytes (tokens, offsets, literal template bytes) and, where the literal slot bytes
 go, slots. ``Lz4Steps.fill`` writes the blocks of many steps with one numpy assignment per run of
 slots, like ``Frame.fill``; a chunk is an LZ4 frame of independent blocks, one per step, which any
@@ -14,7 +14,7 @@ LZ4 frame decoder reads (``lz4.frame``, rosbags, Foxglove).
 
 A step's block copies only from inside the step (LZ4 reaches 64 KiB back; a step at 100 robots is
 200 kB), so it compresses less than zstd, which also finds the previous step: the price of
-costing the writer no compressor. At 100 robots a step's block is about a fifth of its bytes.
+costing the writer no compressor. At 100 robots a step's block is about an eighth of its bytes (23.1 of 191 kB).
 """
 
 from __future__ import annotations

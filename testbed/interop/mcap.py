@@ -5,12 +5,14 @@ mcap``); ``McapRecorder`` writes ``run.mcap`` while the run goes (``recorder.mca
 topics and types are ``testbed.interop.topics``'s; log time = publish time = header stamps = sim
 time (ns from the run's start); one message per topic per control step.
 
-The file is readable after every append, not only at its end: each append writes its chunk and
-the chunk's message indexes and then, in the same ``pwritev``, a provisional end (DataEnd, a
-footer without summary, the closing magic) that the next append writes over (a failed append
-puts that end back). A run killed between two appends leaves a file that rosbags and the mcap
-library read to its last append by scanning (an MCAP without summary is still valid); ``close``
-writes the summary (schemas, channels, statistics, chunk indexes) that lets a reader seek.
+The file is readable after every append, not only at its end, and at every moment of one: an
+append writes its chunk and the chunk's message indexes after the file's end (DataEnd, a footer
+without summary, the closing magic) and moves the end without ever touching the bytes a reader
+checks before the new bytes are all written (``McapFile._commit``: a padding record's length,
+the new end, the chunk, the length again). A run killed anywhere, its writer included, leaves a
+file that rosbags and the mcap library read to its last append by scanning (an MCAP without
+summary is still valid); a failed append cuts the file back to the one before. ``close`` writes
+the summary (schemas, channels, statistics, chunk indexes) that lets a reader seek.
 
 Needs the ``[export]`` extra (the ``mcap`` library's record writers; zstd or lz4 for chunks).
 The messages are laid out by ``testbed.interop.cdr`` (numpy fills many steps at once; the live
