@@ -77,7 +77,8 @@ def test_a_stall_that_breaks_the_formation_is_listed_with_its_window_and_effects
     assert stall["shape_error_rise"] > 0.10 and stall["payload_offset_max"] > 0.05 and stall["rho_max"] > 0.10
     assert m["shape_error_max"] >= stall["shape_error_max"] and m["payload_offset_max"] >= stall["payload_offset_max"]
     assert late["active_s"] == 0.0 and late["shape_error_max"] is None
-    assert m["warnings"] == ["fault 1 (stall r0) was never active: it starts at 7.99 s and the run ended at 8 s"]
+    assert m["warnings"] == ["fault 1 (stall r0) was never active: it starts at 7.99 s and the run ended at "
+                             f"{m['sim_time']:g} s"]   # 8 s; shorter under pytest --margins
 
 
 @pytest.mark.slow
