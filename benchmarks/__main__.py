@@ -22,7 +22,7 @@ HERE = Path(__file__).parent
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (under a minute)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (a few minutes: about 160 CPU s; the ros2 section runs on the wall clock)")
     parser.add_argument("--only", nargs="+", choices=list(sections.SECTIONS), help="run only these sections")
     parser.add_argument("--out", type=Path, help="where to write the results (default: benchmarks/results.json for "
                         "a full run; a --quick run writes only to a path given here)")
