@@ -15,6 +15,22 @@ def test_the_library_holds_the_promised_scenarios_and_each_validates():
         assert scenario.name == name and scenario.description
 
 
+def test_the_shipped_carry_and_push_scenarios_set_the_waiting_rule_and_the_papers_run_its_law_unchanged():
+    """The README's sentence: hold_error is opt-in (the default is the paper's law), set by every
+    shipped carry_* and push_* scenario; paper_fig1 and paper_fig2 leave it unset."""
+    from testbed.scenario import Scenario as Default
+
+    assert Default(name="x").coordinator.hold_error is None
+    transport = [n for n in scenario_library() if n.startswith(("carry_", "push_"))]
+    assert len(transport) >= 6
+    for name in transport:
+        hold = load_scenario(name).coordinator.hold_error
+        assert hold is not None and hold > 0, name
+    for name in ("paper_fig1", "paper_fig2"):
+        scenario = load_scenario(name)
+        assert scenario.coordinator.type == "paper" and scenario.coordinator.hold_error is None, name
+
+
 def test_defaults_fill_every_missing_field():
     scenario = scenario_from_dict({"name": "x"})
     assert scenario == Scenario(name="x")
