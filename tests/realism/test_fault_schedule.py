@@ -179,3 +179,29 @@ def test_a_push_on_a_robot_names_the_robot():
     world = World()
     schedule(Fault(type="push", robot=2, at=0.0, force=(0.0, 3.0, 0.0))).update(0.0, world)
     assert world.calls == [("push", 2, (0.0, 3.0, 0.0))]
+
+
+def test_the_brake_takes_integer_commands_and_poses_as_the_failed_robots_places():
+    """v = [1, 1, 0] (integers) is braked to a fraction, not truncated or refused; the places may be
+    the poses (m, 3), as ``detour`` takes them: the heading column is not a coordinate."""
+    s = schedule(Fault(type="fail", robot=2, at=0.0), m=3)
+    positions = np.array([[-0.35, 0.0], [3.0, 3.0], [0.0, 0.0]])
+    pose = np.column_stack([positions, [0.0, 0.0, 2.0]])
+    s.update(0.0, None)
+    out = s.brake(pose, np.array([1, 1, 0]), positions)
+    assert out.dtype == float and out[0] == pytest.approx(0.375) and out[1] == 1.0
+    np.testing.assert_array_equal(s.brake(pose, np.array([1, 1, 0]), pose), out)
+
+
+def test_a_detour_point_outside_or_on_the_keep_out_is_a_full_step_round_on_its_own_circle():
+    """From d ≥ keep-out the point is DETOUR_STEP_RAD round at the robot's own distance (to 1.5 × the
+    keep-out); inside, on the keep-out circle, a step under arccos(d / keep-out) − 0.1 that leads
+    outwards, never under π/6 and never over DETOUR_STEP_RAD."""
+    from testbed.realism.faults import DETOUR_STEP_RAD, FaultSchedule
+
+    step = FaultSchedule._detour_step
+    assert step(0.5, 0.5) == (0.5, 0.5, DETOUR_STEP_RAD)
+    assert step(0.6, 0.5) == (0.6, 0.6, DETOUR_STEP_RAD) and step(1.0, 0.5) == (1.0, 0.75, DETOUR_STEP_RAD)
+    assert step(0.495, 0.5) == (0.495, 0.5, pytest.approx(np.pi / 6))       # arccos(0.99) − 0.1 < π/6
+    assert step(0.3, 0.5)[2] == pytest.approx(np.arccos(0.6) - 0.1)           # between the two
+    assert step(0.01, 0.5)[2] == DETOUR_STEP_RAD                              # arccos(0.02) − 0.1 > π/3
