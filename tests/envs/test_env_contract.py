@@ -29,7 +29,7 @@ def test_reset_without_a_seed_continues_each_copys_noise_and_a_seed_restarts_it(
                                          seed=vector.scenario.seed))
     seeded = episode(vector, seed=4)
     again = episode(vector)                        # continues the generators: another episode
-    assert not np.array_equal(again, seeded)
+    assert not np.array_equal(again, seeded) and not np.array_equal(again, first)
     assert np.array_equal(episode(vector, seed=4), seeded)
     per_copy = episode(vector, seed=[5, 4])        # a list: one seed per copy
     assert np.array_equal(per_copy[1], seeded[0]) and not np.array_equal(per_copy[0], seeded[0])
@@ -70,18 +70,23 @@ def test_frames_are_the_recorders_picture_in_rgb_after_reset_and_none_without_a_
     env = FormationEnv("paper_fig2", "kinematic", overrides, render_mode="rgb_array")
     assert env.metadata["render_fps"] == 12 and env.render() is None      # nothing to draw before reset
     env.reset(seed=0)
-    first = env.render()
-    assert first.shape == (48, 64, 3) and first.dtype == np.uint8 and first.flags.c_contiguous
-    env.reset(seed=0)                     # a new episode: the camera starts again where the robots are
-    for _ in range(5):
-        env.step(np.array([[1.0, 0.5]] * 3))
-    moved = env.render()
+    # the recorder's camera and picture of the same samples: the start state at t = 0, then a step's
     renderer = FrameRenderer(RenderScene.from_setup(env.setup), "tiny", overlays=env.scenario.recorder.overlays)
     rig = CameraRig(renderer.scene, env.scenario.recorder)
+    coordinator = env.setup.coordinator
+    start = Sample(0.0, env.world.sense().pose, None, coordinator.positions(), coordinator.leader(),
+                   float(coordinator.s0), float(coordinator.formation_value))
+    first = env.render()
+    assert first.shape == (48, 64, 3) and first.dtype == np.uint8 and first.flags.c_contiguous
+    rig.advance(start.t, start.centroid_xy)
+    bgr = renderer.render(start, rig.camera())
+    assert np.array_equal(first, bgr[..., ::-1]) and not np.array_equal(first, bgr)   # the recorder draws BGR
+    for _ in range(30):
+        env.step(np.array([[1.0, 0.5]] * 3))
+    moved = env.render()
     sample = Sample.from_step(env.last_step)
-    rig.advance(sample.t, sample.centroid_xy)
-    bgr = renderer.render(sample, rig.camera())
-    assert np.array_equal(moved, bgr[..., ::-1]) and not np.array_equal(moved, bgr)   # the recorder draws BGR
+    rig.advance(sample.t, sample.centroid_xy)        # the follow camera moved on by the time between
+    assert np.array_equal(moved, renderer.render(sample, rig.camera())[..., ::-1])
     assert not np.array_equal(moved, first)
     renderer.close()
     env.close()
