@@ -167,3 +167,18 @@ def test_the_keep_out_is_the_detour_margin_times_where_the_brake_near_a_failed_r
     assert s.keep_out_m(Tracker()) == DETOUR_MARGIN * (FAILED_REACH_M + 0.12 + 0.15)
     assert s.keep_out_m(object()) == DETOUR_MARGIN * (FAILED_REACH_M + 0.15 + 0.15)   # a plug-in tracker
     assert isinstance(s.keep_out_m(object()), float)
+
+
+def test_the_keep_out_boundary_and_a_robot_on_the_failed_one():
+    """A reference exactly on the keep-out circle is not inside it: it stays, even with a velocity that
+    would move an inside one. A robot beside the failed one (along = 0 exactly) within the keep-out is
+    not sent round: the failed one is not ahead. A robot on the failed one's very spot, its reference
+    there too and no velocity, has no direction to go out in: its reference stays (finite)."""
+    on_circle = C + [0.5, 0.0]
+    beside, beside_ref = C + [0.0, 0.3], C + [1.0, 0.3]
+    s, positions = _around(C + [3.0, 3.0], beside, C)
+    references = np.array([C, on_circle, beside_ref, C])
+    velocities = np.array([[0.0, 0.0], [0.0, 0.3], [0.0, 0.0], [0.0, 0.0]])
+    with np.errstate(all="raise"):
+        out = s.detour(references, positions, keep_out_m=0.5, velocities=velocities)
+    np.testing.assert_array_equal(out[1:], references[1:])
