@@ -9,7 +9,7 @@ import pytest
 
 from controllers.paths import ReferencePath
 from testbed.errors import ScenarioError
-from testbed.planning.footprint import Footprint, clearance
+from testbed.planning.footprint import Footprint, ShapelyChecker, clearance
 from testbed.planning.planner import (
     VERIFY_STEP_M,
     Plan,
@@ -108,6 +108,7 @@ def test_plan_json_holds_the_plan_and_samples_the_path_every_5_cm():
     step = np.hypot(*np.diff(xy, axis=0).T)
     assert step.max() <= 0.05 and step.min() >= 0.04     # along s every 5 cm at most (chords on the arc)
     assert all(round(v, 6) == v for v in xy.ravel())
+    assert len(xy) == math.ceil(ARC.length / 0.05) + 1          # the fewest samples that are 5 cm apart at most
 
 
 def test_the_verified_clearance_is_the_least_over_the_poses():
@@ -122,3 +123,23 @@ def test_placed_parts_are_turned_and_moved_with_the_formation_frame():
     np.testing.assert_allclose(discs, [[[1.0 - 0.2, 2.0 + 0.5, 0.1]], [[0.5, 0.2, 0.1]]], atol=1e-12)
     np.testing.assert_allclose(boxes, [[[1.0 - 0.1, 2.0 - 0.3, 0.8, 0.4, 0.25 + 0.5 * math.pi]],
                                        [[-0.3, 0.1, 0.8, 0.4, 0.25]]], atol=1e-12)
+
+
+def test_a_path_that_just_touches_an_obstacle_verifies():
+    """Clearance ≥ 0 is collision-free (the margin is already in it): the robot ahead passes a post at
+    exactly its rim's distance (binary-exact numbers, so the least gap is 0.0, not a rounding)."""
+    touching = Footprint(np.array([[0.5, 0.0, 0.125]]), NO_BOXES, 0.0)
+    post = np.array([[1.0, 0.375, 0.25]])
+    result = _to_path(np.array([[0.0, 0.0], [1.0, 0.0]]), touching, post, NO_BOXES, "translating", 0.0, 0.5, (0, 0, 0))
+    assert result is not None and result[3] == 0.0
+
+
+def test_the_planners_checker_turns_an_obstacle_box_by_its_yaw_in_radians():
+    """A 2 m × 0.2 m box at yaw π/2 stands along y: a small disc on the y axis inside it is in collision,
+    one on the x axis is free, as the numpy clearance says."""
+    box = np.array([[0.0, 0.0, 2.0, 0.2, 0.5 * math.pi]])
+    small = Footprint(np.array([[0.0, 0.0, 0.05]]), NO_BOXES, 0.0)
+    checker = ShapelyChecker(small, NO_DISCS, box, 0.0)
+    assert not checker.free(0.0, 0.8, 0.0) and checker.free(0.8, 0.0, 0.0)
+    assert clearance(small, [[0.0, 0.8, 0.0], [0.8, 0.0, 0.0]], NO_DISCS, box).tolist() == \
+        [pytest.approx(-0.15), pytest.approx(0.65)]
