@@ -108,3 +108,16 @@ def test_bad_arguments_are_refused_naming_what_is_accepted():
         FormationVectorEnv(2, "paper_fig2", backend="pybullet")
     with pytest.raises(ValueError, match="residual must be None, True or 'paper'"):
         FormationVectorEnv(2, "paper_fig2", residual="kanayama")
+
+
+def test_the_final_observation_of_an_ended_copy_is_in_the_observation_space():
+    vector = FormationVectorEnv(2, "paper_fig2", overrides={"duration": 0.2})
+    vector.reset(seed=0)
+    info = {}
+    for _ in range(10):
+        _, _, terminated, truncated, info = vector.step(np.zeros((2, 3, 2)))
+        if truncated.any():
+            break
+    assert truncated.all() and info["_final_obs"].all()
+    for b in range(2):
+        assert vector.single_observation_space.contains(info["final_obs"][b])
