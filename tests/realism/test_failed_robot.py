@@ -182,3 +182,41 @@ def test_the_keep_out_boundary_and_a_robot_on_the_failed_one():
     with np.errstate(all="raise"):
         out = s.detour(references, positions, keep_out_m=0.5, velocities=velocities)
     np.testing.assert_array_equal(out[1:], references[1:])
+
+
+def _polar(angle, radius):
+    return C + radius * np.array([math.cos(angle), math.sin(angle)])
+
+
+def test_a_reference_less_than_a_step_round_is_the_detour_points_direction():
+    """Robot and reference 0.55 from the failed one (outside the 0.5 keep-out), 50° apart
+    counter-clockwise from 2 rad round: the straight way passes 0.498 from it, so the robot goes round,
+    and the reference's direction is nearer than a step (π/3): the point is there, on the robot's circle."""
+    here, turn = 2.0, math.radians(50.0)
+    s, positions = _around(_polar(here, 0.55), C + [0.0, -3.0])
+    out = s.detour(np.array([C, _polar(here + turn, 0.55), C + [0.2, -3.0]]), positions, keep_out_m=0.5)
+    np.testing.assert_allclose(out[1], _polar(here + turn, 0.55), atol=1e-12)
+
+
+def test_across_the_side_is_the_one_nearer_the_others_references_as_points():
+    """Straight across (robot behind, reference ahead), the others' references far ahead and below:
+    round below, nearer their centroid as a point in the plane (not by its mean coordinate)."""
+    s, positions = _around(C + [-0.6, 0.0], C + [10.0, -2.0])
+    out = s.detour(np.array([C, C + [0.7, 0.0], C + [10.0, -2.0]]), positions, keep_out_m=0.5)
+    np.testing.assert_allclose(out[1], _on_circle(math.pi + math.pi / 3, 0.6), atol=1e-12)
+
+
+def test_a_reference_exactly_a_quarter_turn_round_is_reached_the_short_way_whatever_the_formation():
+    """|turn| = π/2 exactly is not across: clockwise (the short way) to the reference above, a π/3 step,
+    though the others' references are below."""
+    s, positions = _around(C + [-0.6, 0.0], C + [0.0, -3.0])
+    out = s.detour(np.array([C, C + [0.0, 0.6], C + [0.0, -3.0]]), positions, keep_out_m=0.5)
+    np.testing.assert_allclose(out[1], _on_circle(math.pi - math.pi / 3, 0.6), atol=1e-12)
+
+
+def test_a_lone_robot_goes_the_short_way_even_when_it_is_most_of_a_half_turn():
+    """No other robot: its reference 2.5 rad round clockwise (the short way, over 2.14 rad) is reached
+    clockwise, a π/3 step on its own circle."""
+    s, positions = _around(C + [-0.6, 0.0])
+    out = s.detour(np.array([C, _polar(math.pi - 2.5, 0.7)]), positions, keep_out_m=0.5)
+    np.testing.assert_allclose(out[1], _on_circle(math.pi - math.pi / 3, 0.6), atol=1e-12)
