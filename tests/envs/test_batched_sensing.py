@@ -68,3 +68,24 @@ def test_the_shape_error_of_each_copy_is_the_logs_for_the_same_positions(exact):
 def test_a_formation_without_pair_terms_has_no_shape_error():
     batch = BatchedKinematic("paper_fig2", 2, overrides={"duration": 2.0, "formation.pair_weight": 0.0})
     assert batch.shape_error(np.random.default_rng(0).uniform(-1, 1, (2, 3, 2))).tolist() == [0.0, 0.0]
+
+
+def test_the_nominal_command_is_the_trackers_output_saturated_with_its_other_fields():
+    """What a step reports as the tracker's command: its (v, ω) saturated to the limits, and its ρ, Δφ
+    and reference heading as the tracker gave them (the robots start turned off the path, so Δφ is not 0);
+    without a command function the applied command is that one."""
+    import copy
+
+    from controllers.batched import saturate
+
+    batch = BatchedKinematic("paper_fig2", 2, overrides={"duration": 2.0})
+    batch.pose[..., 2] = [[0.5, -0.4, 0.2], [1.0, 0.0, -0.8]]
+    tracker = copy.deepcopy(batch.tracker)          # the same state the step's tracker starts from
+    step = batch.step()
+    raw = tracker.command(step.measured_pose, step.velocity, step.reference.position, step.reference.velocity)
+    v, omega = saturate(raw.v, raw.omega, *batch.limits)
+    assert np.abs(raw.delta_phi).max() > 0.1 and np.abs(raw.heading_ref).max() > 0.0
+    for name, expected in (("v", v), ("omega", omega), ("rho", raw.rho), ("delta_phi", raw.delta_phi),
+                           ("heading_ref", raw.heading_ref)):
+        assert np.array_equal(getattr(step.nominal, name), expected), name
+        assert np.array_equal(getattr(step.command, name), expected), name
