@@ -240,7 +240,9 @@ class Lz4Steps:
             if instances > 1 and name in SHARED:
                 raise ValueError(f"slot {name}: one value a step for all messages, got {instances}")
             value = np.broadcast_to(value, (steps, instances, count))
-            as_bytes[name] = np.ascontiguousarray(value, dtype=dtype).view(np.uint8)
+            if value.dtype != dtype or value.strides[-1] != dtype.itemsize:
+                value = np.ascontiguousarray(value, dtype=dtype)
+            as_bytes[name] = value.view(np.uint8)   # each slot's bytes in a row: views of strided values too
         sources = []
         for name, instance, n, lo, width, _, _ in self.runs:
             value = as_bytes[name]

@@ -209,13 +209,19 @@ SAME_VALUES = {"cmd_vel.v": "odom.v", "cmd_vel.omega": "odom.omega", "marker.rob
                "marker.robot.yaw": "odom.yaw"}
 
 
+def _yaw_zw(heading: np.ndarray) -> np.ndarray:
+    """(..., 2) the z and w of ``yaw_quaternion(heading)`` (x and y are zero), the same numbers."""
+    half = 0.5 * np.asarray(heading, dtype=float)
+    return np.stack([np.sin(half), np.cos(half)], axis=-1)
+
+
 def slot_values(record: RunRecord, first_step: int = 0) -> dict[str, np.ndarray]:
     """The values of every slot of ``step_frame`` for the record's steps (T leading)."""
     T = record.steps
     t_ns = np.round(record.t * 1e9).astype(np.int64)
     stamp = np.column_stack([t_ns // 1_000_000_000, t_ns % 1_000_000_000]).astype(np.uint32)[:, None, :]
     pose = record.pose
-    heading_q = yaw_quaternion(pose[:, :, 2])[..., 2:]   # (z, w): planar_pose's slot
+    heading_q = _yaw_zw(pose[:, :, 2])   # planar_pose's slot
     ref_v = record.reference_velocity
     ref_heading = np.where(np.hypot(ref_v[..., 0], ref_v[..., 1]) > 0, np.arctan2(ref_v[..., 1], ref_v[..., 0]), 0.0)
     v, omega, xy = record.v[..., None], record.omega[..., None], pose[:, :, :2]
@@ -228,7 +234,7 @@ def slot_values(record: RunRecord, first_step: int = 0) -> dict[str, np.ndarray]
         "odom.v": v,
         "odom.omega": omega,
         "reference.xy": record.reference,
-        "reference.yaw": yaw_quaternion(ref_heading)[..., 2:],
+        "reference.yaw": _yaw_zw(ref_heading),
         "reference.velocity": ref_v,
         "cmd_vel.v": v,
         "cmd_vel.omega": omega,
