@@ -19,6 +19,7 @@ from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
 from testbed.interop import topics
+from testbed.ros2 import wire
 from testbed.ros2.encoding import heading_quaternion, to_world, yaw
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
@@ -58,8 +59,7 @@ def stamp(t_s: float) -> Time:
 
 
 def _set_stamp(time: Time, t_s: float) -> Time:
-    sec = math.floor(t_s)
-    time.sec, time.nanosec = int(sec), min(int(round((t_s - sec) * 1e9)), 999_999_999)
+    time.sec, time.nanosec = _sec_nanosec(t_s)
     return time
 
 
@@ -95,12 +95,22 @@ def read_odometry(msg: Odometry) -> tuple[tuple[float, float, float], tuple[floa
     in its own frame (``child_frame_id`` its base frame) and is turned with θ; the testbed
     world's is in the world frame already (``child_frame_id`` equal to ``header.frame_id``)."""
     p, o, lin = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
-    theta = yaw(o.x, o.y, o.z, o.w)
-    if msg.child_frame_id and msg.child_frame_id == msg.header.frame_id:
-        velocity = (lin.x, lin.y)
+    return _world_pose_velocity(msg.header.frame_id, msg.child_frame_id, (p.x, p.y), (o.x, o.y, o.z, o.w),
+                                (lin.x, lin.y))
+
+
+def read_odometry_bytes(view: wire.OdometryView) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """``read_odometry`` of a serialized Odometry (a ``raw=True`` subscription's message)."""
+    return _world_pose_velocity(view.frame_id, view.child_frame_id, view.position, view.orientation, view.linear)
+
+
+def _world_pose_velocity(frame_id, child_frame_id, position, orientation, linear):
+    theta = yaw(*orientation)
+    if child_frame_id and child_frame_id == frame_id:
+        velocity = (linear[0], linear[1])
     else:
-        velocity = to_world(theta, lin.x, lin.y)
-    return (p.x, p.y, theta), velocity
+        velocity = to_world(theta, linear[0], linear[1])
+    return (position[0], position[1], theta), velocity
 
 
 def world_odometry() -> Odometry:
@@ -125,6 +135,52 @@ def reference(t_s: float, i: int, position, velocity, into: Odometry | None = No
 def read_reference(msg: Odometry) -> tuple[tuple[float, float], tuple[float, float]]:
     p, lin = msg.pose.pose.position, msg.twist.twist.linear
     return (p.x, p.y), (lin.x, lin.y)
+
+
+def read_reference_bytes(view: wire.OdometryView) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``read_reference`` of a serialized Odometry."""
+    return view.position, view.linear
+
+
+def _sec_nanosec(t_s: float) -> tuple[int, int]:
+    sec = math.floor(t_s)
+    return int(sec), min(int(round((t_s - sec) * 1e9)), 999_999_999)
+
+
+class Outgoing:
+    """The hot path's messages as bytes (``testbed.ros2.wire``): one template each, its numbers
+    written before every publish (rclpy publishes ``bytes`` as they are: no conversion, no
+    serialization). The same bytes ``odometry``, ``reference``, ``twist`` and ``rho`` give."""
+
+    def __init__(self):
+        self._odometry = wire.Template(world_odometry(), wire.ODOMETRY_FIELDS)
+        ref = world_odometry()
+        ref.pose.pose.orientation.w = 1.0
+        self._reference = wire.Template(ref, wire.REFERENCE_FIELDS)
+        self._twist = wire.Template(Twist(), wire.TWIST_FIELDS)
+        rho_msg = Vector3Stamped()
+        rho_msg.header.frame_id = topics.FRAME
+        self._rho = wire.Template(rho_msg, wire.RHO_FIELDS)
+
+    def odometry(self, t_s: float, pose, velocity, omega: float) -> tuple[bytes, bool]:
+        """(``odometry``'s message as bytes, exact)."""
+        sec, nanosec = _sec_nanosec(t_s)
+        (qx, qy, qz, qw), exact = heading_quaternion(float(pose[2]))
+        return self._odometry.write(sec=sec, nanosec=nanosec, x=float(pose[0]), y=float(pose[1]), qx=qx, qy=qy,
+                                    qz=qz, qw=qw, vx=float(velocity[0]), vy=float(velocity[1]),
+                                    wz=float(omega)), exact
+
+    def reference(self, t_s: float, position, velocity) -> bytes:
+        sec, nanosec = _sec_nanosec(t_s)
+        return self._reference.write(sec=sec, nanosec=nanosec, x=float(position[0]), y=float(position[1]),
+                                     vx=float(velocity[0]), vy=float(velocity[1]))
+
+    def twist(self, v: float, omega: float) -> bytes:
+        return self._twist.write(v=float(v), omega=float(omega))
+
+    def rho(self, stamp_sec_nanosec: tuple[int, int], value_m: float) -> bytes:
+        sec, nanosec = stamp_sec_nanosec
+        return self._rho.write(sec=sec, nanosec=nanosec, rho=float(value_m))
 
 
 def twist(v: float, omega: float, into: Twist | None = None) -> Twist:

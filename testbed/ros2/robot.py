@@ -28,6 +28,7 @@ from nav_msgs.msg import Odometry
 from controllers.tracking import saturate
 from testbed.interop import topics
 from testbed.ros2 import messages as M
+from testbed.ros2 import wire
 from testbed.ros2.rows import RowTracker, scenario_tracker
 
 
@@ -39,52 +40,49 @@ class RobotNode:
         self.node, self.i, self.tracker, self.limits, self.realtime = node, int(i), tracker, limits, realtime
         self.cmd_vel = node.create_publisher(Twist, topics.cmd_vel(i), M.RELIABLE, **M.QUIET_PUBLISHER)
         self.rho = node.create_publisher(Vector3Stamped, topics.rho(i), M.RELIABLE, **M.QUIET_PUBLISHER)
-        node.create_subscription(Odometry, topics.odom(i), self.on_odom, odom_qos)
+        # raw: the messages as their bytes, read by testbed.ros2.wire (not built as rclpy's objects)
+        node.create_subscription(Odometry, topics.odom(i), self.on_odom, odom_qos, raw=True)
         node.create_subscription(Odometry, topics.reference(i), self.on_reference,
-                                 M.LATEST if realtime else M.RELIABLE, **M.QUIET_SUBSCRIPTION)
-        self.odom = None          # the newest odometry message
+                                 M.LATEST if realtime else M.RELIABLE, raw=True, **M.QUIET_SUBSCRIPTION)
+        self.out = M.Outgoing()   # cmd_vel and rho as bytes
+        self.odom = None          # the newest odometry (a wire.OdometryView)
         self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
         self.references = self.commands = 0   # received, sent (the summary line at the end)
         self.answered = None      # (sec, nanosec) of the last reference answered
         self.queue = []           # commands waiting for the world's cmd_vel subscription to match
-        self._spare, self._spare_rho = [], []   # messages published already, to fill again (a new one costs ~0.1 ms)
         self.retry = node.create_timer(0.05, self.flush)   # runs only while commands wait for the match
         self.retry.cancel()
 
-    @staticmethod
-    def _key(msg) -> tuple[int, int]:
-        return msg.header.stamp.sec, msg.header.stamp.nanosec
-
-    def on_odom(self, msg: Odometry) -> None:
-        self.odom = msg
-        if self.pending is not None and self._key(msg) == self._key(self.pending):
+    def on_odom(self, buf: bytes) -> None:
+        self.odom = msg = wire.OdometryView(buf)
+        if self.pending is not None and msg.stamp == self.pending.stamp:
             self._answer(self.pending)
 
-    def on_reference(self, msg: Odometry) -> None:
+    def on_reference(self, buf: bytes) -> None:
         self.references += 1
-        if self._key(msg) == self.answered:   # the world sent a step again: answered already
+        msg = wire.OdometryView(buf)
+        if msg.stamp == self.answered:   # the world sent a step again: answered already
             return
-        if self.realtime or (self.odom is not None and self._key(self.odom) == self._key(msg)):
+        if self.realtime or (self.odom is not None and self.odom.stamp == msg.stamp):
             self._answer(msg)
         else:
             self.pending = msg
 
-    def _answer(self, ref: Odometry) -> None:
+    def _answer(self, ref: wire.OdometryView) -> None:
         self.pending = None
-        self.answered = self._key(ref)
-        position, ref_velocity = M.read_reference(ref)
+        self.answered = ref.stamp
+        position, ref_velocity = M.read_reference_bytes(ref)
         if self.odom is None:   # real time before the first odometry: stand still
             v = omega = 0.0
             rho = math.nan
         else:
-            pose, velocity = M.read_odometry(self.odom)
+            pose, velocity = M.read_odometry_bytes(self.odom)
             v, omega = self.tracker.command(pose, velocity, position, ref_velocity)
             rho = math.hypot(pose[0] - position[0], pose[1] - position[1])
             if self.realtime:
                 sv, so = saturate(np.array([v]), np.array([omega]), *self.limits)
                 v, omega = float(sv[0]), float(so[0])
-        self.queue.append((M.twist(v, omega, into=self._spare.pop() if self._spare else None),
-                           M.rho(ref.header.stamp, rho, into=self._spare_rho.pop() if self._spare_rho else None)))
+        self.queue.append((self.out.twist(v, omega), self.out.rho(ref.stamp, rho)))
         self.flush()
 
     def flush(self) -> None:
@@ -98,8 +96,6 @@ class RobotNode:
                 self.cmd_vel.publish(command)
                 self.commands += 1
                 self.rho.publish(rho)
-                self._spare.append(command)   # published (copied): filled again next time
-                self._spare_rho.append(rho)
             self.queue.clear()
 
 

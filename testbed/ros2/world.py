@@ -37,6 +37,7 @@ from visualization_msgs.msg import MarkerArray
 from testbed.interop import topics
 from testbed.loop import StopRun
 from testbed.ros2 import messages as M
+from testbed.ros2 import wire
 
 MARKER_PERIOD_S = 0.1   # markers at ≤ 10 Hz of sim time: enough for RViz, cheap for 30 robots
 
@@ -60,15 +61,15 @@ class RemoteTrackers:
         self.executor.add_node(node)
         self.odom = [node.create_publisher(Odometry, topics.odom(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
         self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
-        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE, **M.QUIET_SUBSCRIPTION)
-                        for i in range(m)]
+        # raw: the messages as their bytes (testbed.ros2.wire), read without building rclpy's objects
+        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE, raw=True,
+                                                 **M.QUIET_SUBSCRIPTION) for i in range(m)]
         if realtime:   # a robot may skip stale references: its ρ, stamped with the step it answers, says which
-            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), M.RELIABLE, **M.QUIET_SUBSCRIPTION)
-                        for i in range(m)]
+            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), M.RELIABLE, raw=True,
+                                                 **M.QUIET_SUBSCRIPTION) for i in range(m)]
         self.taken = 0                                # messages the callbacks took (cmd_vel and, in real time, rho)
         self.answered = np.full(m, -1)                # real time: the latest step each robot answered (its ρ's stamp)
-        self._odom_msg = [M.world_odometry() for _ in range(m)]        # filled and published again every step
-        self._reference_msg = [M.world_odometry() for _ in range(m)]
+        self.out = M.Outgoing()                       # the odometry and reference messages as bytes
         self.answers = np.zeros(m, dtype=int)         # cmd_vel messages received from each robot
         self.v, self.omega = np.zeros(m), np.zeros(m)  # the last command of each robot
         self.sent: list[float] = []                   # wall time (monotonic s) each step's messages went out
@@ -84,19 +85,20 @@ class RemoteTrackers:
         self._cpu_steps = 0
 
     def _answer(self, i: int):
-        def on_cmd_vel(msg: Twist) -> None:
+        def on_cmd_vel(msg: bytes) -> None:
             j = int(self.answers[i])   # lockstep: the j-th command answers the j-th step sent (reliable, in order)
             if not self.realtime and j < len(self.sent):
                 self.latency_s.append(time.monotonic() - self.sent[j])
             self.answers[i] = j + 1
             self.taken += 1
-            self.v[i], self.omega[i] = msg.linear.x, msg.angular.z
+            self.v[i], self.omega[i] = wire.twist(msg)
         return on_cmd_vel
 
     def _answered(self, i: int):
-        def on_rho(msg: Vector3Stamped) -> None:   # published by robot i right after the cmd_vel of that step
+        def on_rho(msg: bytes) -> None:   # published by robot i right after the cmd_vel of that step
             self.taken += 1
-            j = int(round(M.seconds(msg.header.stamp) / self.dt))
+            (sec, nanosec), _ = wire.vector3_stamped(msg)
+            j = int(round((sec + 1e-9 * nanosec) / self.dt))
             if self.answered[i] < j < len(self.sent):
                 self.latency_s.append(time.monotonic() - self.sent[j])
                 self.answered[i] = j
@@ -125,10 +127,10 @@ class RemoteTrackers:
 
     def _send(self, k: int, t: float, pose, velocity, omega, ref_position, ref_velocity, robots) -> None:
         for i in robots:
-            msg, exact = M.odometry(t, i, pose[i], velocity[i], omega[i], into=self._odom_msg[i])
+            msg, exact = self.out.odometry(t, pose[i], velocity[i], omega[i])
             self.inexact += not exact
             self.odom[i].publish(msg)
-            self.reference[i].publish(M.reference(t, i, ref_position[i], ref_velocity[i], into=self._reference_msg[i]))
+            self.reference[i].publish(self.out.reference(t, ref_position[i], ref_velocity[i]))
 
     def command(self, pose, velocity, ref_position, ref_velocity):
         k = len(self.sent)
