@@ -50,8 +50,8 @@ def add_parser(sub) -> None:
     robot.add_argument("--robot", type=int, required=True, metavar="I", help="the robot's index (0 …)")
     robot.add_argument("--realtime", action="store_true", help="answer each reference at once with the newest "
                        "odometry, saturated to the robot limits (real robots, --realtime worlds)")
-    robot.add_argument("--odom-best-effort", action="store_true", help="subscribe to odom best effort (a robot "
-                       "base publishing it with the sensor QoS); default reliable")
+    robot.add_argument("--odom-best-effort", action="store_true", help="lockstep: subscribe to odom best effort "
+                       "(a robot base publishing it with the sensor QoS); default reliable (--realtime: best effort always)")
     robot.add_argument("--watch-parent", action="store_true", help=argparse.SUPPRESS)
     for p in (robot, coordinator):
         p.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[], metavar="ARG",

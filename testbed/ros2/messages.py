@@ -23,13 +23,19 @@ from testbed.ros2 import wire
 from testbed.ros2.encoding import heading_quaternion, to_world, yaw
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-"""Every topic of a run: reliable, the last 10 (lockstep has one message in flight per topic)."""
+"""What every node publishes, and reads in lockstep: reliable, the last 10 (lockstep has one message
+in flight per topic)."""
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 """A robot base's odometry published with the sensor QoS (``ros2 robot --odom-best-effort``)."""
-LATEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-"""A real-time robot node's references and odometry: the newest only (a node that fell behind skips
-the stale ones instead of answering each of them late)."""
 LATEST_BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+"""What a real-time robot node reads: its reference and odometry, the newest only (a node that fell
+behind skips the stale ones instead of answering each of them late), best effort. The
+publishers stay reliable (a reliable reader elsewhere still gets every message); a best-effort
+reader matches them and any robot base's odometry, and spares each message the acknowledgement
+protocol (ACKNACKs and heartbeats: wake-ups of the DDS threads in both processes). A message lost is a reference not answered: the world counts that command late, as
+it would a command sent again after a loss, which arrives late anyway."""
+REALTIME_WORLD = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+"""What a real-time world reads: every robot's cmd_vel and rho, best effort (as above)."""
 
 QUIET_PUBLISHER = {"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)}
 QUIET_SUBSCRIPTION = {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)}

@@ -43,7 +43,7 @@ class RobotNode:
         # raw: the messages as their bytes, read by testbed.ros2.wire (not built as rclpy's objects)
         node.create_subscription(Odometry, topics.odom(i), self.on_odom, odom_qos, raw=True)
         node.create_subscription(Odometry, topics.reference(i), self.on_reference,
-                                 M.LATEST if realtime else M.RELIABLE, raw=True, **M.QUIET_SUBSCRIPTION)
+                                 M.LATEST_BEST_EFFORT if realtime else M.RELIABLE, raw=True, **M.QUIET_SUBSCRIPTION)
         self.out = M.Outgoing()   # cmd_vel and rho as bytes
         self.odom = None          # the newest odometry (a wire.OdometryView)
         self.pending = None       # a reference not answered yet (lockstep: its odometry not here yet)
@@ -128,8 +128,7 @@ def main(scenario, i: int, *, realtime: bool = False, watch_parent: bool = False
     rclpy.init(args=["formation_robot", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node(f"formation_robot_{i}", start_parameter_services=False)
-        odom_qos = ((M.LATEST_BEST_EFFORT if realtime else M.BEST_EFFORT) if odom_best_effort
-                    else (M.LATEST if realtime else M.RELIABLE))
+        odom_qos = (M.LATEST_BEST_EFFORT if realtime else M.BEST_EFFORT if odom_best_effort else M.RELIABLE)
         robot = RobotNode(node, i, tracker, limits, realtime=realtime, odom_qos=odom_qos)
         print(f"ros2: robot {i} up ({'real time' if realtime else 'lockstep'})", file=sys.stderr, flush=True)
         spin(node, watch_parent=watch_parent)

@@ -61,11 +61,13 @@ class RemoteTrackers:
         self.executor.add_node(node)
         self.odom = [node.create_publisher(Odometry, topics.odom(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
         self.reference = [node.create_publisher(Odometry, topics.reference(i), M.RELIABLE, **M.QUIET_PUBLISHER) for i in range(m)]
-        # raw: the messages as their bytes (testbed.ros2.wire), read without building rclpy's objects
-        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), M.RELIABLE, raw=True,
+        # raw: the messages as their bytes (testbed.ros2.wire), read without building rclpy's objects;
+        # real time reads best effort (M.REALTIME_WORLD)
+        answers = M.REALTIME_WORLD if realtime else M.RELIABLE
+        self.cmd_vel = [node.create_subscription(Twist, topics.cmd_vel(i), self._answer(i), answers, raw=True,
                                                  **M.QUIET_SUBSCRIPTION) for i in range(m)]
         if realtime:   # a robot may skip stale references: its ρ, stamped with the step it answers, says which
-            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), M.RELIABLE, raw=True,
+            self.rho = [node.create_subscription(Vector3Stamped, topics.rho(i), self._answered(i), answers, raw=True,
                                                  **M.QUIET_SUBSCRIPTION) for i in range(m)]
         self.taken = 0                                # messages the callbacks took (cmd_vel and, in real time, rho)
         self.answered = np.full(m, -1)                # real time: the latest step each robot answered (its ρ's stamp)
