@@ -2,8 +2,13 @@
 
 Workers. ``workers`` > 0 renders in that many 'spawn' processes (``ProcessPool``), each building its world
 once; frames go out with their index and come back in any order, already converted to the
-encoder's YUV 4:2:0 (``testbed.recording.video.to_i420``), and the main process writes them in order. At most ``max_pending`` frames are in flight (the loop waits for the renders
-beyond that), so memory stays bounded whatever the run's length. Workers ignore SIGINT (a
+encoder's YUV 4:2:0 (``testbed.recording.video.to_i420``), and the main process writes them in
+order. At most ``slots`` frames are in flight (the recorder's ``max_pending``: the loop waits for
+the renders beyond that), so memory stays bounded whatever the run's length. A frame comes back
+through shared memory, not the result queue: frame k is written into slot k mod ``slots`` of one
+shared array and only its index goes through the queue (a pickled 460 kB frame through a pipe
+cost both processes a copy in and out, ~1 ms CPU a frame in the main process); the slot is free
+again once frame k is written to the video, which is before frame k + ``slots`` is submitted. Workers ignore SIGINT (a
 Ctrl-C in a terminal reaches the whole process group; the parent turns it into an orderly stop)
 and exit when the parent goes away. ``workers: 0`` renders inline (``InlinePool``), in the loop's thread.
 ``on_start`` waits until every worker has built its world, so a renderer that cannot start
@@ -21,6 +26,8 @@ import os
 import queue
 import time
 import traceback
+
+import numpy as np
 
 from testbed.processes import become_worker, spawn_context, start_workers
 from testbed.recording.frames import FrameRenderer
@@ -52,8 +59,14 @@ class InlinePool:
             self._renderer = None
 
 
-def _worker_main(scene, options, tasks, results, threads):
-    """A render process: build the world once, then render (index, sample, camera) tasks."""
+def _frame_slots(shared, options, slots: int) -> np.ndarray:
+    """The shared array as (slots, H·3/2, W) uint8 I420 frames."""
+    return np.frombuffer(shared, dtype=np.uint8).reshape(slots, options.height * 3 // 2, options.width)
+
+
+def _worker_main(scene, options, tasks, results, threads, shared=None, slots=0):
+    """A render process: build the world once, then render (index, sample, camera) tasks, each
+    frame into its slot of ``shared`` (see the module notes)."""
     become_worker(exit_with_parent=False)   # the loop below drains the queue first, then leaves
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))  # llvmpipe: one frame per core
@@ -63,6 +76,7 @@ def _worker_main(scene, options, tasks, results, threads):
     # worker's heap is reused frame after frame, it is the main process that collects frames.
     try:
         renderer = FrameRenderer(scene, options.renderer, options.overlays, options.speed)
+        frames = _frame_slots(shared, options, slots)
         results.put(("ready", os.getpid(), renderer.kind, renderer.note))
         while True:
             try:
@@ -77,24 +91,30 @@ def _worker_main(scene, options, tasks, results, threads):
             if task is None:
                 break
             index, sample, camera = task
-            # converted for the encoder here, in parallel: half the bytes through the pipe
-            image = to_i420(renderer.render(sample, camera))
-            results.put(("frame", index, image, renderer.last_visible))
+            # converted for the encoder here, in parallel: half the bytes of BGR
+            frames[index % slots] = to_i420(renderer.render(sample, camera))
+            results.put(("frame", index, renderer.last_visible))
         renderer.close()
     except Exception:
         results.put(("error", os.getpid(), traceback.format_exc()))
 
 
 class ProcessPool:
-    """``workers`` processes fed by one task queue; results come back in any order."""
+    """``workers`` processes fed by one task queue; results come back in any order, at most
+    ``slots`` in flight (see the module notes: the caller must not submit frame k + ``slots``
+    before it is done with frame k)."""
 
-    def __init__(self, scene, options, workers: int):
+    def __init__(self, scene, options, workers: int, slots: int):
         context = spawn_context()
         self.tasks = context.Queue()
         self.results = context.Queue()
+        self.slots = int(slots)
+        shared = context.RawArray("B", self.slots * options.height * 3 // 2 * options.width)
+        self._frames = _frame_slots(shared, options, self.slots)
         threads = max(1, (os.cpu_count() or 1) // workers) if "LP_NUM_THREADS" not in os.environ else 0
-        self.processes = [context.Process(target=_worker_main, args=(scene, options, self.tasks, self.results, threads),
-                                          name=f"render-worker-{i}", daemon=True) for i in range(workers)]
+        self.processes = [context.Process(target=_worker_main, name=f"render-worker-{i}", daemon=True,
+                                          args=(scene, options, self.tasks, self.results, threads, shared, self.slots))
+                          for i in range(workers)]
         self.kind = self.note = None
         start_workers(self.processes)
 
@@ -124,7 +144,8 @@ class ProcessPool:
 
     def get(self, timeout_s: float):
         """The next (index, image, robots visible), or None after ``timeout_s``; raises RecorderError when a
-        worker failed or died."""
+        worker failed or died. The image is the frame's slot of the shared array, valid until
+        frame index + ``slots`` is submitted."""
         deadline = time.monotonic() + timeout_s
         while True:
             try:
@@ -135,7 +156,7 @@ class ProcessPool:
                     return None
                 continue
             if message[0] == "frame":
-                return message[1], message[2], message[3]
+                return message[1], self._frames[message[1] % self.slots], message[2]
             raise RecorderError(f"render worker {message[1]} failed:\n{message[2]}")
 
     def close(self, timeout_s: float = 2.0) -> None:

@@ -188,7 +188,7 @@ class VideoRecorder(_Sampler):
     def on_start(self, sim) -> None:
         _frames_from_mmap()
         if self.workers > 0:
-            self._pool = ProcessPool(self.scene, self.options, self.workers)
+            self._pool = ProcessPool(self.scene, self.options, self.workers, self.max_pending)
             self._pool.wait_ready(self.ready_timeout_s)
         else:
             self._pool = InlinePool(self.scene, self.options)
@@ -256,6 +256,10 @@ class VideoRecorder(_Sampler):
     def _emit(self, sample, camera) -> None:
         if self._pool is None:
             raise RecorderError("the video recorder is closed")
+        if self._submitted - self.frames_written >= self.max_pending:
+            # the frame max_pending back is still unwritten (a worker gave nothing for a minute):
+            # its shared slot would be overwritten
+            raise RecorderError(f"render workers stalled: frame {self.frames_written} not rendered after 60 s")
         self._pool.submit(self._submitted, sample, camera)
         self._submitted += 1
         self._collect(until=self.max_pending - 1, timeout_s=60.0)
