@@ -39,7 +39,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import cv2
@@ -223,9 +223,15 @@ class Camera:
         return camera(target, far)
 
     def moved_to(self, target) -> Camera:
-        """The same camera translated so that it looks at ``target`` (follow mode)."""
-        shift = np.asarray(_as_point(target, "target")) - np.asarray(self.target)
-        return replace(self, eye=np.asarray(self.eye) + shift, target=target)
+        """The same camera translated so that it looks at ``target`` (follow mode). A translation
+        keeps every checked property, so the new value skips ``__post_init__`` (its view check was
+        a third of the follow camera's cost in the main process, once a frame)."""
+        target = _as_point(target, "target")
+        eye = tuple((np.asarray(self.eye) + (np.asarray(target) - np.asarray(self.target))).tolist())
+        moved = object.__new__(Camera)
+        fields = {name: getattr(self, name) for name in ("width_px", "height_px", "fov_deg", "near_m", "far_m", "up")}
+        moved.__dict__.update(fields, eye=eye, target=target)
+        return moved
 
     @property
     def aspect(self) -> float:

@@ -349,42 +349,40 @@ class FrameRenderer:
             return Window(camera, 0, 0, 0, 0)
         return Window(camera, col0, row0, col1, row1)
 
-    def _render_bodies(self, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
-        """The bodies on the painted ground and the segmentation mask (−1: no body). PyBullet
-        renders only the window where a body can be (``body_window``): its per-pixel cost is
-        most of a frame's, and the bodies cover a small part of most frames."""
+    def _render_bodies(self, camera: Camera) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """The bodies on the painted ground, the segmentation mask of PyBullet's window (−1: no
+        body) and the window's (rows, cols) slices. PyBullet renders only the window where a body
+        can be (``body_window``): its per-pixel cost is most of a frame's, and the bodies cover a
+        small part of most frames; outside it no body is drawn."""
         window = self.body_window(camera) if self.windowed else None
         if window is None:
             image, seg = self.world.renderer.render_layers(camera)
             cv2.copyTo(self.ground.paint(camera), (seg < 0).view(np.uint8), image)   # np.copyto(where=) is ~50× slower
-            self._drawn = (slice(None), slice(None))
-            return image, seg
+            return image, seg, (slice(None), slice(None))
         image = self.ground.paint(camera)
-        seg = np.full((camera.height_px, camera.width_px), -1, np.int32)
-        if window.width_px and window.height_px:
-            part, part_seg = self.world.renderer.render_layers(window)
-            rows, cols = slice(window.row0, window.row1), slice(window.col0, window.col1)
-            cv2.copyTo(part, (part_seg >= 0).view(np.uint8), image[rows, cols])
-            seg[rows, cols] = part_seg
-        self._drawn = (slice(window.row0, window.row1), slice(window.col0, window.col1))
-        return image, seg
+        drawn = (slice(window.row0, window.row1), slice(window.col0, window.col1))
+        if not (window.width_px and window.height_px):
+            return image, np.full((window.height_px, window.width_px), -1, np.int32), drawn
+        part, part_seg = self.world.renderer.render_layers(window)
+        cv2.copyTo(part, (part_seg >= 0).view(np.uint8), image[drawn])
+        return image, part_seg, drawn
 
     def render_layers(self, camera: Camera, payload_pose=None) -> tuple[np.ndarray, np.ndarray]:
         """The bodies on the painted ground, the carried plate drawn in, and the mask of pixels
         covered by a body (the plate included)."""
-        image, seg = self._render_bodies(camera)
-        empty = seg < 0
-        drawn = seg[self._drawn]   # outside PyBullet's window no body is drawn
-        counts = np.bincount(drawn.ravel() + 1, minlength=self._id_limit + 2)[1:]
+        image, seg, drawn = self._render_bodies(camera)
+        counts = np.bincount(seg.ravel() + 1, minlength=self._id_limit + 2)[1:]
         self.last_visible = float(np.mean(counts[self._robot_ids] >= VISIBLE_PIXELS))
-        covered = ~empty
+        covered = np.zeros(image.shape[:2], bool)
+        covered[drawn] = seg >= 0
         if self.plate and payload_pose is not None:
             covered |= draw_payload(image, camera, payload_pose, self.scene.payload.size_m,
-                                    self._obstacles_in_front(camera, payload_pose, seg))
+                                    self._obstacles_in_front(camera, payload_pose, seg, drawn))
         return image, covered
 
-    def _obstacles_in_front(self, camera, payload_pose, seg):
-        """Pixels of obstacles nearer the camera than the plate's centre: drawn over the plate."""
+    def _obstacles_in_front(self, camera, payload_pose, seg, drawn):
+        """Pixels of obstacles nearer the camera than the plate's centre (``seg`` is the mask of
+        the ``drawn`` window of the frame): drawn over the plate."""
         ids = self.world.obstacle_ids
         if not ids:
             return None
@@ -392,7 +390,11 @@ class FrameRenderer:
         plate = np.linalg.norm(np.asarray(payload_pose[:3]) - eye)
         near = [body for body, o in zip(ids, self.scene.obstacles)
                 if np.linalg.norm(np.r_[o[:2], 0.5 * OBSTACLE_HEIGHT_M] - eye) < plate]
-        return np.isin(seg, near) if near else None
+        if not near:
+            return None
+        keep = np.zeros((camera.height_px, camera.width_px), bool)
+        keep[drawn] = np.isin(seg, near)
+        return keep
 
     def render_bodies(self, camera: Camera, payload_pose=None) -> np.ndarray:
         return self.render_layers(camera, payload_pose)[0]

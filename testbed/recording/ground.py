@@ -30,6 +30,16 @@ SKY_BGR = np.array([232, 222, 210], np.float32)
 FOG_START_M, FOG_END_M = 20.0, 60.0
 
 
+def _faded(fade: np.ndarray):
+    """(the rectangle holding every pixel where ``fade`` is below 1, ``fade`` in it), or None
+    where it is 1 everywhere: multiplying by 1 changes nothing, so only that part is multiplied."""
+    rows, cols = np.flatnonzero((fade < 1.0).any(axis=1)), np.flatnonzero((fade < 1.0).any(axis=0))
+    if not len(rows):
+        return None
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    return box, np.ascontiguousarray(fade[box])
+
+
 class GroundPainter:
     """``paint(camera)`` → (H, W, 3) uint8 BGR ground and sky for that camera.
 
@@ -87,9 +97,13 @@ class GroundPainter:
         self._families = []
         for spacing, width_px in ((self.grid_m, 0.5), (major_m, 0.8)):
             self._families.append([(axis, f32(spacing), (spacing / (fp * width_px)).astype(f32),
-                                    np.clip(spacing / fp / 4.0 - 1.0, 0.0, 1.0).astype(f32))
+                                    _faded(np.clip(spacing / fp / 4.0 - 1.0, 0.0, 1.0).astype(f32)))
                                    for axis, fp in enumerate(footprint)])
         self._fog = fog.astype(f32)
+        # the rectangle where the fog is not zero (none at all for the follow camera, which sees
+        # no farther than FOG_START_M): outside it the fog's blend adds exactly 0
+        rows, cols = np.flatnonzero(self._fog.any(axis=1)), np.flatnonzero(self._fog.any(axis=0))
+        self._fogged = ((slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)) if len(rows) else None)
         # the frame's work buffers, reused: no full-size temporary is allocated per frame
         self._coordinate = [np.empty((height, width), f32) for _ in range(2)]
         self._work = [np.empty((height, width), f32) for _ in range(4)]
@@ -111,8 +125,10 @@ class GroundPainter:
             np.abs(target, out=target)
             np.multiply(target, to_width, out=target)
             np.subtract(1.0, target, out=target)
-            np.clip(target, 0.0, 1.0, out=target)
-            np.multiply(target, fade, out=target)
+            np.maximum(target, 0.0, out=target)   # 1 − a non-negative number: never above 1
+            if fade is not None:   # elsewhere the fade is 1
+                box, factor = fade
+                target[box] *= factor
         np.maximum(phase, other, out=phase)
         return phase
 
@@ -132,10 +148,14 @@ class GroundPainter:
         for plane, ground, minor_c, major_c, sky in zip(self._planes, GROUND_BGR, MINOR_BGR, MAJOR_BGR, SKY_BGR):
             np.multiply(minor, minor_c - ground, out=colour)
             colour += ground
-            for weight, towards in ((major, major_c), (self._fog, sky)):   # colour += w (towards − colour)
-                np.subtract(towards, colour, out=work)
-                work *= weight
-                colour += work
+            np.subtract(major_c, colour, out=work)   # colour += w (towards − colour)
+            work *= major
+            colour += work
+            if self._fogged is not None:
+                box = self._fogged
+                np.subtract(sky, colour[box], out=work[box])
+                work[box] *= self._fog[box]
+                colour[box] += work[box]
             np.copyto(plane, colour, casting="unsafe")
         self._pixels = cv2.merge(self._planes)
         image = cv2.resize(self._pixels, self._size, interpolation=cv2.INTER_LINEAR)

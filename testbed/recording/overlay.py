@@ -334,10 +334,13 @@ def draw_payload(image, camera, pose, size_m, keep=None, color=PAYLOAD_BGR, alph
     silhouette = mask.view(bool)
     if keep is not None:
         silhouette &= ~keep
-    # tint within the silhouette's bounding box only (boolean fancy indexing over the frame
-    # cost more than the rest of the frame's overlays)
-    x, y, w, h = cv2.boundingRect(mask)
-    if w and h:
+    # tint within the hull's bounding box only (boolean fancy indexing over the frame cost more
+    # than the rest of the frame's overlays), a pixel wider each side than the filled pixels can
+    # reach: the tint is copied only where the mask is set (a scan of the mask cost as much)
+    low, high = hull.reshape(-1, 2).min(axis=0) // _SCALE - 1, hull.reshape(-1, 2).max(axis=0) // _SCALE + 2
+    x, y = max(int(low[0]), 0), max(int(low[1]), 0)
+    w, h = min(int(high[0]), image.shape[1]) - x, min(int(high[1]), image.shape[0]) - y
+    if w > 0 and h > 0:
         roi, inside = image[y:y + h, x:x + w], mask[y:y + h, x:x + w]
         tinted = cv2.addWeighted(roi, 1.0 - alpha, np.full_like(roi, color), alpha, 0.0)
         cv2.copyTo(tinted, inside, roi)
@@ -382,19 +385,29 @@ def _label_text_bgr(fill_bgr: tuple) -> tuple[int, int, int]:   # the same few c
     return black if contrast_ratio(black, fill_bgr) >= contrast_ratio(white, fill_bgr) else white
 
 
+@functools.lru_cache(maxsize=16)
+def _rim(radius_m: float) -> np.ndarray:
+    """(12, 2) points on a circle of ``radius_m`` about the origin (``robot_boxes``'s rim)."""
+    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    rim = np.column_stack([np.cos(angles), np.sin(angles)]) * radius_m
+    rim.flags.writeable = False
+    return rim
+
+
 def robot_boxes(camera, robot_xy, radius_m, height_m=0.0) -> np.ndarray:
     """(N, 4) pixel boxes (x0, y0, x1, y1) around each robot's cylinder (rim from the ground to
     ``height_m``); NaN rows for robots behind the camera."""
-    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
-    rim = np.c_[np.cos(angles), np.sin(angles)] * radius_m
+    rim = _rim(float(radius_m))
     xy = np.asarray(robot_xy, dtype=float).reshape(-1, 2)
     points = (xy[:, None, :] + rim[None]).reshape(-1, 2)
-    ring = np.vstack([np.c_[points, np.zeros(len(points))], np.c_[points, np.full(len(points), height_m)]])
+    ring = np.zeros((2 * len(points), 3))   # the rim on the ground, then at height_m
+    ring[:len(points), :2] = ring[len(points):, :2] = points
+    ring[len(points):, 2] = height_m
     pixels, in_front = camera.project(ring)
-    pixels = pixels.reshape(2, len(xy), len(angles), 2).transpose(1, 0, 2, 3).reshape(len(xy), -1, 2)
-    ok = in_front.reshape(2, len(xy), len(angles)).all(axis=(0, 2))
+    pixels = pixels.reshape(2, len(xy), len(rim), 2).transpose(1, 0, 2, 3).reshape(len(xy), -1, 2)
+    ok = in_front.reshape(2, len(xy), len(rim)).all(axis=(0, 2))
     boxes = np.full((len(xy), 4), np.nan)
-    boxes[ok] = np.c_[pixels[ok].min(axis=1), pixels[ok].max(axis=1)]
+    boxes[ok] = np.concatenate([pixels[ok].min(axis=1), pixels[ok].max(axis=1)], axis=1)
     return boxes
 
 
@@ -415,7 +428,7 @@ def heading_boxes(camera, robot_pose, radius_m, height_m=0.0) -> np.ndarray:
     pose = np.asarray(robot_pose, dtype=float).reshape(-1, 3)
     centre, ahead = heading_ends(pose, radius_m, height_m)
     (a, a_ok), (b, b_ok) = camera.project(centre), camera.project(ahead)
-    boxes = np.c_[np.minimum(a, b) - 2.0, np.maximum(a, b) + 2.0]
+    boxes = np.concatenate([np.minimum(a, b) - 2.0, np.maximum(a, b) + 2.0], axis=1)
     boxes[~(a_ok & b_ok)] = np.nan
     return boxes
 
@@ -430,7 +443,7 @@ def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame
     boxes = robot_boxes(camera, robot_xy, radius_m, height_m)
     finite = boxes[np.isfinite(boxes).all(axis=1)]
     if heading_rad is not None:
-        pose = np.c_[np.asarray(robot_xy, dtype=float).reshape(-1, 2), np.asarray(heading_rad, dtype=float)]
+        pose = np.column_stack([np.asarray(robot_xy, dtype=float).reshape(-1, 2), np.asarray(heading_rad, dtype=float)])
         marks = heading_boxes(camera, pose, radius_m, height_m)
         finite = np.vstack([finite, marks[np.isfinite(marks).all(axis=1)]])
     height, width = frame_shape[:2]
@@ -449,7 +462,7 @@ def robot_label_boxes(camera, robot_xy, radius_m, scale=0.5, height_m=0.0, frame
                                (b[0] - gap - bw, b[1] - bh), (b[2] + gap, b[3]), (b[0] - gap - bw, b[3])])
         others = np.vstack([finite, *placed]) if placed else finite
         x, y = candidates.T
-        covered = _overlap(np.c_[x, y, x + bw, y + bh], others)
+        covered = _overlap(np.stack([x, y, x + bw, y + bh], axis=1), others)
         outside = (x < 0) | (y < 0) | (x + bw > width) | (y + bh > height)
         free = np.flatnonzero((covered == 0.0) & ~outside)
         # the first free place, else the one in the frame covering least (the first of equals)
@@ -482,8 +495,11 @@ def heading_ends(robot_pose, radius_m, height_m=0.0) -> tuple[np.ndarray, np.nda
     """(N, 3) each robot's centre on its top (at ``height_m``) and (N, 3) 1.6 radii ahead of it
     along its heading: the heading mark's ends."""
     pose = np.asarray(robot_pose, dtype=float).reshape(-1, 3)
-    centre = np.c_[pose[:, :2], np.full(len(pose), height_m)]
-    ahead = centre + np.c_[1.6 * radius_m * np.cos(pose[:, 2]), 1.6 * radius_m * np.sin(pose[:, 2]), np.zeros(len(pose))]
+    centre = np.full((len(pose), 3), float(height_m))
+    centre[:, :2] = pose[:, :2]
+    step = np.zeros((len(pose), 3))
+    step[:, 0], step[:, 1] = 1.6 * radius_m * np.cos(pose[:, 2]), 1.6 * radius_m * np.sin(pose[:, 2])
+    ahead = centre + step
     return centre, ahead
 
 
