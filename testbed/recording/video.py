@@ -37,8 +37,9 @@ from fractions import Fraction
 from pathlib import Path
 
 import av
-import cv2
 import numpy as np
+
+from testbed.recording.yuv import to_i420
 
 CODEC_BY_SUFFIX = {".mp4": "libx264", ".webm": "libvpx-vp9"}
 FRAGMENTED_MP4 = "frag_keyframe+empty_moov+default_base_moof"
@@ -53,12 +54,6 @@ FRAGMENTED_MP4 = "frag_keyframe+empty_moov+default_base_moof"
 X264_OPTIONS = {"preset": "ultrafast", "tune": "zerolatency", "crf": "26", "threads": "1"}
 
 
-def to_i420(frame_bgr: np.ndarray) -> np.ndarray:
-    """BGR uint8 (H, W, 3) → the encoder's planar YUV 4:2:0 (BT.601, limited range, as FFmpeg's
-    own conversion), (H·3/2, W) uint8: Y, then U and V at half resolution (chroma averaged over
-    2×2 pixels). OpenCV's conversion is ~4× cheaper than FFmpeg's, and a render worker that
-    sends this sends half the bytes of the BGR frame."""
-    return cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2YUV_I420)
 # VP9: lag-in-frames 0, as x264's zerolatency: libvpx otherwise holds 24 frames back for its
 # look-ahead (0.8 s of video), which a killed process loses on top of the unfinished cluster
 VP9_OPTIONS = {"deadline": "realtime", "cpu-used": "8", "row-mt": "1", "crf": "32", "b": "0", "lag-in-frames": "0"}
