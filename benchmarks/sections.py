@@ -309,9 +309,11 @@ def render_window(quick: bool):
                     f"interleaved rounds): {1e3 / whole_ms:.0f} against {1e3 / window_ms:.0f} frames per CPU second")
 
 
-# the main the issue 30 measurements were taken on (before the render window, the painted-only
-# ground's blend and the workers' YUV frames): the default run's "before", run side by side
-DEFAULT_RUN_BEFORE = "5017e74"
+# the default run's "before" trees, each run side by side with this one: the main issue 30 was
+# filed on (before the render window, the painted-only ground's blend and the workers' YUV
+# frames), and the main before its last speed-ups (x264 ultrafast, frames through shared memory,
+# pipes instead of queues)
+DEFAULT_RUN_BEFORE = ("5017e74", "882fce6")
 
 _CPU_SPLIT = ("import resource, sys, testbed; from testbed.cli import main; main(sys.argv[1:]); "
               "s = resource.getrusage(resource.RUSAGE_SELF); c = resource.getrusage(resource.RUSAGE_CHILDREN); "
@@ -344,36 +346,44 @@ def _default_run_once(source: Path | None, out: Path, overrides: list[str]) -> d
 def default_run(quick: bool):
     """``formation-testbed run`` as a user types it (the default scenario, video on) as frames
     per CPU second of every process (the figure machine load changes least), side by side with
-    the same command of ``DEFAULT_RUN_BEFORE`` (its tree from ``git archive``, run alternately
-    with this one in the same sitting, so both see the same load). Two idle cores give a wall
-    time of at least max(main process, all / 2) plus the serial start and end; 30 s of wall
-    needs at least 1,885 / 60 = 31 frames per CPU second."""
+    the same command of each ``DEFAULT_RUN_BEFORE`` tree (from ``git archive``, run in turn with
+    this one in the same sitting, so all see the same load). Two idle cores give a wall time of
+    at least max(main process, all / 2) plus the serial start and end; 25 s of wall needs at
+    least 1,885 / 50 = 38 frames per CPU second."""
     import os
 
     overrides = ["--set", "duration=6"] if quick else []
     repo = Path(__file__).resolve().parents[1]
+    sides = []
     with tempfile.TemporaryDirectory() as tmp:
-        before_src, missing = Path(tmp) / "before", None
-        before_src.mkdir()
-        try:
-            archive = subprocess.run(["git", "-C", str(repo), "archive", DEFAULT_RUN_BEFORE], capture_output=True,
-                                     check=True, timeout=120).stdout
-            subprocess.run(["tar", "-x", "-C", str(before_src)], input=archive, check=True, timeout=120)
-        except (OSError, subprocess.SubprocessError) as exc:
-            missing = f"no {DEFAULT_RUN_BEFORE} tree to compare with ({type(exc).__name__})"
         load = os.getloadavg()[0]
-        before = None if missing else _default_run_once(before_src, Path(tmp) / "before-run", overrides)
+        for rev in DEFAULT_RUN_BEFORE:
+            source = Path(tmp) / rev
+            source.mkdir()
+            try:
+                archive = subprocess.run(["git", "-C", str(repo), "archive", rev], capture_output=True,
+                                         check=True, timeout=120).stdout
+                subprocess.run(["tar", "-x", "-C", str(source)], input=archive, check=True, timeout=120)
+            except (OSError, subprocess.SubprocessError) as exc:
+                sides.append((rev, None, f"no {rev} tree to compare with ({type(exc).__name__})"))
+                continue
+            sides.append((rev, _default_run_once(source, Path(tmp) / f"{rev}-run", overrides), None))
         now = _default_run_once(None, Path(tmp) / "now-run", overrides)
     rate = now["frames"] / now["cpu"]
-    side = missing or (f"before ({DEFAULT_RUN_BEFORE}, same sitting): {before['frames'] / before['cpu']:.1f} frames "
-                       f"per CPU s, {before['cpu']:.1f} s CPU (main {before['main']:.1f} + workers "
-                       f"{before['workers']:.1f}), {before['wall']:.1f} s wall; now/before "
-                       f"{rate / (before['frames'] / before['cpu']):.2f}x")
+
+    def said(rev, run, missing):
+        if missing:
+            return missing
+        before = run["frames"] / run["cpu"]
+        return (f"{rev} (same sitting): {before:.1f} frames per CPU s, {run['cpu']:.1f} s CPU (main "
+                f"{run['main']:.1f} + workers {run['workers']:.1f}), {run['wall']:.1f} s wall; now/{rev} "
+                f"{rate / before:.2f}x")
+
     return row("formation-testbed run (default, video on): frames per CPU second", rate, "frames/s",
-               "≥ 31 (1,885 frames in ≤ 30 s on 2 idle cores needs ≤ 60 s CPU)",
+               "≥ 38 (1,885 frames in ≤ 25 s on 2 idle cores needs ≤ 50 s CPU)",
                f"now: {now['frames']} frames, {now['cpu']:.1f} s CPU (main {now['main']:.1f} + workers "
-               f"{now['workers']:.1f}), {now['wall']:.1f} s wall; {side}; load average {load:.1f} at start"
-               f"{', 6 s runs' if quick else ''}")
+               f"{now['workers']:.1f}), {now['wall']:.1f} s wall; {'; '.join(said(*side) for side in sides)}; "
+               f"load average {load:.1f} at start{', 6 s runs' if quick else ''}")
 
 
 # -- memory ------------------------------------------------------------------------------------
