@@ -6,7 +6,8 @@ Each figure is one ``formation-testbed ros2 launch`` (kinematic world, no payloa
 polygon of m robots at 30 Hz control, ``duration`` s simulated), its own DDS domain on this host.
 The real-time factor is metrics.json's: simulated time over the wall time of the stepping loop
 (process start-up and discovery excluded). Latency: from the world sending a step's odom and
-reference to a robot's cmd_vel arriving, over every command of the run.
+reference to the world taking a robot's answer (lockstep its cmd_vel, real time the ρ it publishes
+right after), over every command of the run: a round trip timed on the world's clock.
 
 Run:  python -m benchmarks --only ros2 [--quick]   (or python -m benchmarks.bench_ros2 [--quick])
 """
