@@ -47,7 +47,7 @@ FRAGMENTED_MP4 = "frag_keyframe+empty_moov+default_base_moof"
 # at crf 26: 1.7 ms CPU a 640×480 frame of the default run here against 4.1 ms for veryfast at
 # crf 23 (x264's default quality), and no further from the rendered frames (PSNR against them,
 # 360 frames: Y 44.6 / chroma 51.2 dB, worst frame 45.3, against 44.5 / 49.6 / 44.9), for a file
-# about 1.55 times larger (~1.7 MB for 12 s of the default run). One thread: the render workers
+# 1.29 times larger (the whole default run: 15.8 MB against 12.3 MB). One thread: the render workers
 # already keep the other cores busy, and zerolatency's slice threads cost CPU to hand a frame
 # round (2 cores, 300 frames: 5.2 ms CPU and 5.4 ms wall a frame at veryfast with one thread,
 # 6.9 ms CPU and 9.3 ms wall with x264's default, the same size)

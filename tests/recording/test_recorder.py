@@ -377,3 +377,30 @@ def test_a_script_without_a_main_guard_records_video(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert int(proc.stdout.strip().splitlines()[-1]) == 60
     assert probe_video(out / "video.mp4").frame_count == 60
+
+
+def test_a_frame_is_never_submitted_over_a_shared_slot_still_unwritten(tmp_path):
+    """Render workers write frame k into slot k mod max_pending of one shared array: with
+    max_pending frames in flight and none back, the next frame is refused (the recording stops)
+    rather than handed to a worker that would overwrite a frame not yet in the video."""
+
+    class NothingComesBack:
+        def __init__(self):
+            self.submitted = []
+
+        def submit(self, index, sample, camera):
+            self.submitted.append(index)
+
+        def get(self, timeout_s):
+            return None
+
+    setup = prepare(_scenario(workers=2))
+    recorder = VideoRecorder(setup, tmp_path, stills=False, max_pending=3)
+    recorder._pool = pool = NothingComesBack()
+    camera = recorder.rig.camera()
+    sample = Sample(0.0, setup.start_pose.copy(), None, setup.start_pose[:, :2], np.zeros(2), 0.0, 0.0)
+    for _ in range(3):
+        recorder._emit(sample, camera)
+    with pytest.raises(RuntimeError, match="stalled"):
+        recorder._emit(sample, camera)
+    assert pool.submitted == [0, 1, 2]
