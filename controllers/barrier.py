@@ -127,6 +127,8 @@ AUTO_DENSE_VARIABLES = 120
 
 # extra radius of the neighbour (Verlet) list, m: the cell-grid search reruns once a point moved half of it
 VERLET_SKIN = 0.2
+_HALF_SKIN = np.array(0.5 * VERLET_SKIN)   # a 0-d array: compared without a Python float's promotion
+_UNMOVED_M = np.array(0.5 * VERLET_SKIN - 1e-6)   # ``BarrierFilter._unmoved``'s bound on the points' motion
 
 # the QP's rows are tightened by this much (m/s, twice OSQP's tolerance) so that a solution within the
 # solver's tolerance still meets the rows themselves
@@ -300,6 +302,9 @@ class BarrierFilter:
             method above (measured, see there).
     """
 
+    # the poses at the last Verlet search, when it was made from poses (``_verlet``; ``_unmoved``)
+    _verlet_pose: np.ndarray | None = None
+
     def __init__(self, *, robot_radius: float, max_speed: float, max_turn_rate: float, control_dt: float,
                  gamma: float = 4.0, margin: float = 0.02, look_ahead: float = 0.05,
                  sensing_radius: float | None = None,
@@ -459,30 +464,54 @@ class BarrierFilter:
         """What the all-slack check and the rows share, computed once a step: e = exp(iφ), the look-ahead
         points z = x + l e (complex, m), the Verlet pairs (i, j) (``_verlet``), z_i − z_j and |z_i − z_j|."""
         e = _heading(pose[:, 2])
+        # l e with l as a complex scalar: the product numpy forms for a float l (cast to l + 0i), without
+        # its promotion of a Python float (a third of the multiplication's cost here)
         if pose.flags.c_contiguous and pose.shape[1] == 3:
-            z = pose[:, :2].view(np.complex128)[:, 0] + self.look_ahead * e
+            z = pose[:, :2].view(np.complex128)[:, 0] + e * complex(self.look_ahead)
         else:
-            z = pose[:, 0] + 1j * pose[:, 1] + self.look_ahead * e
-        i, j = self._verlet(z)
+            z = pose[:, 0] + 1j * pose[:, 1] + e * complex(self.look_ahead)
+        i, j = self._verlet(z, pose)
         if not len(i):   # the common step: no two robots near
             return e, z, i, j, _NO_PAIRS, _NO_DISTANCES
         dz = z[i] - z[j]
         return e, z, i, j, dz, np.abs(dz)
 
-    def _verlet(self, z: np.ndarray):
+    def _verlet(self, z: np.ndarray, pose: np.ndarray | None = None):
         """The pairs i < j of look-ahead points z (complex, m) within the sensing radius plus ``VERLET_SKIN``
         of where they were at the last search: a superset of the pairs now within the sensing radius.
 
         The cell-grid search runs with the radius plus the skin and its pairs are kept until some point
         has moved half the skin: until then every pair now within the radius is among them (neither end
         moved more than half the skin), so a distance check of those few is the whole search. About one
-        search every VERLET_SKIN / (2 v_max) seconds instead of each step.
+        search every VERLET_SKIN / (2 v_max) seconds instead of each step. ``pose``: the poses z was
+        made from, kept with a new search for ``_unmoved``.
         """
-        if (self._verlet_points is None or len(self._verlet_points) != len(z)
-                or np.abs(z - self._verlet_points).max() > 0.5 * VERLET_SKIN):
-            self._verlet_points = z.copy()
-            self._verlet_pairs = neighbour_pairs(np.column_stack([z.real, z.imag]), self.sensing_radius + VERLET_SKIN)
+        points = self._verlet_points
+        if points is not None and len(points) == len(z):
+            moved = np.abs(z - points)
+            # max(moved) > skin / 2 (NaN-propagating, as before): count_nonzero costs a fraction of a reduction
+            if not np.count_nonzero(moved > _HALF_SKIN) or np.isnan(moved).any():
+                return self._verlet_pairs
+        self._verlet_points = z.copy()
+        self._verlet_pose = None if pose is None else pose.copy()
+        self._verlet_pairs = neighbour_pairs(z.view(np.float64).reshape(-1, 2), self.sensing_radius + VERLET_SKIN)
         return self._verlet_pairs
+
+    def _unmoved(self, pose: np.ndarray) -> bool:
+        """True when no look-ahead point can have moved half ``VERLET_SKIN`` since the last search, bounded
+        without sines and cosines: |z − z₀| ≤ |x − x₀| + l |e^{iφ} − e^{iφ₀}| ≤ |x − x₀| + l |φ − φ₀| (a chord is
+        no longer than its arc). The bound is kept ``_UNMOVED_M`` below half the skin, a micrometre, far
+        above the rounding of the look-ahead points: where it holds, the exact test of ``_verlet`` would
+        keep the list too (positions below 10⁸ m), so the step is the one it was; where it does not
+        (or on NaN), the exact test decides, and does until the next search: the points rarely come back."""
+        last = self._verlet_pose
+        if last.shape == pose.shape:
+            d = pose - last
+            moved = np.hypot(d[:, 0], d[:, 1]) + self.look_ahead * np.abs(d[:, 2])
+            if np.count_nonzero(moved <= _UNMOVED_M) == len(moved):
+                return True
+        self._verlet_pose = None
+        return False
 
     # -- the filter ----------------------------------------------------------------------------
 
@@ -490,8 +519,14 @@ class BarrierFilter:
         """Filtered (v, ω) for one control step (``velocity`` is unused: the barriers need only the poses)."""
         pose = np.asarray(pose, dtype=float)
         m = len(pose)
-        v_asked, omega_asked = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)
         turning = self._turning_any and len(self._turning) == m
+        if (not turning and not self._solved_last and not self.clearances and self._verlet_pose is not None
+                and not len(self._verlet_pairs[0]) and self._unmoved(pose)):
+            # the common step: no two points near at the last search and none moved half the skin since,
+            # so no pair within the sensing radius (the Verlet list is still a superset) and no row at all
+            self._nothing_held()
+            return SafetyResult(v, omega)
+        v_asked, omega_asked = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)
         geometry = self._geometry(pose)
         # the quick check only after a step without a QP: after one, this step most likely needs the rows too
         # (either way the answer is the same)

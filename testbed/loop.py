@@ -291,9 +291,11 @@ class Simulation:
         command = nominal
         if self.safety is not None:
             report = _plugin("safety", self.safety.filter, measured.pose, measured.velocity, nominal.v, nominal.omega)
-            command = Command(*_command("safety", "filter()", (getattr(report, "v", None), getattr(report, "omega", None)),
-                                        m))
-        self._check_finite(truth, measured, rho, reference, v, omega, command if report is not None else None,
+            filtered = getattr(report, "v", None), getattr(report, "omega", None)
+            if filtered[0] is not nominal.v or filtered[1] is not nominal.omega:
+                command = Command(*_command("safety", "filter()", filtered, m))
+            # else the filter handed the nominal arrays back (most steps): checked and finite with v, ω
+        self._check_finite(truth, measured, rho, reference, v, omega, None if command is nominal else command,
                            payload_pose)
 
         _plugin("coordinator", coordinator.advance, rho, self.dt, extra, reference=reference)

@@ -76,6 +76,54 @@ def test_the_verlet_list_finds_exactly_the_pairs_a_fresh_search_finds():
     assert 3 <= rebuilt < 45
 
 
+def test_the_motion_bound_keeps_a_list_only_where_the_exact_test_keeps_it():
+    """``_unmoved`` (|Δx| + l |Δφ|, no trigonometry) says "unmoved" only where every look-ahead point is
+    within half the skin of where it was at the last search: then the exact test would keep the list too.
+    Motions spread over both sides of the threshold, headings turned by up to a few radians."""
+    from controllers.barrier import VERLET_SKIN
+
+    f = make()
+    rng = np.random.default_rng(8)
+    kept = refused = 0
+    for trial in range(400):
+        m = int(rng.integers(1, 40))
+        start = np.column_stack([rng.uniform(-50, 50, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+        f._verlet(look_ahead_points(f, start) @ [1, 1j], start)   # a search from these poses
+        step = np.column_stack([rng.normal(0, 0.04, (m, 2)), rng.normal(0, 0.4, m) * rng.integers(0, 2, m)])
+        pose = start + step * rng.uniform(0, 2)
+        moved = np.hypot(*(look_ahead_points(f, pose) - look_ahead_points(f, start)).T).max()
+        if f._unmoved(pose):
+            kept += 1
+            assert moved <= 0.5 * VERLET_SKIN - 1e-7
+        else:
+            refused += 1
+            assert f._verlet_pose is None   # the exact test decides until the next search
+    assert kept >= 50 and refused >= 50
+
+
+def test_the_motion_bound_changes_no_command():
+    """The same run with the bound switched off (every step through the exact test) gives bitwise the same
+    commands: robots crossing in pairs, so the list fills and empties, and the QP acts."""
+    from testbed.shapes import swap_layout
+
+    fast, exact = make(), make()
+    exact._unmoved = lambda pose: False
+    kept = []
+    fast._unmoved = lambda pose, unmoved=fast._unmoved: kept.append(unmoved(pose)) or kept[-1]
+    slots, pose = swap_layout(12, spacing=3.0)
+    acted = 0
+    for step in range(300):
+        v = np.clip(2.0 * np.hypot(*(slots - pose[:, :2]).T), 0, V_MAX)
+        heading = np.arctan2(*(slots - pose[:, :2]).T[::-1])
+        omega = np.clip(4.0 * np.angle(np.exp(1j * (heading - pose[:, 2]))), -W_MAX, W_MAX)
+        a, b = fast.filter(pose, None, v, omega), exact.filter(pose, None, v, omega)
+        acted += a.active
+        assert np.array_equal(a.v, b.v) and np.array_equal(a.omega, b.omega)
+        assert (a.active, a.infeasible, a.correction) == (b.active, b.infeasible, b.correction)
+        pose = unicycle_step(pose, a.v, a.omega, DT)
+    assert sum(kept) >= 50 and acted >= 15
+
+
 @pytest.mark.parametrize("solver", ["daqp", "osqp", "clarabel"])
 def test_after_one_step_every_barrier_still_holds(solver):
     """From any configuration with h ≥ 0, one exactly integrated step under the filtered commands keeps
