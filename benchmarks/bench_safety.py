@@ -10,6 +10,7 @@ tracker and plant. Without the filter the pairs collide; with it no pair comes c
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 
 import numpy as np
@@ -65,16 +66,22 @@ def _crossing_once(m, seconds, solver, control_hz):
             "closest": closest, "settled": float(np.abs(pose[:, :2] - slots).max())}
 
 
-def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
+def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15, repeats: int = 5) -> dict:
     """Filter-on against filter-off loop time on the swap task (the shipped ``swap`` scenario, kinematic,
-    m robots): two ``testbed.loop.Simulation`` s of it, one with the barrier filter, one with none, advanced
-    chunk by chunk of ``chunk`` control steps in alternating order, CPU time (``time.process_time``) per
-    chunk, until the filtered run completes (its ``CompletionCheck``), or ``seconds`` of simulated time
-    (default: the scenario's duration). Each run calls its own ``CompletionCheck`` after each step, as
-    ``testbed.runner`` does with or without a filter: the two loops differ by the filter alone. The
-    ratio is of the two totals over the same steps;
-    ``filter_share`` is the filter's own share of the filtered loop's wall time (timed by the cheap wall
-    clock, so that timing it adds next to nothing to the loop's CPU time).
+    m robots), side by side: two ``testbed.loop.Simulation`` s of it, one with the barrier filter, one with
+    none, advanced chunk by chunk of ``chunk`` control steps in alternating order, CPU time
+    (``time.process_time``) per chunk, until the filtered run completes (its ``CompletionCheck``), or
+    ``seconds`` of simulated time (default: the scenario's duration). Each run calls its own
+    ``CompletionCheck`` after each step, as ``testbed.runner`` does with or without a filter: the two
+    loops differ by the filter alone. A repeat's ratio is of its two totals over the same steps.
+
+    ``repeats`` times, both runs built afresh each time (they are deterministic: every repeat does the
+    same steps), the first chunk's order alternating too; ``ratio`` is the median of the repeats'
+    ratios, ``ratios`` all of them. One repeat is what this benchmark reported until 2026-12-22: on
+    the shared machine its ratio moved by about ±0.07 from run to run, as much as the margin to the
+    target. ``filter_share`` (median over the repeats) is the filter's own share of the filtered loop's
+    wall time (timed by the cheap wall clock, so that timing it adds next to nothing to the loop's CPU
+    time).
     """
     from testbed import build
     from testbed.completion import CompletionCheck
@@ -82,48 +89,58 @@ def loop_ratio(m: int, seconds: float | None = None, chunk: int = 15) -> dict:
     from testbed.realism.estimators import Sensing
     from testbed.scenario import load_scenario
 
-    sims, done = {}, {}
-    for kind in ("barrier", "none"):
-        scenario = load_scenario("swap", {"robots.count": m, "safety.type": kind, "recorder.video": False})
-        rng = np.random.default_rng(scenario.seed)
-        setup = build.prepare(scenario, rng)
-        world = build.make_world(setup)
-        sims[kind] = Simulation(world, setup.coordinator, setup.tracker, rng, Sensing(), limits=setup.limits,
-                                safety=setup.safety)
-        done[kind] = CompletionCheck(setup, world)
-    spent = {"barrier": 0.0, "none": 0.0}
-    in_filter, barrier_wall = [0.0], [0.0]
-    barrier = sims["barrier"].safety
-    plain_filter = barrier.filter
+    ratios, shares, on_s, off_s = [], [], [], []
+    for repeat in range(repeats):
+        sims, done = {}, {}
+        for kind in ("barrier", "none"):
+            scenario = load_scenario("swap", {"robots.count": m, "safety.type": kind, "recorder.video": False})
+            rng = np.random.default_rng(scenario.seed)
+            setup = build.prepare(scenario, rng)
+            world = build.make_world(setup)
+            sims[kind] = Simulation(world, setup.coordinator, setup.tracker, rng, Sensing(), limits=setup.limits,
+                                    safety=setup.safety)
+            done[kind] = CompletionCheck(setup, world)
+        spent = {"barrier": 0.0, "none": 0.0}
+        in_filter, barrier_wall = [0.0], [0.0]
+        barrier = sims["barrier"].safety
+        plain_filter = barrier.filter
 
-    def timed_filter(*args):   # wall clock here: process_time costs ~4 µs a call, perf_counter ~0.1 µs
-        t0 = time.perf_counter()
-        out = plain_filter(*args)
-        in_filter[0] += time.perf_counter() - t0
-        return out
+        def timed_filter(*args, plain_filter=plain_filter, in_filter=in_filter):
+            # wall clock here: process_time costs ~4 µs a call, perf_counter ~0.1 µs
+            t0 = time.perf_counter()
+            out = plain_filter(*args)
+            in_filter[0] += time.perf_counter() - t0
+            return out
 
-    barrier.filter = timed_filter
-    active = steps = 0
-    limit = int(round((seconds or scenario.duration) * scenario.rates.control_hz))
-    completed = False
-    while steps < limit and not completed:
-        n = min(chunk, limit - steps)
-        for kind in (("barrier", "none") if (steps // chunk) % 2 == 0 else ("none", "barrier")):
-            sim = sims[kind]
-            t0, w0 = time.process_time(), time.perf_counter()
-            for _ in range(n):
-                step = sim.step()
-                finished = done[kind](step)
+        barrier.filter = timed_filter
+        active = steps = 0
+        limit = int(round((seconds or scenario.duration) * scenario.rates.control_hz))
+        completed = False
+        # the set-up's garbage collected now, not by a collection the steps happen to trigger (a full one
+        # took 80 ms here, charged to whichever run was stepping); the steps' own collections still count
+        gc.collect()
+        while steps < limit and not completed:
+            n = min(chunk, limit - steps)
+            for kind in (("barrier", "none") if (steps // chunk + repeat) % 2 == 0 else ("none", "barrier")):
+                sim = sims[kind]
+                t0, w0 = time.process_time(), time.perf_counter()
+                for _ in range(n):
+                    step = sim.step()
+                    finished = done[kind](step)
+                    if kind == "barrier":
+                        active += step.safety.active
+                        completed = completed or finished
+                spent[kind] += time.process_time() - t0
                 if kind == "barrier":
-                    active += step.safety.active
-                    completed = completed or finished
-            spent[kind] += time.process_time() - t0
-            if kind == "barrier":
-                barrier_wall[0] += time.perf_counter() - w0
-        steps += n
-    return {"ratio": spent["barrier"] / spent["none"], "filter_share": in_filter[0] / barrier_wall[0],
-            "off_ms": 1e3 * spent["none"] / steps, "on_ms": 1e3 * spent["barrier"] / steps, "active": active / steps,
-            "sim_s": steps / scenario.rates.control_hz, "completed": completed}
+                    barrier_wall[0] += time.perf_counter() - w0
+            steps += n
+        ratios.append(spent["barrier"] / spent["none"])
+        shares.append(in_filter[0] / barrier_wall[0])
+        on_s.append(spent["barrier"])
+        off_s.append(spent["none"])
+    return {"ratio": float(np.median(ratios)), "ratios": ratios, "filter_share": float(np.median(shares)),
+            "off_ms": 1e3 * float(np.median(off_s)) / steps, "on_ms": 1e3 * float(np.median(on_s)) / steps,
+            "active": active / steps, "sim_s": steps / scenario.rates.control_hz, "completed": completed}
 
 
 def main(argv=None) -> None:

@@ -538,9 +538,11 @@ def safety_cost(quick: bool):
 
     for m in (10, 50, 100, 1000):
         load = os.getloadavg()[0]
-        f = loop_ratio(m, 10.0 if quick else None)
+        # the median of interleaved repeats: one run's ratio moves by about ±0.07 on this shared machine
+        f = loop_ratio(m, 10.0 if quick else None, repeats=2 if quick else 3 if m >= 1000 else 5)
         yield row(f"kinematic loop filter on / off, swap task, m = {m:5d}", f["ratio"], "ratio",
                   "≤ 1.5" if m <= 100 else "≤ 3",
+                  f"median of {len(f['ratios'])} repeats ({min(f['ratios']):.2f}–{max(f['ratios']):.2f}); "
                   f"off {f['off_ms']:.2f} ms, on {f['on_ms']:.2f} ms per step (CPU); filter {f['filter_share']:.0%} "
                   f"of the filtered loop, acting on {f['active']:.0%} of {f['sim_s']:.1f} s "
                   f"({'completed' if f['completed'] else 'not completed'}); load average {load:.1f}")

@@ -302,7 +302,7 @@ class BarrierFilter:
             method above (measured, see there).
     """
 
-    # the poses at the last Verlet search, when it was made from poses (``_verlet``; ``_unmoved``)
+    # the poses at the last Verlet search, when it found no pair (``_verlet``; ``_unmoved``)
     _verlet_pose: np.ndarray | None = None
 
     def __init__(self, *, robot_radius: float, max_speed: float, max_turn_rate: float, control_dt: float,
@@ -484,7 +484,7 @@ class BarrierFilter:
         has moved half the skin: until then every pair now within the radius is among them (neither end
         moved more than half the skin), so a distance check of those few is the whole search. About one
         search every VERLET_SKIN / (2 v_max) seconds instead of each step. ``pose``: the poses z was
-        made from, kept with a new search for ``_unmoved``.
+        made from, kept with a new search that found no pair, for ``_unmoved``.
         """
         points = self._verlet_points
         if points is not None and len(points) == len(z):
@@ -493,8 +493,9 @@ class BarrierFilter:
             if not np.count_nonzero(moved > _HALF_SKIN) or np.isnan(moved).any():
                 return self._verlet_pairs
         self._verlet_points = z.copy()
-        self._verlet_pose = None if pose is None else pose.copy()
         self._verlet_pairs = neighbour_pairs(z.view(np.float64).reshape(-1, 2), self.sensing_radius + VERLET_SKIN)
+        near, _ = self._verlet_pairs
+        self._verlet_pose = None if pose is None or len(near) else pose.copy()
         return self._verlet_pairs
 
     def _unmoved(self, pose: np.ndarray) -> bool:
@@ -521,7 +522,7 @@ class BarrierFilter:
         m = len(pose)
         turning = self._turning_any and len(self._turning) == m
         if (not turning and not self._solved_last and not self.clearances and self._verlet_pose is not None
-                and not len(self._verlet_pairs[0]) and self._unmoved(pose)):
+                and self._unmoved(pose)):
             # the common step: no two points near at the last search and none moved half the skin since,
             # so no pair within the sensing radius (the Verlet list is still a superset) and no row at all
             self._nothing_held()

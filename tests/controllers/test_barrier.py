@@ -87,8 +87,11 @@ def test_the_motion_bound_keeps_a_list_only_where_the_exact_test_keeps_it():
     kept = refused = 0
     for trial in range(400):
         m = int(rng.integers(1, 40))
-        start = np.column_stack([rng.uniform(-50, 50, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+        # a metre or more apart: the search finds no pair (only then is the bound used)
+        start = np.column_stack([3.0 * np.arange(m) + rng.uniform(-1, 1, m), rng.uniform(-50, 50, m),
+                                 rng.uniform(-np.pi, np.pi, m)])
         f._verlet(look_ahead_points(f, start) @ [1, 1j], start)   # a search from these poses
+        assert f._verlet_pose is not None
         step = np.column_stack([rng.normal(0, 0.04, (m, 2)), rng.normal(0, 0.4, m) * rng.integers(0, 2, m)])
         pose = start + step * rng.uniform(0, 2)
         moved = np.hypot(*(look_ahead_points(f, pose) - look_ahead_points(f, start)).T).max()
