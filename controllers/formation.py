@@ -288,7 +288,10 @@ class FormationConstraint:
 
     @property
     def rounding_floor(self) -> float:
-        """Size of F's floating-point rounding at F ≈ 0: values below it are noise."""
+        """Size of F's floating-point rounding at F ≈ 0: values below it are noise.
+
+        64 ε · (Σ_e w_e δ_e² + Σ_i τ_i r_i² + Σ_i κ_i ‖a_i‖²), F's terms at x̃ = 0 (64 ε · 1e-300
+        for a formation without terms)."""
         return self._rounding_floor
 
     # -- geometry -------------------------------------------------------------------------
@@ -440,8 +443,8 @@ def rigid_body(
         leader_weight: (m,) or scalar τ_i ≥ 0.
         num_robots: m (default: 1 + the largest index in ``edges``).
         offsets: (m, 2) a configuration realizing the distances, if known.
-        normalize_weights: divide τ_ij by 4 d_ij² and τ_i by 4 d_i² (4 ℓ² for a robot at the
-            leader, ℓ the mean pair distance). Near the formation (‖r‖² − d²)² ≈ 4 d² e² for a
+        normalize_weights: divide τ_ij by 4 d_ij² and τ_i by 4 max(d_i², ℓ²) (ℓ the mean pair
+            distance, 1 m without pairs: a robot at or near the leader is not weighted up). Near the formation (‖r‖² − d²)² ≈ 4 d² e² for a
             distance error e, so each term then reads as e² in m² whatever the formation's
             size — and the flow's stiffness no longer grows with d², which keeps large
             formations integrable with few substeps.

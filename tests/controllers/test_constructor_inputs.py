@@ -30,6 +30,51 @@ def test_from_offsets_weighs_each_pair_by_one_unless_told():
     assert default.value(x) == explicit.value(x) == pytest.approx(2.0 * (1.5 ** 2 - 1.0) ** 2, rel=1e-15)
 
 
+def test_from_offsets_weighs_each_leader_term_by_one_unless_told():
+    """leader_weight defaults to 1: one robot has no pairs, so F is its leader term
+    (‖x̃‖² − ‖a‖²)² alone, here (4 − 1)² = 9 at twice its offset."""
+    one = C.from_offsets([[1.0, 0.0]])
+    assert one.value(np.array([[2.0, 0.0]])) == 9.0
+    np.testing.assert_array_equal(one.gradient(np.array([[2.0, 0.0]])), [[4.0 * 3.0 * 2.0, 0.0]])
+
+
+def test_rigid_body_weighs_each_pair_and_leader_term_by_one_unless_told():
+    """§IV with τ_ij = τ_i = 1: F = 2 (‖x̃_0 − x̃_1‖² − d²)² + Σ_i (‖x̃_i‖² − d_i²)², every term stretched."""
+    f = C.rigid_body([[0, 1]], 1.0, 0.5)
+    x = np.array([[0.0, 0.0], [2.0, 0.0]])
+    assert f.value(x) == pytest.approx(2.0 * (4.0 - 1.0) ** 2 + (0.0 - 0.25) ** 2 + (4.0 - 0.25) ** 2, rel=1e-15)
+    assert f.value(x) == C.rigid_body([[0, 1]], 1.0, 0.5, pair_weight=1.0, leader_weight=1.0).value(x)
+
+
+def test_a_robot_without_pairs_is_one_of_the_formation_and_keeps_its_leader_term():
+    """num_robots counts robots that no edge names (rigid_body), and from_offsets passes it on: the
+    last robot, in no edge, is held at its distance from the virtual leader alone."""
+    f = C.rigid_body([[0, 1]], 1.0, [0.5, 0.5, 2.0], num_robots=3)
+    assert f.num_robots == 3 and f.leader_sq_distance.tolist() == [0.25, 0.25, 4.0]
+    offsets = [[0.5, 0.0], [-0.5, 0.0], [0.0, 2.0]]
+    g = C.from_offsets(offsets, edges=[[0, 1]])
+    assert g.num_robots == 3 and g.value(np.array(offsets)) == 0.0
+    x = np.array([[0.5, 0.0], [-0.5, 0.0], [0.0, 3.0]])                 # the third 1 m too far out
+    assert g.value(x) == pytest.approx((9.0 - 4.0) ** 2, rel=1e-15)
+
+
+def test_normalized_leader_terms_without_pairs_take_one_metre_for_the_pair_distance():
+    """normalize_weights divides τ_i by 4 max(d_i², ℓ²), ℓ the mean pair distance, 1 m when there are
+    no pairs: a robot on the leader and one at 0.5 m get 1/4, one at 2 m 1/16, all finite."""
+    f = C.rigid_body(np.zeros((0, 2)), 1.0, [0.0, 0.5, 2.0], leader_weight=[1.0, 2.0, 1.0], normalize_weights=True)
+    np.testing.assert_array_equal(f.leader_weight, [1.0 / 4.0, 2.0 / 4.0, 1.0 / 16.0])
+
+
+def test_integer_lengths_are_floats_before_they_are_squared():
+    """Integer inputs become floats first: squared as int64 they would wrap past 3.04e9 (m or m²)
+    into negative numbers. 4e9 m between two robots, and a robot 4e9 m² from the leader."""
+    far = C.rigid_body([[0, 1]], 4_000_000_000, 0, leader_weight=0)
+    assert far.edge_sq_length.tolist() == [1.6e19]
+    f = C.FormationConstraint(1, leader_weight=1, leader_sq_distance=[4_000_000_000])
+    assert f.leader_sq_distance.dtype == float
+    assert f.rounding_floor == C.FormationConstraint(1, leader_weight=1.0, leader_sq_distance=[4e9]).rounding_floor
+
+
 def test_from_offsets_takes_edges_of_any_integer_valued_dtype():
     """Edges read from a file come as floats (numpy.loadtxt): they are the same edges as ints."""
     offsets = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
@@ -50,6 +95,101 @@ def test_from_offsets_takes_edges_of_any_integer_valued_dtype():
 def test_a_refused_formation_says_what_is_wrong(call, message):
     with pytest.raises(FormationError, match=message):
         call()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(num_robots=0), "a formation needs at least one robot, got 0"),
+    (dict(edges=[[0, 1], [1, 3]]), "edge index out of range 0..2"),
+    (dict(edges=[[0, 1], [-1, 2]]), "edge index out of range 0..2"),
+    (dict(edges=[[0, 1], [2, 2], [1, 1]]), "edge (2, 2) joins a robot to itself"),
+    (dict(edges=[[0, 1]], edge_weight=[np.inf]), "edge_weight must be finite"),
+    (dict(edges=[[0, 1]], edge_weight=1.0, edge_sq_length=[-1e-300]), "edge_sq_length must be ≥ 0"),
+    (dict(edges=[[0, 1]], edge_weight=1.0, edge_sq_length=[np.nan]), "edge_sq_length must be finite"),
+    (dict(leader_weight=[1.0, -0.5, 1.0]), "leader_weight must be ≥ 0"),
+    (dict(leader_weight=1.0, leader_sq_distance=[0.0, -1.0, 0.0]), "leader_sq_distance must be ≥ 0"),
+    (dict(leader_sq_distance=[0.0, np.inf, 0.0]), "leader_sq_distance must be finite"),
+    (dict(anchor_weight=[0.0, 0.0, -2.0]), "anchor_weight must be ≥ 0"),
+    (dict(anchor_weight=[0.0, np.nan, 0.0]), "anchor_weight must be finite"),
+    (dict(anchor=[[0.0, 0.0], [np.nan, 0.0], [0.0, 0.0]]), "anchor must be finite"),
+    (dict(anchor_weight=0.0, anchor=[[0.0, 0.0], [0.0, 0.0], [0.0, -np.inf]]), "anchor must be finite"),
+    (dict(laplacian_bound=-1e-12), "laplacian_bound must be ≥ 0, got -1e-12"),
+    (dict(laplacian_bound=np.nan), "laplacian_bound must be ≥ 0, got nan"),
+], ids=["no_robot", "index_m", "index_negative", "first_self_loop", "edge_weight_inf", "edge_length_negative",
+        "edge_length_nan", "leader_weight_negative", "leader_distance_negative", "leader_distance_inf",
+        "anchor_weight_negative", "anchor_weight_nan", "anchor_nan", "anchor_inf_unweighted",
+        "laplacian_negative", "laplacian_nan"])
+def test_a_formation_constraint_refuses_each_bad_term_by_name(kwargs, message):
+    """The whole message, naming the array and what is wrong with it (m = 3 unless given)."""
+    kwargs = {"num_robots": 3, **kwargs}
+    with pytest.raises(FormationError) as refused:
+        C.FormationConstraint(kwargs.pop("num_robots"), **kwargs)
+    assert str(refused.value) == message
+
+
+def test_a_formation_constraint_takes_the_boundary_values():
+    """One robot, the last index, zero weights and lengths, a Laplacian bound of 0 (no edges): accepted."""
+    assert C.FormationConstraint(1).num_robots == 1
+    f = C.FormationConstraint(3, edges=[[0, 2]], edge_weight=0.0, edge_sq_length=0.0, leader_weight=0.0,
+                              leader_sq_distance=0.0, anchor_weight=0.0, laplacian_bound=0.0)
+    assert f.live_edges.shape == (0, 2) and f.value(np.ones((3, 2))) == 0.0
+
+
+def test_the_rounding_floor_is_64_eps_times_the_terms_at_the_origin():
+    """rounding_floor = 64 ε (Σ w δ² + Σ τ r² + Σ κ ‖a‖²), each kind of term alone and together, and
+    a formation too small for 1 m² of scale; 64 ε · 1e-300 without terms."""
+    eps = np.finfo(float).eps
+    pair = dict(edges=[[0, 1]], edge_weight=[2.0], edge_sq_length=[0.09])
+    leader = dict(leader_weight=[0.5, 1.5], leader_sq_distance=[0.04, 0.16])
+    anchor = dict(anchor_weight=[1.0, 0.25], anchor=[[0.1, 0.2], [0.3, 0.4]])
+    parts = {"pair": 2.0 * 0.09 ** 2, "leader": 0.5 * 0.04 ** 2 + 1.5 * 0.16 ** 2,
+             "anchor": 1.0 * (0.01 + 0.04) + 0.25 * (0.09 + 0.16)}
+    for name, terms in (("pair", pair), ("leader", leader), ("anchor", anchor)):
+        assert C.FormationConstraint(2, **terms).rounding_floor == pytest.approx(64 * eps * parts[name], rel=1e-15)
+    together = C.FormationConstraint(2, **pair, **leader, **anchor)
+    assert sum(parts.values()) < 1.0
+    assert together.rounding_floor == pytest.approx(64 * eps * sum(parts.values()), rel=1e-15)
+    assert C.FormationConstraint(2).rounding_floor == 64 * eps * 1e-300
+
+
+def _floor_matrix(f):
+    """M = L_c + diag(b) of ``_curvature_floor`` in full: c_e = 8 w_e δ_e, b_i = 8 τ_i r_i + 2 κ_i."""
+    i, j = f.edges[:, 0], f.edges[:, 1]
+    c = 8.0 * f.edge_weight * f.edge_sq_length
+    b = 8.0 * f.leader_weight * f.leader_sq_distance + 2.0 * f.anchor_weight
+    M = np.diag(b)
+    np.add.at(M, (i, i), c)
+    np.add.at(M, (j, j), c)
+    np.add.at(M, (i, j), -c)
+    np.add.at(M, (j, i), -c)
+    return M, c, b
+
+
+def test_the_curvature_floor_is_never_below_the_largest_eigenvalue_and_within_its_margin_when_exact():
+    """Up to 400 robots the floor is the exact λ_max(M) plus a margin of 1e-9 × Gershgorin's bound
+    for LAPACK's error: at least λ_max as computed here (to rounding: the margin is 1000 times more),
+    and no more than that margin above."""
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-3, 3, (30, 2))
+    for f in (C.from_offsets(pts, edges=C.nearest_neighbour_graph(pts, 3)), C.paper_triangle(),
+              C.polygon_chain([1.0, 1.5], [0.7, 0.9], [0.2, 0.0])):
+        M, c, b = _floor_matrix(f)
+        largest = np.linalg.eigvalsh(M)[-1]
+        gershgorin = np.max(2.0 * np.diag(M) - b)
+        # 1e-12: λ_max here and the floor's other bounds (m · c + b on the triangle) are rounded apart
+        assert largest * (1 - 1e-12) <= f.curvature_floor <= largest + 1e-9 * gershgorin * (1 + 1e-6)
+
+
+def test_past_the_exact_spectrum_the_curvature_floor_bounds_the_largest_eigenvalue_with_leader_terms():
+    """21 × 21 robots (past 400: no eigvalsh in the constructor) with leader terms: the floor is at
+    least λ_max(M) and at most Gershgorin's row sum; the lattice bound 9 · c_max + b_max is one of
+    those it may take."""
+    f = C.grid(21, 21, 1.0, leader_weight=10.0)
+    assert f.num_robots > _EXACT_SPECTRUM_MAX_ROBOTS
+    M, c, b = _floor_matrix(f)
+    largest = np.linalg.eigvalsh(M)[-1]
+    gershgorin = np.max(2.0 * np.diag(M) - b)
+    assert largest <= f.curvature_floor <= gershgorin
+    assert f.curvature_floor <= 9.0 * c.max() + b.max()
 
 
 def test_the_curvature_floor_is_the_exact_largest_eigenvalue_on_an_even_ring_too_big_to_diagonalise():
