@@ -67,9 +67,12 @@ def test_normalized_leader_terms_without_pairs_take_one_metre_for_the_pair_dista
 
 def test_integer_lengths_are_floats_before_they_are_squared():
     """Integer inputs become floats first: squared as int64 they would wrap past 3.04e9 (m or m²)
-    into negative numbers. 4e9 m between two robots, and a robot 4e9 m² from the leader."""
-    far = C.rigid_body([[0, 1]], 4_000_000_000, 0, leader_weight=0)
-    assert far.edge_sq_length.tolist() == [1.6e19]
+    into negative numbers. 4e9 m between two robots and from one to the leader (normalized too), and a
+    robot 4e9 m² from the leader."""
+    far = C.rigid_body([[0, 1]], 4_000_000_000, [0, 4_000_000_000])
+    assert far.edge_sq_length.tolist() == [1.6e19] and far.leader_sq_distance.tolist() == [0.0, 1.6e19]
+    assert C.rigid_body([[0, 1]], 1, [0, 4_000_000_000], normalize_weights=True).leader_weight.tolist() == [
+        1.0 / 4.0, 1.0 / 6.4e19]
     f = C.FormationConstraint(1, leader_weight=1, leader_sq_distance=[4_000_000_000])
     assert f.leader_sq_distance.dtype == float
     assert f.rounding_floor == C.FormationConstraint(1, leader_weight=1.0, leader_sq_distance=[4e9]).rounding_floor
@@ -144,10 +147,11 @@ def test_the_rounding_floor_is_64_eps_times_the_terms_at_the_origin():
     parts = {"pair": 2.0 * 0.09 ** 2, "leader": 0.5 * 0.04 ** 2 + 1.5 * 0.16 ** 2,
              "anchor": 1.0 * (0.01 + 0.04) + 0.25 * (0.09 + 0.16)}
     for name, terms in (("pair", pair), ("leader", leader), ("anchor", anchor)):
-        assert C.FormationConstraint(2, **terms).rounding_floor == pytest.approx(64 * eps * parts[name], rel=1e-15)
+        floor = C.FormationConstraint(2, **terms).rounding_floor
+        assert floor == pytest.approx(64 * eps * parts[name], rel=1e-15, abs=0), name   # abs=0: floors are ~1e-16
     together = C.FormationConstraint(2, **pair, **leader, **anchor)
     assert sum(parts.values()) < 1.0
-    assert together.rounding_floor == pytest.approx(64 * eps * sum(parts.values()), rel=1e-15)
+    assert together.rounding_floor == pytest.approx(64 * eps * sum(parts.values()), rel=1e-15, abs=0)
     assert C.FormationConstraint(2).rounding_floor == 64 * eps * 1e-300
 
 
@@ -228,3 +232,29 @@ def test_a_tracker_without_boxes_has_an_empty_box_table_of_five_columns():
     """boxes is documented (B, 5): x, y, length_x, length_y, yaw; with none it is (0, 5), as given []."""
     assert C.Tracker().boxes.shape == (0, 5)
     assert C.Tracker(boxes=[]).boxes.shape == (0, 5)
+
+
+def test_f_of_float32_positions_is_f_of_their_float64_copy_on_every_path():
+    """x̃ is taken in double precision: float32 positions (a learning env's observation) give F, ∇F
+    and the curvature bound of their exact float64 copy, on the small, edge and dense paths, with
+    leader and anchor terms (float32 squares of differences would lose half the digits)."""
+    rng = np.random.default_rng(11)
+    small = C.polygon_chain([1.0, 1.2], [0.6, 0.8], [0.5, -0.1])
+    edge = C.grid(12, 12, 0.7, leader_weight=0.5)                  # 144 robots, ~550 rows: the edge path
+    dense = C.from_offsets(rng.uniform(-3, 3, (30, 2)))            # complete graph of 30: dense
+    assert small._small is not None and edge._small is None and edge._dense is None and dense._dense is not None
+    for f in (small, edge, dense):
+        offsets = f.offsets if f.offsets is not None else np.zeros((f.num_robots, 2))
+        x32 = (offsets + rng.normal(0.0, 0.3, offsets.shape) + 100.0).astype(np.float32)
+        got, want = f.evaluate(x32), f.evaluate(x32.astype(float))
+        assert got.value == want.value
+        np.testing.assert_array_equal(got.gradient, want.gradient)
+        np.testing.assert_array_equal(got.curvature, want.curvature)
+
+
+def test_positions_of_another_shape_are_refused_saying_both_shapes():
+    f = C.paper_triangle()
+    for bad in (np.zeros((2, 2)), np.zeros((3, 3)), np.zeros(6)):
+        with pytest.raises(ValueError) as refused:
+            f.evaluate(bad)
+        assert str(refused.value) == f"positions must have shape (3, 2), got {bad.shape}"
