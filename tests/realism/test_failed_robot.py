@@ -188,11 +188,13 @@ def _polar(angle, radius):
     return C + radius * np.array([math.cos(angle), math.sin(angle)])
 
 
-def test_a_reference_less_than_a_step_round_is_the_detour_points_direction():
+@pytest.mark.parametrize("here", [2.0, 2.9], ids=["within-the-half-turn", "across-the-pi-cut"])
+def test_a_reference_less_than_a_step_round_is_the_detour_points_direction(here):
     """Robot and reference 0.55 from the failed one (outside the 0.5 keep-out), 50° apart
-    counter-clockwise from 2 rad round: the straight way passes 0.498 from it, so the robot goes round,
-    and the reference's direction is nearer than a step (π/3): the point is there, on the robot's circle."""
-    here, turn = 2.0, math.radians(50.0)
+    counter-clockwise: the straight way passes 0.498 from it, so the robot goes round, and the
+    reference's direction is nearer than a step (π/3): the point is there, on the robot's circle.
+    From 2.9 rad the reference's bearing is past π (atan2 gives −2.51): still 50° the short way."""
+    turn = math.radians(50.0)
     s, positions = _around(_polar(here, 0.55), C + [0.0, -3.0])
     out = s.detour(np.array([C, _polar(here + turn, 0.55), C + [0.2, -3.0]]), positions, keep_out_m=0.5)
     np.testing.assert_allclose(out[1], _polar(here + turn, 0.55), atol=1e-12)
