@@ -143,3 +143,39 @@ def test_the_planners_checker_turns_an_obstacle_box_by_its_yaw_in_radians():
     assert not checker.free(0.0, 0.8, 0.0) and checker.free(0.8, 0.0, 0.0)
     assert clearance(small, [[0.0, 0.8, 0.0], [0.8, 0.0, 0.0]], NO_DISCS, box).tolist() == \
         [pytest.approx(-0.15), pytest.approx(0.65)]
+
+
+def test_a_dubins_path_through_an_obstacle_is_refused_and_one_that_just_touches_it_verifies():
+    states = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    touching = Footprint(np.array([[0.5, 0.0, 0.125]]), NO_BOXES, 0.0)
+    result = _to_path(states, touching, np.array([[1.0, 0.375, 0.25]]), NO_BOXES, "path", 0.0, 1.0, states[0])
+    assert result is not None and result[3] == 0.0                 # clearance exactly 0: free
+    assert _to_path(states, touching, np.array([[1.0, 0.3, 0.25]]), NO_BOXES, "path", 0.0, 1.0, states[0]) is None
+
+
+def test_the_smallest_corner_radius_is_still_tried():
+    from testbed.planning.planner import MIN_CORNER_RADIUS_M
+
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    result = _to_path(points, AHEAD, NO_DISCS, NO_BOXES, "translating", 0.0, MIN_CORNER_RADIUS_M, (0, 0, 0))
+    assert result is not None and result[2] == MIN_CORNER_RADIUS_M
+
+
+def test_a_plan_shorter_than_a_sample_step_has_its_two_ends_in_plan_json():
+    short = _plan(ReferencePath((0.0, 0.0), 0.0, [(0.03, 0.0)]), "path", 0.0)
+    assert short.to_json()["samples_xy"] == [[0.0, 0.0], [0.03, 0.0]]
+
+
+def test_the_search_bounds_hold_start_goal_and_every_obstacle_grown_by_the_footprints_reach_and_margin():
+    from testbed.planning.planner import _bounds
+
+    discs = np.array([[-5.0, -4.0, 1.0], [6.0, 2.0, 0.5]])
+    boxes = np.array([[2.0, 8.0, 2.0, 1.0, 0.0]])
+    low, high = _bounds(AHEAD, discs, boxes, (0.0, 0.0, 0.0), (3.0, -7.0, 0.0))
+    grow = AHEAD.reach_m + AHEAD.margin                        # 0.6 + 0.02
+    np.testing.assert_allclose(low, [-6.0 - grow, -7.0 - grow], atol=1e-12)
+    np.testing.assert_allclose(high, [6.5 + grow, 8.5 + grow], atol=1e-12)
+
+
+def test_dedupe_drops_a_point_exactly_a_micrometre_on():
+    assert _dedupe(np.array([[0.0, 0.0], [1e-6, 0.0], [0.5, 0.0]])).tolist() == [[0.0, 0.0], [0.5, 0.0]]
