@@ -190,4 +190,6 @@ def reward_terms(*, rho, shape_error, progress, payload_error, clearance, separa
 
 
 def total_reward(terms: dict, weights: dict) -> np.ndarray:
-    return sum(weights[name] * value for name, value in terms.items() if weights[name] != 0.0)
+    """(B,) Σ weight × term over the terms with a weight; zeros when every weight is 0."""
+    zeros = np.zeros(np.shape(terms["diverged"]))
+    return sum((weights[name] * value for name, value in terms.items() if weights[name] != 0.0), zeros)

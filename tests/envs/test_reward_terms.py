@@ -121,3 +121,17 @@ def test_a_zero_residual_in_the_vector_env_is_the_controllers_command():
         first, *_ = env.step(np.zeros((3, 2)))
     np.testing.assert_allclose(obs[0], first, rtol=0, atol=1e-6)
     assert np.abs(vector.batch.v).max() > 0.1      # the tracker drove: not a zero command
+
+
+def test_with_every_weight_zero_the_reward_is_zero_per_copy_and_the_terms_are_still_reported():
+    """Before, the sum of no terms was the integer 0: FormationEnv.step raised TypeError (0[0]) and
+    the vector env returned a 0-d reward instead of one per copy."""
+    zero = {name: 0.0 for name in O.DEFAULT_REWARD}
+    env = FormationEnv("paper_fig2", "kinematic", SHORT, reward=zero)
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.ones((3, 2)))
+    assert reward == 0.0 and isinstance(reward, float) and info["terms"]["progress"] > 0.0
+    vector = FormationVectorEnv(2, "paper_fig2", overrides=SHORT, reward=zero)
+    vector.reset(seed=0)
+    reward = vector.step(np.ones((2, 3, 2)))[1]
+    assert reward.shape == (2,) and reward.dtype == float and not reward.any()
