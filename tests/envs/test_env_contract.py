@@ -121,3 +121,30 @@ def test_the_final_observation_of_an_ended_copy_is_in_the_observation_space():
     assert truncated.all() and info["_final_obs"].all()
     for b in range(2):
         assert vector.single_observation_space.contains(info["final_obs"][b])
+
+
+def test_each_ended_copy_says_why_and_only_the_ended_ones_restart():
+    """final_info["reason"]: "duration" for a copy that ran out of time, "" (masked off) for one still
+    running, which is not restarted; "completed" for a run that completed; info is {} while no copy ends."""
+    vector = FormationVectorEnv(2, "paper_fig2", overrides={"duration": 0.5})   # 24 control steps of 1/48 s
+    vector.reset(seed=0)
+    nan = np.zeros((2, 3, 2))
+    nan[1, 0, 0] = np.nan
+    vector.step(nan)                                   # copy 1 diverges and restarts: it is a step behind
+    for _ in range(vector.batch.max_steps):
+        _, _, terminated, truncated, info = vector.step(np.zeros((2, 3, 2)))
+        if truncated.any():
+            break
+        assert info == {}
+    assert truncated.tolist() == [True, False]
+    assert info["final_info"]["reason"].tolist() == ["duration", ""]
+    assert info["final_info"]["_reason"].tolist() == [True, False] and vector.batch.steps.tolist() == [0, vector.batch.max_steps - 1]
+    short = {"duration": 20.0, "path.points": [[-2, 0], [-1.8, 0]], "obstacles": []}
+    done = FormationVectorEnv(2, "paper_fig2", overrides=short, residual="paper")
+    done.reset(seed=0)
+    for _ in range(200):
+        _, _, terminated, truncated, info = done.step(np.zeros((2, 3, 2)))
+        if terminated.any() or truncated.any():
+            break
+    assert terminated.all() and not truncated.any()
+    assert info["final_info"]["reason"].tolist() == ["completed", "completed"]
