@@ -86,6 +86,34 @@ def test_the_nominal_command_is_the_trackers_output_saturated_with_its_other_fie
     v, omega = saturate(raw.v, raw.omega, *batch.limits)
     assert np.abs(raw.delta_phi).max() > 0.1 and np.abs(raw.heading_ref).max() > 0.0
     for name, expected in (("v", v), ("omega", omega), ("rho", raw.rho), ("delta_phi", raw.delta_phi),
-                           ("heading_ref", raw.heading_ref)):
+                           ("heading_ref", raw.heading_ref), ("avoidance", raw.avoidance)):
         assert np.array_equal(getattr(step.nominal, name), expected), name
         assert np.array_equal(getattr(step.command, name), expected), name
+
+
+def test_a_replaced_command_is_applied_as_floats_with_the_trackers_other_fields():
+    batch = BatchedKinematic("paper_fig2", 2, overrides={"duration": 2.0})
+    batch.pose[..., 2] = [[0.5, -0.4, 0.2], [1.0, 0.0, -0.8]]
+    step = batch.step(lambda nominal: (np.ones((2, 3), dtype=int), np.zeros((2, 3), dtype=int)))
+    assert step.command.v.dtype == float and step.command.omega.dtype == float
+    assert step.command.v.tolist() == [[1.0] * 3] * 2 and np.array_equal(batch.v, step.command.v)
+    for name in ("rho", "delta_phi", "heading_ref", "avoidance"):
+        assert getattr(step.command, name) is getattr(step.nominal, name), name
+
+
+def test_a_nan_turn_rate_in_one_copy_leaves_that_copys_plant_as_it_was_and_the_others_go_on():
+    batch = BatchedKinematic("paper_fig2", 3, overrides={"duration": 2.0})
+    for _ in range(3):
+        batch.step()
+    pose, v, omega = batch.pose.copy(), batch.v.copy(), batch.omega.copy()
+
+    def nan_turn(nominal):
+        turn = nominal.omega.copy()
+        turn[1, 2] = np.nan
+        return nominal.v, turn
+
+    step = batch.step(nan_turn)
+    assert step.diverged.tolist() == [False, True, False]
+    assert np.array_equal(batch.pose[1], pose[1]) and np.array_equal(batch.v[1], v[1])
+    assert np.array_equal(batch.omega[1], omega[1]) and np.isfinite(batch.omega).all()
+    assert not np.array_equal(batch.pose[[0, 2]], pose[[0, 2]])
