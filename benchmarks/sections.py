@@ -349,7 +349,7 @@ def default_run(quick: bool):
     the same command of each ``DEFAULT_RUN_BEFORE`` tree (from ``git archive``, run in turn with
     this one in the same sitting, so all see the same load). Two idle cores give a wall time of
     at least max(main process, all / 2) plus the serial start and end; 25 s of wall needs at
-    least 1,885 / 50 = 38 frames per CPU second."""
+    least 1,884 / 50 = 38 frames per CPU second."""
     import os
 
     overrides = ["--set", "duration=6"] if quick else []
@@ -380,7 +380,7 @@ def default_run(quick: bool):
                 f"{rate / before:.2f}x")
 
     return row("formation-testbed run (default, video on): frames per CPU second", rate, "frames/s",
-               "≥ 38 (1,885 frames in ≤ 25 s on 2 idle cores needs ≤ 50 s CPU)",
+               "≥ 38 (1,884 frames in ≤ 25 s on 2 idle cores needs ≤ 50 s CPU)",
                f"now: {now['frames']} frames, {now['cpu']:.1f} s CPU (main {now['main']:.1f} + workers "
                f"{now['workers']:.1f}), {now['wall']:.1f} s wall; {'; '.join(said(*side) for side in sides)}; "
                f"load average {load:.1f} at start{', 6 s runs' if quick else ''}")
