@@ -220,10 +220,17 @@ class RemoteTrackers:
 
 class Broadcast:
     """An observer publishing what a step did: ``/clock`` (sim time), ``/payload/odom``,
-    ``/formation/markers``. Reads the ``Step``, changes nothing."""
+    ``/formation/markers``. Reads the ``Step``, changes nothing.
 
-    def __init__(self, node, scenario, robot_radius_m: float, trackers: RemoteTrackers):
+    Last of the run's observers, it says on stderr that the run is under way ("ros2: N robot nodes
+    matched, running in lockstep") from ``on_start``: once the results directory is claimed, every
+    other observer has started and the loop handles SIGINT and SIGTERM, so a signal after that
+    line ends the run in order (log, metrics), as it does in ``run``. Printed before, a signal in
+    the set-up found no handler but the launcher's, and left nothing."""
+
+    def __init__(self, node, scenario, robot_radius_m: float, trackers: RemoteTrackers, *, realtime: bool = False):
         self.node, self.trackers, self.radius = node, trackers, float(robot_radius_m)
+        self.realtime = realtime
         self.clock = node.create_publisher(Clock, topics.CLOCK, 10, **M.QUIET_PUBLISHER)
         self.payload = node.create_publisher(Odometry, topics.PAYLOAD_ODOM, 10, **M.QUIET_PUBLISHER)
         self.markers = node.create_publisher(MarkerArray, topics.MARKERS, 10, **M.QUIET_PUBLISHER)
@@ -232,6 +239,8 @@ class Broadcast:
 
     def on_start(self, sim) -> None:
         self.trackers.sim = sim
+        print(f"ros2: {self.trackers.m} robot nodes matched, running {'in real time' if self.realtime else 'in lockstep'}",
+              file=sys.stderr, flush=True)
 
     def on_step(self, step) -> None:
         t = step.t   # the step's start time: the stamp of its odom and reference messages
@@ -271,11 +280,10 @@ def run_world(scenario, *, out=None, unique_dir: bool = False, realtime: bool = 
         trackers = RemoteTrackers(node, scenario.robots.count, 1.0 / scenario.rates.control_hz, realtime=realtime,
                                   timeout_s=timeout_s, watch=watch, robots_cpu=robots_cpu)
         trackers.wait_for_robots(discovery_s)
-        print(f"ros2: {trackers.m} robot nodes matched, running {'in real time' if realtime else 'in lockstep'}",
-              file=sys.stderr, flush=True)
         radius = build.robot_geometry(build.robot_model(scenario)).body_radius_m
         result = run(scenario=scenario, out=out, unique_dir=unique_dir, tracker=trackers,
-                     observers=[Broadcast(node, scenario, radius, trackers)], progress_lines=progress_lines)
+                     observers=[Broadcast(node, scenario, radius, trackers, realtime=realtime)],
+                     progress_lines=progress_lines)
         tracker_type = scenario.tracker.type
         result.metrics["controllers"]["tracker"] = f"{tracker_type} (on {trackers.m} ROS 2 robot nodes)"
         result.metrics["ros2"] = trackers.report()

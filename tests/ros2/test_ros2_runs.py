@@ -82,14 +82,14 @@ def _gone(pid) -> bool:
         return fh.read().split(") ")[-1].startswith("Z")
 
 
-def _stopped_launch(env, out, stop_it, *extra):
-    """Launch kinematic carry_triangle, call ``stop_it(proc, pids)`` 1 s into the run; (proc, pids,
+def _stopped_launch(env, out, stop_it, *extra, after_s=1.0):
+    """Launch kinematic carry_triangle, call ``stop_it(proc, pids)`` ``after_s`` into the run; (proc, pids,
     seconds from that call to the launcher's exit, its stderr)."""
     proc = start(CLI + ["ros2", "launch", "carry_triangle", "--backend", "kinematic", "--no-video", "--out", str(out),
                         *extra], env, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         pids = _running(proc)
-        time.sleep(1.0)
+        time.sleep(after_s)
         stop_it(proc, pids)
         stopped = time.monotonic()
         proc.wait(timeout=60)
@@ -137,6 +137,19 @@ def test_a_signal_stops_the_launch_and_every_robot(ros_domain, tmp_path, signum)
     assert ended < 10.0, f"the launch ended {ended:.1f} s after the signal"   # robots get SIGTERM, SIGKILL after 5 s
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["end_reason"] == "interrupted" and len(np.load(out / "log.npz")["t"]) > 0
+    assert all(_gone(pid) for pid in pids.values())
+
+
+def test_a_signal_at_the_running_line_ends_the_run_in_order(ros_domain, tmp_path):
+    """The line says the loop is under way (its signal handling in place): a SIGINT the moment it
+    appears still gives an interrupted run's metrics and log, however slow the set-up was."""
+    out = tmp_path / "at-once"
+    proc, pids, ended, stderr = _stopped_launch(ros_domain, out, lambda proc, pids: proc.send_signal(signal.SIGINT),
+                                                after_s=0.0)
+    assert proc.returncode == 128 + signal.SIGINT, stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end_reason"] == "interrupted"
+    assert len(np.load(out / "log.npz")["t"]) == metrics["steps"]
     assert all(_gone(pid) for pid in pids.values())
 
 
