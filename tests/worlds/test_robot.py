@@ -1,4 +1,7 @@
-"""The robot model: geometry read by name, physically consistent URDF, clean load, wheel mapping."""
+"""The robot model in PyBullet: geometry as loaded, physically consistent URDF, clean load, wheels driven.
+
+The geometry reading and the fleet's calls without PyBullet: test_robot_geometry.py, test_fleet.py.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +21,6 @@ from testbed.worlds.robot import (
     RIGHT_WHEEL_JOINT,
     read_geometry,
     robot_urdf_path,
-    wheel_speeds,
     yaw_from_quaternion,
 )
 
@@ -26,42 +28,6 @@ GEOMETRY = read_geometry(robot_urdf_path())
 
 
 # -- geometry -------------------------------------------------------------------------------
-
-
-def test_geometry_is_the_documented_robot():
-    g = GEOMETRY
-    assert (g.wheel_radius_m, g.track_width_m, g.body_radius_m) == pytest.approx((0.05, 0.20, 0.15))
-    assert (g.base_height_m, g.deck_height_m, g.deck_radius_m) == pytest.approx((0.05, 0.12, 0.12))
-    assert g.mass_kg == pytest.approx(2.8)
-    # A plate on the decks must clear the wheel tops.
-    assert g.deck_height_m > g.base_height_m + g.wheel_radius_m
-
-
-def test_geometry_is_read_by_name_not_by_xml_order(tmp_path):
-    tree = ET.parse(robot_urdf_path())
-    root = tree.getroot()
-    children = list(root)
-    for child in children:
-        root.remove(child)
-    for child in reversed(children):  # every joint before every link, wheels swapped
-        root.append(child)
-    # An extra, unrelated joint with a wheel-like origin must not be mistaken for a wheel.
-    ET.SubElement(root, "link", name="antenna")
-    decoy = ET.SubElement(root, "joint", name="antenna_joint", type="fixed")
-    ET.SubElement(decoy, "parent", link="base_link")
-    ET.SubElement(decoy, "child", link="antenna")
-    ET.SubElement(decoy, "origin", xyz="0 0.5 0")
-    path = tmp_path / "reordered.urdf"
-    tree.write(path)
-    assert read_geometry(path) == GEOMETRY
-
-
-def test_missing_wheel_joint_is_named(tmp_path):
-    text = robot_urdf_path().read_text().replace(LEFT_WHEEL_JOINT, "port_wheel_joint")
-    path = tmp_path / "renamed.urdf"
-    path.write_text(text)
-    with pytest.raises(ValueError, match=LEFT_WHEEL_JOINT):
-        read_geometry(path)
 
 
 def test_geometry_agrees_with_what_pybullet_loads():
@@ -164,35 +130,6 @@ def test_loading_prints_no_inertia_warning(tmp_path):
 # -- actuation ------------------------------------------------------------------------------
 
 
-def test_wheel_speed_saturation_keeps_the_curvature():
-    v = np.array([0.2, 3.0, 0.0, -2.0])
-    omega = np.array([0.5, 1.0, 40.0, 0.3])
-    limit = 20.0
-    left, right = wheel_speeds(v, omega, GEOMETRY, limit)
-    assert np.max(np.abs([left, right])) <= limit + 1e-12
-    r, b = GEOMETRY.wheel_radius_m, GEOMETRY.track_width_m
-    v_out = 0.5 * r * (left + right)
-    omega_out = r * (right - left) / b
-    # Same arc: (v, ω) scaled by one positive factor per robot, ≤ 1.
-    scale = np.hypot(v_out, omega_out) / np.hypot(v, omega)
-    np.testing.assert_allclose(v_out, scale * v, atol=1e-12)
-    np.testing.assert_allclose(omega_out, scale * omega, atol=1e-12)
-    assert scale[0] == pytest.approx(1.0)  # within the limit: untouched
-    assert np.all(scale[1:] < 1.0)
-
-
-def test_wheel_speeds_broadcast_like_numpy_and_match_the_formula():
-    """Scalars and broadcast shapes give the shape numpy would, each entry ω_l,r = (v ∓ ωb/2)/r."""
-    r, half = GEOMETRY.wheel_radius_m, 0.5 * GEOMETRY.track_width_m
-    left, right = wheel_speeds(0.3, 0.5, GEOMETRY, 1e3)
-    assert np.shape(left) == () and left == pytest.approx((0.3 - 0.5 * half) / r, rel=1e-14)
-    v, omega = np.array([[0.1], [0.2]]), np.array([0.5, -0.5, 1.0])
-    left, right = wheel_speeds(v, omega, GEOMETRY, 1e3)
-    assert left.shape == right.shape == (2, 3)
-    np.testing.assert_allclose(left, (v - omega * half) / r, rtol=1e-14)
-    np.testing.assert_allclose(right, (v + omega * half) / r, rtol=1e-14)
-
-
 @pytest.mark.parametrize("v, omega", [(0.3, 0.0), (0.2, 0.5), (0.0, 1.0), (0.5, -1.0), (0.1, 2.0)])
 def test_commanded_unicycle_speeds_are_driven(v, omega):
     world = BulletWorld(start_pose=[[0.0, 0.0, 0.3]])
@@ -232,13 +169,6 @@ def test_bad_commands_are_refused():
     with pytest.raises(ValueError, match="finite"):
         world.actuate(np.array([0.1, np.nan]), np.zeros(2), None)
     world.close()
-
-
-def test_yaw_from_quaternion_inverts_a_yaw_rotation():
-    yaw = np.linspace(-3.1, 3.1, 13)
-    zero = np.zeros_like(yaw)
-    quaternion = np.column_stack([zero, zero, np.sin(yaw / 2), np.cos(yaw / 2)])
-    np.testing.assert_allclose(yaw_from_quaternion(quaternion), yaw, atol=1e-12)
 
 
 def test_sensed_heading_is_the_yaw_of_each_body_quaternion():
