@@ -1,0 +1,56 @@
+"""F rebuilt over the robots left after a failure (``testbed.shapes.formation_over``): the terms it
+keeps, not only the offsets it draws. The failed robots have no terms at all (moving them changes
+nothing), and the survivors' terms are those of the new shape with the scenario's weights."""
+
+import numpy as np
+import pytest
+
+import controllers as C
+from testbed.build import prepare
+from testbed.scenario import load_scenario
+from testbed.shapes import formation_over
+
+
+def _setup(name, over=None):
+    return prepare(load_scenario(name, {"backend": "kinematic", **(over or {})}), np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("name, over, lone", [("push_line", {}, 1), ("carry_triangle", {"payload.mode": "none"}, 2)],
+                         ids=["line", "polygon"])
+def test_a_lone_survivor_is_held_at_the_formations_centre_with_unit_weight_and_the_others_count_for_nothing(name, over,
+                                                                                                            lone):
+    setup = _setup(name, over)
+    whole = setup.formation.offsets
+    f = formation_over(setup.scenario, setup.formation, [lone])
+    centre = whole.mean(axis=0)
+    np.testing.assert_allclose(f.anchor[lone], centre, atol=1e-12)
+    x = whole.copy()
+    x[lone] = centre
+    assert f.evaluate(x).value == pytest.approx(0.0, abs=1e-15)
+    x[lone] += [0.3, -0.4]                       # 0.5 m off the centre: κ ‖x − a‖² with κ = 1
+    assert f.evaluate(x).value == pytest.approx(0.25, rel=1e-12)
+    moved = x.copy()
+    moved[np.arange(len(x)) != lone] += [4.0, 2.5]   # wherever the failed robots are
+    assert f.evaluate(moved).value == pytest.approx(0.25, rel=1e-12)
+    assert f.anchor_weight.tolist() == [1.0 if i == lone else 0.0 for i in range(len(x))]
+    assert len(f.live_edges) == 0 and not f.leader_weight.any()
+
+
+def test_a_formation_known_by_distances_only_keeps_the_survivors_leader_distances_and_anchors():
+    """No offsets to draw the survivors' shape from (a formation given by its distances only): each
+    survivor keeps its own distance to the leader and its anchor, the failed robot keeps neither."""
+    setup = _setup("carry_triangle", {"payload.mode": "none"})
+    whole = setup.formation
+    anchor = np.array([[0.5, 0.0], [0.0, 0.5], [-0.5, 0.0]])
+    blind = C.FormationConstraint(3, edges=whole.edges, edge_weight=whole.edge_weight,
+                                  edge_sq_length=whole.edge_sq_length, leader_weight=[1.0, 2.0, 3.0],
+                                  leader_sq_distance=[0.25, 0.5, 0.75], anchor_weight=[0.5, 0.25, 0.125],
+                                  anchor=anchor)
+    for survivors in ([0, 2], [2]):
+        f = formation_over(setup.scenario, blind, survivors)
+        keep = np.isin(np.arange(3), survivors)
+        np.testing.assert_array_equal(f.leader_weight, np.where(keep, [1.0, 2.0, 3.0], 0.0))
+        np.testing.assert_array_equal(f.leader_sq_distance, [0.25, 0.5, 0.75])
+        np.testing.assert_array_equal(f.anchor_weight, np.where(keep, [0.5, 0.25, 0.125], 0.0))
+        np.testing.assert_array_equal(f.anchor, anchor)
+        assert len(f.live_edges) == 0 and f.offsets is None and f.num_robots == 3
