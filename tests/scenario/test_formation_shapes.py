@@ -1,15 +1,17 @@
 """Each formation shape's offsets, edges and pair distances (``testbed.shapes.formation_offsets``),
 read from the scenario's own fields: the side, the spacing and axis, the grid's rows (by default the
 largest divisor of the count up to its square root: as square as the count allows), the swap layout,
-explicit offsets; and the count checks that refuse a shape the robots cannot fill."""
+explicit offsets; the count checks that refuse a shape the robots cannot fill; and F over the graph
+the scenario names (complete, nearest neighbours, the grid's own) with its weights."""
 
 import numpy as np
 import pytest
 
+import controllers as C
 from controllers.formation import grid_edges, grid_offsets, line_offsets, polygon_offsets
 from testbed.errors import ScenarioError
 from testbed.scenario import load_scenario
-from testbed.shapes import formation_offsets, swap_layout
+from testbed.shapes import build_formation, formation_offsets, swap_layout
 
 
 def _offsets(count, **formation):
@@ -60,3 +62,30 @@ def test_explicit_offsets_are_taken_as_given_one_row_per_robot():
         with pytest.raises(ScenarioError) as caught:
             _offsets(3, shape="offsets", offsets=given)
         assert (caught.value.field_path, caught.value.message) == (field, message)
+
+
+def _built(count, **formation):
+    scenario = load_scenario("paper_fig2", {"robots.count": count, "formation": formation})
+    offsets, edges, distances = formation_offsets(scenario)
+    return build_formation(scenario, offsets, edges, distances), offsets
+
+
+def test_f_is_read_off_the_offsets_over_the_graph_the_scenario_names_with_its_weights():
+    weights = {"pair_weight": 0.5, "leader_weight": 2.0, "normalize_weights": True}
+    f, offsets = _built(9, shape="line", spacing=0.5, graph="neighbours", neighbours=2, **weights)
+    want = C.from_offsets(offsets, edges=C.nearest_neighbour_graph(offsets, 2), **weights)
+    for name in ("edges", "edge_weight", "edge_sq_length", "leader_weight", "leader_sq_distance", "offsets"):
+        np.testing.assert_array_equal(getattr(f, name), getattr(want, name), err_msg=name)
+    complete, _ = _built(9, shape="line", spacing=0.5, **weights)
+    assert len(complete.edges) == 36 and len(f.edges) < 36
+    np.testing.assert_array_equal(complete.edge_weight, C.from_offsets(offsets, **weights).edge_weight)
+    grid, _ = _built(6, shape="grid", spacing=0.5, graph="neighbours", neighbours=1)   # the grid's own edges
+    np.testing.assert_array_equal(grid.edges, grid_edges(2, 3))
+
+
+def test_the_swap_task_pins_every_robot_to_its_slot():
+    """Distances alone are blind to a reflection, which would let the start stand: each robot is
+    anchored to its own slot, with no pair or leader terms."""
+    f, slots = _built(8, shape="swap", spacing=3.0)
+    np.testing.assert_array_equal(f.anchor, slots)
+    assert f.anchor_weight.tolist() == [1.0] * 8 and len(f.edges) == 0 and not f.leader_weight.any()
