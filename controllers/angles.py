@@ -6,6 +6,7 @@ import numpy as np
 
 _TWO_PI = 2.0 * np.pi                 # 2π rounded to a double (exactly twice np.pi)
 _TWO_PI_LO = 2.4492935982947064e-16   # the rest of 2π: 2π − _TWO_PI
+_SHORT = 64   # up to this many angles, Python's min and max of a list cost less than numpy's reductions
 
 
 def wrap_angle(angle_rad):
@@ -21,8 +22,15 @@ def wrap_angle(angle_rad):
     robot facing exactly away from its target turns the same way every time).
     """
     wrapped = np.array(angle_rad, dtype=float)
-    if wrapped.size and np.pi > wrapped.max() and wrapped.min() > -np.pi:   # the common case, cheaply
-        return wrapped
+    if wrapped.size > _SHORT or wrapped.ndim != 1:
+        if wrapped.size and np.pi > wrapped.max() and wrapped.min() > -np.pi:   # the common case, cheaply
+            return wrapped
+    elif wrapped.size:
+        # min and max of a list skip a NaN unless it comes first (then they return it and the
+        # test fails): either way the angles kept are the ones the exact test below would keep
+        values = wrapped.tolist()
+        if np.pi > max(values) and min(values) > -np.pi:
+            return wrapped
     outside = (wrapped > np.pi) | (wrapped <= -np.pi)
     if not outside.any():
         return wrapped

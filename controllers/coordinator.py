@@ -232,7 +232,7 @@ class Coordinator:
             rho = np.asarray(rho)[~self.hold_exempt]
             if not rho.size:
                 return False
-        worst = float(np.max(rho))
+        worst = float(np.asarray(rho).max())
         return worst >= RESUME_FRACTION * self.hold_error if self.holding else worst > self.hold_error
 
     def rates(self, rho, extra_error: float = 0.0) -> tuple[np.ndarray, float]:
@@ -245,7 +245,11 @@ class Coordinator:
         rho = np.asarray(rho, dtype=float)
         if rho.shape != (self.num_robots,):
             rho = np.broadcast_to(rho, (self.num_robots,))
-        if self.hold_error is not None and self.holds(rho):
+        return self._rates(rho, extra_error, self.hold_error is not None and self.holds(rho))
+
+    def _rates(self, rho: np.ndarray, extra_error, holding: bool) -> tuple[np.ndarray, float]:
+        """``rates`` of ρ (m,) with the waiting rule's answer for it, ``holding``, already known."""
+        if holding:
             return np.zeros(self.num_robots), 0.0
         s_dot = self.c * np.exp(-self.alpha * rho)
         if self.at_end:
@@ -260,7 +264,9 @@ class Coordinator:
         frame, θ̇0 = κ(s0) ṡ0 on an arc-length path, and Ṙ = 0 in the translating frame.
         """
         rho = np.asarray(rho, dtype=float)
-        s_dot, s0_dot = self.rates(rho, extra_error)
+        each = rho if rho.shape == (self.num_robots,) else np.broadcast_to(rho, (self.num_robots,))
+        holding = self.holds(each)   # once: for the rates and for the reference's ``holding``
+        s_dot, s0_dot = self._rates(each, extra_error, holding)
         frame = self._leader_frame()
         offsets_dot = self._eval.gradient * (-s_dot)[:, None]
         leader_velocity = frame.tangent * s0_dot
@@ -283,7 +289,7 @@ class Coordinator:
             formation_value=self._eval.value,
             rho=rho,
             extra_error=float(extra_error),
-            holding=self.holds(rho),
+            holding=holding,
         )
 
     def descent_substeps(self, dt: float) -> int:
@@ -309,12 +315,28 @@ class Coordinator:
         if (reference is not None and reference.s0 == self.s0 and reference.extra_error == extra_error
                 and (reference.rho is rho or np.array_equal(reference.rho, rho))):
             s_dot, s0_dot = reference.s_dot, reference.s0_dot
+            if self.hold_error is not None:
+                # the rule's answer for this ρ from this state (applying it twice gives it again)
+                self.holding = reference.holding
         else:
             s_dot, s0_dot = self.rates(rho, extra_error)
-        if self.hold_error is not None:
-            self.holding = self.holds(rho)
+            if self.hold_error is not None:
+                self.holding = self.holds(rho)
         self.s0 = min(self.s0 + s0_dot * dt, self.path.length)
         self.offsets, self._eval, self.substeps_last = descend(self.formation, self.offsets, s_dot, dt, self._eval)
+
+
+_SHORT = 64   # up to this many robots, Python's max of a list costs less than numpy's reduction
+
+
+def _largest(values: np.ndarray) -> float:
+    """float(values.max()), NaN when some value is NaN; on a short array from its list."""
+    if values.size > _SHORT:
+        return float(values.max())
+    listed = values.tolist()
+    if math.isnan(sum(listed)):   # a NaN (or inf − inf): numpy's max says which
+        return float(values.max())
+    return max(listed)
 
 
 def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluation=None):
@@ -337,7 +359,7 @@ def descend(formation: FormationConstraint, x, s_dot, duration: float, evaluatio
     substeps = 0
     scale = None
     while remaining > 0.0:
-        stiffness = float((s_dot * ev.curvature).max())
+        stiffness = _largest(s_dot * ev.curvature)
         h = remaining if stiffness * remaining <= 1.5 else 1.5 / stiffness
         if scale is not None:
             h = min(h, scale)

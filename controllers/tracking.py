@@ -141,7 +141,7 @@ class Tracker:
         eps = np.float64(self.epsilon)   # a numpy scalar: ε so small that ε³ underflows gives inf, not ZeroDivisionError
         heading_ref = phi_d
         phi_d_dot = cross / np.maximum(sq, eps * eps)
-        if len(rho) and not rho.min() > eps:   # (a NaN ρ does not hide the others)
+        if len(rho) and not _smallest(rho) > eps:   # (a NaN ρ does not hide the others)
             near = np.flatnonzero(rho <= eps)   # indices: the gathers below cost O(few), not O(m)
             heading_ref = phi_d.copy()
             heading_ref[near], phi_d_dot[near] = smoothed_heading(
@@ -187,6 +187,19 @@ class Tracker:
             return discs
         boxes = box_distance(np.asarray(positions, dtype=float)[:, :2], self.boxes).distance - self.robot_radius
         return np.concatenate([discs, boxes], axis=1)
+
+
+_SHORT = 64   # up to this many robots, Python's min of a list costs less than numpy's reduction
+
+
+def _smallest(values: np.ndarray) -> float:
+    """min(values), or NaN, for ``not _smallest(values) > eps``: the robots inside the ε-ball.
+
+    On a short list Python's min skips a NaN unless it comes first (then it returns it): either
+    way the test is True whenever some value that is not NaN is ≤ ε, as with numpy's min."""
+    if len(values) > _SHORT:
+        return values.min()
+    return min(values.tolist())
 
 
 def smoothed_heading(rho, dx, dy, ddx, ddy, vx, vy, phi, phi_d, cross, eps):
@@ -266,10 +279,19 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
     """Scale (v, ω) of each robot by one factor so |v| ≤ v_max and |ω| ≤ ω_max (keeps ω/v)."""
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
-    speed, turn = np.abs(v), np.abs(omega)
-    if v.shape == omega.shape and (not v.size or (speed.max() <= max_speed and turn.max() <= max_turn_rate)):
+    if v.shape == omega.shape and (not v.size or (_within(v, max_speed) and _within(omega, max_turn_rate))):
         return v.copy(), omega.copy()   # nothing to scale: the common case, no division to guard
+    speed, turn = np.abs(v), np.abs(omega)
     with np.errstate(divide="ignore"):
         scale = np.minimum(max_speed / speed, max_turn_rate / turn)
     np.minimum(scale, 1.0, out=scale)
     return v * scale, omega * scale
+
+
+def _within(values: np.ndarray, limit: float) -> bool:
+    """max |values| ≤ limit, False when some value is NaN (as ``np.abs(values).max() <= limit``);
+    on a short array by a Python loop over its list, cheaper than two numpy calls."""
+    if values.size > _SHORT or values.ndim != 1:
+        return bool(np.abs(values).max() <= limit)
+    low = -limit
+    return all(low <= x <= limit for x in values.tolist())

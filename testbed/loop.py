@@ -168,6 +168,18 @@ class _StepAbandoned(BaseException):
     Exception`` in a plug-in swallows it)."""
 
 
+_SHORT = 64   # up to this many numbers, Python's sum of a list costs less than numpy's reduction
+
+
+def _sum(array: np.ndarray) -> float:
+    """The sum of an array's entries, finite unless one is NaN or ±inf (or it overflows): on a
+    short vector or matrix Python's sum of its list."""
+    if array.size > _SHORT or array.ndim > 2:
+        return float(array.sum())
+    listed = array.tolist()
+    return listed if array.ndim == 0 else sum(listed) if array.ndim == 1 else sum(map(sum, listed))
+
+
 def first_non_finite(named) -> str | None:
     """The name of the first array in ``named`` ((name, array or None) pairs) holding a NaN or ±inf."""
     for name, value in named:
@@ -336,11 +348,11 @@ class Simulation:
         each quantity tested, in the order the step computed them, to name the first.
         """
         v, omega = np.asarray(v), np.asarray(omega)
-        total = truth.pose.sum() + rho.sum() + v.sum() + omega.sum()
+        total = _sum(truth.pose) + _sum(rho) + _sum(v) + _sum(omega)
         if command is not None:   # what the safety filter made of the command
-            total += command.v.sum() + command.omega.sum()
+            total += _sum(command.v) + _sum(command.omega)
         if payload_pose is not None:
-            total += payload_pose.sum()
+            total += _sum(payload_pose)
         if math.isfinite(total):
             return
         name = first_non_finite((("truth.pose", truth.pose), ("truth.velocity", truth.velocity),

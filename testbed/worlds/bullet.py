@@ -298,7 +298,7 @@ class BulletWorld:
         return self.fleet.sense()
 
     def actuate(self, v: np.ndarray, omega: np.ndarray, target: np.ndarray | None = None) -> None:
-        self.fleet.actuate(v, omega)
+        self.fleet.drive(v, omega)
 
     def advance(self) -> None:
         step = self._step

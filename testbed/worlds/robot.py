@@ -210,10 +210,19 @@ def _wheel_speeds(v, omega, to_wheels: np.ndarray, max_wheel_speed_rad_s: float)
     command[:, 0] = v
     command[:, 1] = omega
     speeds = command @ to_wheels
-    peak = np.abs(speeds).max(axis=1, initial=0.0)
-    if not peak.max(initial=0.0) <= max_wheel_speed_rad_s:   # some wheel over its limit (or NaN)
+    if not _within(speeds, max_wheel_speed_rad_s):   # some wheel over its limit (or NaN)
+        peak = np.abs(speeds).max(axis=1, initial=0.0)
         speeds /= np.maximum(1.0, peak / max_wheel_speed_rad_s)[:, None]
     return speeds
+
+
+def _within(speeds: np.ndarray, limit: float) -> bool:
+    """Every |speed| ≤ limit, False for a NaN (as ``np.abs(speeds).max() <= limit``); for a few
+    robots a Python loop over the list, cheaper than numpy's two calls."""
+    if speeds.size > 64:
+        return bool(np.abs(speeds).max(initial=0.0) <= limit)
+    low = -limit
+    return all(low <= x <= limit for row in speeds.tolist() for x in row)
 
 
 def yaw_from_quaternion(quaternion_xyzw: np.ndarray) -> np.ndarray:
@@ -295,14 +304,18 @@ class Fleet:
 
     def actuate(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Command wheel velocities for (v, ω); returns the (left, right) wheel speeds sent."""
+        self.drive(v, omega)
+        speeds = self.wheel_speeds_rad_s
+        return speeds[:, 0].copy(), speeds[:, 1].copy()
+
+    def drive(self, v: np.ndarray, omega: np.ndarray) -> None:
+        """``actuate`` without returning the wheel speeds (they are in ``wheel_speeds_rad_s``)."""
         m = len(self.body_ids)
         v = np.asarray(v, dtype=float)
         omega = np.asarray(omega, dtype=float)
         if v.shape != (m,) or omega.shape != (m,):
             raise ValueError(f"v and omega must have shape ({m},), got {v.shape} and {omega.shape}")
-        speeds = _wheel_speeds(v, omega, self._to_wheels, self.max_wheel_speed_rad_s)
-        self._send(speeds)
-        return speeds[:, 0].copy(), speeds[:, 1].copy()
+        self._send(_wheel_speeds(v, omega, self._to_wheels, self.max_wheel_speed_rad_s))
 
     def set_wheel_speeds(self, left_rad_s: np.ndarray, right_rad_s: np.ndarray) -> None:
         """Velocity-control both wheels of every robot, torque-limited to the motor's rating."""
@@ -314,11 +327,12 @@ class Fleet:
     def _send(self, speeds: np.ndarray) -> None:
         """(m, 2) wheel speeds to the motors, after one finiteness check of them all."""
         # a NaN or an infinite command (or an inf/inf from its saturation) makes the sum non-finite
-        if not math.isfinite(speeds.sum()):
+        rows = speeds.tolist()
+        if not math.isfinite(sum(map(sum, rows))):
             raise ValueError("wheel speeds must be finite (a command was NaN or infinite)")
         self.wheel_speeds_rad_s = speeds
         motors, joints, mode = self._set_motors, self._wheel_joints, self._velocity_control
-        for body, targets, forces in zip(self.body_ids, speeds.tolist(), self._body_forces):
+        for body, targets, forces in zip(self.body_ids, rows, self._body_forces):
             motors(body, joints, mode, targetVelocities=targets, forces=forces)
 
     # -- faults (testbed.realism.faults) ------------------------------------------------------

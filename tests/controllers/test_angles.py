@@ -44,3 +44,14 @@ def test_wrap_angle_keeps_angles_in_range_and_shifts_the_others_by_whole_turns()
     angles = np.array([4.0, 1.0])
     wrap_angle(angles)[:] = 0.0
     assert np.array_equal(angles, [4.0, 1.0])    # a new array, never the caller's
+
+
+def test_a_short_array_wraps_bitwise_as_the_same_angles_in_a_long_one():
+    """Up to 64 angles the common-case test runs on a Python list (min and max there skip a NaN
+    that does not come first): the angles come back as numpy's reductions would have them."""
+    for short in ([np.nan, 0.5, 4.0], [0.5, np.nan, -4.0], [0.5, np.nan, 1.0], [np.pi, -np.pi, 0.0],
+                  [3.0, -3.0, 2.0], [7.0, np.inf, -1.0]):
+        short = np.array(short)
+        long = np.tile(short, 30)   # 90 angles: numpy's max and min
+        with np.errstate(invalid="ignore"):   # sin and cos of inf
+            assert np.array_equal(wrap_angle(short), wrap_angle(long)[:3], equal_nan=True)

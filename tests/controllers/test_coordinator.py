@@ -289,3 +289,13 @@ def test_tracking_errors_are_the_distances_to_the_references():
         positions = coord.positions() + np.random.default_rng(6).normal(0.0, 0.3, (5, 2))
         offset = positions - coord.positions()
         assert np.allclose(coord.tracking_errors(positions), np.hypot(offset[:, 0], offset[:, 1]), rtol=1e-15, atol=0)
+
+
+def test_the_descents_largest_rate_is_nan_with_a_nan_in_a_short_array():
+    """``descend``'s step bound takes max(ṡ_i L_i) from a Python list up to 64 robots; a NaN
+    anywhere gives NaN, as numpy's max does (Python's max would skip one that is not first)."""
+    from controllers.coordinator import _largest
+
+    for values in ([1.0, np.nan, 2.0], [np.nan, 1.0], [3.0, 1.0, np.inf], [0.5, 2.5, 1.5]):
+        short, long = np.array(values), np.tile(values, 30)
+        assert np.array_equal(_largest(short), float(long.max()), equal_nan=True)

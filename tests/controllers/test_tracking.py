@@ -281,3 +281,17 @@ def test_tracker_without_limits_is_the_unsaturated_law():
     cmd = tracker.command(pose, np.zeros((2, 2)), ref, np.zeros((2, 2)))
     assert np.array_equal(cmd.v, 2.0 * cmd.rho * np.cos(cmd.delta_phi))
     assert np.all(np.abs(cmd.delta_phi) <= np.pi)
+
+
+def test_saturate_scales_a_short_batch_as_a_long_one():
+    """Up to 64 robots the no-scaling test runs on a Python list: a NaN anywhere in it still takes
+    the scaling branch (that robot's v and ω both NaN), as numpy's max would."""
+    for v, omega in (([np.nan, 0.1, 0.1], [0.5, 0.5, 0.5]), ([0.1, np.nan, 0.1], [0.5, 0.5, 3.0]),
+                     ([0.1, 0.2, 0.3], [0.5, np.inf, 0.5]), ([0.1, 0.2, 0.3], [0.5, 0.5, 0.5])):
+        v, omega = np.array(v), np.array(omega)
+        for limits in ((0.2, 1.0), (np.inf, np.inf)):
+            with np.errstate(invalid="ignore"):   # inf / inf, NaN · 0
+                short = C.saturate(v, omega, *limits)
+                long = C.saturate(np.tile(v, 30), np.tile(omega, 30), *limits)
+            for a, b in zip(short, long):
+                assert np.array_equal(a, b[:3], equal_nan=True)
