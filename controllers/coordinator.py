@@ -146,6 +146,7 @@ class Coordinator:
         self.hold_error = None if hold_error is None else float(hold_error)
         self.holding = False   # the waiting rule's state: held at the last step
         self.hold_exempt = None   # (m,) bool: robots the waiting rule does not wait for (kept off by a failed one)
+        self._measured_against = (None, None, None)   # (leader frame, x̃_d, x_id) of the last tracking_errors
 
     # -- state ----------------------------------------------------------------------------
 
@@ -212,7 +213,9 @@ class Coordinator:
         A square root of the squared sum rather than np.hypot, which costs several times more
         and guards against over/underflow that distances in metres never reach.
         """
-        offset = np.asarray(positions, dtype=float) - self.positions()
+        references = self.positions()
+        self._measured_against = (self._frame_cache, self.offsets, references)   # ``reference`` hands these on
+        offset = np.asarray(positions, dtype=float) - references
         dx, dy = offset[:, 0], offset[:, 1]
         return np.sqrt(dx * dx + dy * dy)
 
@@ -232,7 +235,7 @@ class Coordinator:
             rho = np.asarray(rho)[~self.hold_exempt]
             if not rho.size:
                 return False
-        worst = float(np.asarray(rho).max())
+        worst = _largest(np.asarray(rho, dtype=float))
         return worst >= RESUME_FRACTION * self.hold_error if self.holding else worst > self.hold_error
 
     def rates(self, rho, extra_error: float = 0.0) -> tuple[np.ndarray, float]:
@@ -270,7 +273,10 @@ class Coordinator:
         frame = self._leader_frame()
         offsets_dot = self._eval.gradient * (-s_dot)[:, None]
         leader_velocity = frame.tangent * s0_dot
-        position = self.positions()
+        frame_then, offsets_then, position = self._measured_against
+        if frame_then is not frame or offsets_then is not self.offsets:   # not the state ρ was measured at
+            position = self.positions()
+        self._measured_against = (None, None, None)   # handed on once: the reference owns it
         if self.frame == "translating":
             velocity = leader_velocity + offsets_dot
         else:
@@ -331,7 +337,7 @@ _SHORT = 64   # up to this many robots, Python's max of a list costs less than n
 
 def _largest(values: np.ndarray) -> float:
     """float(values.max()), NaN when some value is NaN; on a short array from its list."""
-    if values.size > _SHORT:
+    if values.size > _SHORT or values.ndim != 1:
         return float(values.max())
     listed = values.tolist()
     if math.isnan(sum(listed)):   # a NaN (or inf − inf): numpy's max says which

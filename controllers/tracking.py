@@ -39,6 +39,7 @@ keeps the commanded curvature ω / v.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -126,10 +127,62 @@ class Tracker:
         """(v, ω) for robots at ``pose`` (m, 3) moving with ``velocity`` (m, 2), tracking
         reference points ``ref_position`` (m, 2) that move with ``ref_velocity`` (m, 2)."""
         pose = np.asarray(pose, dtype=float)
-        phi = pose[:, 2]
-        delta = np.asarray(ref_position, dtype=float) - pose[:, :2]
+        ref_position = np.asarray(ref_position, dtype=float)
+        velocity = np.asarray(velocity, dtype=float)
         ref_velocity = np.asarray(ref_velocity, dtype=float)
-        delta_dot = ref_velocity - np.asarray(velocity, dtype=float)
+        law = self._few(pose, velocity, ref_position, ref_velocity) if len(pose) <= _FEW else None
+        v, omega, rho, delta_phi, heading_ref = law or self._law(pose, velocity, ref_position, ref_velocity)
+        if self._avoiding:
+            avoidance, brake = self._obstacles(pose, v)
+            v = v * brake
+            omega = omega + avoidance
+        else:
+            avoidance = np.zeros(len(v))
+        if self.max_speed < np.inf or self.max_turn_rate < np.inf:
+            v, omega = saturate(v, omega, self.max_speed, self.max_turn_rate)
+        return TrackingCommand(v, omega, rho, delta_phi, heading_ref, avoidance)
+
+    def _few(self, pose, velocity, ref_position, ref_velocity):
+        """``_law`` for a few robots outside the ε-ball, on Python floats: the same operations in the
+        same order, correctly rounded alike, with numpy's arctan2 and cos on arrays laid out as
+        ``_law`` has them (so any SIMD variant numpy picks is the one it picks there). A numpy call
+        on a handful of numbers costs about as much as on hundreds: this does eight where ``_law``
+        does thirty. None (``_law`` decides) when a robot is inside the ε-ball or ρ is NaN."""
+        m = len(pose)
+        eps = self.epsilon
+        floor = eps * eps
+        if not (m and floor > 0 and pose.shape == (m, 3) and velocity.shape == ref_position.shape
+                == ref_velocity.shape == (m, 2)):
+            return None
+        deltas, rho, rates = [], [], []
+        for (x, y, _), (x_d, y_d), (vx, vy), (vx_d, vy_d) in zip(pose.tolist(), ref_position.tolist(),
+                                                                 velocity.tolist(), ref_velocity.tolist()):
+            dx, dy = x_d - x, y_d - y
+            sq = dx * dx + dy * dy
+            distance = math.sqrt(sq)
+            if not distance > eps:
+                return None
+            deltas.append((dx, dy))
+            rho.append(distance)
+            rates.append((dx * (vy_d - vy) - dy * (vx_d - vx)) / (sq if sq >= floor else floor))
+        delta = np.array(deltas)
+        phi_d = np.arctan2(delta[:, 1], delta[:, 0])
+        turn = [heading - phi for heading, phi in zip(phi_d.tolist(), pose[:, 2].tolist())]
+        if all(-math.pi < a < math.pi for a in turn):   # wrap_angle's common case
+            delta_phi = np.array(turn)
+        else:
+            delta_phi = wrap_angle(np.array(turn))
+            turn = delta_phi.tolist()
+        gamma, k = self.gamma, self.k
+        v = [gamma * r * c for r, c in zip(rho, np.cos(delta_phi).tolist())]
+        omega = [k * a + rate for a, rate in zip(turn, rates)]
+        return np.array(v), np.array(omega), np.array(rho), delta_phi, phi_d
+
+    def _law(self, pose, velocity, ref_position, ref_velocity):
+        """(v, ω, ρ, Δφ, φ̂_d) of Algorithm III.1 without the obstacle term, as arrays."""
+        phi = pose[:, 2]
+        delta = ref_position - pose[:, :2]
+        delta_dot = ref_velocity - velocity
         dx, dy = delta[:, 0], delta[:, 1]
         sq = dx * dx + dy * dy
         rho = np.sqrt(sq)        # not np.hypot: several times slower, and no ρ here under/overflows
@@ -151,15 +204,7 @@ class Tracker:
         delta_phi = wrap_angle(heading_ref - phi)
         v = self.gamma * rho * np.cos(delta_phi)
         omega = self.k * delta_phi + phi_d_dot
-        if self._avoiding:
-            avoidance, brake = self._obstacles(pose, v)
-            v = v * brake
-            omega = omega + avoidance
-        else:
-            avoidance = np.zeros(len(v))
-        if self.max_speed < np.inf or self.max_turn_rate < np.inf:
-            v, omega = saturate(v, omega, self.max_speed, self.max_turn_rate)
-        return TrackingCommand(v, omega, rho, delta_phi, heading_ref, avoidance)
+        return v, omega, rho, delta_phi, heading_ref
 
     @property
     def _avoiding(self) -> bool:
@@ -190,6 +235,8 @@ class Tracker:
 
 
 _SHORT = 64   # up to this many robots, Python's min of a list costs less than numpy's reduction
+_FEW = 8      # up to this many robots, the tracking law on Python floats costs less than numpy's (``_few``)
+_FEW_TESTS = 16   # up to this many values, Python's abs and max of a list cost less than numpy's
 
 
 def _smallest(values: np.ndarray) -> float:
@@ -290,8 +337,10 @@ def saturate(v, omega, max_speed: float, max_turn_rate: float):
 
 def _within(values: np.ndarray, limit: float) -> bool:
     """max |values| ≤ limit, False when some value is NaN (as ``np.abs(values).max() <= limit``);
-    on a short array by a Python loop over its list, cheaper than two numpy calls."""
-    if values.size > _SHORT or values.ndim != 1:
+    on a short array from its list, cheaper than two numpy calls."""
+    if values.size > _FEW_TESTS or values.ndim != 1:
         return bool(np.abs(values).max() <= limit)
-    low = -limit
-    return all(low <= x <= limit for x in values.tolist())
+    listed = values.tolist()
+    if math.isnan(sum(listed)):   # a NaN (Python's max would skip it unless first), or inf − inf
+        return bool(np.abs(values).max() <= limit)
+    return max(map(abs, listed)) <= limit

@@ -218,11 +218,13 @@ def _wheel_speeds(v, omega, to_wheels: np.ndarray, max_wheel_speed_rad_s: float)
 
 def _within(speeds: np.ndarray, limit: float) -> bool:
     """Every |speed| ≤ limit, False for a NaN (as ``np.abs(speeds).max() <= limit``); for a few
-    robots a Python loop over the list, cheaper than numpy's two calls."""
-    if speeds.size > 64:
+    robots from the list, cheaper than numpy's two calls."""
+    if speeds.size > 16:
         return bool(np.abs(speeds).max(initial=0.0) <= limit)
-    low = -limit
-    return all(low <= x <= limit for row in speeds.tolist() for x in row)
+    listed = speeds.ravel().tolist()
+    if math.isnan(sum(listed)):   # a NaN (Python's max would skip it unless first), or inf − inf
+        return bool(np.abs(speeds).max(initial=0.0) <= limit)
+    return max(map(abs, listed), default=0.0) <= limit
 
 
 def yaw_from_quaternion(quaternion_xyzw: np.ndarray) -> np.ndarray:

@@ -295,3 +295,32 @@ def test_saturate_scales_a_short_batch_as_a_long_one():
                 long = C.saturate(np.tile(v, 30), np.tile(omega, 30), *limits)
             for a, b in zip(short, long):
                 assert np.array_equal(a, b[:3], equal_nan=True)
+
+
+def test_a_few_robots_get_the_array_laws_commands_bitwise():
+    """Up to 8 robots outside the ε-ball the law runs on Python floats (``Tracker._few``): the
+    same operations in the same order, so every field equals the array law's bit for bit, also
+    with angles to wrap, a NaN or an infinite reference velocity (those fall back or propagate
+    alike); a robot inside the ε-ball hands the whole batch to the array law."""
+    rng = np.random.default_rng(7)
+    tracker = C.Tracker(gamma=2.0, k=3.0, epsilon=0.05)
+    taken = 0
+    for _ in range(400):
+        m = int(rng.integers(1, 9))
+        pose = np.column_stack([rng.uniform(-1, 1, (m, 2)), rng.uniform(-4, 4, m)])   # some turns to wrap
+        ref = pose[:, :2] + rng.normal(0.0, 10.0 ** rng.integers(-2, 1), (m, 2))
+        velocity, ref_velocity = rng.normal(0, 0.3, (m, 2)), rng.normal(0, 0.3, (m, 2))
+        if rng.random() < 0.1:
+            ref_velocity[rng.integers(m)] = np.inf
+        if rng.random() < 0.1:
+            ref[rng.integers(m)] = np.nan
+        with np.errstate(all="ignore"):
+            few = tracker._few(pose, velocity, ref, ref_velocity)
+            law = tracker._law(pose, velocity, ref, ref_velocity)
+        if few is None:
+            assert not np.all(law[2] > 0.05)   # some ρ inside the ε-ball or NaN
+            continue
+        taken += 1
+        for a, b in zip(few, law):
+            assert np.array_equal(a, b, equal_nan=True)
+    assert taken > 100   # the few-robot path was what the comparison exercised
