@@ -144,3 +144,26 @@ def test_a_loaded_users_module_is_judged_by_where_it_was_loaded_from(clean, tmp_
         assert registry.untrusted("zz_lab_d") is None
     finally:
         sys.modules.pop(module.__name__, None)
+
+
+def test_a_loaded_namespace_package_is_judged_by_its_portions(clean, tmp_path, monkeypatch):
+    """A namespace package (no __init__.py) has no file once imported: its __spec__'s portions say
+    where it came from, so the user's own stays theirs and one from elsewhere is still refused."""
+    import importlib
+
+    (clean / "zz_space_b").mkdir()
+    _module(clean / "zz_space_b", "laws")
+    (tmp_path / "other" / "zz_space_c").mkdir(parents=True)
+    _module(tmp_path / "other" / "zz_space_c", "laws")
+    monkeypatch.syspath_prepend(str(clean))
+    monkeypatch.syspath_prepend(str(tmp_path / "other"))
+    try:
+        for name in ("zz_space_b.laws", "zz_space_c.laws"):
+            importlib.import_module(name)
+        assert getattr(sys.modules["zz_space_b"], "__file__", None) is None   # loaded, and no file to judge by
+        assert registry.untrusted("zz_space_b.laws") is None
+        why = registry.untrusted("zz_space_c.laws")
+        assert why is not None and why.startswith("module 'zz_space_c' is not in the working directory")
+    finally:
+        for name in ("zz_space_b", "zz_space_b.laws", "zz_space_c", "zz_space_c.laws"):
+            sys.modules.pop(name, None)
