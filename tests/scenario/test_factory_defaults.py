@@ -110,3 +110,16 @@ def test_the_barrier_guards_the_runs_obstacles_boxes_and_arena():
     boxed = SimpleNamespace(**{**vars(CONTEXT), "boxes": ((3.0, 0.0, 1.0, 0.5, 0.2),)})
     assert len(factories.barrier(context=boxed).clearances) == 2
     assert len(factories.barrier(context=boxed, boundary=(-1.0, -1.0, 12.0, 3.0)).clearances) == 3
+
+
+def test_the_paper_tracker_gets_the_sections_parameters_and_the_runs_obstacles_and_boxes():
+    boxed = SimpleNamespace(**{**vars(CONTEXT), "boxes": ((3.0, 0.0, 1.0, 0.5, 0.2),)})
+    tracker = factories.paper_tracker(gamma=1.5, k=2.5, epsilon=0.1, obstacle_distance=0.4, obstacle_brake=False,
+                                      context=boxed)
+    assert (tracker.gamma, tracker.k, tracker.epsilon, tracker.obstacle_distance, tracker.obstacle_brake) == (
+        1.5, 2.5, 0.1, 0.4, False)
+    assert tracker.obstacles.tolist() == [[2.0, 0.5]] and tracker.obstacle_radius.tolist() == [0.3]
+    assert tracker.robot_radius == 0.12 and tracker.boxes.tolist() == [[3.0, 0.0, 1.0, 0.5, 0.2]]
+    # a context made by hand may have no boxes: none, not an error
+    bare = SimpleNamespace(**{k: v for k, v in vars(CONTEXT).items() if k != "boxes"})
+    assert factories.paper_tracker(context=bare).boxes.shape == (0, 5)
