@@ -167,3 +167,30 @@ def test_a_loaded_namespace_package_is_judged_by_its_portions(clean, tmp_path, m
     finally:
         for name in ("zz_space_b", "zz_space_b.laws", "zz_space_c", "zz_space_c.laws"):
             sys.modules.pop(name, None)
+
+
+def test_installed_roots_are_this_environments_and_the_base_interpreters(monkeypatch):
+    """In a venv the standard library and the base interpreter's packages lie under sys.base_prefix,
+    not sys.prefix: both count as installed, as do the site and user-site directories."""
+    import site
+    from pathlib import Path
+
+    version = f"python{sys.version_info[0]}.{sys.version_info[1]}"
+    monkeypatch.setattr(sys, "base_prefix", "/zz_base")
+    monkeypatch.setattr(sys, "base_exec_prefix", "/zz_platbase")
+    monkeypatch.setattr(site, "getsitepackages", lambda: ["/zz_site"])
+    monkeypatch.setattr(site, "ENABLE_USER_SITE", True)
+    monkeypatch.setattr(site, "getusersitepackages", lambda: "/zz_user")
+    registry._installed_roots.cache_clear()
+    try:
+        roots = set(registry._installed_roots())
+        lib = sys.platlibdir                                        # "lib", or "lib64" on some systems
+        for path in (f"/zz_base/{lib}/{version}", f"/zz_platbase/{lib}/{version}", f"/zz_base/lib/{version}/site-packages",
+                     f"/zz_platbase/{lib}/{version}/site-packages", "/zz_base/bin", "/zz_site", "/zz_user"):
+            assert Path(path).resolve() in roots, path
+        monkeypatch.setattr(site, "ENABLE_USER_SITE", False)      # user site off: not a root
+        registry._installed_roots.cache_clear()
+        assert Path("/zz_user").resolve() not in registry._installed_roots()
+    finally:
+        monkeypatch.undo()
+        registry._installed_roots.cache_clear()
