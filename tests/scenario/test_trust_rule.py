@@ -194,3 +194,24 @@ def test_installed_roots_are_this_environments_and_the_base_interpreters(monkeyp
     finally:
         monkeypatch.undo()
         registry._installed_roots.cache_clear()
+
+
+@pytest.mark.parametrize("error", [ImportError, ValueError])
+def test_an_import_hook_that_raises_leaves_the_name_to_the_trusted_directories(clean, tmp_path, monkeypatch, error):
+    """A finder on sys.meta_path that raises while looking a name up (someone's import hook) is not a
+    crash of validate: the name is judged as not importable, by what the trusted directories hold."""
+
+    class Raising:
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if name.startswith("zz_hooked"):
+                raise error(f"hook failed for {name}")
+            return None
+
+    monkeypatch.setattr(sys, "meta_path", [Raising, *sys.meta_path])
+    assert registry.untrusted("zz_hooked_a") is None               # nowhere: the import will say so
+    _module(clean, "zz_hooked_b")
+    assert registry.untrusted("zz_hooked_b") is None               # the user's, in the working directory
+    monkeypatch.setattr(registry, "_installed_roots", lambda: (clean.resolve(),))
+    why = registry.untrusted("zz_hooked_b")                         # in the working directory but installed
+    assert why is not None and "'zz_hooked_b'" in why
