@@ -123,3 +123,11 @@ def test_the_paper_tracker_gets_the_sections_parameters_and_the_runs_obstacles_a
     # a context made by hand may have no boxes: none, not an error
     bare = SimpleNamespace(**{k: v for k, v in vars(CONTEXT).items() if k != "boxes"})
     assert factories.paper_tracker(context=bare).boxes.shape == (0, 5)
+
+
+def test_the_barrier_factory_hands_over_the_sections_parameters():
+    made = factories.barrier(gamma=2.0, margin=0.03, look_ahead=0.04, sensing_radius=0.9, solver="active_set",
+                             deadlock_s=0.5, context=CONTEXT)
+    assert (made.gamma, made.margin, made.look_ahead, made.sensing_radius, made.solver) == (
+        2.0, 0.03, 0.04, 0.9, "active_set")                    # a sensing radius below 1 m is a radius too
+    assert made.deadlock_steps == 24
