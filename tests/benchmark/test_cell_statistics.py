@@ -123,3 +123,10 @@ def test_an_incomplete_controller_is_listed_after_the_ranked_ones_with_its_count
     # the per-task table: a task the controller has no cell of shows a dash
     assert "| paper / part | 2/2 (100 %, 34–100) | — |" in board
     assert "2 tasks × 1 conditions; 2 draws per cell" in board[2]
+    # a controller with no cell of the suite at all: listed last, with no score
+    stray = [_cell("x", "nominal", 1, tracker="stray")]
+    last = standings(part + stray + full, tasks, conditions)[-1]
+    assert (last["tracker"], last["cells"], last["score"], last["score_wilson_low"]) == ("stray", [], None, None)
+    board = leaderboard({"suite": "s", "suite_hash": "h", "cells": stray + full, "machine": {"cpu": "cpu", "cores": 2},
+                         "versions": {"formation-testbed": "0"}}, tasks, conditions)
+    assert "| — | paper / stray | — | incomplete (0 of 2 cells) |" in board

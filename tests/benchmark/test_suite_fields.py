@@ -122,6 +122,7 @@ def test_a_smoke_suite_is_another_benchmark_whose_trials_stop_at_the_cut(tmp_pat
     cut = smoke(suite, 12)
     assert cut.hash != suite.hash and len(cut.hash) == 16 and cut.max_duration == 12.0
     assert smoke(suite, 12.0).hash == cut.hash and smoke(suite, 13).hash != cut.hash   # seconds, not their spelling
+    assert smoke(suite, 0.5).max_duration == 0.5   # any cut above zero: v1-lite's smoke test cuts at 0.5 s
     assert (cut.tasks, cut.conditions, cut.draws) == (suite.tasks, suite.conditions, suite.draws)
     one = [Controller("paper", "paper")]
     full = {t.run.id: t.run.scenario for t in plan(suite, one)}
