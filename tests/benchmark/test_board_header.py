@@ -45,6 +45,15 @@ def test_several_invocations_are_counted_with_the_commits_and_the_load_of_those_
         "trials run by commit aaaaaaaaaa, cccccccccc; load average 4.0–9.0 (1 min, at the invocations' start and end).")
 
 
+def test_the_commits_are_named_only_when_more_than_one_invocation_ran():
+    one = {"trials_run": 3, "commit": "aaaaaaaaaaaaaaaa"}
+    alone = _header(_results({"elapsed_s_total": 60.0, "workers": 1, "invocations": [one]}))
+    assert alone.endswith("Wall time 1.0 min, workers 1.")   # its commit is the version's, said already
+    two = _header(_results({"elapsed_s_total": 60.0, "workers": 1,
+                            "invocations": [one, {"trials_run": 1, "commit": "cccccccccccccccc"}]}))
+    assert two.endswith("Wall time 1.0 min in 2 invocations, workers 1; trials run by commit aaaaaaaaaa, cccccccccc.")
+
+
 def test_no_times_or_no_load_say_nothing_of_them_and_a_modified_tree_is_marked():
     plain = _header(_results(versions={"formation-testbed": "0.1", "commit": "abcdef1234567890", "dirty": True}))
     assert plain == "1 tasks × 1 conditions; 1 draw per cell; formation-testbed 0.1 (abcdef1234, modified), cpu, 2 cores."

@@ -88,6 +88,9 @@ def test_merging_another_suites_results_is_refused_in_one_line_naming_both_and_t
     line = str(refused.value)
     assert "\n" not in line and "aaaa" in line and "bbbb" in line
     assert "a/results.json (suite s)" in line and "b/results.json (suite s)" in line
+    with pytest.raises(BenchmarkError) as refused:   # results not read from a file (this run's own cells)
+        merge([_results("aaaa", [], "a/results.json"), _results("bbbb", [])])
+    assert "this benchmark (suite s) has suite_hash bbbb" in str(refused.value)
 
 
 def test_results_are_read_from_the_file_or_its_directory_and_anything_else_is_refused(tmp_path):
