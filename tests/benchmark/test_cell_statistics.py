@@ -105,8 +105,29 @@ def test_results_are_read_from_the_file_or_its_directory_and_anything_else_is_re
         with pytest.raises(BenchmarkError) as refused:
             read_results(tmp_path / name)
         assert str(refused.value).startswith(f"{tmp_path / name}: ") and "\n" not in str(refused.value), name
-    with pytest.raises(BenchmarkError, match="No such file or directory"):   # the OS's reason, not a traceback
+    with pytest.raises(BenchmarkError) as refused:   # the OS's reason, once, after the path
         read_results(tmp_path / "missing" / "results.json")
+    assert str(refused.value) == f"{tmp_path / 'missing' / 'results.json'}: cannot read a benchmark's results: " \
+        "No such file or directory"
+    with pytest.raises(BenchmarkError) as refused:   # JSON's reason, where the file is no JSON
+        read_results(tmp_path / "broken.json")
+    assert str(refused.value).startswith(f"{tmp_path / 'broken.json'}: cannot read a benchmark's results: Expecting")
+
+
+def test_the_score_ranks_before_the_wilson_bound_and_a_controller_without_cells_last_among_the_incomplete():
+    tasks, conditions = ["t"], ["nominal"]
+    # always: 1/1 (score 100, Wilson lower bound 21 %); nearly: 19/20 (score 95, lower bound 76 %)
+    always, nearly = [_cell("t", "nominal", 1, 1, tracker="always")], [_cell("t", "nominal", 19, 20, tracker="nearly")]
+    assert [s["tracker"] for s in standings(nearly + always, tasks, conditions)] == ["always", "nearly"]
+    # any success ranks above none: 1/200 (score 0.5) before 0/200
+    rare, never = [_cell("t", "nominal", 1, 200, tracker="rare")], [_cell("t", "nominal", 0, 200, tracker="a_never")]
+    assert [s["tracker"] for s in standings(never + rare, tasks, conditions)] == ["rare", "a_never"]
+    # incomplete: one with a score of 0 (0/2 in its one cell of two) and one with no cell of the suite, whose
+    # missing score sorts as 0 too: then by name
+    two_tasks = ["t", "u"]
+    zero, stray = [_cell("t", "nominal", 0, tracker="zero")], [_cell("x", "nominal", 1, tracker="zz")]
+    table = standings(stray + zero, two_tasks, conditions)
+    assert [(s["tracker"], s["score"]) for s in table] == [("zero", 0.0), ("zz", None)]
 
 
 def test_an_incomplete_controller_is_listed_after_the_ranked_ones_with_its_count_of_cells():
