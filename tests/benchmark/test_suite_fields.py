@@ -62,6 +62,8 @@ def _refused(tmp_path, text) -> ScenarioError:
 def test_each_bad_field_is_refused_naming_that_field_and_the_file(tmp_path, text, field):
     error = _refused(tmp_path, text)
     assert error.field_path == field and error.source == str(tmp_path / "tiny.yaml"), str(error)
+    if field == "tasks.swap":   # what a task's mapping holds, so the user can write it
+        assert error.message.startswith("must be a mapping of scenario, set"), error.message
 
 
 def test_fields_left_out_take_their_defaults(tmp_path):
@@ -141,16 +143,17 @@ def test_a_smoke_suite_is_another_benchmark_whose_trials_stop_at_the_cut(tmp_pat
 
 def test_a_trial_is_named_by_its_cell_and_draw(tmp_path):
     suite = load_suite(write_suite(tmp_path))
-    trials = plan(suite, [Controller("paper", "paper"), Controller("paper", "kanayama")], draws=1)
-    assert len(trials) == 2 * 2 * 4 and len({t.run.id for t in trials}) == len(trials)
+    trials = plan(suite, [Controller("paper", "paper"), Controller("paper", "kanayama")], draws=2)
+    assert len(trials) == 2 * 2 * 4 * 2 and len({t.run.id for t in trials}) == len(trials)   # the draw names it too
+    assert all(t.run.seed == t.draw == t.run.scenario.seed for t in trials) and {t.draw for t in trials} == {0, 1}
     first = trials[0]
     assert first.cell == ("triangle", "nominal", "paper", "paper") and first.draw == 0
     assert first.run.point == {"task": "triangle", "condition": "nominal", "coordinator": "paper", "tracker": "paper"}
     for key in ("task=triangle", "condition=nominal", "coordinator=paper", "tracker=paper"):
         assert key in first.run.id
-    assert [t.controller.tracker for t in trials[:8]] == ["paper"] * 8   # controller first, then task and condition
-    assert [(t.task, t.condition) for t in trials[:5]] == [("triangle", c) for c in
-                                                           ("nominal", "standard", "robot_fails", "degraded_links")] \
+    assert [t.controller.tracker for t in trials[:16]] == ["paper"] * 16   # controller first, then task and condition
+    assert [(t.task, t.condition) for t in trials[:10:2]] == [("triangle", c) for c in
+                                                              ("nominal", "standard", "robot_fails", "degraded_links")] \
         + [("swap", "nominal")]
 
 
@@ -167,3 +170,26 @@ def test_each_controller_asked_for_twice_is_scored_once():
     assert controllers(["paper", "paper"], ["kanayama", "paper", "kanayama"]) == [Controller("paper", "kanayama"),
                                                                                   Controller("paper", "paper")]
     assert Controller("paper", "kanayama").label == "paper / kanayama"
+
+
+def test_a_carried_parameter_goes_only_to_a_law_that_takes_it_and_an_unknown_law_is_refused_naming_its_flag():
+    from testbed.benchmark.suite import controller_overrides
+    from testbed.scenario import load_scenario
+
+    task = load_scenario("swap")   # paper tracker: gamma, k, epsilon, obstacle_distance, obstacle_brake
+    carry = {"tracker": ["gamma", "obstacle_distance", "not_a_field"]}
+    assert controller_overrides(task, Controller("paper", "kanayama"), carry) == {
+        "tracker.type": "kanayama", "tracker.obstacle_distance": task.tracker.obstacle_distance}   # kanayama has no gamma
+    for controller, flag in ((Controller("paper", "kanayma"), "--tracker"), (Controller("papr", "paper"), "--coordinator")):
+        with pytest.raises(ScenarioError) as refused:
+            controller_overrides(task, controller, carry)
+        assert refused.value.field_path == flag
+
+
+def test_a_fault_at_the_cut_is_left_out_as_one_after_it(tmp_path):
+    fault = "{faults: [{type: stall, robot: 0, at: 5.0, duration: 1.0}]}"
+    suite = load_suite(write_suite(tmp_path, ONE_TASK + f"conditions:\n  stall: {{set: {fault}}}\n"))
+    (full,) = plan(suite, [Controller("paper", "paper")], draws=1)
+    assert [f.at for f in full.run.scenario.faults] == [5.0]
+    (cut,) = plan(smoke(suite, 5.0), [Controller("paper", "paper")], draws=1)
+    assert cut.run.scenario.duration == 5.0 and cut.run.scenario.faults == ()
