@@ -62,8 +62,13 @@ def _refused(tmp_path, text) -> ScenarioError:
 def test_each_bad_field_is_refused_naming_that_field_and_the_file(tmp_path, text, field):
     error = _refused(tmp_path, text)
     assert error.field_path == field and error.source == str(tmp_path / "tiny.yaml"), str(error)
-    if field == "tasks.swap":   # what a task's mapping holds, so the user can write it
-        assert error.message.startswith("must be a mapping of scenario, set"), error.message
+    # where the fix is not in the field's name alone, the line says what the field takes
+    told = {"tasks.swap": "must be a mapping of scenario, set", "tasks": "must be a non-empty mapping",
+            "tasks.swap.sets": "unknown field; fields here: scenario, set",
+            "conditions.nominal.fault": "unknown field; fields here: draws, faults, set",
+            "tasks.swap.set": None, "conditions.nominal.set": "must be a mapping, got [1]"}
+    if told.get(field):
+        assert error.message.startswith(told[field]), error.message
 
 
 def test_fields_left_out_take_their_defaults(tmp_path):
