@@ -66,7 +66,13 @@ def test_each_bad_field_is_refused_naming_that_field_and_the_file(tmp_path, text
     told = {"tasks.swap": "must be a mapping of scenario, set", "tasks": "must be a non-empty mapping",
             "tasks.swap.sets": "unknown field; fields here: scenario, set",
             "conditions.nominal.fault": "unknown field; fields here: draws, faults, set",
-            "tasks.swap.set": None, "conditions.nominal.set": "must be a mapping, got [1]"}
+            "tasks.swap.set": None, "conditions.nominal.set": "must be a mapping, got [1]",
+            "(top level)": "a suite is a mapping with name, draws, tasks and conditions",
+            "extra": "unknown field; fields: carry_over, conditions, description, draws, name, tasks",
+            "name": "must be a plain name of letters, digits", "tasks.sw ap": "must be a plain name",
+            "draws": "must be an integer ≥ 1, got", "conditions.nominal.draws": "must be an integer ≥ 1, got 0",
+            "carry_over": "a mapping of coordinator | tracker | safety to lists of parameter names",
+            "conditions.nominal.faults": "unknown fault set 'no_such_set'; known: standard, none, robot_fails"}
     if told.get(field):
         assert error.message.startswith(told[field]), error.message
 
@@ -105,6 +111,7 @@ def test_a_shipped_suite_is_found_by_name_and_named_by_it_a_file_by_its_path(tmp
     with pytest.raises(ScenarioError) as refused:
         resolve_suite(tmp_path / "nothing.yaml")
     assert refused.value.field_path == "--suite"
+    assert refused.value.message == f"no suite or file named {str(tmp_path / 'nothing.yaml')!r}; shipped: v1, v1-lite"
 
 
 def test_the_hash_ignores_the_order_of_a_mappings_keys_but_not_the_order_of_its_cells(tmp_path):
@@ -122,6 +129,7 @@ def test_a_smoke_cut_must_be_a_finite_positive_number_of_seconds(tmp_path, bad):
     with pytest.raises(ScenarioError) as refused:
         smoke(suite, bad)
     assert refused.value.field_path == "--max-duration"
+    assert refused.value.message == f"must be a finite number of seconds > 0, got {bad!r}"
 
 
 def test_a_smoke_suite_is_another_benchmark_whose_trials_stop_at_the_cut(tmp_path):
