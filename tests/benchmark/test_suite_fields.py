@@ -73,6 +73,10 @@ def test_each_bad_field_is_refused_naming_that_field_and_the_file(tmp_path, text
             "draws": "must be an integer ≥ 1, got", "conditions.nominal.draws": "must be an integer ≥ 1, got 0",
             "carry_over": "a mapping of coordinator | tracker | safety to lists of parameter names",
             "conditions.nominal.faults": "unknown fault set 'no_such_set'; known: standard, none, robot_fails"}
+    if "scenario: 3" in text:
+        told[field] = "a library scenario name or a YAML file beside the suite"
+    if "set: [duration]" in text:   # the task's own set, named as such inside the line
+        told[field] = "tasks.swap.set: must be a mapping, got ['duration']"
     if told.get(field):
         assert error.message.startswith(told[field]), error.message
 
@@ -206,3 +210,11 @@ def test_a_fault_at_the_cut_is_left_out_as_one_after_it(tmp_path):
     assert [f.at for f in full.run.scenario.faults] == [5.0]
     (cut,) = plan(smoke(suite, 5.0), [Controller("paper", "paper")], draws=1)
     assert cut.run.scenario.duration == 5.0 and cut.run.scenario.faults == ()
+
+
+def test_a_date_in_a_suite_is_hashed_as_its_text(tmp_path):
+    # YAML reads 2026-12-22 as a date, which JSON has no type for: the hash takes its text
+    old = "description: two kinematic tasks under v1's four conditions"
+    dated = load_suite(write_suite(tmp_path / "a", TINY.replace(old, "description: 2026-12-22")))
+    later = load_suite(write_suite(tmp_path / "b", TINY.replace(old, "description: 2026-12-23")))
+    assert dated.description == "2026-12-22" and later.hash != dated.hash
