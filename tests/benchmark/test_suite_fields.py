@@ -218,3 +218,8 @@ def test_a_date_in_a_suite_is_hashed_as_its_text(tmp_path):
     dated = load_suite(write_suite(tmp_path / "a", TINY.replace(old, "description: 2026-12-22")))
     later = load_suite(write_suite(tmp_path / "b", TINY.replace(old, "description: 2026-12-23")))
     assert dated.description == "2026-12-22" and later.hash != dated.hash
+
+
+def test_a_suite_file_that_is_no_yaml_is_refused_naming_the_file(tmp_path):
+    error = _refused(tmp_path, "name: [tiny\n")
+    assert error.field_path == "(yaml)" and str(error).startswith(f"{tmp_path / 'tiny.yaml'}: (yaml): ")
