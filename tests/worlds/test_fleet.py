@@ -91,6 +91,20 @@ def test_each_deck_gets_a_weak_brake_and_every_robot_starts_commanded_still():
     assert fleet.wheel_speeds_rad_s.tolist() == [[0.0, 0.0]] * 3
 
 
+def test_the_joints_are_found_by_the_models_names_and_by_default_the_shipped_robots():
+    class Renamed(Client):
+        def getJointInfo(self, body, j):
+            return (j, ["caster_joint", "starboard", "turntable", "port"][j].encode())
+
+    _, fleet = _fleet(Renamed(), RobotModel(robot_urdf_path(), left_wheel_joint="port", right_wheel_joint="starboard",
+                                          deck_joint="turntable"))
+    assert (fleet._wheel_joints, fleet._deck_joint) == ([LEFT, RIGHT], DECK)
+    client = Client()
+    alone = Fleet(client, [4], GEOMETRY, max_wheel_speed_rad_s=20.0, motor_torque_n_m=0.6, deck_friction_torque_n_m=0.02)
+    assert (alone._wheel_joints, alone._deck_joint) == ([LEFT, RIGHT], DECK)     # one robot: its own joints
+    assert client.sent() == {4: ([0.0, 0.0], [0.6, 0.6])}
+
+
 def test_a_robot_without_a_deck_sets_no_deck_motor():
     client, _ = _fleet(model=RobotModel(robot_urdf_path(), deck_joint=None))
     assert [c for c in client.calls if c[0] == "motor"] == []
@@ -218,6 +232,11 @@ def test_yaw_of_a_tilted_body_is_where_its_x_axis_points():
     on the floor it points at the yaw ψ, whatever the roll and pitch."""
     quaternions = np.array([_quaternion(*a) for a in TILTED])
     np.testing.assert_allclose(yaw_from_quaternion(quaternions), [a[2] for a in TILTED], rtol=0, atol=1e-12)
+    # one quaternion, and a (2, 3, 4) stack: the last axis is the quaternion's
+    assert float(yaw_from_quaternion(quaternions[0])) == pytest.approx(TILTED[0][2], abs=1e-12)
+    stack = np.stack([quaternions, quaternions[::-1]])
+    np.testing.assert_allclose(yaw_from_quaternion(stack), [[a[2] for a in TILTED], [a[2] for a in TILTED[::-1]]],
+                               rtol=0, atol=1e-12)
 
 
 # -- moved from tests/worlds/test_robot.py (pure functions: no PyBullet needed) ----------------

@@ -117,15 +117,18 @@ def test_the_parts_are_found_by_the_models_names(tmp_path):
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"right_wheel": _link("right_wheel", '<sphere radius="0.05"/>')}, "radii differ"),
+    ({"right_wheel": _link("right_wheel", '<sphere radius="0.05"/>')},
+     r"left and right wheel radii differ: \{'left_wheel': 0.06, 'right_wheel': 0.05\}"),
     ({"right_wheel_joint": _joint("right_wheel_joint", "base_link", "right_wheel", (0, -0.25, 0.0))},
      "different heights"),
-    ({"right_wheel_joint": _joint("right_wheel_joint", "deck", "right_wheel", RIGHT_AXLE)}, "must hang from 'base_link'"),
-    ({"left_wheel": _link("left_wheel", '<sphere radius="0.06"/>', collisions=2)}, "must have one <collision>, has 2"),
-    ({"left_wheel": _link("left_wheel", '<box size="0.1 0.1 0.1"/>')}, "sphere or cylinder: box"),
-    ({"deck": _link("deck", '<sphere radius="0.1"/>')}, "must be a cylinder, is sphere"),
+    ({"right_wheel_joint": _joint("right_wheel_joint", "deck", "right_wheel", RIGHT_AXLE)}, "joint 'right_wheel_joint' must hang from 'base_link', not 'deck'"),
+    ({"left_wheel": _link("left_wheel", '<sphere radius="0.06"/>', collisions=2)}, "link 'left_wheel' must have one <collision>, has 2"),
+    ({"left_wheel": _link("left_wheel", '<box size="0.1 0.1 0.1"/>')}, "link 'left_wheel' collision must be a sphere or cylinder: box"),
+    ({"base_link": _link("base_link", '<box size="0.3 0.2 0.1"/>', mass=1.5)},
+     "link 'base_link' collision must be a sphere or cylinder: box"),
+    ({"deck": _link("deck", '<sphere radius="0.1"/>')}, "link 'deck' collision must be a cylinder, is sphere"),
     ({"extra": _joint("left_wheel_joint", "base_link", "caster", LEFT_AXLE)}, "exactly one <joint name='left_wheel_joint'>, found 2"),
-], ids=["wheel_radii", "axle_heights", "wheel_parent", "two_collisions", "box_wheel", "sphere_deck", "twice_named"])
+], ids=["wheel_radii", "axle_heights", "wheel_parent", "two_collisions", "box_wheel", "box_chassis", "sphere_deck", "twice_named"])
 def test_a_robot_the_testbed_cannot_describe_is_refused_naming_the_part(tmp_path, change, message):
     with pytest.raises(ValueError, match=message):
         read_geometry(_write(tmp_path, _parts(**change)))
