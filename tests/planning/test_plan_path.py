@@ -190,10 +190,21 @@ def test_a_dubins_plan_starts_and_ends_on_the_poses_with_their_headings_on_curve
 
 
 def test_the_same_seed_gives_the_same_plan_and_an_unreachable_goal_is_refused_within_the_time_limit():
-    first, again = _plan(seed=3), _plan(seed=3)
-    assert np.array_equal(first.waypoints, again.waypoints) and first.segments == again.segments
+    for seed in (0, 1, 3):      # OMPL ignores a seed of 0: none of these may reach it as 0
+        first, again = _plan(seed=seed), _plan(seed=seed)
+        assert np.array_equal(first.waypoints, again.waypoints) and first.segments == again.segments
     # a goal walled in by four posts: nothing reaches it, and the search stops at its time limit
     walls = np.array([[1.0, 1.0, 0.45], [2.4, 1.0, 0.45], [1.7, 0.3, 0.45], [1.7, 1.7, 0.45]])
-    with pytest.raises(ScenarioError, match=r"path.time_limit \(0.3 s, planner rrtconnect\)") as error:
-        _plan(obstacle_discs=walls, goal=(1.7, 1.0, 0.0), bounds=(-0.5, -0.5, 3.0, 2.5), time_limit_s=0.3)
-    assert error.value.field_path == "path.goal"
+    for planner in ("rrtconnect", "prm"):
+        with pytest.raises(ScenarioError, match=rf"path.time_limit \(0.3 s, planner {planner}\)") as error:
+            _plan(obstacle_discs=walls, goal=(1.7, 1.0, 0.0), bounds=(-0.5, -0.5, 3.0, 2.5), time_limit_s=0.3,
+                  planner=planner)
+        assert error.value.field_path == "path.goal"
+
+
+def test_an_optimizing_planner_stops_after_a_count_of_checks_so_the_same_seed_gives_the_same_plan():
+    """RRT* refines for a fixed number of validity checks past its first solution, not for a time: two
+    plans of one seed are the same, to the bit, however loaded the machine is."""
+    kwargs = dict(planner="rrtstar", frame="path", start=(0.0, -0.6, 0.0), goal=(2.0, 0.6, 0.5 * math.pi), seed=1)
+    first, again = _plan(**kwargs), _plan(**kwargs)
+    assert np.array_equal(first.waypoints, again.waypoints) and first.segments == again.segments
