@@ -93,6 +93,16 @@ def test_a_start_inside_the_planners_allowance_is_refused_with_that_allowance(fr
     assert error.value.field_path == "path.start"
 
 
+def test_a_start_that_just_touches_an_obstacle_does_not_overlap_it_but_is_inside_the_allowance():
+    """Clearance exactly 0 (binary-exact numbers) is collision-free, so the refusal is the allowance's."""
+    touching = Footprint(np.array([[0.0, 0.0, 0.125]]), NO_BOXES, 0.0)
+    post = np.array([[1.0, 0.375, 0.25]])
+    assert clearance(touching, [(1.0, 0.0, 0.0)], post, NO_BOXES)[0] == 0.0
+    with pytest.raises(ScenarioError, match="discretization allowance") as error:
+        _plan(footprint=touching, obstacle_discs=post, start=(1.0, 0.0, 0.0))
+    assert error.value.field_path == "path.start"
+
+
 # -- retried with a wider allowance ------------------------------------------------------------
 
 
