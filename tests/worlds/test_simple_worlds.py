@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controllers.angles import wrap_angle
-from testbed.worlds import IdealWorld, KinematicWorld
+from testbed.worlds import IdealWorld, KinematicWorld, unicycle_step
 from testbed.worlds.kinematic import RobotStates
 
 
@@ -72,3 +72,19 @@ def test_what_a_world_hands_out_is_a_copy_and_it_carries_no_payload(make):
 def test_robot_states_name_the_columns_of_the_pose():
     state = RobotStates(np.array([[1.0, 2.0, 0.5], [3.0, 4.0, -0.5]]), np.zeros((2, 2)), np.zeros(2))
     assert state.position.tolist() == [[1.0, 2.0], [3.0, 4.0]] and state.heading.tolist() == [0.5, -0.5]
+
+
+def test_an_integer_start_pose_moves_by_fractions_of_a_metre():
+    """A start given in whole metres must not make the plant's state integer (each step would round)."""
+    world = KinematicWorld([[0, 0, 0], [1, 2, 0]], 0.1)
+    world.actuate(np.array([0.3, 0.2]), np.array([0.0, 0.0]), None)
+    world.advance()
+    np.testing.assert_allclose(world.sense().pose[:, 0], [0.03, 1.02], rtol=1e-14)
+
+
+def test_a_turn_of_exactly_two_radians_in_one_step_stays_on_its_circle():
+    """ω dt / 2 = 1 exactly: the chord factor is sin(1) / 1 there, like anywhere but at 0."""
+    pose = unicycle_step(np.array([[0.0, 0.0, 0.0]]), np.array([2.0]), np.array([4.0]), 0.5)
+    # radius v / ω = 0.5 m about (0, 0.5); after 2 rad the robot is at 0.5 (sin 2, 1 − cos 2)
+    np.testing.assert_allclose(pose[0, :2], [0.5 * math.sin(2.0), 0.5 * (1.0 - math.cos(2.0))], rtol=0, atol=1e-15)
+    assert pose[0, 2] == pytest.approx(2.0, abs=1e-15)
