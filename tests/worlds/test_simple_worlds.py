@@ -88,3 +88,18 @@ def test_a_turn_of_exactly_two_radians_in_one_step_stays_on_its_circle():
     # radius v / ω = 0.5 m about (0, 0.5); after 2 rad the robot is at 0.5 (sin 2, 1 − cos 2)
     np.testing.assert_allclose(pose[0, :2], [0.5 * math.sin(2.0), 0.5 * (1.0 - math.cos(2.0))], rtol=0, atol=1e-15)
     assert pose[0, 2] == pytest.approx(2.0, abs=1e-15)
+
+
+def test_an_ideal_world_before_its_first_target_holds_its_robots_still():
+    world = IdealWorld(np.array([[1.0, 2.0, 0.5], [-1.0, 0.0, -0.5]]), 0.1)
+    state = world.sense()
+    assert state.velocity.shape == (2, 2) and not state.velocity.any() and not state.omega.any()
+    world.advance()                                 # no target yet: each stays where it started
+    np.testing.assert_array_equal(world.sense().pose, [[1.0, 2.0, 0.5], [-1.0, 0.0, -0.5]])
+
+
+def test_a_step_of_exactly_the_threshold_is_not_a_move():
+    world = IdealWorld(np.array([[0.0, 0.0, 1.0]]), 0.1)
+    world.actuate(np.zeros(1), np.zeros(1), [[1e-12, 0.0]])
+    world.advance()
+    assert world.sense().heading[0] == 1.0
