@@ -218,6 +218,7 @@ def test_sensing_reads_every_bodys_pose_velocity_and_heading_of_its_x_axis():
         client.poses[body] = ((*xy, 0.05), _quaternion(*angles))
         client.velocities[body] = ((0.1 * body, -0.2, 0.7), (0.5, -0.5, 0.01 * body))
     state = fleet.sense()
+    assert state.pose.shape == (3, 3) and state.velocity.shape == (3, 2) and state.omega.shape == (3,)
     assert state.pose[:, :2].tolist() == [[1.0, 2.0], [-3.0, 0.5], [0.0, -1.5]]
     # the heading of a tilted body is where its x axis points on the floor: for Z-Y-X Euler angles
     # that axis is (cos ψ cos θ, sin ψ cos θ, −sin θ), so the heading is the yaw ψ

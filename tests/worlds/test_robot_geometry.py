@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from testbed.worlds import robot as R
-from testbed.worlds.robot import LEFT_WHEEL_JOINT, RobotModel, read_geometry, robot_urdf_path
+from testbed.worlds.robot import LEFT_WHEEL_JOINT, RobotModel, default_model, read_geometry, robot_urdf_path
 
 
 def _origin(xyz):
@@ -191,3 +191,11 @@ def test_missing_wheel_joint_is_named(tmp_path):
     path.write_text(text)
     with pytest.raises(ValueError, match=LEFT_WHEEL_JOINT):
         read_geometry(path)
+
+
+def test_the_default_model_is_the_shipped_robot_by_its_documented_names():
+    model = default_model()
+    assert model.urdf == robot_urdf_path() and model.urdf.is_file()
+    assert (model.base_link, model.left_wheel_joint, model.right_wheel_joint, model.deck_joint) == \
+        ("base_link", "left_wheel_joint", "right_wheel_joint", "deck_joint")
+    assert read_geometry(model.urdf, model) == GEOMETRY

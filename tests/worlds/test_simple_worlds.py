@@ -103,3 +103,12 @@ def test_a_step_of_exactly_the_threshold_is_not_a_move():
     world.actuate(np.zeros(1), np.zeros(1), [[1e-12, 0.0]])
     world.advance()
     assert world.sense().heading[0] == 1.0
+
+
+def test_a_kinematic_world_before_its_first_command_stands_still():
+    world = KinematicWorld(np.array([[1.0, 2.0, 0.5], [-1.0, 0.0, -0.5]]), 0.1)
+    state = world.sense()
+    assert state.velocity.shape == (2, 2) and not state.velocity.any() and not state.omega.any()
+    assert not world.odometry_speed().any()
+    world.advance()
+    np.testing.assert_array_equal(world.sense().pose, [[1.0, 2.0, 0.5], [-1.0, 0.0, -0.5]])
