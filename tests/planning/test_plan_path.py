@@ -218,3 +218,39 @@ def test_an_optimizing_planner_stops_after_a_count_of_checks_so_the_same_seed_gi
     kwargs = dict(planner="rrtstar", frame="path", start=(0.0, -0.6, 0.0), goal=(2.0, 0.6, 0.5 * math.pi), seed=1)
     first, again = _plan(**kwargs), _plan(**kwargs)
     assert np.array_equal(first.waypoints, again.waypoints) and first.segments == again.segments
+
+
+@pytest.mark.parametrize("planner, frame, solves", [("rrtconnect", "translating", 1), ("rrtstar", "path", 3),
+                                                    ("bitstar", "path", 3)], ids=["rrtconnect", "rrtstar", "bitstar"])
+def test_the_search_runs_in_chunks_of_checks_and_refines_for_two_chunks_past_its_first_solution(
+        monkeypatch, planner, frame, solves):
+    """An easy problem, solved within the first chunk of 2,000 validity checks: RRT-Connect stops there,
+    the optimizing planners run REFINE_CHUNKS = 2 more chunks. Each chunk stops once its checks are used
+    (counted here where they reach the shapely checker: a state outside the bounds is refused before it,
+    and the planner finishes the iteration in hand, so a chunk is within 10 % of 2,000)."""
+    checks, chunks = [0], []
+    real_free, real_make = P.ShapelyChecker.free, P._make_planner
+
+    def free(self, x, y, heading):
+        checks[0] += 1
+        return real_free(self, x, y, heading)
+
+    class Counted:
+        def __init__(self, algo):
+            self.algo = algo
+
+        def __getattr__(self, name):
+            return getattr(self.algo, name)
+
+        def solve(self, condition):
+            before = checks[0]
+            solved = self.algo.solve(condition)
+            chunks.append(checks[0] - before)
+            return solved
+
+    monkeypatch.setattr(P.ShapelyChecker, "free", free)
+    monkeypatch.setattr(P, "_make_planner", lambda og, ob, name, si: Counted(real_make(og, ob, name, si)))
+    _plan(planner=planner, frame=frame, start=(0.0, -0.6, 0.0), goal=(2.0, 0.6, 0.5 * math.pi), seed=1)
+    assert len(chunks) == solves
+    if solves > 1:
+        assert all(0.9 * P.CHUNK_CHECKS <= n <= 1.1 * P.CHUNK_CHECKS for n in chunks), chunks
