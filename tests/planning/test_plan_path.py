@@ -227,7 +227,8 @@ def test_the_search_runs_in_chunks_of_checks_and_refines_for_two_chunks_past_its
     """An easy problem, solved within the first chunk of 2,000 validity checks: RRT-Connect stops there,
     the optimizing planners run REFINE_CHUNKS = 2 more chunks. Each chunk stops once its checks are used
     (counted here where they reach the shapely checker: a state outside the bounds is refused before it,
-    and the planner finishes the iteration in hand, so a chunk is within 10 % of 2,000)."""
+    and the planner finishes the iteration in hand, so a chunk is within 10 % of 2,000); the last one may
+    end sooner, when the planner has nothing left to improve (BIT* after other plans in the process)."""
     checks, chunks = [0], []
     real_free, real_make = P.ShapelyChecker.free, P._make_planner
 
@@ -253,4 +254,5 @@ def test_the_search_runs_in_chunks_of_checks_and_refines_for_two_chunks_past_its
     _plan(planner=planner, frame=frame, start=(0.0, -0.6, 0.0), goal=(2.0, 0.6, 0.5 * math.pi), seed=1)
     assert len(chunks) == solves
     if solves > 1:
-        assert all(0.9 * P.CHUNK_CHECKS <= n <= 1.1 * P.CHUNK_CHECKS for n in chunks), chunks
+        assert all(0.9 * P.CHUNK_CHECKS <= n <= 1.1 * P.CHUNK_CHECKS for n in chunks[:-1]), chunks
+        assert chunks[-1] <= 1.1 * P.CHUNK_CHECKS, chunks
