@@ -135,3 +135,24 @@ def test_with_every_weight_zero_the_reward_is_zero_per_copy_and_the_terms_are_st
     vector.reset(seed=0)
     reward = vector.step(np.ones((2, 3, 2)))[1]
     assert reward.shape == (2,) and reward.dtype == float and not reward.any()
+
+
+def test_the_safety_term_is_the_filters_correction_times_dt_and_zero_without_a_filter():
+    """swap: the robots drive through the centre to the opposite ends, kept apart by the barrier filter,
+    which corrects the commands of its own tracker (a zero residual) as they close in; paper_fig2 has
+    no filter, so nothing is corrected."""
+    env = FormationEnv("swap", "kinematic", {"duration": 20.0}, residual=True, reward=only("safety"))
+    env.reset(seed=0)
+    corrected = []
+    while not corrected or corrected[-1] == 0.0 and len(corrected) < 600:
+        _, reward, _, _, info = env.step(np.zeros((env.num_robots, 2), dtype=np.float32))
+        correction = env.last_step.safety.correction
+        assert info["terms"]["safety"] == pytest.approx(correction * env.dt, rel=1e-12, abs=0.0)
+        assert reward == pytest.approx(-correction * env.dt, rel=1e-12, abs=0.0)
+        corrected.append(correction)
+    assert max(corrected) > 0.01
+    env.close()
+    plain = single(SHORT, "safety")
+    _, reward, _, _, info = plain.step(np.full((3, 2), 0.5, dtype=np.float32))
+    assert reward == 0.0 and info["terms"]["safety"] == 0.0
+    plain.close()
