@@ -87,6 +87,15 @@ def _cli_run(out, *settings, **popen) -> subprocess.Popen:
     return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, **popen)
 
 
+def _clock_steps(path) -> int:
+    """Steps in a live ``run.mcap`` so far (its /clock messages counted, none read), 0 while the
+    file is not there or not yet readable (the writer opens it after the run's start)."""
+    try:
+        return read_mcap(path, only=set())[1].get(topics.CLOCK, 0)
+    except Exception:   # not there yet, or no header yet: nothing appended
+        return 0
+
+
 @pytest.mark.parametrize("kill", ["run", "group"])
 def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_last_flush(tmp_path, kill):
     """SIGKILL to the run's process (its writer finishes the rows it read and writes the summary)
@@ -108,6 +117,12 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_las
             time.sleep(0.05)
         assert process.poll() is None, process.stderr.read().decode()
         assert len(list(parts.glob("*.npz"))) >= 3, "no checkpoints written in time"
+        # and at least one append of the writer, a process of its own that a loaded machine may
+        # leave waiting for a core (at load 15-20 it had appended nothing after 3 checkpoints)
+        flush = flush_steps(load_scenario("carry_triangle", KILLED))
+        while time.monotonic() < deadline and process.poll() is None and _clock_steps(out / "run.mcap") < flush:
+            time.sleep(0.1)
+        assert _clock_steps(out / "run.mcap") >= flush, "the writer appended nothing in time"
         time.sleep(0.13)   # somewhere between two checkpoints
         if kill == "run":
             os.kill(process.pid, signal.SIGKILL)
@@ -133,7 +148,6 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_las
     steps = counts[topics.CLOCK]
     # the writer's last append: a whole number of flushes, which may be ahead of the log's last
     # checkpoint or behind it (on a loaded machine the writer may wait its turn for a core)
-    flush = flush_steps(load_scenario("carry_triangle", KILLED))
     assert steps > 0 and steps % flush == 0 and flush > 1
     assert set(counts.values()) == {steps}
     if kill == "run":   # the writer, left alone, wrote the summary: the mcap library's reader seeks with it

@@ -302,9 +302,18 @@ def test_the_fuzz_corpus_covers_every_embedded_scenario_and_every_mutation_kind(
     assert len(CASES) == len(SCENARIOS) * MUTATIONS_PER_SCENARIO + len(ODDITIES)
 
 
+def _known(reason: str):
+    """The mark of a known case. Strict, except for those that plan too long: the planner stops on
+    the wall clock (OMPL's termination condition, ``path.time_limit``), so the CPU it spends first
+    depends on the machine's load — on a clean clone at load 15-20 (2026-12-22) push_corridor-00
+    gave up within 2 CPU s and passed. Such a case fails on a quiet machine and may pass on a
+    busy one; the failure it stands for is the same either way."""
+    return pytest.mark.xfail(strict=not reason.endswith("plans for > 2 CPU s"), reason=reason)
+
+
 def _params() -> list:
-    return [pytest.param(k, id=case["id"], marks=[pytest.mark.xfail(strict=True, reason=case["known"])]
-                         if case["known"] else []) for k, case in enumerate(CASES)]
+    return [pytest.param(k, id=case["id"], marks=[_known(case["known"])] if case["known"] else [])
+            for k, case in enumerate(CASES)]
 
 
 @pytest.mark.slow
