@@ -71,3 +71,14 @@ def test_replan_puts_the_leader_on_the_new_path_at_s0_clamped_to_it():
     assert coord.s0 == 0.0 and np.allclose(coord.leader(), [1.0, 1.0], atol=1e-12)
     coord.replan(C.straight([0, 0], [5, 0]))                   # s0 defaults to the new path's start
     assert coord.s0 == 0.0 and isinstance(coord.s0, float)
+
+
+def test_a_single_error_is_every_robots_error():
+    """reference(ρ) with one number: each robot's ρ_i is it (ρ_a = m ρ slows the leader, as the rates do)."""
+    for hold_error in (None, 0.1):
+        coord = _held(hold_error, c0=0.3, initial_offsets=0.9 * C.paper_triangle().offsets)
+        one, each = coord.reference(0.05), coord.reference(np.full(3, 0.05))
+        assert one.s0_dot == each.s0_dot == 0.3 * np.exp(-3 * 0.05)
+        assert np.array_equal(one.s_dot, each.s_dot) and np.array_equal(one.velocity, each.velocity)
+        assert one.holding is each.holding is False
+        assert coord.reference(0.2).holding is (hold_error is not None)   # past hold_error: every robot is
