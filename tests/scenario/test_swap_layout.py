@@ -43,3 +43,19 @@ def test_each_robot_starts_facing_its_slot_across_the_middle_and_the_arms_are_as
     np.testing.assert_allclose(np.hypot(*way.T), [3.0, 3.0, 3.3, 3.3] * 2, atol=1e-12)
     np.testing.assert_allclose(slots, _expected(8, 4.0, 1.5, 0.2, 0.3)[0], atol=1e-12)
     np.testing.assert_allclose(starts, _expected(8, 4.0, 1.5, 0.2, 0.3)[1], atol=1e-12)
+
+
+def test_the_swap_task_starts_its_robots_on_the_layout_turned_and_moved_to_the_paths_start():
+    """The layout is in the formation frame: the robots start on it turned to the path's start
+    heading about the path's start, each heading turned with it, and F's anchors are the slots."""
+    from testbed.build import prepare
+    from testbed.scenario import load_scenario
+
+    theta = np.arctan2(3, 4)
+    setup = prepare(load_scenario("swap", {"robots.count": 6, "safety.type": "none",
+                                           "path.points": [[1, 2], [1.4, 2.3]]}))
+    slots, start = swap_layout(6, 3.0)
+    turn = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    np.testing.assert_allclose(setup.start_pose[:, :2], [1, 2] + start[:, :2] @ turn.T, atol=1e-12)
+    np.testing.assert_allclose(setup.start_pose[:, 2], start[:, 2] + theta, atol=1e-12)
+    np.testing.assert_allclose(setup.formation.anchor, slots, atol=1e-12)
