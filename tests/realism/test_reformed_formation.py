@@ -54,3 +54,14 @@ def test_a_formation_known_by_distances_only_keeps_the_survivors_leader_distance
         np.testing.assert_array_equal(f.anchor_weight, np.where(keep, [0.5, 0.25, 0.125], 0.0))
         np.testing.assert_array_equal(f.anchor, anchor)
         assert len(f.live_edges) == 0 and f.offsets is None and f.num_robots == 3
+
+
+@pytest.mark.parametrize("name", ["carry_triangle", "carry_square_obstacles"], ids=["polygon", "offsets"])
+def test_with_no_robot_left_f_has_no_terms(name):
+    """Every robot failed (survivors given as a plain empty list): nothing is left to keep in shape,
+    F is zero wherever the robots are."""
+    setup = _setup(name, {"payload.mode": "none"})
+    f = formation_over(setup.scenario, setup.formation, [])
+    x = np.random.default_rng(0).normal(size=(f.num_robots, 2))
+    assert f.evaluate(x).value == 0.0 and len(f.live_edges) == 0
+    assert not f.leader_weight.any() and not f.anchor_weight.any()
