@@ -65,3 +65,30 @@ def test_with_no_robot_left_f_has_no_terms(name):
     x = np.random.default_rng(0).normal(size=(f.num_robots, 2))
     assert f.evaluate(x).value == 0.0 and len(f.live_edges) == 0
     assert not f.leader_weight.any() and not f.anchor_weight.any()
+
+
+@pytest.mark.parametrize("axis", ["lateral", "along"])
+def test_a_line_closes_up_along_its_own_axis_about_where_the_whole_line_was(axis):
+    """Pushers sit behind the crate (the line's centre is off the leader): the two left close up to
+    the spacing along the line's axis, centred where the three were."""
+    setup = _setup("push_line", {"robots.count": 3, "formation.spacing": 0.45, "formation.axis": axis})
+    whole = setup.formation.offsets
+    assert abs(whole.mean(axis=0)).max() > 0.3                       # off the origin
+    f = formation_over(setup.scenario, setup.formation, [0, 2])
+    pair = f.offsets[[0, 2]]
+    np.testing.assert_allclose(pair.mean(axis=0), whole.mean(axis=0), atol=1e-12)
+    gap = pair[1] - pair[0]
+    along_axis = 0 if axis == "along" else 1
+    assert abs(gap[along_axis]) == pytest.approx(0.45) and gap[1 - along_axis] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_explicit_offsets_keep_the_pair_terms_among_the_survivors_only():
+    setup = _setup("carry_square_obstacles", {"payload.mode": "none"})
+    survivors = [0, 2, 3]
+    f = formation_over(setup.scenario, setup.formation, survivors)
+    assert {tuple(sorted(e)) for e in f.live_edges.tolist()} == {(0, 2), (0, 3), (2, 3)}
+    x = setup.formation.offsets.copy()
+    x[1] += [3.0, 1.0]                                   # the failed robot, anywhere
+    assert f.evaluate(x).value == pytest.approx(0.0, abs=1e-20)
+    x[3] += [0.1, 0.0]                                   # a survivor out of place: the pair terms see it
+    assert f.evaluate(x).value > 1e-4
