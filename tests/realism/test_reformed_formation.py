@@ -92,3 +92,25 @@ def test_explicit_offsets_keep_the_pair_terms_among_the_survivors_only():
     assert f.evaluate(x).value == pytest.approx(0.0, abs=1e-20)
     x[3] += [0.1, 0.0]                                   # a survivor out of place: the pair terms see it
     assert f.evaluate(x).value > 1e-4
+
+
+def test_the_survivors_keep_their_leader_terms_and_a_swap_keeps_its_anchors():
+    square = _setup("carry_square_obstacles", {"payload.mode": "none"})
+    whole = square.formation.offsets
+    f = formation_over(square.scenario, square.formation, [0, 2, 3])
+    want = C.from_offsets(whole[[0, 2, 3]])
+    np.testing.assert_array_equal(f.leader_weight, [want.leader_weight[0], 0.0, *want.leader_weight[1:]])
+    np.testing.assert_allclose(f.leader_sq_distance[[0, 2, 3]], (whole[[0, 2, 3]] ** 2).sum(axis=1), rtol=1e-12)
+    shifted = whole + [0.2, 0.0]                         # the shape kept, off the leader: the leader terms see it
+    assert f.evaluate(shifted).value > 1e-4
+    lone = formation_over(square.scenario, square.formation, [2])
+    np.testing.assert_array_equal(lone.offsets, whole)   # the slots drawn as they were
+    assert lone.leader_weight.tolist() == [0.0, 0.0, square.formation.leader_weight[2], 0.0]
+
+    swap = _setup("swap", {"robots.count": 4, "safety.type": "none"})
+    f = formation_over(swap.scenario, swap.formation, [0, 1, 3])
+    np.testing.assert_array_equal(f.anchor[[0, 1, 3]], swap.formation.anchor[[0, 1, 3]])
+    assert f.anchor_weight.tolist() == [1.0, 1.0, 0.0, 1.0]
+    x = swap.formation.anchor.copy()
+    x[3] += [0.3, 0.4]                                   # 0.5 m off its slot: κ ‖x − a‖² = 0.25
+    assert f.evaluate(x).value == pytest.approx(0.25, rel=1e-12)
