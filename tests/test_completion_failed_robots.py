@@ -34,3 +34,27 @@ def test_without_a_failure_the_setups_formation_judges_the_shape():
     slots = setup.coordinator.positions()
     assert CompletionCheck(setup, FakeWorld(slots), failed=failed)(StepAt())
     assert CompletionCheck(setup, FakeWorld(slots), failed=None)(StepAt())
+
+
+class _PlugInCoordinator:
+    """A coordinator of a plug-in without a ``formation`` attribute (only what the check calls)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    at_end = property(lambda self: self.inner.at_end)
+    s0 = property(lambda self: self.inner.s0)
+
+    def tracking_errors(self, position):
+        return self.inner.tracking_errors(position)
+
+
+def test_a_coordinator_without_its_own_formation_is_judged_on_the_setups():
+    setup = _setup()
+    failed = np.zeros(setup.formation.num_robots, dtype=bool)
+    failed[1] = True
+    position = setup.coordinator.positions().copy()
+    setup.coordinator = _PlugInCoordinator(setup.coordinator)
+    assert CompletionCheck(setup, FakeWorld(position), failed=failed)(StepAt())      # on the slots: the shape holds
+    position[1] += [0.4, -0.3]                 # the failed robot breaks the whole formation's shape
+    assert not CompletionCheck(setup, FakeWorld(position), failed=failed)(StepAt())
