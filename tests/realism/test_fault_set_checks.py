@@ -11,47 +11,70 @@ from testbed.errors import ScenarioError
 from testbed.realism.fault_sets import STANDARD, check_fault_set, load_fault_set, with_parameters
 
 
-def _refused(data) -> str:
-    with pytest.raises(ScenarioError) as bad:
-        check_fault_set(data)
-    return bad.value.field_path
-
-
-@pytest.mark.parametrize("data, field", [
-    ([{"type": "stall"}], "(top level)"),
-    ("faults", "(top level)"),
-    ({"sensing": {}, "zzz": 1, "fualts": []}, "fualts"),                 # the first unknown key, sorted
-    ({"faults": {"type": "stall"}}, "faults"),                            # a mapping, not a list of entries
-    ({"faults": [{"type": "stall"}, "stall"]}, "faults.1"),
-    ({"faults": [{"type": "stall"}, {"robot": 0}]}, "faults.1"),          # an entry without a type
-    ({"faults": [{"type": "stall", "robot": "some"}]}, "faults.0.robot"),
-    ({"faults": [{"type": "stall", "robot": True}]}, "faults.0.robot"),   # a bool is no index
-    ({"faults": [{"type": "stall", "robot": 1.0}]}, "faults.0.robot"),
-    ({"faults": [{"type": "stall", "direction": "along"}]}, "faults.0.direction"),   # only a push has one
-    ({"faults": [{"type": "push", "direction": "up"}]}, "faults.0.direction"),
-    ({"faults": [{"type": "push", "direction": [0, 1]}]}, "faults.0.direction"),
-    ({"faults": [{"type": "push", "direction": [0, float("nan"), 0]}]}, "faults.0.direction"),
-    ({"faults": [{"type": "push", "direction": [0, True, 0]}]}, "faults.0.direction"),
-    ({"faults": [{"type": "push", "force": [1, 2, 3], "direction": "along"}]}, "faults.0.force"),
-    ({"faults": [{"type": "stall", "force": [1, 2, 3]}]}, "faults.0.force"),   # a vector only for a push
-    ({"faults": [{"type": "stall", "at": True}]}, "faults.0.at"),
-    ({"faults": [{"type": "stall", "at": float("inf")}]}, "faults.0.at"),
-    ({"faults": [{"type": "stall", "at": "3"}]}, "faults.0.at"),
-    ({"faults": [{"type": "stall", "at": [4, 3]}]}, "faults.0.at"),
-    ({"faults": [{"type": "stall", "at": [3, 4, 5]}]}, "faults.0.at"),
-    ({"faults": [{"type": "stall", "at": [3, float("nan")]}]}, "faults.0.at"),
-    ({"faults": [{"type": "stall"}, {"type": "stall", "duration": [2, 1]}]}, "faults.1.duration"),
-    ({"sensing": [0.1]}, "sensing"),
-    ({"communication": 0.05}, "communication"),
-    ({"sensing": {"position_noise": 0.1}, "communication": {"delay": [0.2, 0.1]}}, "communication.delay"),
-    ({"sensing": {"heading_noise": None}}, "sensing.heading_noise"),
+@pytest.mark.parametrize("data, line", [
+    ([{"type": "stall"}],
+     "(top level): a fault set is a mapping (faults, sensing, communication), got list"),
+    ("faults",
+     "(top level): a fault set is a mapping (faults, sensing, communication), got str"),
+    ({"sensing": {}, "zzz": 1, "fualts": []},
+     "fualts: unknown key; a fault set has faults, sensing, communication"),   # the first unknown key, sorted
+    ({"faults": {"type": "stall"}},
+     "faults: must be a list of fault entries, got dict"),   # a mapping, not a list of entries
+    ({"faults": [{"type": "stall"}, "stall"]},
+     "faults.1: each entry is a mapping with a type (stall, push, ...)"),
+    ({"faults": [{"type": "stall"}, {"robot": 0}]},
+     "faults.1: each entry is a mapping with a type (stall, push, ...)"),   # an entry without a type
+    ({"faults": [{"type": "stall", "robot": "some"}]},
+     "faults.0.robot: an index, any or each, got 'some'"),
+    ({"faults": [{"type": "stall", "robot": True}]},
+     "faults.0.robot: an index, any or each, got True"),   # a bool is no index
+    ({"faults": [{"type": "stall", "robot": 1.0}]},
+     "faults.0.robot: an index, any or each, got 1.0"),
+    ({"faults": [{"type": "stall", "direction": "along"}]},
+     "faults.0.direction: only a push has a direction"),   # only a push has one
+    ({"faults": [{"type": "push", "direction": "up"}]},
+     "faults.0.direction: across, along or [x, y, z], got 'up'"),
+    ({"faults": [{"type": "push", "direction": [0, 1]}]},
+     "faults.0.direction: across, along or [x, y, z], got [0, 1]"),
+    ({"faults": [{"type": "push", "direction": [0, float("nan"), 0]}]},
+     "faults.0.direction: across, along or [x, y, z], got [0, nan, 0]"),
+    ({"faults": [{"type": "push", "direction": [0, True, 0]}]},
+     "faults.0.direction: across, along or [x, y, z], got [0, True, 0]"),
+    ({"faults": [{"type": "push", "force": [1, 2, 3], "direction": "along"}]},
+     "faults.0.force: a force [fx, fy, fz] has its direction; drop direction"),
+    ({"faults": [{"type": "stall", "force": [1, 2, 3]}]},
+     "faults.0.force: a finite number or a range [low, high], got [1, 2, 3]"),   # a vector only for a push
+    ({"faults": [{"type": "stall", "at": True}]},
+     "faults.0.at: a finite number or a range [low, high], got True"),
+    ({"faults": [{"type": "stall", "at": float("inf")}]},
+     "faults.0.at: a finite number or a range [low, high], got inf"),
+    ({"faults": [{"type": "stall", "at": "3"}]},
+     "faults.0.at: a finite number or a range [low, high], got '3'"),
+    ({"faults": [{"type": "stall", "at": [4, 3]}]},
+     "faults.0.at: a range is [low, high] with low ≤ high, got [4, 3]"),
+    ({"faults": [{"type": "stall", "at": [3, 4, 5]}]},
+     "faults.0.at: a finite number or a range [low, high], got [3, 4, 5]"),
+    ({"faults": [{"type": "stall", "at": [3, float("nan")]}]},
+     "faults.0.at: a finite number or a range [low, high], got [3, nan]"),
+    ({"faults": [{"type": "stall"}, {"type": "stall", "duration": [2, 1]}]},
+     "faults.1.duration: a range is [low, high] with low ≤ high, got [2, 1]"),
+    ({"sensing": [0.1]},
+     "sensing: must be a mapping of sensing fields, got list"),
+    ({"communication": 0.05},
+     "communication: must be a mapping of communication fields, got float"),
+    ({"sensing": {"position_noise": 0.1}, "communication": {"delay": [0.2, 0.1]}},
+     "communication.delay: a range is [low, high] with low ≤ high, got [0.2, 0.1]"),
+    ({"sensing": {"heading_noise": None}},
+     "sensing.heading_noise: a finite number or a range [low, high], got None"),
 ], ids=["list", "text", "unknown_key", "faults_mapping", "entry_text", "entry_no_type", "robot_word",
         "robot_bool", "robot_float", "direction_not_push", "direction_word", "direction_short", "direction_nan",
         "direction_bool", "vector_force_and_direction", "vector_force_not_push", "at_bool", "at_inf", "at_text",
         "range_reversed", "range_three", "range_nan", "second_entry", "sensing_list", "communication_number",
         "section_range", "section_none"])
-def test_a_malformed_set_is_refused_naming_its_field(data, field):
-    assert _refused(data) == field
+def test_a_malformed_set_is_refused_naming_its_field(data, line):
+    with pytest.raises(ScenarioError) as bad:
+        check_fault_set(data)
+    assert str(bad.value) == line
 
 
 def test_every_accepted_form_is_the_set_as_written():
@@ -140,3 +163,37 @@ def test_a_parameter_of_another_shape_or_of_no_entry_is_refused_naming_it():
     with pytest.raises(ScenarioError) as bad:
         with_parameters(STANDARD, {"fault_set.stall.at": [9.0, 1.0]})   # the changed set is checked again
     assert bad.value.field_path == "faults.1.at"
+
+
+def test_a_fault_set_file_s_errors_say_what_is_wrong_in_one_line(tmp_path):
+    """The message after the field: the OS's reason, the decoder's, the parser's problem at its line
+    and column, the limit's (no line: refused before parsing), the type that is not a mapping or list."""
+    files = {"missing.yaml": None, "binary.yaml": b"\xff\xfe\x00faults", "broken.yaml": "faults:\n  - {type: [\n",
+             "deep.yaml": "faults: " + "[" * 40 + "]" * 40 + "\n", "top.yaml": "- stall\n",
+             "faults.yaml": "faults: {type: stall}\n"}
+    messages = {}
+    for name, content in files.items():
+        path = tmp_path / name
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        elif content is not None:
+            path.write_text(content)
+        with pytest.raises(ScenarioError) as bad:
+            load_fault_set(path)
+        messages[name] = bad.value.message
+    assert messages == {
+        "missing.yaml": "cannot read: No such file or directory",
+        "binary.yaml": "cannot read: 'utf-8' codec can't decode byte 0xff in position 0: invalid start byte",
+        "broken.yaml": "line 3, column 1: did not find expected node content",
+        "deep.yaml": "nested more than 32 levels deep",
+        "top.yaml": "a fault set is a mapping (faults, sensing, communication), got list",
+        "faults.yaml": "must be a list of fault entries, got dict"}
+
+
+def test_a_push_parameter_other_than_force_keeps_its_direction():
+    along = {"faults": [{"type": "push", "at": 3.0, "force": 5.0, "direction": "along"}]}
+    assert with_parameters(along, {"fault_set.push.at": 4.0})["faults"][0] == {
+        "type": "push", "at": 4.0, "force": 5.0, "direction": "along"}
+    bare = {"faults": [{"type": "push", "at": 3.0, "force": [1.0, 0.0, 0.0]}]}    # no direction to drop
+    assert with_parameters(bare, {"fault_set.push.force": [0.0, 1.0, 0.0]})["faults"][0] == {
+        "type": "push", "at": 3.0, "force": [0.0, 1.0, 0.0]}
