@@ -87,13 +87,18 @@ def _cli_run(out, *settings, **popen) -> subprocess.Popen:
     return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, **popen)
 
 
-def _clock_steps(path) -> int:
-    """Steps in a live ``run.mcap`` so far (its /clock messages counted, none read), 0 while the
-    file is not there or not yet readable (the writer opens it after the run's start)."""
-    try:
-        return read_mcap(path, only=set())[1].get(topics.CLOCK, 0)
-    except Exception:   # not there yet, or no header yet: nothing appended
-        return 0
+def _wait_for_an_append(path, deadline: float, running) -> bool:
+    """Until the live ``run.mcap`` has grown past the size it had when first seen (its header and
+    channels, written when the writer opens it; each append adds a chunk): True once it has."""
+    first = None
+    while time.monotonic() < deadline and running():
+        size = path.stat().st_size if path.exists() else 0
+        if size and first is None:
+            first = size
+        elif first is not None and size > first:
+            return True
+        time.sleep(0.05)
+    return False
 
 
 @pytest.mark.parametrize("kill", ["run", "group"])
@@ -119,10 +124,8 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_las
         assert len(list(parts.glob("*.npz"))) >= 3, "no checkpoints written in time"
         # and at least one append of the writer, a process of its own that a loaded machine may
         # leave waiting for a core (at load 15-20 it had appended nothing after 3 checkpoints)
-        flush = flush_steps(load_scenario("carry_triangle", KILLED))
-        while time.monotonic() < deadline and process.poll() is None and _clock_steps(out / "run.mcap") < flush:
-            time.sleep(0.1)
-        assert _clock_steps(out / "run.mcap") >= flush, "the writer appended nothing in time"
+        assert _wait_for_an_append(out / "run.mcap", deadline, lambda: process.poll() is None), \
+            "the writer appended nothing in time"
         time.sleep(0.13)   # somewhere between two checkpoints
         if kill == "run":
             os.kill(process.pid, signal.SIGKILL)
@@ -148,6 +151,7 @@ def test_a_killed_run_leaves_an_mcap_rosbags_reads_with_every_step_up_to_its_las
     steps = counts[topics.CLOCK]
     # the writer's last append: a whole number of flushes, which may be ahead of the log's last
     # checkpoint or behind it (on a loaded machine the writer may wait its turn for a core)
+    flush = flush_steps(load_scenario("carry_triangle", KILLED))
     assert steps > 0 and steps % flush == 0 and flush > 1
     assert set(counts.values()) == {steps}
     if kill == "run":   # the writer, left alone, wrote the summary: the mcap library's reader seeks with it
