@@ -11,6 +11,15 @@ from testbed.errors import ScenarioError
 from testbed.realism.fault_sets import STANDARD, check_fault_set, load_fault_set, with_parameters
 
 
+def _file(directory, name, content):
+    """directory / name holding content (bytes or text); None: no file there."""
+    path = directory / name
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    return path
+
 @pytest.mark.parametrize("data, line", [
     ([{"type": "stall"}],
      "(top level): a fault set is a mapping (faults, sensing, communication), got list"),
@@ -105,11 +114,7 @@ def test_a_fault_set_file_is_read_checked_and_named_in_its_errors(tmp_path):
              "shape.yaml": "faults:\n  - {type: stall, at: [5, 1]}\n", "top.yaml": "- stall\n"}
     fields = {}
     for name, content in cases.items():
-        path = tmp_path / name
-        if isinstance(content, bytes):
-            path.write_bytes(content)
-        elif content is not None:
-            path.write_text(content)
+        path = _file(tmp_path, name, content)
         with pytest.raises(ScenarioError) as bad:
             load_fault_set(path)
         assert bad.value.source == str(path), name          # every error names the file
@@ -173,11 +178,7 @@ def test_a_fault_set_file_s_errors_say_what_is_wrong_in_one_line(tmp_path):
              "faults.yaml": "faults: {type: stall}\n"}
     messages = {}
     for name, content in files.items():
-        path = tmp_path / name
-        if isinstance(content, bytes):
-            path.write_bytes(content)
-        elif content is not None:
-            path.write_text(content)
+        path = _file(tmp_path, name, content)
         with pytest.raises(ScenarioError) as bad:
             load_fault_set(path)
         messages[name] = bad.value.message
